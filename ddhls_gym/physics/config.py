@@ -1,0 +1,66 @@
+"""Plant TOML files: strict loading (unknown keys and bad values name the key) and dumping."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from ddhls_gym.errors import ConfigError
+from ddhls_gym.physics.params import PlantParams
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["dump_plant_params", "load_plant_params", "plant_params_from"]
+
+
+def load_plant_params(path: str | Path, *, base: PlantParams | None = None) -> PlantParams:
+    """Read a plant TOML file: one table per component, SI keys; absent keys keep ``base`` values.
+
+    Raises
+    ------
+    ConfigError
+        Unreadable file, TOML syntax error, unknown section or key, wrong type,
+        non-finite, out-of-range or inconsistent value. The message names the
+        file and the dotted key.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot read plant file ({exc})") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: TOML syntax error: {exc}") from exc
+    try:
+        return PlantParams.from_mapping(data, base=base)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from exc
+
+
+def plant_params_from(spec: PlantParams | Mapping[str, Any] | str | Path | None) -> PlantParams:
+    """Parameters from ``None`` (defaults), a `PlantParams`, a nested mapping or a TOML path."""
+    if spec is None:
+        return PlantParams()
+    if isinstance(spec, PlantParams):
+        return spec
+    if isinstance(spec, Mapping):
+        return PlantParams.from_mapping(spec)
+    if isinstance(spec, (str, Path)):
+        return load_plant_params(spec)
+    raise ConfigError(f"plant: expected a TOML path, a mapping or PlantParams, got {type(spec).__name__}")
+
+
+def dump_plant_params(params: PlantParams, path: str | Path | None = None) -> str:
+    """Write (and return) ``params`` as TOML; ``load_plant_params`` reads it back identically."""
+    import tomli_w
+
+    text = tomli_w.dumps(params.to_mapping())
+    if path is not None:
+        Path(path).write_text(text, encoding="utf-8")
+    return text

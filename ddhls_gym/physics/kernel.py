@@ -1,0 +1,484 @@
+"""The batched plant step: one numba kernel advancing N independent plants one control period.
+
+Scheme (per sub-step of length h = dt / substeps, torque commands held):
+
+1. *Predictor*: accelerations from the mean friction and cogging torque of the
+   previous sub-step (first-order accurate, enough for a second-order step),
+   giving mid-point velocities ``ω_mid = ω + h/2·α₀``.
+2. *Bristles*: with the velocity frozen at ``v_mid``, ``dz/dt = v − a z``
+   (``a = σ0|v|/g(v)``) is solved exactly: ``z⁺ = e^{−ah} z + h φ₁(ah) v``. The
+   update is a convex combination of ``z`` and the steady offset ``g/σ0``, so
+   the bristle bound holds for any step. The friction over the sub-step is the
+   exact mean ``σ0 z̄ + σ1 (z⁺ − z)/h + σ2 v``.
+3. *Motors*: the first-order current loop is integrated exactly (mean torque over
+   the sub-step); cogging and ripple at the mid-point shaft angle, whose sine is
+   carried through the sub-steps by rotation (libm sin/cos once per period).
+4. *Mechanics*: velocities advance with the mean generalised forces; angles
+   (and the cogging phase, by exact rotation) advance with the mid-point
+   velocities, consistently with the bristles. Steps 1–4 are second-order
+   accurate (tested against Radau and by self-convergence).
+5. *Thermal nodes* (time constants ≥ 100 control periods, enforced by the
+   parameters) take one explicit step per control period, driven by the energy
+   each component dissipated over the period.
+
+All inputs of all plants are checked for finiteness before any state changes:
+a non-finite input returns the (1-based) index of the offending plant and the
+wrapper raises. Noise is counter-based (SplitMix64 of key, step and channel),
+so it is a pure function of the plant's key and time: no RNG state, identical
+in single and batched use.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ddhls_gym.physics.layout import (
+    L_CAP,
+    L_COND,
+    L_DELTA,
+    L_FC,
+    L_FS,
+    L_KAPPA,
+    L_LAMG,
+    L_N0,
+    L_NPRE,
+    L_SIG0,
+    L_SIG1,
+    L_SIG2,
+    L_T0,
+    L_VS,
+    M_COG_A,
+    M_COG_K,
+    M_COG_PH,
+    M_LAG_E,
+    M_LAG_M,
+    M_RIP,
+    M_TPEAK,
+    N_INPUT,
+    O_ENC_N,
+    O_ENC_S,
+    O_F_BN,
+    O_F_BS,
+    O_F_G,
+    O_F_HB,
+    O_F_NUT,
+    O_GRATING,
+    O_MU_HB,
+    O_MU_NUT,
+    O_P_BN,
+    O_P_BS,
+    O_P_G,
+    O_P_HB,
+    O_P_NUT,
+    O_T_AMB,
+    O_TAU_N,
+    O_TAU_S,
+    O_TEMP_HB,
+    O_TEMP_NUT,
+    O_TORQUE_N,
+    O_TORQUE_S,
+    O_W_EXT,
+    O_W_MOTOR,
+    P_A_NN,
+    P_A_NS,
+    P_A_RN,
+    P_A_RS,
+    P_CAP_HB,
+    P_CAP_NUT,
+    P_CAP_RES,
+    P_COND_HB,
+    P_COND_NUT,
+    P_COND_RES,
+    P_CP,
+    P_DT,
+    P_DUAL,
+    P_ENC_NOISE,
+    P_ENC_Q,
+    P_ETA_HB,
+    P_ETA_NUT,
+    P_G_HB,
+    P_G_NUT,
+    P_GRAT_NOISE,
+    P_GRAT_Q,
+    P_H,
+    P_LAMBDA,
+    P_LAW,
+    P_LEAD,
+    P_LUGRE_BN,
+    P_LUGRE_BS,
+    P_LUGRE_G,
+    P_MASS,
+    P_MOTOR_N,
+    P_MOTOR_S,
+    P_MU_REF,
+    P_NORMAL_LOAD,
+    P_NSUB,
+    P_PS,
+    P_PUMP,
+    P_Q_HB,
+    P_Q_NUT,
+    P_RHO,
+    P_SINGLE_INV,
+    P_T_REF,
+    P_TAMB0,
+    P_TAMB_DRIFT,
+    P_TEMP_NOISE,
+    P_TEMP_Q,
+    P_TORQUE_NOISE,
+    P_VIB_A,
+    P_VIB_W,
+    P_WA,
+    P_WB,
+    S_COG_N,
+    S_COG_S,
+    S_F_BN,
+    S_F_BS,
+    S_F_G,
+    S_OMEGA_N,
+    S_OMEGA_R,
+    S_PHI,
+    S_STEP,
+    S_T_BN,
+    S_T_BS,
+    S_T_G,
+    S_T_HB,
+    S_T_IN,
+    S_T_NUT,
+    S_THETA_N,
+    S_TM_N,
+    S_TM_S,
+    S_Z_BN,
+    S_Z_BS,
+    S_Z_G,
+    U_FORCE,
+    U_NUT,
+    U_SCREW,
+)
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_CHANNEL = np.uint64(0xD1B54A32D192ED03)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_S30 = np.uint64(30)
+_S27 = np.uint64(27)
+_S31 = np.uint64(31)
+_S11 = np.uint64(11)
+_TWO_PI = 2.0 * math.pi
+#: LLVM fast-math flags: contraction and reassociation, but never "no NaN/inf" (the input check relies on it).
+_FM = {"nsz", "arcp", "contract", "reassoc"}
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
+def _mix64(x: np.uint64) -> np.uint64:  # pragma: no cover - compiled
+    x = (x ^ (x >> _S30)) * _M1
+    x = (x ^ (x >> _S27)) * _M2
+    return x ^ (x >> _S31)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def counter_normal_pair(key: np.uint64, counter: np.uint64, channel: np.uint64) -> tuple[float, float]:
+    # pragma: no cover - compiled
+    """Two independent standard normals as a pure function of (key, counter, channel).
+
+    SplitMix64 finalisers of the combined counter give two uniforms in (0, 1);
+    Box–Muller turns them into a pair of normals.
+    """
+    base = key + counter * _GOLDEN + channel * _CHANNEL
+    u1 = (float(_mix64(base) >> _S11) + 0.5) * (1.0 / 9007199254740992.0)
+    u2 = (float(_mix64(base ^ _M2) >> _S11) + 0.5) * (1.0 / 9007199254740992.0)
+    r = math.sqrt(-2.0 * math.log(u1))
+    return r * math.cos(_TWO_PI * u2), r * math.sin(_TWO_PI * u2)
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
+def stribeck_g(v: float, fc: float, fs: float, vs: float, delta: float) -> float:  # pragma: no cover
+    """Stribeck level g(v) = Fc + (Fs − Fc) exp(−(|v|/vs)^δ) (factors already applied)."""
+    r = abs(v) / vs
+    if delta == 1.0:
+        s = r
+    elif delta == 2.0:
+        s = r * r
+    else:
+        s = r**delta
+    if s > 40.0:  # exp(-40) < 5e-18: the Stribeck bump has vanished (fast sliding)
+        return fc
+    return fc + (fs - fc) * math.exp(-s)
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
+def lugre_substep(z0: float, v0: float, v: float, sig0: float, sig1: float, sig2: float, fc: float, fs: float,
+                  vs: float, delta: float, h: float) -> tuple[float, float]:  # pragma: no cover
+    """Exact bristle update over h at frozen mid-point velocity ``v``; returns (z⁺, mean friction over h).
+
+    ``v0`` is the velocity at the start of the sub-step. When the velocity changes
+    sign inside the sub-step (``v0`` and the extrapolated end ``2v − v0`` differ in
+    sign), the relaxation rate uses the exact mean of |v| over the linear velocity
+    ramp instead of |v_mid|, which keeps the step second-order across reversals.
+    """
+    g = stribeck_g(v, fc, fs, vs, delta)
+    v1 = 2.0 * v - v0
+    if v0 * v1 < 0.0:
+        abs_v = (v0 * v0 + v1 * v1) / (2.0 * abs(v0 - v1))
+    else:
+        abs_v = abs(v)
+    x = sig0 * abs_v / g * h
+    if x < 1e-3:
+        phi1 = 1.0 - x * (0.5 - x * (1.0 / 6.0))
+        phi2 = 0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0))
+        e = 1.0 - x * phi1
+    else:
+        em1 = math.expm1(-x)
+        e = 1.0 + em1
+        inv_x = 1.0 / x
+        phi1 = -em1 * inv_x
+        phi2 = (1.0 - phi1) * inv_x
+    z1 = e * z0 + h * phi1 * v
+    zbar = phi1 * z0 + h * phi2 * v
+    return z1, sig0 * zbar + sig1 * (z1 - z0) / h + sig2 * v
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
+def _viscosity(law: float, mu_ref: float, t_ref: float, lam: float, wa: float, wb: float, rho: float,
+               temp: float) -> float:  # pragma: no cover
+    if law == 0.0:
+        return mu_ref * math.exp(-lam * (temp - t_ref))
+    nu_cst = 10.0 ** (10.0 ** (wa - wb * math.log10(temp + 273.15))) - 0.7
+    return rho * nu_cst * 1e-6
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
+def _rotate(s: float, c: float, d: float) -> tuple[float, float]:  # pragma: no cover - compiled
+    """(sin, cos) of an angle advanced by ``d``: Taylor series for |d| < 0.3 (error < 1e-13), libm beyond."""
+    if abs(d) < 0.3:
+        d2 = d * d
+        sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
+        cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))))
+    else:
+        sd = math.sin(d)
+        cd = math.cos(d)
+    return s * cd + c * sd, c * cd - s * sd
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
+def _quantize(value: float, q: float) -> float:  # pragma: no cover
+    return q * math.floor(value / q + 0.5)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def step_batch(state: np.ndarray, params: np.ndarray, inputs: np.ndarray, keys: np.ndarray,
+               out: np.ndarray) -> int:  # pragma: no cover - compiled
+    """Advance every plant one control period in place; return 0, or 1 + index of a plant with bad input."""
+    n = state.shape[0]
+    for i in range(n):
+        for j in range(N_INPUT):
+            if not math.isfinite(inputs[i, j]):
+                return i + 1
+    for i in range(n):
+        _step_one(state[i], params[i], inputs[i], keys[i], out[i])
+    return 0
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
+def _lugre_factors(prm: np.ndarray, off: int, temp: float, load: float) -> tuple[float, float, float]:
+    # pragma: no cover - compiled
+    dtemp = temp - prm[off + L_T0]
+    scale = math.exp(-prm[off + L_KAPPA] * dtemp) * (load + prm[off + L_NPRE]) / (prm[off + L_N0] + prm[off + L_NPRE])
+    sig2 = prm[off + L_SIG2] * math.exp(-prm[off + L_LAMG] * dtemp)
+    return prm[off + L_FC] * scale, prm[off + L_FS] * scale, sig2
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
+def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, out: np.ndarray) -> None:
+    # pragma: no cover - compiled
+    p = prm[P_LEAD]
+    h = prm[P_H]
+    dt = prm[P_DT]
+    nsub = int(prm[P_NSUB])
+    dual = prm[P_DUAL] != 0.0
+    t0 = st[S_STEP] * dt
+    # commands saturate at the drives' peak torque, as a real drive does
+    cmd_s = min(1.0, max(-1.0, u[U_SCREW])) * prm[P_MOTOR_S + M_TPEAK]
+    cmd_n = min(1.0, max(-1.0, u[U_NUT])) * prm[P_MOTOR_N + M_TPEAK] if dual else 0.0
+    f_ext = u[U_FORCE]
+    # temperature- and load-dependent coefficients, held over the control period
+    law, mu_ref, t_ref, lam = prm[P_LAW], prm[P_MU_REF], prm[P_T_REF], prm[P_LAMBDA]
+    wa, wb, rho = prm[P_WA], prm[P_WB], prm[P_RHO]
+    mu_nut = _viscosity(law, mu_ref, t_ref, lam, wa, wb, rho, st[S_T_NUT])
+    mu_hb = _viscosity(law, mu_ref, t_ref, lam, wa, wb, rho, st[S_T_HB])
+    c_nut = prm[P_G_NUT] * mu_nut
+    c_hb = prm[P_G_HB] * mu_hb
+    fc_bs, fs_bs, s2_bs = _lugre_factors(prm, P_LUGRE_BS, st[S_T_BS], abs(f_ext))
+    fc_g, fs_g, s2_g = _lugre_factors(prm, P_LUGRE_G, st[S_T_G], prm[P_NORMAL_LOAD])
+    fc_bn, fs_bn, s2_bn = _lugre_factors(prm, P_LUGRE_BN, st[S_T_BN], 0.0)
+    b = P_LUGRE_BS
+    g = P_LUGRE_G
+    bn = P_LUGRE_BN
+    sig0_bs, sig1_bs, vs_bs, d_bs = prm[b + L_SIG0], prm[b + L_SIG1], prm[b + L_VS], prm[b + L_DELTA]
+    sig0_g, sig1_g, vs_g, d_g = prm[g + L_SIG0], prm[g + L_SIG1], prm[g + L_VS], prm[g + L_DELTA]
+    sig0_bn, sig1_bn, vs_bn, d_bn = prm[bn + L_SIG0], prm[bn + L_SIG1], prm[bn + L_VS], prm[bn + L_DELTA]
+    a_ns, a_nn, a_rs, a_rn, s_inv = prm[P_A_NS], prm[P_A_NN], prm[P_A_RS], prm[P_A_RN], prm[P_SINGLE_INV]
+    lag_e_s, lag_m_s = prm[P_MOTOR_S + M_LAG_E], prm[P_MOTOR_S + M_LAG_M]
+    lag_e_n, lag_m_n = prm[P_MOTOR_N + M_LAG_E], prm[P_MOTOR_N + M_LAG_M]
+    vib_a, vib_w, mass = prm[P_VIB_A], prm[P_VIB_W], prm[P_MASS]
+
+    th_n, phi, w_n, w_r = st[S_THETA_N], st[S_PHI], st[S_OMEGA_N], st[S_OMEGA_R]
+    z_bs, z_g, z_bn = st[S_Z_BS], st[S_Z_G], st[S_Z_BN]
+    tm_s, tm_n = st[S_TM_S], st[S_TM_N]
+    f_bs, f_g, f_bn = st[S_F_BS], st[S_F_G], st[S_F_BN]
+    cog_s, cog_n = st[S_COG_S], st[S_COG_N]
+    # cogging/ripple phase of each motor, advanced by rotation through the sub-steps
+    amp_s, rip_s, kc_s = prm[P_MOTOR_S + M_COG_A], prm[P_MOTOR_S + M_RIP], prm[P_MOTOR_S + M_COG_K]
+    amp_n, rip_n, kc_n = prm[P_MOTOR_N + M_COG_A], prm[P_MOTOR_N + M_RIP], prm[P_MOTOR_N + M_COG_K]
+    has_cog_s = amp_s != 0.0 or rip_s != 0.0
+    has_cog_n = dual and (amp_n != 0.0 or rip_n != 0.0)
+    psi = kc_s * (th_n + phi) + prm[P_MOTOR_S + M_COG_PH]
+    sin_s, cos_s = math.sin(psi), math.cos(psi)
+    psi = kc_n * th_n + prm[P_MOTOR_N + M_COG_PH]
+    sin_n, cos_n = math.sin(psi), math.cos(psi)
+    e_bs = e_g = e_bn = e_nut = e_hb = 0.0
+    w_motor = w_ext = 0.0
+    sum_tau_s = sum_tau_n = sum_f_nut = sum_f_hb = 0.0
+    sum_f_bs = sum_f_g = sum_f_bn = 0.0
+    for k in range(nsub):
+        f_table = f_ext
+        if vib_a != 0.0:
+            f_table -= mass * vib_a * math.sin(vib_w * (t0 + (k + 0.5) * h))
+        # 1. predictor from the previous sub-step's mean friction and cogging (first-order accurate)
+        tmean_s = cmd_s + (tm_s - cmd_s) * lag_m_s
+        w_s = w_n + w_r
+        q_s0 = tmean_s + cog_s - f_bs - c_nut * w_r - p * (f_g - f_table)
+        if dual:
+            tmean_n = cmd_n + (tm_n - cmd_n) * lag_m_n
+            q_n0 = tmean_n + cog_n - c_hb * w_n - f_bn + c_nut * w_r + p * (f_g - f_table)
+            wn_mid = w_n + 0.5 * h * (a_ns * q_s0 + a_nn * q_n0)
+            wr_mid = w_r + 0.5 * h * (a_rs * q_s0 + a_rn * q_n0)
+        else:
+            tmean_n = 0.0
+            wn_mid = 0.0
+            wr_mid = w_r + 0.5 * h * s_inv * q_s0
+        ws_mid = wn_mid + wr_mid
+        # 2. bristles, exact at frozen mid-point velocity
+        z_bs, f_bs = lugre_substep(z_bs, w_s, ws_mid, sig0_bs, sig1_bs, s2_bs, fc_bs, fs_bs, vs_bs, d_bs, h)
+        z_g, f_g = lugre_substep(z_g, p * w_r, p * wr_mid, sig0_g, sig1_g, s2_g, fc_g, fs_g, vs_g, d_g, h)
+        # 3. motors: exact first-order lag, cogging at the mid-point angle
+        tm_s = cmd_s + (tm_s - cmd_s) * lag_e_s
+        if has_cog_s:
+            s_mid, _ = _rotate(sin_s, cos_s, 0.5 * h * kc_s * w_s)
+            cog_s = tmean_s * rip_s * s_mid + amp_s * s_mid
+            sin_s, cos_s = _rotate(sin_s, cos_s, h * kc_s * ws_mid)
+        tau_s = tmean_s + cog_s
+        f_nut = c_nut * wr_mid
+        q_s = tau_s - f_bs - f_nut - p * (f_g - f_table)
+        if dual:
+            z_bn, f_bn = lugre_substep(z_bn, w_n, wn_mid, sig0_bn, sig1_bn, s2_bn, fc_bn, fs_bn, vs_bn, d_bn, h)
+            tm_n = cmd_n + (tm_n - cmd_n) * lag_e_n
+            if has_cog_n:
+                s_mid, _ = _rotate(sin_n, cos_n, 0.5 * h * kc_n * w_n)
+                cog_n = tmean_n * rip_n * s_mid + amp_n * s_mid
+                sin_n, cos_n = _rotate(sin_n, cos_n, h * kc_n * wn_mid)
+            tau_n = tmean_n + cog_n
+            f_hb = c_hb * wn_mid
+            q_n = tau_n - f_hb - f_bn + f_nut + p * (f_g - f_table)
+            # 4. mechanics
+            w_n1 = w_n + h * (a_ns * q_s + a_nn * q_n)
+            w_r1 = w_r + h * (a_rs * q_s + a_rn * q_n)
+        else:
+            tau_n = 0.0
+            f_hb = 0.0
+            w_n1 = 0.0
+            w_r1 = w_r + h * s_inv * q_s
+        wn_bar = 0.5 * (w_n + w_n1)
+        wr_bar = 0.5 * (w_r + w_r1)
+        ws_bar = wn_bar + wr_bar
+        th_n += h * wn_mid  # positions with the mid-point velocities, as the bristles and cogging phase
+        phi += h * wr_mid
+        w_n, w_r = w_n1, w_r1
+        # energy ledger with the trapezoid velocities (closes exactly with the kinetic energy)
+        e_bs += h * f_bs * ws_bar
+        e_g += h * f_g * p * wr_bar
+        e_bn += h * f_bn * wn_bar
+        e_nut += h * f_nut * wr_bar
+        e_hb += h * f_hb * wn_bar
+        w_motor += h * (tau_s * ws_bar + tau_n * wn_bar)
+        w_ext += h * f_table * p * wr_bar
+        sum_tau_s += tau_s
+        sum_tau_n += tau_n
+        sum_f_nut += f_nut
+        sum_f_hb += f_hb
+        sum_f_bs += f_bs
+        sum_f_g += f_g
+        sum_f_bn += f_bn
+
+    # 5. thermal nodes: explicit step at the control rate, driven by the period's dissipated energy
+    rho_cp = rho * prm[P_CP]
+    t_amb = prm[P_TAMB0] + prm[P_TAMB_DRIFT] * t0
+    ps = prm[P_PS]
+    q_nut, q_hb = prm[P_Q_NUT], prm[P_Q_HB]
+    t_in = st[S_T_IN]
+    t_nut, t_hb = st[S_T_NUT], st[S_T_HB]
+    heat_nut = e_nut / dt + prm[P_ETA_NUT] * ps * q_nut - rho_cp * q_nut * (t_nut - t_in) \
+        - prm[P_COND_NUT] * (t_nut - t_amb)
+    heat_hb = e_hb / dt + prm[P_ETA_HB] * ps * q_hb - rho_cp * q_hb * (t_hb - t_in) \
+        - prm[P_COND_HB] * (t_hb - t_amb)
+    heat_in = prm[P_PUMP] + (1.0 - prm[P_ETA_NUT]) * ps * q_nut + (1.0 - prm[P_ETA_HB]) * ps * q_hb \
+        + rho_cp * (q_nut * (t_nut - t_in) + q_hb * (t_hb - t_in)) - prm[P_COND_RES] * (t_in - t_amb)
+    st[S_T_NUT] = t_nut + dt * heat_nut / prm[P_CAP_NUT]
+    st[S_T_HB] = t_hb + dt * heat_hb / prm[P_CAP_HB]
+    st[S_T_IN] = t_in + dt * heat_in / prm[P_CAP_RES]
+    st[S_T_BS] += dt * (e_bs / dt - prm[b + L_COND] * (st[S_T_BS] - t_amb)) / prm[b + L_CAP]
+    st[S_T_G] += dt * (e_g / dt - prm[g + L_COND] * (st[S_T_G] - t_amb)) / prm[g + L_CAP]
+    st[S_T_BN] += dt * (e_bn / dt - prm[bn + L_COND] * (st[S_T_BN] - t_amb)) / prm[bn + L_CAP]
+
+    st[S_THETA_N], st[S_PHI], st[S_OMEGA_N], st[S_OMEGA_R] = th_n, phi, w_n, w_r
+    st[S_Z_BS], st[S_Z_G], st[S_Z_BN] = z_bs, z_g, z_bn
+    st[S_TM_S], st[S_TM_N] = tm_s, tm_n
+    st[S_F_BS], st[S_F_G], st[S_F_BN] = f_bs, f_g, f_bn
+    st[S_COG_S], st[S_COG_N] = cog_s, cog_n
+    step = st[S_STEP] + 1.0
+    st[S_STEP] = step
+
+    # sensors: counter-based noise, three Box–Muller pairs per step (channels 0–2)
+    ctr = np.uint64(step)
+    n_grat, n_tq_s = counter_normal_pair(key, ctr, np.uint64(0))
+    n_tq_n, n_t_nut = counter_normal_pair(key, ctr, np.uint64(1))
+    n_t_hb, _ = counter_normal_pair(key, ctr, np.uint64(2))
+    th_s = th_n + phi
+    q_enc = prm[P_ENC_Q]
+    enc_noise = prm[P_ENC_NOISE]
+    if enc_noise > 0.0:
+        n_enc_s, n_enc_n = counter_normal_pair(key, ctr, np.uint64(3))
+        out[O_ENC_S] = _quantize(th_s + enc_noise * n_enc_s, q_enc)
+        out[O_ENC_N] = _quantize(th_n + enc_noise * n_enc_n, q_enc)
+    else:
+        out[O_ENC_S] = _quantize(th_s, q_enc)
+        out[O_ENC_N] = _quantize(th_n, q_enc)
+    out[O_GRATING] = _quantize(p * phi + prm[P_GRAT_NOISE] * n_grat, prm[P_GRAT_Q])
+    tn = prm[P_TEMP_NOISE]
+    tq = prm[P_TEMP_Q]
+    out[O_TEMP_NUT] = _quantize(st[S_T_NUT] + tn * n_t_nut, tq)
+    out[O_TEMP_HB] = _quantize(st[S_T_HB] + tn * n_t_hb, tq)
+    qn = prm[P_TORQUE_NOISE]
+    out[O_TORQUE_S] = tm_s + qn * n_tq_s
+    out[O_TORQUE_N] = tm_n + qn * n_tq_n
+    # diagnostics: means over the control period
+    inv_n = 1.0 / nsub
+    out[O_TAU_S] = sum_tau_s * inv_n
+    out[O_TAU_N] = sum_tau_n * inv_n
+    out[O_F_BS] = sum_f_bs * inv_n
+    out[O_F_G] = sum_f_g * inv_n
+    out[O_F_BN] = sum_f_bn * inv_n
+    out[O_F_NUT] = sum_f_nut * inv_n
+    out[O_F_HB] = sum_f_hb * inv_n
+    out[O_P_BS] = e_bs / dt
+    out[O_P_G] = e_g / dt
+    out[O_P_BN] = e_bn / dt
+    out[O_P_NUT] = e_nut / dt
+    out[O_P_HB] = e_hb / dt
+    out[O_MU_NUT] = mu_nut
+    out[O_MU_HB] = mu_hb
+    out[O_W_MOTOR] = w_motor
+    out[O_W_EXT] = w_ext
+    out[O_T_AMB] = t_amb

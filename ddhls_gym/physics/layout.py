@@ -1,0 +1,160 @@
+"""Array layouts shared by the kernel, the reference model and the Python wrapper.
+
+The plant state, its inputs, its outputs and its (derived, packed) parameters
+are flat float64 rows, one per plant, indexed by the integer constants below.
+Numba treats these module-level integers as compile-time constants.
+
+State row (``S_*``)
+    ``theta_n`` nut angle [rad]; ``phi = θ_s − θ_n`` relative angle [rad]
+    (table position ``x = p φ``, kept as its own state so nanometres never come
+    from the difference of two large angles); ``omega_n`` [rad/s];
+    ``omega_r = ω_s − ω_n`` [rad/s]; bristle states ``z_*`` of the three LuGre
+    components; lagged motor torques [N·m]; six lumped temperatures [°C]; the
+    mean friction of each LuGre component over the last sub-step (integrator
+    memory, also reported); the cogging/ripple torque of each motor over the last
+    sub-step (integrator memory); and the step counter (time = steps × dt).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ddhls_gym.physics.params import LuGreParams, MotorParams, PlantParams
+
+# ----------------------------------------------------------------------------- state
+(S_THETA_N, S_PHI, S_OMEGA_N, S_OMEGA_R, S_Z_BS, S_Z_G, S_Z_BN, S_TM_S, S_TM_N,
+ S_T_NUT, S_T_HB, S_T_IN, S_T_BS, S_T_G, S_T_BN, S_F_BS, S_F_G, S_F_BN, S_COG_S, S_COG_N, S_STEP) = range(21)
+N_STATE = 21
+STATE_NAMES = ("theta_n", "phi", "omega_n", "omega_r", "z_screw_bearings", "z_guide", "z_nut_rolling",
+               "torque_screw", "torque_nut", "temp_thread_film", "temp_nut_bearings", "temp_supply",
+               "temp_screw_bearings", "temp_guide", "temp_nut_rolling", "friction_screw_bearings",
+               "friction_guide", "friction_nut_rolling", "cogging_screw", "cogging_nut", "step")
+
+# ----------------------------------------------------------------------------- inputs
+(U_SCREW, U_NUT, U_FORCE) = range(3)
+N_INPUT = 3
+INPUT_NAMES = ("command_screw", "command_nut", "table_force_n")
+
+# ----------------------------------------------------------------------------- outputs
+(O_ENC_S, O_ENC_N, O_GRATING, O_TEMP_NUT, O_TEMP_HB, O_TORQUE_S, O_TORQUE_N,
+ O_TAU_S, O_TAU_N, O_F_BS, O_F_G, O_F_BN, O_F_NUT, O_F_HB,
+ O_P_BS, O_P_G, O_P_BN, O_P_NUT, O_P_HB, O_MU_NUT, O_MU_HB, O_W_MOTOR, O_W_EXT, O_T_AMB) = range(24)
+N_OUTPUT = 24
+OUTPUT_NAMES = ("encoder_screw_rad", "encoder_nut_rad", "grating_m", "temp_thread_film_meas_c",
+                "temp_nut_bearings_meas_c", "torque_screw_meas_nm", "torque_nut_meas_nm",
+                "motor_torque_screw_nm", "motor_torque_nut_nm", "friction_screw_bearings_nm",
+                "friction_guide_n", "friction_nut_rolling_nm", "friction_thread_film_nm",
+                "friction_nut_bearings_nm", "power_screw_bearings_w", "power_guide_w", "power_nut_rolling_w",
+                "power_thread_film_w", "power_nut_bearings_w", "viscosity_thread_film_pa_s",
+                "viscosity_nut_bearings_pa_s", "motor_work_j", "external_work_j", "ambient_temperature_c")
+
+# ----------------------------------------------------------------------------- packed params
+(P_LEAD, P_A_NS, P_A_NN, P_A_RS, P_A_RN, P_SINGLE_INV, P_DUAL, P_H, P_NSUB, P_DT, P_MASS) = range(11)
+# motor blocks: offset + M_*
+(M_TPEAK, M_LAG_E, M_LAG_M, M_COG_A, M_COG_K, M_COG_PH, M_RIP) = range(7)
+N_MOTOR = 7
+P_MOTOR_S = 11
+P_MOTOR_N = P_MOTOR_S + N_MOTOR
+# LuGre blocks: offset + L_*
+(L_SIG0, L_SIG1, L_SIG2, L_FC, L_FS, L_VS, L_DELTA, L_KAPPA, L_LAMG, L_T0, L_NPRE, L_N0, L_CAP, L_COND) = range(14)
+N_LUGRE = 14
+P_LUGRE_BS = P_MOTOR_N + N_MOTOR
+P_LUGRE_G = P_LUGRE_BS + N_LUGRE
+P_LUGRE_BN = P_LUGRE_G + N_LUGRE
+_B = P_LUGRE_BN + N_LUGRE
+(P_G_NUT, P_G_HB, P_Q_NUT, P_Q_HB, P_CAP_NUT, P_COND_NUT, P_ETA_NUT, P_CAP_HB, P_COND_HB, P_ETA_HB,
+ P_LAW, P_MU_REF, P_T_REF, P_LAMBDA, P_WA, P_WB, P_RHO, P_CP,
+ P_PS, P_CAP_RES, P_COND_RES, P_PUMP,
+ P_ENC_Q, P_ENC_NOISE, P_GRAT_Q, P_GRAT_NOISE, P_TEMP_Q, P_TEMP_NOISE, P_TORQUE_NOISE,
+ P_TAMB0, P_TAMB_DRIFT, P_VIB_A, P_VIB_W, P_NORMAL_LOAD) = range(_B, _B + 34)
+N_PARAM = _B + 34
+
+DRIVE_MODES = ("dual", "single")
+GRAVITY = 9.80665
+
+
+def _pack_motor(row: np.ndarray, off: int, m: MotorParams, h: float) -> None:
+    tau = m.current_loop_time_constant_s
+    e = math.exp(-h / tau)
+    row[off + M_TPEAK] = m.peak_torque_nm
+    row[off + M_LAG_E] = e
+    row[off + M_LAG_M] = (1.0 - e) * tau / h
+    row[off + M_COG_A] = m.cogging_amplitude_nm
+    row[off + M_COG_K] = float(m.cogging_periods_per_rev)
+    row[off + M_COG_PH] = m.cogging_phase_rad
+    row[off + M_RIP] = m.ripple_fraction
+
+
+def _pack_lugre(row: np.ndarray, off: int, lg: LuGreParams) -> None:
+    row[off + L_SIG0] = lg.sigma0
+    row[off + L_SIG1] = lg.sigma1
+    row[off + L_SIG2] = lg.sigma2
+    row[off + L_FC] = lg.coulomb
+    row[off + L_FS] = lg.static
+    row[off + L_VS] = lg.stribeck_velocity
+    row[off + L_DELTA] = lg.stribeck_exponent
+    row[off + L_KAPPA] = lg.temperature_coefficient
+    row[off + L_LAMG] = lg.viscous_temperature_coefficient
+    row[off + L_T0] = lg.reference_temperature_c
+    row[off + L_NPRE] = lg.preload_n
+    row[off + L_N0] = lg.nominal_load_n
+    row[off + L_CAP] = lg.heat_capacity_j_k
+    row[off + L_COND] = lg.conductance_w_k
+
+
+def pack_params(params: PlantParams, drive_mode: str = "dual") -> np.ndarray:
+    """Pack ``params`` into the kernel's flat float64 row (derived constants precomputed)."""
+    from ddhls_gym.errors import ConfigError
+    from ddhls_gym.physics.viscosity import VISCOSITY_LAWS
+
+    if drive_mode not in DRIVE_MODES:
+        raise ConfigError(f"drive_mode = {drive_mode!r}: must be one of {list(DRIVE_MODES)}")
+    row = np.zeros(N_PARAM)
+    tr = params.transmission
+    p = params.lead_ratio
+    js, jn, m = tr.screw_inertia_kg_m2, tr.nut_inertia_kg_m2, tr.table_mass_kg
+    mp2 = m * p * p
+    mass = np.array([[js + mp2, -mp2], [-mp2, jn + mp2]])
+    inv = np.linalg.inv(mass)
+    dt = params.integrator.control_period_s
+    nsub = params.integrator.substeps
+    h = dt / nsub
+    row[P_LEAD] = p
+    row[P_A_NS], row[P_A_NN] = inv[1, 0], inv[1, 1]
+    row[P_A_RS], row[P_A_RN] = inv[0, 0] - inv[1, 0], inv[0, 1] - inv[1, 1]
+    row[P_SINGLE_INV] = 1.0 / (js + mp2)
+    row[P_DUAL] = 1.0 if drive_mode == "dual" else 0.0
+    row[P_H], row[P_NSUB], row[P_DT], row[P_MASS] = h, float(nsub), dt, m
+    _pack_motor(row, P_MOTOR_S, params.screw_motor, h)
+    _pack_motor(row, P_MOTOR_N, params.nut_motor, h)
+    _pack_lugre(row, P_LUGRE_BS, params.screw_bearings)
+    _pack_lugre(row, P_LUGRE_G, params.guide)
+    _pack_lugre(row, P_LUGRE_BN, params.nut_rolling)
+    tf, hb, oil, sup = params.thread_film, params.nut_bearings, params.oil, params.supply
+    row[P_G_NUT] = tf.torque_coefficient_geometry()
+    row[P_G_HB] = hb.torque_coefficient_geometry()
+    row[P_Q_NUT], row[P_Q_HB] = tf.flow_m3_s, hb.flow_m3_s
+    row[P_CAP_NUT], row[P_COND_NUT], row[P_ETA_NUT] = tf.heat_capacity_j_k, tf.conductance_w_k, \
+        tf.throttle_heat_fraction
+    row[P_CAP_HB], row[P_COND_HB], row[P_ETA_HB] = hb.heat_capacity_j_k, hb.conductance_w_k, \
+        hb.throttle_heat_fraction
+    row[P_LAW] = float(VISCOSITY_LAWS[oil.viscosity_law])
+    row[P_MU_REF], row[P_T_REF], row[P_LAMBDA] = oil.reference_viscosity_pa_s, oil.reference_temperature_c, \
+        oil.viscosity_temperature_coefficient
+    row[P_WA], row[P_WB], row[P_RHO], row[P_CP] = oil.walther_a, oil.walther_b, oil.density_kg_m3, \
+        oil.specific_heat_j_kg_k
+    row[P_PS], row[P_CAP_RES], row[P_COND_RES], row[P_PUMP] = sup.pressure_pa, sup.reservoir_heat_capacity_j_k, \
+        sup.reservoir_conductance_w_k, sup.pump_loss_w
+    se = params.sensors
+    row[P_ENC_Q] = 2.0 * math.pi / se.encoder_counts_per_rev
+    row[P_ENC_NOISE], row[P_GRAT_Q], row[P_GRAT_NOISE] = se.encoder_noise_rad, se.grating_resolution_m, \
+        se.grating_noise_m
+    row[P_TEMP_Q], row[P_TEMP_NOISE], row[P_TORQUE_NOISE] = se.temperature_resolution_k, se.temperature_noise_k, \
+        se.torque_noise_nm
+    di = params.disturbances
+    row[P_TAMB0], row[P_TAMB_DRIFT] = di.ambient_temperature_c, di.ambient_drift_k_s
+    row[P_VIB_A], row[P_VIB_W] = di.vibration_acceleration_m_s2, 2.0 * math.pi * di.vibration_frequency_hz
+    row[P_NORMAL_LOAD] = m * GRAVITY + di.extra_normal_load_n
+    return row

@@ -1,0 +1,527 @@
+"""Plant parameters: validated, documented, SI-unit dataclasses.
+
+Every field carries metadata: ``unit``, ``doc``, admissible range and
+``provenance`` (``src: ...`` for a readable source, ``assumed, typical`` for an
+engineering choice, ``derived`` for a value computed from others). The
+parameter reference in ``docs/parameters.md`` is generated from this metadata
+(``ddhls-gym params --markdown``), so code and docs cannot drift.
+
+Rotational LuGre components (screw support bearings, nut-side rolling support)
+use torque/angle units; the LM guide uses force/length units. In the unit
+strings below ``{F}`` stands for N or N·m and ``{x}`` for m or rad.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+from ddhls_gym.errors import ConfigError
+
+__all__ = [
+    "DisturbanceParams",
+    "HydrostaticBearingParams",
+    "IntegratorParams",
+    "LuGreParams",
+    "MotorParams",
+    "OilParams",
+    "PlantParams",
+    "SensorParams",
+    "SupplyParams",
+    "ThreadFilmParams",
+    "TransmissionParams",
+]
+
+
+def _param(
+    default: Any,
+    unit: str,
+    doc: str,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    provenance: str = "assumed, typical",
+    choices: tuple[str, ...] | None = None,
+) -> Any:
+    return field(
+        default=default,
+        metadata={
+            "unit": unit,
+            "doc": doc,
+            "low": low,
+            "high": high,
+            "low_open": low_open,
+            "provenance": provenance,
+            "choices": choices,
+        },
+    )
+
+
+class _Section:
+    """Mixin: range validation from field metadata and strict construction from mappings."""
+
+    SECTION: ClassVar[str] = ""
+
+    def __post_init__(self) -> None:
+        self.validate(self.SECTION)
+
+    def validate(self, prefix: str) -> None:
+        """Check types, finiteness and ranges of every field; raise `ConfigError` naming the key."""
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            value = getattr(self, f.name)
+            key = f"{prefix}.{f.name}" if prefix else f.name
+            meta = f.metadata
+            if meta.get("choices"):
+                if value not in meta["choices"]:
+                    raise ConfigError(f"{key} = {value!r}: must be one of {list(meta['choices'])}")
+                continue
+            if isinstance(f.default, bool):
+                if not isinstance(value, bool):
+                    raise ConfigError(f"{key} = {value!r}: must be true or false")
+                continue
+            if isinstance(f.default, tuple):
+                _check_lands(key, value)
+                continue
+            if isinstance(f.default, int):
+                if isinstance(value, bool) or not isinstance(value, int):
+                    raise ConfigError(f"{key} = {value!r}: must be an integer")
+            elif isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"{key} = {value!r}: must be a number ({meta['unit']})")
+            if not math.isfinite(value):
+                raise ConfigError(f"{key} = {value!r}: must be finite")
+            low, high = meta["low"], meta["high"]
+            if low is not None and (value < low or (meta["low_open"] and value == low)):
+                op = ">" if meta["low_open"] else ">="
+                raise ConfigError(f"{key} = {value!r}: must be {op} {low} ({meta['unit']})")
+            if high is not None and value > high:
+                raise ConfigError(f"{key} = {value!r}: must be <= {high} ({meta['unit']})")
+        self._check_consistency(prefix)
+
+    def _check_consistency(self, prefix: str) -> None:
+        """Cross-field rules; overridden where a section has them."""
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], prefix: str = "") -> Any:
+        """Build the section from a mapping, rejecting unknown keys with a suggestion."""
+        prefix = prefix or cls.SECTION
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"{prefix}: expected a table of keys, got {type(data).__name__}")
+        names = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
+        kwargs: dict[str, Any] = {}
+        for key, value in data.items():
+            if key not in names:
+                hint = difflib.get_close_matches(str(key), names, n=1)
+                extra = f" (did you mean '{hint[0]}'?)" if hint else ""
+                raise ConfigError(f"unknown key '{prefix}.{key}'{extra}")
+            if isinstance(value, list):
+                value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+            kwargs[key] = value
+        obj = cls.__new__(cls)
+        defaults = cls()
+        for name in names:
+            object.__setattr__(obj, name, kwargs.get(name, getattr(defaults, name)))
+        obj.validate(prefix)
+        return obj
+
+    def to_mapping(self) -> dict[str, Any]:
+        """Plain mapping of this section (TOML-ready)."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            value = getattr(self, f.name)
+            if isinstance(value, tuple):
+                value = [list(v) for v in value]
+            out[f.name] = value
+        return out
+
+
+def _check_lands(key: str, lands: Any) -> None:
+    if not isinstance(lands, tuple) or not lands:
+        raise ConfigError(f"{key} = {lands!r}: must be a non-empty list of [inner, outer] radii (m)")
+    for land in lands:
+        ok = (
+            isinstance(land, tuple)
+            and len(land) == 2
+            and all(isinstance(r, (int, float)) and not isinstance(r, bool) for r in land)
+            and all(math.isfinite(r) for r in land)
+            and 0 < land[0] < land[1]
+        )
+        if not ok:
+            raise ConfigError(f"{key}: land {land!r} must be [inner, outer] radii with 0 < inner < outer (m)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class TransmissionParams(_Section):
+    """Lead screw, inertias and the translating mass (notes 1.7)."""
+
+    SECTION: ClassVar[str] = "transmission"
+    lead_m: float = _param(0.010, "m", "Screw lead P_h (single start); table moves lead/(2π) per rad", low=0.0,
+                           low_open=True, high=0.1)
+    screw_inertia_kg_m2: float = _param(1.35e-3, "kg·m²", "Screw shaft + screw motor rotor + coupling inertia J_s",
+                                        low=0.0, low_open=True, provenance="assumed; computed from geometry")
+    nut_inertia_kg_m2: float = _param(2.7e-3, "kg·m²", "Nut body + pulleys + nut motor rotor inertia J_n",
+                                      low=0.0, low_open=True, provenance="assumed; computed from geometry")
+    table_mass_kg: float = _param(25.0, "kg", "Translating mass m (table, nut housing, payload)", low=0.0,
+                                  low_open=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MotorParams(_Section):
+    """Servo motor with a torque-mode drive (notes 1.3)."""
+
+    SECTION: ClassVar[str] = "motor"
+    peak_torque_nm: float = _param(4.0, "N·m", "Peak torque; the command in [-1, 1] is scaled to it and saturates",
+                                   low=0.0, low_open=True)
+    rated_torque_nm: float = _param(1.27, "N·m", "Rated (continuous) torque, 400 W class", low=0.0, low_open=True)
+    current_loop_time_constant_s: float = _param(3e-4, "s", "First-order current-loop lag τ_i", low=1e-6, high=0.01)
+    cogging_amplitude_nm: float = _param(0.006, "N·m", "Cogging torque amplitude (≈0.5 % of rated)", low=0.0)
+    cogging_periods_per_rev: int = _param(36, "1/rev", "Cogging/ripple harmonic (slot harmonic)", low=0, high=1000)
+    cogging_phase_rad: float = _param(0.0, "rad", "Cogging phase offset", low=-10.0, high=10.0)
+    ripple_fraction: float = _param(0.005, "1", "Torque ripple amplitude as a fraction of the applied torque",
+                                    low=0.0, high=0.2)
+    max_speed_rad_s: float = _param(314.0, "rad/s", "Rated maximum speed (3000 rpm); used by safety limits",
+                                    low=0.0, low_open=True)
+
+    def _check_consistency(self, prefix: str) -> None:
+        if self.rated_torque_nm > self.peak_torque_nm:
+            raise ConfigError(f"{prefix}.rated_torque_nm = {self.rated_torque_nm}: must be <= peak_torque_nm "
+                              f"= {self.peak_torque_nm}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class LuGreParams(_Section):
+    """LuGre friction of one rolling component with temperature and load factors (notes 1.6).
+
+    ``F = σ0 z + σ1 dz/dt + σ2(T) v``, ``dz/dt = v − σ0 |v| z / g(v)``,
+    ``g(v) = f_T f_N [Fc + (Fs − Fc) exp(−(|v|/vs)^δ)]``,
+    ``f_T = exp(−κ_T (T − T0))``, ``f_N = (N + N_pre)/(N0 + N_pre)``,
+    ``σ2(T) = σ2 exp(−λ_g (T − T0))``.
+    """
+
+    SECTION: ClassVar[str] = "lugre"
+    sigma0: float = _param(300.0, "{F}/{x}", "Bristle stiffness σ0", low=0.0, low_open=True)
+    sigma1: float = _param(0.5, "{F}·s/{x}", "Bristle micro-damping σ1", low=0.0)
+    sigma2: float = _param(1e-3, "{F}·s/{x}", "Viscous coefficient σ2 at T0", low=0.0)
+    coulomb: float = _param(0.02, "{F}", "Coulomb level Fc at T0 and nominal load", low=0.0, low_open=True)
+    static: float = _param(0.03, "{F}", "Static (break-away) level Fs at T0 and nominal load", low=0.0, low_open=True)
+    stribeck_velocity: float = _param(0.05, "{x}/s", "Stribeck velocity vs", low=0.0, low_open=True)
+    stribeck_exponent: float = _param(1.0, "1", "Stribeck shape exponent δ (1: exponential, 2: Gaussian)",
+                                      low=0.5, high=2.0)
+    temperature_coefficient: float = _param(0.01, "1/K", "κ_T: Fc, Fs scale by exp(−κ_T (T − T0))", low=0.0,
+                                            high=0.2)
+    viscous_temperature_coefficient: float = _param(0.036, "1/K", "λ_g: σ2 scales by exp(−λ_g (T − T0))",
+                                                    low=0.0, high=0.2)
+    reference_temperature_c: float = _param(20.0, "°C", "T0 of the friction parameters", low=-20.0, high=100.0)
+    preload_n: float = _param(1000.0, "N", "N_pre in the load factor f_N", low=0.0, low_open=True)
+    nominal_load_n: float = _param(0.0, "N", "N0: load at which Fc, Fs are given", low=0.0)
+    heat_capacity_j_k: float = _param(2000.0, "J/K", "Heat capacity of the component's thermal node", low=0.0,
+                                      low_open=True)
+    conductance_w_k: float = _param(2.0, "W/K", "Convection conductance of the node to ambient", low=0.0,
+                                    low_open=True)
+
+    def _check_consistency(self, prefix: str) -> None:
+        if self.static < self.coulomb:
+            raise ConfigError(f"{prefix}.static = {self.static}: must be >= {prefix}.coulomb = {self.coulomb}")
+
+
+def _screw_bearings() -> LuGreParams:
+    return LuGreParams(sigma0=300.0, sigma1=0.5, sigma2=1e-3, coulomb=0.02, static=0.03, stribeck_velocity=0.05,
+                       preload_n=1000.0, nominal_load_n=0.0)
+
+
+def _guide() -> LuGreParams:
+    return LuGreParams(sigma0=1e7, sigma1=3e3, sigma2=100.0, coulomb=8.0, static=10.0, stribeck_velocity=1e-3,
+                       preload_n=2000.0, nominal_load_n=245.0, heat_capacity_j_k=5000.0, conductance_w_k=5.0)
+
+
+def _nut_rolling() -> LuGreParams:
+    return LuGreParams(sigma0=300.0, sigma1=0.3, sigma2=1e-3, coulomb=0.01, static=0.015, stribeck_velocity=0.05,
+                       preload_n=500.0, nominal_load_n=0.0, heat_capacity_j_k=1000.0, conductance_w_k=1.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class OilParams(_Section):
+    """Lubricating oil: viscosity–temperature law and thermophysical properties (notes 1.5)."""
+
+    SECTION: ClassVar[str] = "oil"
+    viscosity_law: str = _param("exponential", "-", "Viscosity law: 'exponential' (Reynolds) or 'walther' "
+                                "(ASTM D341)", choices=("exponential", "walther"))
+    reference_viscosity_pa_s: float = _param(0.0186, "Pa·s", "Dynamic viscosity μ_ref at T_ref (spindle oil #1)",
+                                             low=0.0, low_open=True, provenance="src: Stachowiak & Batchelor Tab. 2.3")
+    reference_temperature_c: float = _param(30.0, "°C", "T_ref of μ_ref", low=-20.0, high=150.0,
+                                            provenance="src: Stachowiak & Batchelor Tab. 2.3")
+    viscosity_temperature_coefficient: float = _param(0.036, "1/K", "λ in μ = μ_ref exp(−λ (T − T_ref))",
+                                                      low=0.0, low_open=True, high=0.2,
+                                                      provenance="src: Stachowiak & Batchelor Tab. 2.3 (30–60 °C)")
+    walther_a: float = _param(11.0359, "1", "Walther A in log10 log10(ν[cSt] + 0.7) = A − B log10(T[K])",
+                              provenance="derived: fit of spindle oil #1 at 30 and 100 °C")
+    walther_b: float = _param(4.3951, "1", "Walther B", low=0.0, low_open=True,
+                              provenance="derived: fit of spindle oil #1 at 30 and 100 °C")
+    density_kg_m3: float = _param(868.0, "kg/m³", "Oil density ρ", low=0.0, low_open=True,
+                                  provenance="src: Modelica MineralOil")
+    specific_heat_j_kg_k: float = _param(2010.0, "J/(kg·K)", "Oil specific heat c_p", low=0.0, low_open=True,
+                                         provenance="src: Modelica MineralOil")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ThreadFilmParams(_Section):
+    """Hydrostatic thread film between nut and screw (notes 1.4).
+
+    Torque ``T_nut = μ(T) r_m² A_L / h0 · (ω_s − ω_n)``: linear through the origin, no static friction.
+    """
+
+    SECTION: ClassVar[str] = "thread_film"
+    mean_radius_m: float = _param(0.0175, "m", "Mean thread flank radius r_m", low=0.0, low_open=True)
+    land_area_m2: float = _param(4.1e-3, "m²", "Total land area A_L (both flanks, all engaged turns)", low=0.0,
+                                 low_open=True, provenance="derived: 2 flanks × 6 turns × 2π r_m b_L / cos 15°")
+    clearance_m: float = _param(15e-6, "m", "Flank clearance h0", low=1e-7, high=1e-3)
+    flow_m3_s: float = _param(2.5e-5, "m³/s", "Oil flow through the nut (≈1.5 L/min)", low=0.0, low_open=True)
+    heat_capacity_j_k: float = _param(2300.0, "J/K", "Heat capacity of the nut node (≈5 kg steel)", low=0.0,
+                                      low_open=True)
+    conductance_w_k: float = _param(2.0, "W/K", "Convection conductance nut → ambient", low=0.0)
+    throttle_heat_fraction: float = _param(0.8, "1", "η_thr: share of p_s·Q dissipated in this node", low=0.0,
+                                           high=1.0)
+
+    def torque_coefficient_geometry(self) -> float:
+        """Geometry factor G [m³] such that the viscous coefficient is c = G μ."""
+        return self.mean_radius_m**2 * self.land_area_m2 / self.clearance_m
+
+
+@dataclass(frozen=True, kw_only=True)
+class HydrostaticBearingParams(_Section):
+    """Hydrostatic journal + thrust bearings carrying the rotating nut (notes 1.4).
+
+    Journal (Petroff): ``c_j = μ (D/2)² A_land / h``; thrust lands: ``c_t = Σ π μ (Ro⁴ − Ri⁴)/(2h)``.
+    """
+
+    SECTION: ClassVar[str] = "nut_bearings"
+    journal_diameter_m: float = _param(0.080, "m", "Journal diameter D", low=0.0, low_open=True)
+    journal_length_m: float = _param(0.060, "m", "Journal length L", low=0.0, low_open=True)
+    journal_land_fraction: float = _param(0.5, "1", "Land share of the journal area (rest are recesses)",
+                                          low=0.0, low_open=True, high=1.0)
+    journal_clearance_m: float = _param(20e-6, "m", "Journal radial clearance h", low=1e-7, high=1e-3)
+    thrust_lands_m: tuple[tuple[float, float], ...] = _param(
+        ((0.030, 0.035), (0.045, 0.050)), "m", "Annular thrust lands [inner, outer] radius of one pad")
+    thrust_pads: int = _param(2, "1", "Number of thrust pads (opposed pair = 2)", low=0, high=8)
+    thrust_clearance_m: float = _param(20e-6, "m", "Thrust film thickness", low=1e-7, high=1e-3)
+    flow_m3_s: float = _param(1.7e-5, "m³/s", "Oil flow through the bearings (≈1 L/min)", low=0.0, low_open=True)
+    heat_capacity_j_k: float = _param(3000.0, "J/K", "Heat capacity of the bearing node", low=0.0, low_open=True)
+    conductance_w_k: float = _param(3.0, "W/K", "Convection conductance bearings → ambient", low=0.0)
+    throttle_heat_fraction: float = _param(0.8, "1", "η_thr: share of p_s·Q dissipated in this node", low=0.0,
+                                           high=1.0)
+
+    def torque_coefficient_geometry(self) -> float:
+        """Geometry factor G [m³] such that the viscous coefficient is c = G μ."""
+        radius = 0.5 * self.journal_diameter_m
+        land_area = math.pi * self.journal_diameter_m * self.journal_length_m * self.journal_land_fraction
+        journal = radius**2 * land_area / self.journal_clearance_m
+        pad = sum(math.pi * (ro**4 - ri**4) / (2.0 * self.thrust_clearance_m) for ri, ro in self.thrust_lands_m)
+        return journal + self.thrust_pads * pad
+
+
+@dataclass(frozen=True, kw_only=True)
+class SupplyParams(_Section):
+    """Hydraulic supply: pump, reservoir and its thermal node (notes 1.5)."""
+
+    SECTION: ClassVar[str] = "supply"
+    pressure_pa: float = _param(2e6, "Pa", "Supply pressure p_s (capillary restrictors)", low=0.0, low_open=True,
+                                high=2e7)
+    reservoir_heat_capacity_j_k: float = _param(3.5e4, "J/K", "Reservoir heat capacity (≈20 L of oil)", low=0.0,
+                                                low_open=True)
+    reservoir_conductance_w_k: float = _param(8.0, "W/K", "Reservoir conductance to ambient (τ ≈ 1.2 h)", low=0.0,
+                                              low_open=True)
+    pump_loss_w: float = _param(30.0, "W", "Pump and motor losses heating the reservoir", low=0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorParams(_Section):
+    """Motor encoders, linear grating, oil thermometer and torque readout."""
+
+    SECTION: ClassVar[str] = "sensors"
+    encoder_counts_per_rev: int = _param(2**23, "1/rev", "Motor encoder counts per revolution (23 bit)", low=1,
+                                         high=2**31)
+    encoder_noise_rad: float = _param(0.0, "rad", "Encoder noise, standard deviation", low=0.0)
+    grating_resolution_m: float = _param(1e-9, "m", "Linear grating resolution (interpolated)", low=0.0,
+                                         low_open=True, high=1e-5,
+                                         provenance="assumed, typical (LIP-class); TDMS bench used 10 nm")
+    grating_noise_m: float = _param(0.3e-9, "m", "Grating noise, standard deviation", low=0.0)
+    temperature_resolution_k: float = _param(0.01, "K", "Oil thermometer resolution", low=0.0, low_open=True)
+    temperature_noise_k: float = _param(0.005, "K", "Oil thermometer noise, standard deviation", low=0.0)
+    torque_noise_nm: float = _param(1e-3, "N·m", "Motor torque (current) readout noise, standard deviation",
+                                    low=0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class DisturbanceParams(_Section):
+    """Environment of the machine: ambient temperature and its drift, floor vibration, extra loads."""
+
+    SECTION: ClassVar[str] = "disturbances"
+    ambient_temperature_c: float = _param(20.0, "°C", "Ambient temperature at t = 0", low=-20.0, high=60.0)
+    ambient_drift_k_s: float = _param(0.0, "K/s", "Linear ambient temperature drift", low=-0.01, high=0.01)
+    vibration_acceleration_m_s2: float = _param(0.0, "m/s²", "Floor vibration amplitude along the axis", low=0.0,
+                                                high=50.0)
+    vibration_frequency_hz: float = _param(30.0, "Hz", "Floor vibration frequency", low=0.0, low_open=True,
+                                           high=500.0)
+    extra_normal_load_n: float = _param(0.0, "N", "Extra normal load on the guide (payload)", low=0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class IntegratorParams(_Section):
+    """Fixed-step integrator settings."""
+
+    SECTION: ClassVar[str] = "integrator"
+    control_period_s: float = _param(1e-3, "s", "Control period (zero-order hold of the torque commands)",
+                                     low=1e-5, high=0.01)
+    substeps: int = _param(8, "1", "Physics sub-steps per control period (8: 0.1 nm RMS vs Radau, see docs)",
+                           low=1, high=1000)
+
+
+_SECTIONS: dict[str, type[_Section]] = {
+    "transmission": TransmissionParams,
+    "screw_motor": MotorParams,
+    "nut_motor": MotorParams,
+    "screw_bearings": LuGreParams,
+    "guide": LuGreParams,
+    "nut_rolling": LuGreParams,
+    "thread_film": ThreadFilmParams,
+    "nut_bearings": HydrostaticBearingParams,
+    "oil": OilParams,
+    "supply": SupplyParams,
+    "sensors": SensorParams,
+    "disturbances": DisturbanceParams,
+    "integrator": IntegratorParams,
+}
+
+#: Rotational or translational units per LuGre component.
+LUGRE_UNITS: dict[str, tuple[str, str]] = {
+    "screw_bearings": ("N·m", "rad"),
+    "guide": ("N", "m"),
+    "nut_rolling": ("N·m", "rad"),
+}
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlantParams:
+    """All parameters of the DDHLS plant, one section per component.
+
+    Build variants with :meth:`replace` (dotted keys) or :func:`dataclasses.replace`;
+    load from TOML with :func:`ddhls_gym.physics.load_plant_params`.
+    """
+
+    transmission: TransmissionParams = field(default_factory=TransmissionParams)
+    screw_motor: MotorParams = field(default_factory=MotorParams)
+    nut_motor: MotorParams = field(default_factory=MotorParams)
+    screw_bearings: LuGreParams = field(default_factory=_screw_bearings)
+    guide: LuGreParams = field(default_factory=_guide)
+    nut_rolling: LuGreParams = field(default_factory=_nut_rolling)
+    thread_film: ThreadFilmParams = field(default_factory=ThreadFilmParams)
+    nut_bearings: HydrostaticBearingParams = field(default_factory=HydrostaticBearingParams)
+    oil: OilParams = field(default_factory=OilParams)
+    supply: SupplyParams = field(default_factory=SupplyParams)
+    sensors: SensorParams = field(default_factory=SensorParams)
+    disturbances: DisturbanceParams = field(default_factory=DisturbanceParams)
+    integrator: IntegratorParams = field(default_factory=IntegratorParams)
+
+    def __post_init__(self) -> None:
+        for name, cls in _SECTIONS.items():
+            section = getattr(self, name)
+            if not isinstance(section, cls):
+                raise ConfigError(f"{name}: expected {cls.__name__}, got {type(section).__name__}")
+            section.validate(name)
+        self._check_thermal_step()
+
+    def _check_thermal_step(self) -> None:
+        """Demand thermal time constants of at least 100 control periods (explicit thermal step)."""
+        dt = self.integrator.control_period_s
+        rho_cp = self.oil.density_kg_m3 * self.oil.specific_heat_j_kg_k
+        nodes = {
+            "thread_film.heat_capacity_j_k": (self.thread_film.heat_capacity_j_k,
+                                              rho_cp * self.thread_film.flow_m3_s + self.thread_film.conductance_w_k),
+            "nut_bearings.heat_capacity_j_k": (self.nut_bearings.heat_capacity_j_k,
+                                               rho_cp * self.nut_bearings.flow_m3_s
+                                               + self.nut_bearings.conductance_w_k),
+            "supply.reservoir_heat_capacity_j_k": (
+                self.supply.reservoir_heat_capacity_j_k,
+                rho_cp * (self.thread_film.flow_m3_s + self.nut_bearings.flow_m3_s)
+                + self.supply.reservoir_conductance_w_k),
+        }
+        for comp in LUGRE_UNITS:
+            lug: LuGreParams = getattr(self, comp)
+            nodes[f"{comp}.heat_capacity_j_k"] = (lug.heat_capacity_j_k, lug.conductance_w_k)
+        for key, (cap, cond) in nodes.items():
+            if cap / cond < 100.0 * dt:
+                raise ConfigError(f"{key} = {cap}: thermal time constant {cap / cond:.3g} s is below 100 control "
+                                  f"periods ({100 * dt:.3g} s); the thermal model needs a slower node")
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], *, base: PlantParams | None = None) -> PlantParams:
+        """Build parameters from a nested mapping; keys absent from ``data`` keep ``base`` (default) values."""
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"plant parameters: expected a table, got {type(data).__name__}")
+        base = base or cls()
+        kwargs: dict[str, Any] = {}
+        for name, value in data.items():
+            if name not in _SECTIONS:
+                hint = difflib.get_close_matches(str(name), list(_SECTIONS), n=1)
+                extra = f" (did you mean '{hint[0]}'?)" if hint else ""
+                raise ConfigError(f"unknown section '{name}'{extra}")
+            merged = {**getattr(base, name).to_mapping(), **_as_mapping(name, value)}
+            kwargs[name] = _SECTIONS[name].from_mapping(merged, prefix=name)
+        return dataclasses.replace(base, **kwargs)
+
+    def replace(self, **dotted: Any) -> PlantParams:
+        """Copy with dotted-key overrides, e.g. ``p.replace(**{"guide.coulomb": 9.0})``."""
+        nested: dict[str, dict[str, Any]] = {}
+        for key, value in dotted.items():
+            section, _, name = key.partition(".")
+            if not name:
+                raise ConfigError(f"'{key}': use a dotted key 'section.name'")
+            nested.setdefault(section, {})[name] = value
+        return self.from_mapping(nested, base=self)
+
+    def to_mapping(self) -> dict[str, dict[str, Any]]:
+        """Nested plain mapping of every parameter (TOML-ready)."""
+        return {name: getattr(self, name).to_mapping() for name in _SECTIONS}
+
+    def get(self, dotted: str) -> Any:
+        """Value of one dotted key."""
+        section, _, name = dotted.partition(".")
+        try:
+            return getattr(getattr(self, section), name)
+        except AttributeError:
+            raise ConfigError(f"unknown key '{dotted}'") from None
+
+    # ------------------------------------------------------------------ derived values
+    @property
+    def lead_ratio(self) -> float:
+        """P = P_h / (2π) [m/rad]."""
+        return self.transmission.lead_m / (2.0 * math.pi)
+
+    def viscous_coefficients(self, temperature_c: float | None = None) -> dict[str, float]:
+        """Hydrostatic viscous coefficients c = G μ(T) [N·m·s/rad] at one oil temperature."""
+        from ddhls_gym.physics.viscosity import viscosity
+
+        temp = self.oil.reference_temperature_c if temperature_c is None else temperature_c
+        mu = viscosity(self.oil, temp)
+        return {
+            "thread_film": self.thread_film.torque_coefficient_geometry() * mu,
+            "nut_bearings": self.nut_bearings.torque_coefficient_geometry() * mu,
+        }
+
+
+def _as_mapping(name: str, value: Any) -> Mapping[str, Any]:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return value.to_mapping()  # type: ignore[union-attr]
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{name}: expected a table of keys, got {type(value).__name__}")
+    return value
+
+
+def section_classes() -> dict[str, type]:
+    """Section name -> parameter class, in documentation order."""
+    return dict(_SECTIONS)

@@ -1,0 +1,251 @@
+"""The DDHLS plant: a batch of N independent plants advanced by one numba kernel.
+
+``Plant`` is the public object. It owns float64 arrays (``state``, ``inputs``,
+``outputs``) laid out as in :mod:`ddhls_gym.physics.layout`, validates what it
+is given, and calls :func:`ddhls_gym.physics.kernel.step_batch`. A single plant
+is simply ``Plant(params, n=1)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ddhls_gym.errors import ConfigError, PlantInputError
+from ddhls_gym.physics import layout as L
+from ddhls_gym.physics.friction import lugre_steady_state_z, stribeck_level
+from ddhls_gym.physics.kernel import step_batch
+from ddhls_gym.physics.params import LuGreParams, PlantParams
+
+__all__ = ["Plant"]
+
+FloatArray = NDArray[np.float64]
+
+
+class Plant:
+    """N independent DDHLS plants stepped together.
+
+    Parameters
+    ----------
+    params : PlantParams or sequence of PlantParams
+        One parameter set shared by all plants, or one per plant (domain randomisation).
+    n : int
+        Number of plants (ignored when ``params`` is a sequence).
+    drive_mode : {"dual", "single"}
+        ``"dual"``: both motors drive (DDHLS). ``"single"``: the nut is locked and
+        the screw alone feeds the table (conventional drive); the nut command is ignored.
+
+    Notes
+    -----
+    Torque commands are normalised to each motor's peak torque; finite commands
+    outside [-1, 1] saturate as a real drive does. Non-finite inputs raise
+    :class:`~ddhls_gym.errors.PlantInputError` before any state changes.
+    """
+
+    def __init__(self, params: PlantParams | Sequence[PlantParams] | None = None, n: int = 1,
+                 drive_mode: str = "dual") -> None:
+        if params is None:
+            params = PlantParams()
+        plist = [params] * n if isinstance(params, PlantParams) else list(params)
+        if not plist:
+            raise ConfigError("params: need at least one plant")
+        for k, prm in enumerate(plist):
+            if not isinstance(prm, PlantParams):
+                raise ConfigError(f"params[{k}]: expected PlantParams, got {type(prm).__name__}")
+        dts = {prm.integrator.control_period_s for prm in plist}
+        if len(dts) != 1:
+            raise ConfigError(f"integrator.control_period_s: all plants of a batch must share it, got {sorted(dts)}")
+        self.n = len(plist)
+        self.drive_mode = drive_mode
+        self.params_list: list[PlantParams] = plist
+        self.packed: FloatArray = np.stack([L.pack_params(prm, drive_mode) for prm in plist])
+        self.dt: float = plist[0].integrator.control_period_s
+        self.state: FloatArray = np.zeros((self.n, L.N_STATE))
+        self.inputs: FloatArray = np.zeros((self.n, L.N_INPUT))
+        self.outputs: FloatArray = np.zeros((self.n, L.N_OUTPUT))
+        self.keys: NDArray[np.uint64] = np.zeros(self.n, dtype=np.uint64)
+        self.reset()
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, *, omega_screw: ArrayLike = 0.0, omega_nut: ArrayLike = 0.0, position_m: ArrayLike = 0.0,
+              oil_temperature_c: ArrayLike | None = None, steady: bool = True,
+              noise_key: ArrayLike = 0) -> None:
+        """Set every plant to a new initial state.
+
+        Parameters
+        ----------
+        omega_screw, omega_nut : float or array of shape (n,)
+            Initial shaft speeds [rad/s]. In ``single`` mode the nut speed is forced to 0.
+        position_m : float or array
+            Initial table position x [m].
+        oil_temperature_c : float, array or None
+            Initial temperature of every thermal node [°C]; ``None``: ambient.
+        steady : bool
+            Start in steady sliding: bristles at their steady offsets and motor
+            torques balancing the friction at the initial speeds (no start-up transient).
+        noise_key : int or array of uint64
+            Key of each plant's counter-based sensor noise.
+        """
+        n = self.n
+        ws = self._vec("omega_screw", omega_screw)
+        wn = self._vec("omega_nut", omega_nut)
+        if self.drive_mode == "single":
+            wn = np.zeros(n)
+        x0 = self._vec("position_m", position_m)
+        st = self.state
+        st[:] = 0.0
+        p = np.array([prm.lead_ratio for prm in self.params_list])
+        st[:, L.S_THETA_N] = 0.0
+        st[:, L.S_PHI] = x0 / p
+        st[:, L.S_OMEGA_N] = wn
+        st[:, L.S_OMEGA_R] = ws - wn
+        for k, prm in enumerate(self.params_list):
+            t_amb = prm.disturbances.ambient_temperature_c
+            temp = t_amb if oil_temperature_c is None else float(self._vec("oil_temperature_c",
+                                                                            oil_temperature_c)[k])
+            st[k, L.S_T_NUT:L.S_T_BN + 1] = temp
+            if steady:
+                self._set_steady(k, prm, ws[k], wn[k], temp)
+        self._set_cogging_memory()
+        self.keys[:] = np.broadcast_to(np.asarray(noise_key, dtype=np.uint64), (n,))
+        self.outputs[:] = 0.0
+        self.inputs[:] = 0.0
+        self._measure_initial()
+
+    def _set_steady(self, k: int, prm: PlantParams, ws: float, wn: float, temp: float) -> None:
+        st = self.state[k]
+        p = prm.lead_ratio
+        v = p * (ws - wn)
+        comps: list[tuple[str, LuGreParams, float, float, int, int]] = [
+            ("screw_bearings", prm.screw_bearings, ws, 0.0, L.S_Z_BS, L.S_F_BS),
+            ("guide", prm.guide, v, prm.transmission.table_mass_kg * L.GRAVITY
+             + prm.disturbances.extra_normal_load_n, L.S_Z_G, L.S_F_G),
+            ("nut_rolling", prm.nut_rolling, wn, 0.0, L.S_Z_BN, L.S_F_BN),
+        ]
+        forces = {}
+        for name, lug, vel, load, iz, iff in comps:
+            if name == "nut_rolling" and self.drive_mode == "single":
+                continue
+            z = lugre_steady_state_z(lug, vel, temp, load)
+            force = lug.sigma0 * z + lug.sigma2 * math.exp(-lug.viscous_temperature_coefficient
+                                                           * (temp - lug.reference_temperature_c)) * vel
+            st[iz], st[iff] = z, force
+            forces[name] = force
+        c = prm.viscous_coefficients(temp)
+        t_film = c["thread_film"] * (ws - wn)
+        st[L.S_TM_S] = forces["screw_bearings"] + t_film + p * forces["guide"]
+        if self.drive_mode == "dual":
+            st[L.S_TM_N] = c["nut_bearings"] * wn + forces["nut_rolling"] - t_film - p * forces["guide"]
+        for idx, motor in ((L.S_TM_S, prm.screw_motor), (L.S_TM_N, prm.nut_motor)):
+            if abs(st[idx]) > motor.peak_torque_nm:
+                raise ConfigError(f"steady start needs {st[idx]:.3g} N·m, above the motor's peak torque "
+                                  f"{motor.peak_torque_nm} N·m")
+
+    def _set_cogging_memory(self) -> None:
+        """Cogging + ripple torque at the initial angles (the integrator's predictor memory)."""
+        st, pk = self.state, self.packed
+        angles = (st[:, L.S_THETA_N] + st[:, L.S_PHI], st[:, L.S_THETA_N])
+        for off, idx_tm, idx_cog, theta in ((L.P_MOTOR_S, L.S_TM_S, L.S_COG_S, angles[0]),
+                                            (L.P_MOTOR_N, L.S_TM_N, L.S_COG_N, angles[1])):
+            s = np.sin(pk[:, off + L.M_COG_K] * theta + pk[:, off + L.M_COG_PH])
+            st[:, idx_cog] = st[:, idx_tm] * pk[:, off + L.M_RIP] * s + pk[:, off + L.M_COG_A] * s
+        if self.drive_mode == "single":
+            st[:, L.S_COG_N] = 0.0
+
+    def _measure_initial(self) -> None:
+        st, out = self.state, self.outputs
+        q_enc = self.packed[:, L.P_ENC_Q]
+        th_n = st[:, L.S_THETA_N]
+        th_s = th_n + st[:, L.S_PHI]
+        out[:, L.O_ENC_S] = q_enc * np.floor(th_s / q_enc + 0.5)
+        out[:, L.O_ENC_N] = q_enc * np.floor(th_n / q_enc + 0.5)
+        q_g = self.packed[:, L.P_GRAT_Q]
+        out[:, L.O_GRATING] = q_g * np.floor(self.packed[:, L.P_LEAD] * st[:, L.S_PHI] / q_g + 0.5)
+        q_t = self.packed[:, L.P_TEMP_Q]
+        out[:, L.O_TEMP_NUT] = q_t * np.floor(st[:, L.S_T_NUT] / q_t + 0.5)
+        out[:, L.O_TEMP_HB] = q_t * np.floor(st[:, L.S_T_HB] / q_t + 0.5)
+        out[:, L.O_TORQUE_S] = st[:, L.S_TM_S]
+        out[:, L.O_TORQUE_N] = st[:, L.S_TM_N]
+
+    def _vec(self, name: str, value: ArrayLike) -> FloatArray:
+        try:
+            arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (self.n,)).copy()
+        except (ValueError, TypeError) as exc:
+            raise ConfigError(f"{name}: expected a number or an array of shape ({self.n},), got {value!r}") from exc
+        if not np.all(np.isfinite(arr)):
+            raise ConfigError(f"{name} = {value!r}: must be finite")
+        return arr
+
+    # ------------------------------------------------------------------ step
+    def step(self, commands: ArrayLike, table_force_n: ArrayLike | None = None) -> FloatArray:
+        """Advance every plant one control period.
+
+        Parameters
+        ----------
+        commands : array of shape (n, 2), or (2,) when n == 1
+            Normalised torque commands ``[screw, nut]``; finite values outside [-1, 1] saturate.
+        table_force_n : float or array of shape (n,), optional
+            External axial force on the table along +x [N] (a cutting force opposing a
+            positive feed is negative).
+
+        Returns
+        -------
+        ndarray of shape (n, N_OUTPUT)
+            The outputs row of each plant (sensor readings and diagnostics), a view
+            overwritten by the next step.
+        """
+        u = self.inputs
+        try:
+            u[:, :2] = commands
+        except (ValueError, TypeError) as exc:
+            raise PlantInputError(f"commands: expected shape ({self.n}, 2) of numbers, got "
+                                  f"{np.shape(commands)}") from exc
+        if table_force_n is not None:
+            try:
+                u[:, L.U_FORCE] = table_force_n
+            except (ValueError, TypeError) as exc:
+                raise PlantInputError(f"table_force_n: expected a number or shape ({self.n},)") from exc
+        code = step_batch(self.state, self.packed, u, self.keys, self.outputs)
+        if code:
+            bad = dict(zip(L.INPUT_NAMES, u[code - 1].tolist(), strict=True))
+            raise PlantInputError(f"plant {code - 1}: non-finite input {bad}; no plant was stepped")
+        return self.outputs
+
+    # ------------------------------------------------------------------ views
+    @property
+    def time_s(self) -> FloatArray:
+        """Simulated time of each plant [s] (integer step count × dt)."""
+        return self.state[:, L.S_STEP] * self.dt
+
+    @property
+    def table_position_m(self) -> FloatArray:
+        """True table position x = p (θ_s − θ_n) [m]."""
+        return self.packed[:, L.P_LEAD] * self.state[:, L.S_PHI]
+
+    @property
+    def table_velocity_m_s(self) -> FloatArray:
+        """True table velocity [m/s]."""
+        return self.packed[:, L.P_LEAD] * self.state[:, L.S_OMEGA_R]
+
+    @property
+    def screw_speed_rad_s(self) -> FloatArray:
+        """True screw speed ω_s [rad/s]."""
+        return self.state[:, L.S_OMEGA_N] + self.state[:, L.S_OMEGA_R]
+
+    @property
+    def nut_speed_rad_s(self) -> FloatArray:
+        """True nut speed ω_n [rad/s]."""
+        return self.state[:, L.S_OMEGA_N].copy()
+
+    def bristle_bounds(self) -> FloatArray:
+        """Upper bound of |z| for each LuGre component at the current temperatures and loads, shape (n, 3)."""
+        out = np.empty((self.n, 3))
+        for k, prm in enumerate(self.params_list):
+            loads = (abs(self.inputs[k, L.U_FORCE]), self.packed[k, L.P_NORMAL_LOAD], 0.0)
+            temps = self.state[k, [L.S_T_BS, L.S_T_G, L.S_T_BN]]
+            for j, lug in enumerate((prm.screw_bearings, prm.guide, prm.nut_rolling)):
+                out[k, j] = stribeck_level(lug, 0.0, temps[j], loads[j]) / lug.sigma0
+        return out

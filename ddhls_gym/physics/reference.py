@@ -1,0 +1,94 @@
+"""Continuous-time right-hand side of the plant, written plainly for reference integration.
+
+This is the model the kernel discretises, stated as an ODE ``dy/dt = f(t, y)``
+over one control period with the torque commands, the external force and the
+temperatures held (the thermal nodes step at the control rate in the kernel,
+and their time constants are ≥ 100 periods). A test integrates it with
+``scipy.integrate.solve_ivp(method="Radau", rtol=1e-10)`` and compares with the
+kernel. It reads the same packed parameter row as the kernel, so both run the
+same equations with the same constants.
+
+State ``y``: ``[θ_n, φ, ω_n, ω_r, z_bs, z_g, z_bn, T_m,s, T_m,n]``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ddhls_gym.physics import layout as L
+
+__all__ = ["REFERENCE_STATE", "held_coefficients", "rhs"]
+
+#: Plant-state indices making up the reference state vector.
+REFERENCE_STATE = (L.S_THETA_N, L.S_PHI, L.S_OMEGA_N, L.S_OMEGA_R, L.S_Z_BS, L.S_Z_G, L.S_Z_BN, L.S_TM_S,
+                   L.S_TM_N)
+
+
+def _viscosity(prm: np.ndarray, temp: float) -> float:
+    if prm[L.P_LAW] == 0.0:
+        return prm[L.P_MU_REF] * math.exp(-prm[L.P_LAMBDA] * (temp - prm[L.P_T_REF]))
+    nu = 10.0 ** (10.0 ** (prm[L.P_WA] - prm[L.P_WB] * math.log10(temp + 273.15))) - 0.7
+    return prm[L.P_RHO] * nu * 1e-6
+
+
+def _factors(prm: np.ndarray, off: int, temp: float, load: float) -> tuple[float, float, float]:
+    dtemp = temp - prm[off + L.L_T0]
+    scale = math.exp(-prm[off + L.L_KAPPA] * dtemp) * (load + prm[off + L.L_NPRE]) / (
+        prm[off + L.L_N0] + prm[off + L.L_NPRE])
+    return prm[off + L.L_FC] * scale, prm[off + L.L_FS] * scale, prm[off + L.L_SIG2] * math.exp(
+        -prm[off + L.L_LAMG] * dtemp)
+
+
+def held_coefficients(prm: np.ndarray, state: np.ndarray, table_force_n: float) -> dict[str, float]:
+    """Coefficients held over a control period: viscous coefficients and Stribeck levels at the current T."""
+    c = {
+        "c_nut": prm[L.P_G_NUT] * _viscosity(prm, state[L.S_T_NUT]),
+        "c_hb": prm[L.P_G_HB] * _viscosity(prm, state[L.S_T_HB]),
+    }
+    for name, off, temp, load in (("bs", L.P_LUGRE_BS, state[L.S_T_BS], abs(table_force_n)),
+                                  ("g", L.P_LUGRE_G, state[L.S_T_G], prm[L.P_NORMAL_LOAD]),
+                                  ("bn", L.P_LUGRE_BN, state[L.S_T_BN], 0.0)):
+        c[f"fc_{name}"], c[f"fs_{name}"], c[f"s2_{name}"] = _factors(prm, off, temp, load)
+    return c
+
+
+def _lugre(prm: np.ndarray, off: int, z: float, v: float, fc: float, fs: float, s2: float) -> tuple[float, float]:
+    r = abs(v) / prm[off + L.L_VS]
+    g = fc + (fs - fc) * math.exp(-(r ** prm[off + L.L_DELTA]))
+    zdot = v - prm[off + L.L_SIG0] * abs(v) * z / g
+    return zdot, prm[off + L.L_SIG0] * z + prm[off + L.L_SIG1] * zdot + s2 * v
+
+
+def _torque(prm: np.ndarray, off: int, tm: float, theta: float) -> float:
+    s = math.sin(prm[off + L.M_COG_K] * theta + prm[off + L.M_COG_PH])
+    return tm * (1.0 + prm[off + L.M_RIP] * s) + prm[off + L.M_COG_A] * s
+
+
+def rhs(t: float, y: np.ndarray, prm: np.ndarray, commands: tuple[float, float], table_force_n: float,
+        coeffs: dict[str, float]) -> np.ndarray:
+    """dy/dt at time ``t`` [s] for saturated torque ``commands`` [N·m] held over the period."""
+    th_n, phi, w_n, w_r, z_bs, z_g, z_bn, tm_s, tm_n = y
+    p = prm[L.P_LEAD]
+    dual = prm[L.P_DUAL] != 0.0
+    f_table = table_force_n - prm[L.P_MASS] * prm[L.P_VIB_A] * math.sin(prm[L.P_VIB_W] * t)
+    w_s = w_n + w_r
+    dz_bs, f_bs = _lugre(prm, L.P_LUGRE_BS, z_bs, w_s, coeffs["fc_bs"], coeffs["fs_bs"], coeffs["s2_bs"])
+    dz_g, f_g = _lugre(prm, L.P_LUGRE_G, z_g, p * w_r, coeffs["fc_g"], coeffs["fs_g"], coeffs["s2_g"])
+    tau_lag = [-prm[L.P_H] / math.log(prm[off + L.M_LAG_E]) for off in (L.P_MOTOR_S, L.P_MOTOR_N)]
+    tau_s = _torque(prm, L.P_MOTOR_S, tm_s, th_n + phi)
+    f_nut = coeffs["c_nut"] * w_r
+    q_s = tau_s - f_bs - f_nut - p * (f_g - f_table)
+    dtm_s = (commands[0] - tm_s) / tau_lag[0]
+    if dual:
+        dz_bn, f_bn = _lugre(prm, L.P_LUGRE_BN, z_bn, w_n, coeffs["fc_bn"], coeffs["fs_bn"], coeffs["s2_bn"])
+        tau_n = _torque(prm, L.P_MOTOR_N, tm_n, th_n)
+        q_n = tau_n - coeffs["c_hb"] * w_n - f_bn + f_nut + p * (f_g - f_table)
+        a_n = prm[L.P_A_NS] * q_s + prm[L.P_A_NN] * q_n
+        a_r = prm[L.P_A_RS] * q_s + prm[L.P_A_RN] * q_n
+        dtm_n = (commands[1] - tm_n) / tau_lag[1]
+    else:
+        dz_bn, a_n, dtm_n = 0.0, 0.0, 0.0
+        a_r = prm[L.P_SINGLE_INV] * q_s
+    return np.array([w_n, w_r, a_n, a_r, dz_bs, dz_g, dz_bn, dtm_s, dtm_n])
