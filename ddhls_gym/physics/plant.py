@@ -67,7 +67,20 @@ class Plant:
         self.inputs: FloatArray = np.zeros((self.n, L.N_INPUT))
         self.outputs: FloatArray = np.zeros((self.n, L.N_OUTPUT))
         self.keys: NDArray[np.uint64] = np.zeros(self.n, dtype=np.uint64)
+        self._commands = self.inputs[:, :2]
+        self._force = self.inputs[:, L.U_FORCE]
+        self._force_is_zero = True
         self.reset()
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["_commands"], state["_force"]  # views into ``inputs``, rebuilt on load
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._commands = self.inputs[:, :2]
+        self._force = self.inputs[:, L.U_FORCE]
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, omega_screw: ArrayLike = 0.0, omega_nut: ArrayLike = 0.0, position_m: ArrayLike = 0.0,
@@ -189,7 +202,7 @@ class Plant:
             Normalised torque commands ``[screw, nut]``; finite values outside [-1, 1] saturate.
         table_force_n : float or array of shape (n,), optional
             External axial force on the table along +x [N] (a cutting force opposing a
-            positive feed is negative).
+            positive feed is negative); ``None`` means no force.
 
         Returns
         -------
@@ -199,15 +212,16 @@ class Plant:
         """
         u = self.inputs
         try:
-            u[:, :2] = commands
+            self._commands[...] = commands
         except (ValueError, TypeError) as exc:
             raise PlantInputError(f"commands: expected shape ({self.n}, 2) of numbers, got "
                                   f"{np.shape(commands)}") from exc
-        if table_force_n is not None:
+        if table_force_n is not None or not self._force_is_zero:
             try:
-                u[:, L.U_FORCE] = table_force_n
+                self._force[...] = 0.0 if table_force_n is None else table_force_n
             except (ValueError, TypeError) as exc:
                 raise PlantInputError(f"table_force_n: expected a number or shape ({self.n},)") from exc
+            self._force_is_zero = table_force_n is None
         code = step_batch(self.state, self.packed, u, self.keys, self.outputs)
         if code:
             bad = dict(zip(L.INPUT_NAMES, u[code - 1].tolist(), strict=True))

@@ -1,0 +1,167 @@
+"""The ``ddhls-gym`` command line. Nothing in the package imports this module."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+from ddhls_gym.errors import DDHLSError
+
+FEEDS = {"100nm_s": 100e-9, "200nm_s": 200e-9, "500nm_s": 500e-9, "1um_s": 1e-6, "2um_s": 2e-6, "5um_s": 5e-6,
+         "10um_s": 10e-6, "30um_s": 30e-6, "100um_s": 100e-6, "300um_s": 300e-6}
+
+
+def _parse_feed(text: str) -> float:
+    if text in FEEDS:
+        return FEEDS[text]
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"feed {text!r}: use m/s (e.g. 1e-7) or one of {list(FEEDS)}") from None
+    if not np.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"feed {text!r}: must be a positive finite speed in m/s")
+    return value
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from baselines import CascadeGains, FixedGainCascade
+    from ddhls_gym.metrics import velocity_cov
+    from ddhls_gym.physics import Plant
+    from ddhls_gym.physics.config import plant_params_from
+    from ddhls_gym.references import ConstantFeed
+    from ddhls_gym.simulate import run_closed_loop
+
+    params = plant_params_from(args.plant)
+    if args.no_cogging:
+        params = params.replace(**{f"{m}.{k}": 0.0 for m in ("screw_motor", "nut_motor")
+                                   for k in ("cogging_amplitude_nm", "ripple_fraction")})
+    gains = CascadeGains() if args.gains == "default" else CascadeGains(kp=3.0, ki=30.0, kd=0.05)
+    modes = ["dual", "single"] if args.drive_mode == "both" else [args.drive_mode]
+    rows, traces = [], {}
+    jobs = [(feed, mode) for feed in args.feeds for mode in modes]
+    for feed, mode in tqdm(jobs, desc="simulate", disable=args.quiet):
+        plant = Plant(params, drive_mode=mode)
+        bias = args.bias if mode == "dual" else 0.0
+        plant.reset(omega_screw=bias, omega_nut=bias)
+        ref = ConstantFeed(feed, duration_s=args.duration, ramp_s=0.5)
+        ctrl = FixedGainCascade(params, ref, bias_rad_s=bias, drive_mode=mode, screw=gains, nut=gains)
+        res = run_closed_loop(plant, ctrl.act, ref)
+        mask = res.window(args.settle)
+        err = res.error_m[mask]
+        rows.append({"feed_m_s": feed, "drive_mode": mode, "rms_error_nm": float(np.sqrt(np.mean(err**2)) * 1e9),
+                     "max_abs_error_nm": float(np.max(np.abs(err)) * 1e9),
+                     "velocity_cov": velocity_cov(res.time_s[mask], res.position_m[mask], window_s=0.01)})
+        traces[(feed, mode)] = res
+    print(f"closed loop, fixed-gain cascade ({args.gains} gains: Kp={gains.kp}, Ki={gains.ki}, Kd={gains.kd}), "
+          f"bias {args.bias:.3g} rad/s, {args.duration:g} s runs, metrics after {args.settle:g} s"
+          + (", cogging off" if args.no_cogging else ""))
+    print(f"{'feed':>10} {'drive':>6} {'RMS err [nm]':>13} {'max err [nm]':>13} {'vel. CoV':>9}")
+    for r in rows:
+        print(f"{r['feed_m_s'] * 1e9:>7.0f}nm/s {r['drive_mode']:>6} {r['rms_error_nm']:>13.2f} "
+              f"{r['max_abs_error_nm']:>13.2f} {r['velocity_cov']:>9.3f}")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump({"gains": args.gains, "no_cogging": args.no_cogging, "runs": rows}, fh, indent=2)
+    if args.plot:
+        from ddhls_gym.plotting import plot_closed_loop
+
+        plot_closed_loop(traces, args.plot)
+        print(f"plot written to {args.plot}")
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from ddhls_gym.bench import run_plant_bench
+
+    result = run_plant_bench(quick=args.quick)
+    for key, value in result.items():
+        print(f"{key:>34}: {value:.4g}" if isinstance(value, float) else f"{key:>34}: {value}")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(result, fh, indent=2)
+    return 0
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    try:
+        import scipy  # noqa: F401
+    except ImportError:
+        print("ddhls-gym verify needs scipy: pip install 'ddhls-gym[dev]'", file=sys.stderr)
+        return 2
+    from ddhls_gym.verify import accuracy_table, convergence_orders
+
+    subs = tuple(args.substeps)
+    print(f"kernel vs solve_ivp(Radau, rtol={args.rtol:g}), {args.duration:g} s closed loop, ZOH at 1 ms")
+    print(f"{'substeps':>8} {'feed':>10} {'RMS diff [nm]':>14} {'max diff [nm]':>14}")
+    for row in accuracy_table(duration=args.duration, substeps=subs, rtol=args.rtol):
+        print(f"{row['substeps']:>8} {row['feed_m_s'] * 1e9:>7.0f}nm/s {row['rms_diff_nm']:>14.4f} "
+              f"{row['max_diff_nm']:>14.4f}")
+    errors, orders = convergence_orders()
+    print("self-convergence at 1 um/s (2, 4, 8 vs 128 sub-steps): RMS errors [nm] "
+          + ", ".join(f"{e * 1e9:.4f}" for e in errors) + "; observed orders " + ", ".join(f"{o:.2f}" for o in orders))
+    return 0
+
+
+def _cmd_params(args: argparse.Namespace) -> int:
+    from ddhls_gym.physics.config import dump_plant_params, plant_params_from
+    from ddhls_gym.physics.paramdoc import parameter_table_markdown
+
+    params = plant_params_from(args.plant)
+    print(parameter_table_markdown(params) if args.markdown else dump_plant_params(params), end="")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``ddhls-gym``."""
+    parser = argparse.ArgumentParser(prog="ddhls-gym", description="DDHLS micro-nano feed benchmark")
+    sub = parser.add_subparsers(dest="command", required=True)
+    sim = sub.add_parser("simulate", help="closed-loop runs of the plant under a fixed-gain cascade, "
+                         "dual vs single drive")
+    sim.add_argument("--feeds", nargs="+", type=_parse_feed, default=[100e-9, 1e-6, 10e-6, 100e-6],
+                     help="table feeds in m/s or names like 100nm_s (default: 100nm_s 1um_s 10um_s 100um_s)")
+    sim.add_argument("--drive-mode", choices=["both", "dual", "single"], default="both")
+    sim.add_argument("--gains", choices=["default", "weak"], default="default",
+                     help="'weak': velocity damping below the bearings' Stribeck slope (the creep probe)")
+    sim.add_argument("--no-cogging", action="store_true", help="switch motor cogging and ripple off")
+    sim.add_argument("--bias", type=float, default=2 * np.pi, help="dual-drive bias speed [rad/s]")
+    sim.add_argument("--duration", type=float, default=4.0, help="run length [s]")
+    sim.add_argument("--settle", type=float, default=1.5, help="metrics start [s]")
+    sim.add_argument("--plant", help="plant TOML file")
+    sim.add_argument("--json", help="write the table as JSON")
+    sim.add_argument("--plot", help="write a PNG of position error traces")
+    sim.add_argument("--quiet", action="store_true", help="no progress bar")
+    sim.set_defaults(func=_cmd_simulate)
+    bench = sub.add_parser("bench", help="speed of the plant kernel (environment figures come with the env)")
+    bench.add_argument("--json", help="write the figures as JSON")
+    bench.add_argument("--quick", action="store_true", help="short measurement (CI)")
+    bench.set_defaults(func=_cmd_bench)
+    ver = sub.add_parser("verify", help="integrator accuracy against scipy Radau and its convergence order")
+    ver.add_argument("--substeps", nargs="+", type=int, default=[8], help="sub-step counts to compare")
+    ver.add_argument("--duration", type=float, default=2.0, help="closed-loop run length [s]")
+    ver.add_argument("--rtol", type=float, default=1e-9, help="Radau relative tolerance")
+    ver.set_defaults(func=_cmd_verify)
+    prm = sub.add_parser("params", help="print the plant parameters as TOML, or their reference as Markdown")
+    prm.add_argument("--plant", help="plant TOML file to validate and show (default: built-in defaults)")
+    prm.add_argument("--markdown", action="store_true", help="the documented parameter table")
+    prm.set_defaults(func=_cmd_params)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``ddhls-gym`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except DDHLSError as exc:
+        print(f"ddhls-gym: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,113 @@
+"""Verification of the integrator against a tight Radau integration (``ddhls-gym verify``).
+
+A fixed-gain state-feedback controller (zero-order hold at the control period) closes the loop around
+two integrations started from the same state: the kernel, and ``scipy.integrate.solve_ivp(Radau)`` of
+the continuous-time model in :mod:`ddhls_gym.physics.reference` over each held interval. Thermal nodes
+are frozen (enormous heat capacity) so both integrate the same equations. scipy is imported lazily: it
+is a test/verification dependency, not a runtime one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ddhls_gym.physics import Plant, PlantParams
+from ddhls_gym.physics import layout as L
+from ddhls_gym.physics.reference import REFERENCE_STATE, held_coefficients, rhs
+
+__all__ = ["accuracy_table", "controller", "convergence_orders", "frozen_thermal", "run_kernel", "run_pair"]
+
+BIAS = 2 * np.pi
+
+
+def frozen_thermal(params: PlantParams) -> PlantParams:
+    """Same plant with thermal nodes of enormous capacity: temperatures stay put over a short run."""
+    big = 1e15
+    return params.replace(**{
+        "thread_film.heat_capacity_j_k": big, "nut_bearings.heat_capacity_j_k": big,
+        "supply.reservoir_heat_capacity_j_k": big, "screw_bearings.heat_capacity_j_k": big,
+        "guide.heat_capacity_j_k": big, "nut_rolling.heat_capacity_j_k": big,
+    })
+
+
+def controller(state_row: np.ndarray, t: float, feed: float, params: PlantParams) -> np.ndarray:
+    """Fixed-gain PD state feedback on the true state, with constant friction feed-forward."""
+    p = params.lead_ratio
+    ramp = 0.2
+    x_d = feed * (t - ramp / 2) if t > ramp else feed * t * t / (2 * ramp)
+    v_d = feed if t > ramp else feed * t / ramp
+    e_s = (x_d - p * state_row[L.S_PHI]) / p
+    e_n = BIAS * t - state_row[L.S_THETA_N]
+    ws = state_row[L.S_OMEGA_N] + state_row[L.S_OMEGA_R]
+    tau_s = 30.0 * e_s + 0.5 * (BIAS + v_d / p - ws) + 0.03
+    tau_n = 30.0 * e_n + 0.5 * (BIAS - state_row[L.S_OMEGA_N]) + 0.19
+    return np.clip(np.array([tau_s / params.screw_motor.peak_torque_nm,
+                             tau_n / params.nut_motor.peak_torque_nm]), -1, 1)
+
+
+def run_pair(params: PlantParams, feed: float, duration: float, rtol: float = 1e-10
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Kernel and Radau closed loops from the same initial state; returns both table positions [m]."""
+    from scipy.integrate import solve_ivp
+
+    plant = Plant(params)
+    plant.reset(omega_screw=BIAS, omega_nut=BIAS)
+    ref_state = plant.state[0].copy()
+    y = ref_state[list(REFERENCE_STATE)].copy()
+    prm = plant.packed[0]
+    dt = plant.dt
+    steps = round(duration / dt)
+    x_k = np.empty(steps)
+    x_r = np.empty(steps)
+    atol = np.array([1e-12, 1e-13, 1e-11, 1e-11, 1e-14, 1e-16, 1e-14, 1e-12, 1e-12])
+    peak = np.array([params.screw_motor.peak_torque_nm, params.nut_motor.peak_torque_nm])
+    for k in range(steps):
+        t = k * dt
+        u = controller(plant.state[0], t, feed, params)
+        plant.step(u)
+        x_k[k] = plant.table_position_m[0]
+        ref_state[list(REFERENCE_STATE)] = y
+        u_r = controller(ref_state, t, feed, params)
+        coeffs = held_coefficients(prm, ref_state, 0.0)
+        sol = solve_ivp(rhs, (t, t + dt), y, method="Radau", rtol=rtol, atol=atol,
+                        args=(prm, tuple(u_r * peak), 0.0, coeffs))
+        y = sol.y[:, -1]
+        x_r[k] = prm[L.P_LEAD] * y[1]
+    return x_k, x_r
+
+
+def run_kernel(params: PlantParams, feed: float, duration: float) -> np.ndarray:
+    """Table positions [m] of the kernel's closed loop alone."""
+    plant = Plant(params)
+    plant.reset(omega_screw=BIAS, omega_nut=BIAS)
+    xs = np.empty(round(duration / plant.dt))
+    for k in range(len(xs)):
+        plant.step(controller(plant.state[0], k * plant.dt, feed, params))
+        xs[k] = plant.table_position_m[0]
+    return xs
+
+
+def accuracy_table(feeds: tuple[float, ...] = (100e-9, 1e-6, 10e-6), duration: float = 2.0,
+                   substeps: tuple[int, ...] = (8,), rtol: float = 1e-9) -> list[dict[str, float]]:
+    """RMS and max kernel-vs-Radau table-position difference [nm] per feed and sub-step count."""
+    rows = []
+    for n in substeps:
+        params = frozen_thermal(PlantParams()).replace(**{"integrator.substeps": n})
+        for feed in feeds:
+            x_k, x_r = run_pair(params, feed, duration, rtol=rtol)
+            diff = x_k - x_r
+            rows.append({"substeps": n, "feed_m_s": feed, "rms_diff_nm": float(np.sqrt(np.mean(diff**2)) * 1e9),
+                         "max_diff_nm": float(np.max(np.abs(diff)) * 1e9)})
+    return rows
+
+
+def convergence_orders(feed: float = 1e-6, duration: float = 0.5, substeps: tuple[int, ...] = (2, 4, 8),
+                       reference_substeps: int = 128) -> tuple[list[float], list[float]]:
+    """Self-convergence: RMS errors [m] against ``reference_substeps`` and the observed orders."""
+    base = frozen_thermal(PlantParams())
+    ref = run_kernel(base.replace(**{"integrator.substeps": reference_substeps}), feed, duration)
+    errors = [float(np.sqrt(np.mean((run_kernel(base.replace(**{"integrator.substeps": n}), feed, duration)
+                                     - ref) ** 2))) for n in substeps]
+    orders = [float(np.log2(a / b) * np.log(2) / np.log(n2 / n1))
+              for a, b, n1, n2 in zip(errors[:-1], errors[1:], substeps[:-1], substeps[1:], strict=True)]
+    return errors, orders
