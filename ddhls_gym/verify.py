@@ -45,7 +45,7 @@ def controller(state_row: np.ndarray, t: float, feed: float, params: PlantParams
                              tau_n / params.nut_motor.peak_torque_nm]), -1, 1)
 
 
-def run_pair(params: PlantParams, feed: float, duration: float, rtol: float = 1e-10
+def run_pair(params: PlantParams, feed: float, duration: float, rtol: float = 1e-9
              ) -> tuple[np.ndarray, np.ndarray]:
     """Kernel and Radau closed loops from the same initial state; returns both table positions [m]."""
     from scipy.integrate import solve_ivp

@@ -160,6 +160,7 @@ from ddhls_gym.physics.layout import (
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _CHANNEL = np.uint64(0xD1B54A32D192ED03)
+_KEY_SALT = np.uint64(0x5851F42D4C957F2D)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 _S30 = np.uint64(30)
@@ -183,10 +184,11 @@ def counter_normal_pair(key: np.uint64, counter: np.uint64, channel: np.uint64) 
     # pragma: no cover - compiled
     """Two independent standard normals as a pure function of (key, counter, channel).
 
-    SplitMix64 finalisers of the combined counter give two uniforms in (0, 1);
+    The key is hashed first (so nearby keys give unrelated streams), then SplitMix64
+    finalisers of the combined counter give two uniforms in (0, 1);
     Box–Muller turns them into a pair of normals.
     """
-    base = key + counter * _GOLDEN + channel * _CHANNEL
+    base = _mix64(key ^ _KEY_SALT) + counter * _GOLDEN + channel * _CHANNEL
     u1 = (float(_mix64(base) >> _S11) + 0.5) * (1.0 / 9007199254740992.0)
     u2 = (float(_mix64(base ^ _M2) >> _S11) + 0.5) * (1.0 / 9007199254740992.0)
     r = math.sqrt(-2.0 * math.log(u1))

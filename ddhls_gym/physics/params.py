@@ -332,7 +332,7 @@ class SupplyParams(_Section):
                                 high=2e7)
     reservoir_heat_capacity_j_k: float = _param(3.5e4, "J/K", "Reservoir heat capacity (≈20 L of oil)", low=0.0,
                                                 low_open=True)
-    reservoir_conductance_w_k: float = _param(8.0, "W/K", "Reservoir conductance to ambient (τ ≈ 1.2 h)", low=0.0,
+    reservoir_conductance_w_k: float = _param(8.0, "W/K", "Reservoir conductance to ambient (C/G ≈ 1.2 h)", low=0.0,
                                               low_open=True)
     pump_loss_w: float = _param(30.0, "W", "Pump and motor losses heating the reservoir", low=0.0)
 

@@ -85,7 +85,7 @@ class Plant:
     # ------------------------------------------------------------------ reset
     def reset(self, *, omega_screw: ArrayLike = 0.0, omega_nut: ArrayLike = 0.0, position_m: ArrayLike = 0.0,
               oil_temperature_c: ArrayLike | None = None, steady: bool = True,
-              noise_key: ArrayLike = 0) -> None:
+              noise_key: ArrayLike | None = None) -> None:
         """Set every plant to a new initial state.
 
         Parameters
@@ -99,8 +99,9 @@ class Plant:
         steady : bool
             Start in steady sliding: bristles at their steady offsets and motor
             torques balancing the friction at the initial speeds (no start-up transient).
-        noise_key : int or array of uint64
-            Key of each plant's counter-based sensor noise.
+        noise_key : int, array of uint64 or None
+            Key of each plant's counter-based sensor noise; ``None``: plant index (0, 1, ...),
+            so the plants of a batch get independent noise.
         """
         n = self.n
         ws = self._vec("omega_screw", omega_screw)
@@ -123,7 +124,8 @@ class Plant:
             if steady:
                 self._set_steady(k, prm, ws[k], wn[k], temp)
         self._set_cogging_memory()
-        self.keys[:] = np.broadcast_to(np.asarray(noise_key, dtype=np.uint64), (n,))
+        key = np.arange(n, dtype=np.uint64) if noise_key is None else np.asarray(noise_key, dtype=np.uint64)
+        self.keys[:] = np.broadcast_to(key, (n,))
         self.outputs[:] = 0.0
         self.inputs[:] = 0.0
         self._measure_initial()

@@ -4,7 +4,7 @@ This is the model the kernel discretises, stated as an ODE ``dy/dt = f(t, y)``
 over one control period with the torque commands, the external force and the
 temperatures held (the thermal nodes step at the control rate in the kernel,
 and their time constants are ≥ 100 periods). A test integrates it with
-``scipy.integrate.solve_ivp(method="Radau", rtol=1e-10)`` and compares with the
+``scipy.integrate.solve_ivp(method="Radau", rtol=1e-9)`` and compares with the
 kernel. It reads the same packed parameter row as the kernel, so both run the
 same equations with the same constants.
 
