@@ -179,20 +179,43 @@ def _mix64(x: np.uint64) -> np.uint64:  # pragma: no cover - compiled
     return x ^ (x >> _S31)
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FM)
-def counter_normal_pair(key: np.uint64, counter: np.uint64, channel: np.uint64) -> tuple[float, float]:
-    # pragma: no cover - compiled
-    """Two independent standard normals as a pure function of (key, counter, channel).
+# Acklam's rational approximation of the inverse normal CDF (relative error < 1.2e-9)
+_A = (-3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02, 1.383577518672690e02,
+      -3.066479806614716e01, 2.506628277459239e00)
+_B = (-5.447609879822406e01, 1.615858368580409e02, -1.556989798598866e02, 6.680131188771972e01,
+      -1.328068155288572e01)
+_C = (-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e00, -2.549732539343734e00,
+      4.374664141464968e00, 2.938163982698783e00)
+_D = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e00, 3.754408661907416e00)
+_P_LOW = 0.02425
 
-    The key is hashed first (so nearby keys give unrelated streams), then SplitMix64
-    finalisers of the combined counter give two uniforms in (0, 1);
-    Box–Muller turns them into a pair of normals.
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
+def _inverse_normal_cdf(u: float) -> float:  # pragma: no cover - compiled
+    if _P_LOW <= u <= 1.0 - _P_LOW:
+        q = u - 0.5
+        r = q * q
+        num = (((((_A[0] * r + _A[1]) * r + _A[2]) * r + _A[3]) * r + _A[4]) * r + _A[5]) * q
+        return num / (((((_B[0] * r + _B[1]) * r + _B[2]) * r + _B[3]) * r + _B[4]) * r + 1.0)
+    tail = u if u < 0.5 else 1.0 - u
+    q = math.sqrt(-2.0 * math.log(tail))
+    x = (((((_C[0] * q + _C[1]) * q + _C[2]) * q + _C[3]) * q + _C[4]) * q + _C[5]) / (
+        (((_D[0] * q + _D[1]) * q + _D[2]) * q + _D[3]) * q + 1.0)
+    return x if u < 0.5 else -x
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def counter_normal(key: np.uint64, counter: np.uint64, channel: np.uint64) -> float:  # pragma: no cover
+    """Standard normal sample as a pure function of (key, counter, channel).
+
+    The key is hashed first (so nearby keys give unrelated streams); a SplitMix64
+    finaliser of the combined counter gives a uniform in (0, 1), mapped to a normal
+    by Acklam's inverse-CDF approximation (relative error < 1.2e-9; no rejection,
+    no trigonometric calls).
     """
     base = _mix64(key ^ _KEY_SALT) + counter * _GOLDEN + channel * _CHANNEL
-    u1 = (float(_mix64(base) >> _S11) + 0.5) * (1.0 / 9007199254740992.0)
-    u2 = (float(_mix64(base ^ _M2) >> _S11) + 0.5) * (1.0 / 9007199254740992.0)
-    r = math.sqrt(-2.0 * math.log(u1))
-    return r * math.cos(_TWO_PI * u2), r * math.sin(_TWO_PI * u2)
+    u = (float(_mix64(base) >> _S11) + 0.5) * (1.0 / 9007199254740992.0)
+    return _inverse_normal_cdf(u)
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
@@ -207,18 +230,24 @@ def stribeck_g(v: float, fc: float, fs: float, vs: float, delta: float) -> float
         s = r**delta
     if s > 40.0:  # exp(-40) < 5e-18: the Stribeck bump has vanished (fast sliding)
         return fc
+    if s < 1e-2:  # deep in the Stribeck plateau: 5-term series, relative error < s^5/120 < 1e-12
+        return fc + (fs - fc) * (1.0 - s * (1.0 - s * (0.5 - s * (1.0 / 6.0 - s * (1.0 / 24.0)))))
     return fc + (fs - fc) * math.exp(-s)
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
 def lugre_substep(z0: float, v0: float, v: float, sig0: float, sig1: float, sig2: float, fc: float, fs: float,
-                  vs: float, delta: float, h: float) -> tuple[float, float]:  # pragma: no cover
-    """Exact bristle update over h at frozen mid-point velocity ``v``; returns (z⁺, mean friction over h).
+                  vs: float, delta: float, h: float, x_prev: float, e_prev: float
+                  ) -> tuple[float, float, float, float]:  # pragma: no cover
+    """Exact bristle update over h at frozen mid-point velocity ``v``.
 
+    Returns ``(z⁺, mean friction over h, x, e)`` with ``x = a h`` and ``e = exp(−x)``.
     ``v0`` is the velocity at the start of the sub-step. When the velocity changes
     sign inside the sub-step (``v0`` and the extrapolated end ``2v − v0`` differ in
     sign), the relaxation rate uses the exact mean of |v| over the linear velocity
     ramp instead of |v_mid|, which keeps the step second-order across reversals.
+    ``(x_prev, e_prev)`` of the previous sub-step (``x_prev < 0``: none) let
+    ``exp(−x)`` be updated by a short series when x barely changed (steady sliding).
     """
     g = stribeck_g(v, fc, fs, vs, delta)
     v1 = 2.0 * v - v0
@@ -228,18 +257,21 @@ def lugre_substep(z0: float, v0: float, v: float, sig0: float, sig1: float, sig2
         abs_v = abs(v)
     x = sig0 * abs_v / g * h
     if x < 1e-3:
-        phi1 = 1.0 - x * (0.5 - x * (1.0 / 6.0))
-        phi2 = 0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0))
+        phi1 = 1.0 - x * (0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0)))
+        phi2 = 0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0 - x * (1.0 / 120.0)))
         e = 1.0 - x * phi1
     else:
-        em1 = math.expm1(-x)
-        e = 1.0 + em1
+        dx = x - x_prev
+        if x_prev >= 1e-3 and abs(dx) < 1e-3:  # exp(−x) = e_prev exp(−dx); series error < dx^5/120
+            e = e_prev * (1.0 - dx * (1.0 - dx * (0.5 - dx * (1.0 / 6.0 - dx * (1.0 / 24.0)))))
+        else:
+            e = math.exp(-x)
         inv_x = 1.0 / x
-        phi1 = -em1 * inv_x
+        phi1 = (1.0 - e) * inv_x
         phi2 = (1.0 - phi1) * inv_x
     z1 = e * z0 + h * phi1 * v
     zbar = phi1 * z0 + h * phi2 * v
-    return z1, sig0 * zbar + sig1 * (z1 - z0) / h + sig2 * v
+    return z1, sig0 * zbar + sig1 * (z1 - z0) / h + sig2 * v, x, e
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
@@ -254,7 +286,12 @@ def _viscosity(law: float, mu_ref: float, t_ref: float, lam: float, wa: float, w
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
 def _rotate(s: float, c: float, d: float) -> tuple[float, float]:  # pragma: no cover - compiled
     """(sin, cos) of an angle advanced by ``d``: Taylor series for |d| < 0.3 (error < 1e-13), libm beyond."""
-    if abs(d) < 0.3:
+    ad = abs(d)
+    if ad < 0.03:  # truncation error < d^7/5040 < 5e-15
+        d2 = d * d
+        sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0))
+        cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0))
+    elif ad < 0.3:
         d2 = d * d
         sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
         cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))))
@@ -341,6 +378,8 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
     psi = kc_n * th_n + prm[P_MOTOR_N + M_COG_PH]
     sin_n, cos_n = math.sin(psi), math.cos(psi)
     e_bs = e_g = e_bn = e_nut = e_hb = 0.0
+    x_bs = x_g = x_bn = -1.0  # no previous sub-step: exp(−x) computed afresh
+    e_bs_ = e_g_ = e_bn_ = 1.0
     w_motor = w_ext = 0.0
     sum_tau_s = sum_tau_n = sum_f_nut = sum_f_hb = 0.0
     sum_f_bs = sum_f_g = sum_f_bn = 0.0
@@ -363,8 +402,10 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
             wr_mid = w_r + 0.5 * h * s_inv * q_s0
         ws_mid = wn_mid + wr_mid
         # 2. bristles, exact at frozen mid-point velocity
-        z_bs, f_bs = lugre_substep(z_bs, w_s, ws_mid, sig0_bs, sig1_bs, s2_bs, fc_bs, fs_bs, vs_bs, d_bs, h)
-        z_g, f_g = lugre_substep(z_g, p * w_r, p * wr_mid, sig0_g, sig1_g, s2_g, fc_g, fs_g, vs_g, d_g, h)
+        z_bs, f_bs, x_bs, e_bs_ = lugre_substep(z_bs, w_s, ws_mid, sig0_bs, sig1_bs, s2_bs, fc_bs, fs_bs, vs_bs,
+                                                 d_bs, h, x_bs, e_bs_)
+        z_g, f_g, x_g, e_g_ = lugre_substep(z_g, p * w_r, p * wr_mid, sig0_g, sig1_g, s2_g, fc_g, fs_g, vs_g, d_g, h,
+                                            x_g, e_g_)
         # 3. motors: exact first-order lag, cogging at the mid-point angle
         tm_s = cmd_s + (tm_s - cmd_s) * lag_e_s
         if has_cog_s:
@@ -375,7 +416,8 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
         f_nut = c_nut * wr_mid
         q_s = tau_s - f_bs - f_nut - p * (f_g - f_table)
         if dual:
-            z_bn, f_bn = lugre_substep(z_bn, w_n, wn_mid, sig0_bn, sig1_bn, s2_bn, fc_bn, fs_bn, vs_bn, d_bn, h)
+            z_bn, f_bn, x_bn, e_bn_ = lugre_substep(z_bn, w_n, wn_mid, sig0_bn, sig1_bn, s2_bn, fc_bn, fs_bn,
+                                                     vs_bn, d_bn, h, x_bn, e_bn_)
             tm_n = cmd_n + (tm_n - cmd_n) * lag_e_n
             if has_cog_n:
                 s_mid, _ = _rotate(sin_n, cos_n, 0.5 * h * kc_n * w_n)
@@ -442,16 +484,19 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
     step = st[S_STEP] + 1.0
     st[S_STEP] = step
 
-    # sensors: counter-based noise, three Box–Muller pairs per step (channels 0–2)
+    # sensors: counter-based noise, one channel per noise source
     ctr = np.uint64(step)
-    n_grat, n_tq_s = counter_normal_pair(key, ctr, np.uint64(0))
-    n_tq_n, n_t_nut = counter_normal_pair(key, ctr, np.uint64(1))
-    n_t_hb, _ = counter_normal_pair(key, ctr, np.uint64(2))
+    n_grat = counter_normal(key, ctr, np.uint64(0))
+    n_tq_s = counter_normal(key, ctr, np.uint64(1))
+    n_tq_n = counter_normal(key, ctr, np.uint64(2))
+    n_t_nut = counter_normal(key, ctr, np.uint64(3))
+    n_t_hb = counter_normal(key, ctr, np.uint64(4))
     th_s = th_n + phi
     q_enc = prm[P_ENC_Q]
     enc_noise = prm[P_ENC_NOISE]
     if enc_noise > 0.0:
-        n_enc_s, n_enc_n = counter_normal_pair(key, ctr, np.uint64(3))
+        n_enc_s = counter_normal(key, ctr, np.uint64(5))
+        n_enc_n = counter_normal(key, ctr, np.uint64(6))
         out[O_ENC_S] = _quantize(th_s + enc_noise * n_enc_s, q_enc)
         out[O_ENC_N] = _quantize(th_n + enc_noise * n_enc_n, q_enc)
     else:

@@ -27,8 +27,8 @@ def _run_lugre(lug: LuGreParams, velocities, h, z0=0.0, temp=None, load=None, v_
     zs, fs = [], []
     prev = velocities[0] if v_prev is None else v_prev
     for v in velocities:
-        z, f = lugre_substep(z, prev, v, lug.sigma0, lug.sigma1, sig2, lug.coulomb * scale, lug.static * scale,
-                             lug.stribeck_velocity, lug.stribeck_exponent, h)
+        z, f, _, _ = lugre_substep(z, prev, v, lug.sigma0, lug.sigma1, sig2, lug.coulomb * scale,
+                                   lug.static * scale, lug.stribeck_velocity, lug.stribeck_exponent, h, -1.0, 1.0)
         prev = v
         zs.append(z)
         fs.append(f)
@@ -83,8 +83,8 @@ def _mass_on_guide(lug: LuGreParams, force, mass, h):
     xs = np.empty(len(force))
     for k, f_app in enumerate(force):
         v_mid = v + 0.5 * h * (f_app - f_prev) / mass
-        z, f_prev = lugre_substep(z, v, v_mid, lug.sigma0, lug.sigma1, lug.sigma2, lug.coulomb, lug.static,
-                                  lug.stribeck_velocity, lug.stribeck_exponent, h)
+        z, f_prev, _, _ = lugre_substep(z, v, v_mid, lug.sigma0, lug.sigma1, lug.sigma2, lug.coulomb,
+                                        lug.static, lug.stribeck_velocity, lug.stribeck_exponent, h, -1.0, 1.0)
         v += h * (f_app - f_prev) / mass
         x += h * v_mid
         xs[k] = x
@@ -146,7 +146,7 @@ def test_bristle_bound_holds_from_any_admissible_start(fc, ratio, sigma0, vs, de
     z = z_frac * bound
     prev = velocities[0]
     for v in velocities:
-        z, f = lugre_substep(z, prev, v, sigma0, 1.0, 0.1, fc, fs, vs, delta, h)
+        z, f, _, _ = lugre_substep(z, prev, v, sigma0, 1.0, 0.1, fc, fs, vs, delta, h, -1.0, 1.0)
         prev = v
         assert abs(z) <= bound * (1 + 1e-12)
         assert np.isfinite(f)
@@ -156,3 +156,22 @@ def test_bristle_bound_holds_from_any_admissible_start(fc, ratio, sigma0, vs, de
 def test_steady_sliding_dissipates(v, component):
     lug = getattr(PlantParams(), component)
     assert lugre_steady_state_force(lug, v) * v > 0
+
+
+@given(x_prev=st.floats(1e-3, 50.0), dx=st.floats(-9.9e-4, 9.9e-4))
+def test_incremental_exponential_matches_fresh_update(x_prev, dx):
+    """The sub-step shortcut exp(−x) = exp(−x_prev)·series(dx) agrees with a fresh exp to ~1e-12."""
+    lug = PlantParams().screw_bearings
+    h = 1e-8  # fast sliding (|v| > 40 vs, g = Fc exactly), so x = σ0 |v| h / Fc is set by v alone
+    x = x_prev + dx
+    if x < 1e-3:
+        return
+    v = x * lug.coulomb / (lug.sigma0 * h)
+    args = (1e-5, v, v, lug.sigma0, lug.sigma1, lug.sigma2, lug.coulomb, lug.static,
+            lug.stribeck_velocity, lug.stribeck_exponent, h)
+    fresh = lugre_substep(*args, -1.0, 1.0)
+    incremental = lugre_substep(*args, x_prev, float(np.exp(-x_prev)))
+    assert incremental[2] == pytest.approx(x, rel=1e-12)
+    assert incremental[3] == pytest.approx(fresh[3], rel=1e-12)
+    assert incremental[0] == pytest.approx(fresh[0], rel=1e-12)
+    assert incremental[1] == pytest.approx(fresh[1], rel=1e-9)
