@@ -144,8 +144,9 @@ class Sinusoid(Reference):
 
 @dataclass(frozen=True)
 class Triangle(Reference):
-    """Back-and-forth between 0 and ``stroke_m`` at ``speed_m_s``; reversals are half-sine velocity blends
-    of ``blend_s`` (the motion starts from rest at the bottom of a reversal).
+    """Back-and-forth between 0 and ``stroke_m`` at ``speed_m_s`` with half-sine velocity reversals.
+
+    Each reversal lasts ``blend_s``; the motion starts from rest at the bottom of a reversal.
     """
 
     KIND: ClassVar[str] = "triangle"
