@@ -6,7 +6,7 @@ Every error subclasses a built-in (python-control pattern), so callers may catch
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "DDHLSError", "PlantInputError"]
+__all__ = ["ConfigError", "DDHLSError", "PlantInputError", "ResetNeededError"]
 
 
 class DDHLSError(Exception):
@@ -26,3 +26,7 @@ class PlantInputError(DDHLSError, ValueError):
 
     Raised before any state changes: a step is all-or-nothing.
     """
+
+
+class ResetNeededError(DDHLSError, RuntimeError):
+    """``step`` was called after the episode ended (terminated or truncated) without a ``reset``."""

@@ -106,29 +106,54 @@ class Plant:
         n = self.n
         ws = self._vec("omega_screw", omega_screw)
         wn = self._vec("omega_nut", omega_nut)
-        if self.drive_mode == "single":
-            wn = np.zeros(n)
         x0 = self._vec("position_m", position_m)
-        st = self.state
+        temps = None if oil_temperature_c is None else self._vec("oil_temperature_c", oil_temperature_c)
+        keys = np.arange(n, dtype=np.uint64) if noise_key is None else np.broadcast_to(
+            np.asarray(noise_key, dtype=np.uint64), (n,))
+        for k in range(n):
+            self.reset_one(k, omega_screw=float(ws[k]), omega_nut=float(wn[k]), position_m=float(x0[k]),
+                           oil_temperature_c=None if temps is None else float(temps[k]), steady=steady,
+                           noise_key=int(keys[k]))
+
+    def reset_one(self, index: int, *, omega_screw: float = 0.0, omega_nut: float = 0.0, position_m: float = 0.0,
+                  oil_temperature_c: float | None = None, steady: bool = True, noise_key: int | None = None,
+                  params: PlantParams | None = None) -> None:
+        """Reset plant ``index`` alone (optionally with new parameters); the others are untouched.
+
+        Arguments as in :meth:`reset`, for one plant. New ``params`` must keep the batch's control period.
+        """
+        k = int(index)
+        if not 0 <= k < self.n:
+            raise ConfigError(f"index = {index}: must be in [0, {self.n})")
+        if params is not None:
+            if not isinstance(params, PlantParams):
+                raise ConfigError(f"params: expected PlantParams, got {type(params).__name__}")
+            if params.integrator.control_period_s != self.dt:
+                raise ConfigError(f"integrator.control_period_s = {params.integrator.control_period_s}: the batch "
+                                  f"runs at {self.dt}")
+            self.params_list[k] = params
+            self.packed[k] = L.pack_params(params, self.drive_mode)
+        prm = self.params_list[k]
+        for name, value in (("omega_screw", omega_screw), ("omega_nut", omega_nut), ("position_m", position_m),
+                            ("oil_temperature_c", 0.0 if oil_temperature_c is None else oil_temperature_c)):
+            if not np.isfinite(value):
+                raise ConfigError(f"{name} = {value!r}: must be finite")
+        wn = 0.0 if self.drive_mode == "single" else float(omega_nut)
+        ws = float(omega_screw)
+        st = self.state[k]
         st[:] = 0.0
-        p = np.array([prm.lead_ratio for prm in self.params_list])
-        st[:, L.S_THETA_N] = 0.0
-        st[:, L.S_PHI] = x0 / p
-        st[:, L.S_OMEGA_N] = wn
-        st[:, L.S_OMEGA_R] = ws - wn
-        for k, prm in enumerate(self.params_list):
-            t_amb = prm.disturbances.ambient_temperature_c
-            temp = t_amb if oil_temperature_c is None else float(self._vec("oil_temperature_c",
-                                                                            oil_temperature_c)[k])
-            st[k, L.S_T_NUT:L.S_T_BN + 1] = temp
-            if steady:
-                self._set_steady(k, prm, ws[k], wn[k], temp)
-        self._set_cogging_memory()
-        key = np.arange(n, dtype=np.uint64) if noise_key is None else np.asarray(noise_key, dtype=np.uint64)
-        self.keys[:] = np.broadcast_to(key, (n,))
-        self.outputs[:] = 0.0
-        self.inputs[:] = 0.0
-        self._measure_initial()
+        st[L.S_PHI] = position_m / prm.lead_ratio
+        st[L.S_OMEGA_N] = wn
+        st[L.S_OMEGA_R] = ws - wn
+        temp = prm.disturbances.ambient_temperature_c if oil_temperature_c is None else float(oil_temperature_c)
+        st[L.S_T_NUT:L.S_T_BN + 1] = temp
+        if steady:
+            self._set_steady(k, prm, ws, wn, temp)
+        self._set_cogging_memory(k)
+        self.keys[k] = np.uint64(k if noise_key is None else noise_key)
+        self.outputs[k] = 0.0
+        self.inputs[k] = 0.0
+        self._measure_initial(k)
 
     def _set_steady(self, k: int, prm: PlantParams, ws: float, wn: float, temp: float) -> None:
         st = self.state[k]
@@ -159,31 +184,31 @@ class Plant:
                 raise ConfigError(f"steady start needs {st[idx]:.3g} N·m, above the motor's peak torque "
                                   f"{motor.peak_torque_nm} N·m")
 
-    def _set_cogging_memory(self) -> None:
+    def _set_cogging_memory(self, k: int) -> None:
         """Cogging + ripple torque at the initial angles (the integrator's predictor memory)."""
-        st, pk = self.state, self.packed
-        angles = (st[:, L.S_THETA_N] + st[:, L.S_PHI], st[:, L.S_THETA_N])
-        for off, idx_tm, idx_cog, theta in ((L.P_MOTOR_S, L.S_TM_S, L.S_COG_S, angles[0]),
-                                            (L.P_MOTOR_N, L.S_TM_N, L.S_COG_N, angles[1])):
-            s = np.sin(pk[:, off + L.M_COG_K] * theta + pk[:, off + L.M_COG_PH])
-            st[:, idx_cog] = st[:, idx_tm] * pk[:, off + L.M_RIP] * s + pk[:, off + L.M_COG_A] * s
+        st, pk = self.state[k], self.packed[k]
+        for off, idx_tm, idx_cog, theta in ((L.P_MOTOR_S, L.S_TM_S, L.S_COG_S, st[L.S_THETA_N] + st[L.S_PHI]),
+                                            (L.P_MOTOR_N, L.S_TM_N, L.S_COG_N, st[L.S_THETA_N])):
+            s = math.sin(pk[off + L.M_COG_K] * theta + pk[off + L.M_COG_PH])
+            st[idx_cog] = st[idx_tm] * pk[off + L.M_RIP] * s + pk[off + L.M_COG_A] * s
         if self.drive_mode == "single":
-            st[:, L.S_COG_N] = 0.0
+            st[L.S_COG_N] = 0.0
 
-    def _measure_initial(self) -> None:
-        st, out = self.state, self.outputs
-        q_enc = self.packed[:, L.P_ENC_Q]
-        th_n = st[:, L.S_THETA_N]
-        th_s = th_n + st[:, L.S_PHI]
-        out[:, L.O_ENC_S] = q_enc * np.floor(th_s / q_enc + 0.5)
-        out[:, L.O_ENC_N] = q_enc * np.floor(th_n / q_enc + 0.5)
-        q_g = self.packed[:, L.P_GRAT_Q]
-        out[:, L.O_GRATING] = q_g * np.floor(self.packed[:, L.P_LEAD] * st[:, L.S_PHI] / q_g + 0.5)
-        q_t = self.packed[:, L.P_TEMP_Q]
-        out[:, L.O_TEMP_NUT] = q_t * np.floor(st[:, L.S_T_NUT] / q_t + 0.5)
-        out[:, L.O_TEMP_HB] = q_t * np.floor(st[:, L.S_T_HB] / q_t + 0.5)
-        out[:, L.O_TORQUE_S] = st[:, L.S_TM_S]
-        out[:, L.O_TORQUE_N] = st[:, L.S_TM_N]
+    def _measure_initial(self, k: int) -> None:
+        st, out, pk = self.state[k], self.outputs[k], self.packed[k]
+
+        def quantize(value: float, q: float) -> float:
+            return q * math.floor(value / q + 0.5)
+
+        th_n = st[L.S_THETA_N]
+        out[L.O_ENC_S] = quantize(th_n + st[L.S_PHI], pk[L.P_ENC_Q])
+        out[L.O_ENC_N] = quantize(th_n, pk[L.P_ENC_Q])
+        out[L.O_GRATING] = quantize(pk[L.P_LEAD] * st[L.S_PHI], pk[L.P_GRAT_Q])
+        out[L.O_TEMP_NUT] = quantize(st[L.S_T_NUT], pk[L.P_TEMP_Q])
+        out[L.O_TEMP_HB] = quantize(st[L.S_T_HB], pk[L.P_TEMP_Q])
+        out[L.O_TORQUE_S] = st[L.S_TM_S]
+        out[L.O_TORQUE_N] = st[L.S_TM_N]
+        out[L.O_T_AMB] = pk[L.P_TAMB0]
 
     def _vec(self, name: str, value: ArrayLike) -> FloatArray:
         try:

@@ -1,0 +1,339 @@
+"""The tracking task on a batch of plants: observation, reward, termination (numpy + numba, no gymnasium).
+
+Both the single environment (n = 1) and the batched vector environment run this one core, so their
+numbers are identical by construction. Units are SI inside; the observation is scaled (errors in
+units of 100 nm, speeds in units of 10 µm/s of table-equivalent speed) so float32 keeps picometre
+detail.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from ddhls_gym.errors import ConfigError, PlantInputError
+from ddhls_gym.physics import layout as L
+from ddhls_gym.physics.kernel import step_batch
+from ddhls_gym.physics.params import PlantParams
+from ddhls_gym.physics.plant import Plant
+from ddhls_gym.references import Reference
+
+__all__ = ["OBS_NAMES", "RewardWeights", "TaskBatch", "TaskLimits"]
+
+#: Scale of position errors in the observation [m] (1 unit = 100 nm; 1 nm = 0.01).
+ERROR_SCALE_M = 100e-9
+#: Scale of (table-equivalent) speeds and speed errors [m/s].
+SPEED_SCALE_M_S = 10e-6
+#: Scale of the reference acceleration [m/s²].
+ACCEL_SCALE_M_S2 = 1e-4
+#: Number of future reference samples in the observation.
+PREVIEW = 5
+
+OBS_NAMES = (
+    "table_error", "nut_error", "screw_speed_error", "nut_speed_error", "reference_velocity",
+    "reference_acceleration", *[f"preview_{j}" for j in range(1, PREVIEW + 1)],
+    "sin_screw", "cos_screw", "sin_nut", "cos_nut", "sin_screw_cogging", "cos_screw_cogging",
+    "sin_nut_cogging", "cos_nut_cogging", "oil_temp_thread_film", "oil_temp_nut_bearings",
+    "previous_action_screw", "previous_action_nut",
+)
+N_OBS = len(OBS_NAMES)
+#: Finite observation bounds (the clip limits), see the environment docstring.
+OBS_LOW = np.array([-1e3, -1e3, -1e4, -1e4, -1e4, -1e4, *[-1e3] * PREVIEW, *[-1.0] * 8, -20.0, -20.0, -1.0, -1.0],
+                   dtype=np.float32)
+OBS_HIGH = -OBS_LOW
+
+REWARD_TERMS = ("tracking", "effort", "rate", "termination")
+# termination-reason codes
+TERMINATION_REASONS = ("", "travel", "overspeed", "tracking_error", "oil_temperature")
+
+
+@dataclass(frozen=True)
+class TaskLimits:
+    """Safety limits that terminate an episode."""
+
+    travel_m: float = 0.05
+    max_speed_rad_s: float = 314.0
+    max_error_m: float = 20e-6
+    max_oil_temperature_c: float = 60.0
+
+    def __post_init__(self) -> None:
+        for name in ("travel_m", "max_speed_rad_s", "max_error_m", "max_oil_temperature_c"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"limits.{name} = {value!r}: must be finite and > 0")
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """``r = −min((e/100 nm)², cap) − effort·|a|²/2 − rate·|a − a_prev|²/2``."""
+
+    cap: float = 100.0
+    effort: float = 1e-3
+    rate: float = 1e-2
+
+    def __post_init__(self) -> None:
+        for name in ("cap", "effort", "rate"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ConfigError(f"reward.{name} = {value!r}: must be finite and >= 0")
+
+    @property
+    def min_step_reward(self) -> float:
+        """The most negative reward of one step (actions in [-1, 1])."""
+        return -(self.cap + self.effort + 4.0 * self.rate)
+
+
+# per-env task row (float64)
+(T_STEP, T_EPISODE, T_BIAS, T_PENC_S, T_PENC_N, T_PACT_S, T_PACT_N, T_REWARD, T_R_TRACK, T_R_EFF, T_R_RATE,
+ T_R_TERM, T_TERMINATED, T_TRUNCATED, T_REASON, T_ACTIVE) = range(16)
+N_TASK = 16
+# per-env info row (float64), SI units
+(I_TIME, I_XREF, I_X, I_ERR, I_ERR_MEAS, I_WS, I_WN, I_TAU_S, I_TAU_N, I_T_NUT, I_T_HB, I_MU_NUT, I_MU_HB,
+ I_F_BS, I_F_G, I_F_BN, I_F_NUT, I_F_HB) = range(18)
+N_INFO = 18
+# constants row: limits then reward weights
+(C_TRAVEL, C_SPEED, C_ERROR, C_TEMP, C_CAP, C_EFFORT, C_RATE, C_MIN_STEP) = range(8)
+
+
+@njit(cache=True, error_model="numpy")
+def env_step(state, packed, inputs, keys, outputs, task, refs, obs, info, consts) -> int:
+    # pragma: no cover - compiled
+    """Step every active env: plant kernel, then reward, termination, observation and info rows.
+
+    Returns the plant kernel's code (0, or 1 + index of an env with a non-finite action; nothing moved).
+    """
+    n = state.shape[0]
+    for i in range(n):
+        if task[i, T_ACTIVE] == 0.0:
+            inputs[i, 0] = 0.0
+            inputs[i, 1] = 0.0
+    code = step_batch(state, packed, inputs, keys, outputs)
+    if code != 0:
+        return code
+    for i in range(n):
+        if task[i, T_ACTIVE] == 0.0:
+            continue
+        k = int(task[i, T_STEP]) + 1
+        task[i, T_STEP] = k
+        p = packed[i, L.P_LEAD]
+        x_true = p * state[i, L.S_PHI]
+        x_ref = refs[i, k, 0]
+        e_true = x_ref - x_true
+        refs[i, k, 3] = e_true
+        z = e_true / ERROR_SCALE_M
+        r_track = -min(z * z, consts[C_CAP])
+        a0 = min(1.0, max(-1.0, inputs[i, 0]))
+        a1 = min(1.0, max(-1.0, inputs[i, 1]))
+        d0, d1 = a0 - task[i, T_PACT_S], a1 - task[i, T_PACT_N]
+        r_eff = -0.5 * consts[C_EFFORT] * (a0 * a0 + a1 * a1)
+        r_rate = -0.5 * consts[C_RATE] * (d0 * d0 + d1 * d1)
+        w_n = state[i, L.S_OMEGA_N]
+        w_s = w_n + state[i, L.S_OMEGA_R]
+        reason = 0.0
+        if abs(x_true) > consts[C_TRAVEL]:
+            reason = 1.0
+        elif abs(w_s) > consts[C_SPEED] or abs(w_n) > consts[C_SPEED]:
+            reason = 2.0
+        elif abs(e_true) > consts[C_ERROR]:
+            reason = 3.0
+        elif state[i, L.S_T_NUT] > consts[C_TEMP] or state[i, L.S_T_HB] > consts[C_TEMP]:
+            reason = 4.0
+        r_term = consts[C_MIN_STEP] * (task[i, T_EPISODE] - k) if reason != 0.0 else 0.0
+        task[i, T_REASON] = reason
+        task[i, T_TERMINATED] = 1.0 if reason != 0.0 else 0.0
+        task[i, T_TRUNCATED] = 1.0 if (reason == 0.0 and k >= task[i, T_EPISODE]) else 0.0
+        task[i, T_R_TRACK], task[i, T_R_EFF], task[i, T_R_RATE], task[i, T_R_TERM] = r_track, r_eff, r_rate, r_term
+        task[i, T_REWARD] = r_track + r_eff + r_rate + r_term
+        task[i, T_PACT_S], task[i, T_PACT_N] = a0, a1
+        observe(i, state, packed, outputs, task, refs, obs, info)
+    return 0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _harmonic(s: float, c: float, k: int) -> tuple[float, float]:  # pragma: no cover - compiled
+    """(sin kθ, cos kθ) from (sin θ, cos θ) by binary powering of cos θ + i sin θ (error ~ k·ulp)."""
+    rs, rc = 0.0, 1.0
+    bs, bc = s, c
+    while k > 0:
+        if k & 1:
+            rs, rc = rs * bc + rc * bs, rc * bc - rs * bs
+        bs, bc = 2.0 * bs * bc, bc * bc - bs * bs
+        k >>= 1
+    return rs, rc
+
+
+@njit(cache=True, error_model="numpy")
+def observe(i, state, packed, outputs, task, refs, obs, info) -> None:  # pragma: no cover - compiled
+    """Fill env ``i``'s observation and info rows from its plant row and reference (encoder memory updated)."""
+    k = int(task[i, T_STEP])
+    dt = packed[i, L.P_DT]
+    p = packed[i, L.P_LEAD]
+    t = k * dt
+    out = outputs[i]
+    enc_s, enc_n = out[L.O_ENC_S], out[L.O_ENC_N]
+    w0 = task[i, T_BIAS]
+    x_d = refs[i, k, 0]
+    v_d = refs[i, k, 1]
+    w_s_hat = (enc_s - task[i, T_PENC_S]) / dt
+    w_n_hat = (enc_n - task[i, T_PENC_N]) / dt
+    task[i, T_PENC_S], task[i, T_PENC_N] = enc_s, enc_n
+    inv_e = 1.0 / ERROR_SCALE_M
+    inv_v = 1.0 / SPEED_SCALE_M_S
+    o = obs[i]
+    o[0] = (x_d - out[L.O_GRATING]) * inv_e
+    o[1] = p * (w0 * t - enc_n) * inv_e
+    o[2] = p * (w0 + v_d / p - w_s_hat) * inv_v
+    o[3] = p * (w0 - w_n_hat) * inv_v
+    o[4] = v_d * inv_v
+    o[5] = refs[i, k, 2] / ACCEL_SCALE_M_S2
+    for j in range(PREVIEW):
+        o[6 + j] = (refs[i, k + 1 + j, 0] - x_d) * inv_e
+    o[11], o[12] = math.sin(enc_s), math.cos(enc_s)
+    o[13], o[14] = math.sin(enc_n), math.cos(enc_n)
+    o[15], o[16] = _harmonic(o[11], o[12], int(packed[i, L.P_MOTOR_S + L.M_COG_K]))
+    o[17], o[18] = _harmonic(o[13], o[14], int(packed[i, L.P_MOTOR_N + L.M_COG_K]))
+    o[19] = (out[L.O_TEMP_NUT] - 20.0) / 10.0
+    o[20] = (out[L.O_TEMP_HB] - 20.0) / 10.0
+    o[21], o[22] = task[i, T_PACT_S], task[i, T_PACT_N]
+    for j in range(o.shape[0]):
+        o[j] = min(max(o[j], _OBS_LOW[j]), -_OBS_LOW[j])
+    st = state[i]
+    f = info[i]
+    x = p * st[L.S_PHI]
+    f[I_TIME], f[I_XREF], f[I_X], f[I_ERR], f[I_ERR_MEAS] = t, x_d, x, x_d - x, x_d - out[L.O_GRATING]
+    f[I_WS], f[I_WN] = st[L.S_OMEGA_N] + st[L.S_OMEGA_R], st[L.S_OMEGA_N]
+    f[I_TAU_S], f[I_TAU_N] = out[L.O_TAU_S], out[L.O_TAU_N]
+    f[I_T_NUT], f[I_T_HB], f[I_MU_NUT], f[I_MU_HB] = st[L.S_T_NUT], st[L.S_T_HB], out[L.O_MU_NUT], out[L.O_MU_HB]
+    f[I_F_BS], f[I_F_G], f[I_F_BN] = out[L.O_F_BS], p * out[L.O_F_G], out[L.O_F_BN]
+    f[I_F_NUT], f[I_F_HB] = out[L.O_F_NUT], out[L.O_F_HB]
+
+
+_OBS_LOW = OBS_LOW.astype(np.float64)
+
+
+class TaskBatch:
+    """N tracking tasks on a batched plant; reset individually, stepped together.
+
+    Parameters
+    ----------
+    n : int
+        Number of environments.
+    drive_mode : {"dual", "single"}
+    base_params : PlantParams
+        Plant parameters before randomisation.
+    limits, weights : TaskLimits, RewardWeights
+    settle_s : float
+        Start of the metrics window after each reset [s].
+    """
+
+    def __init__(self, n: int, drive_mode: str, base_params: PlantParams, limits: TaskLimits,
+                 weights: RewardWeights, settle_s: float = 0.5) -> None:
+        self.n = n
+        self.drive_mode = drive_mode
+        self.limits = limits
+        self.weights = weights
+        self.plant = Plant(base_params, n=n, drive_mode=drive_mode)
+        self.dt = self.plant.dt
+        self.settle_steps = max(0, round(settle_s / self.dt))
+        self.capacity = 0
+        # per env and step: reference x, v, a and the logged true error (one page per env and step)
+        self.refs = np.zeros((n, 0, 4))
+        self.task = np.zeros((n, N_TASK))
+        self.obs = np.zeros((n, N_OBS), dtype=np.float32)
+        self.info = np.zeros((n, N_INFO))
+        self.references: list[Reference | None] = [None] * n
+        self.consts = np.array([limits.travel_m, limits.max_speed_rad_s, limits.max_error_m,
+                                limits.max_oil_temperature_c, weights.cap, weights.effort, weights.rate,
+                                weights.min_step_reward])
+        self._commands = self.plant.inputs[:, :2]
+
+    def _ensure_capacity(self, length: int) -> None:
+        if length <= self.capacity:
+            return
+        new = max(length, int(self.capacity * 1.5))
+        refs = np.zeros((self.n, new, 4))
+        refs[:, :self.capacity] = self.refs
+        self.refs, self.capacity = refs, new
+
+    def reset_env(self, i: int, reference: Reference, params: PlantParams, *, bias_rad_s: float,
+                  oil_temperature_c: float | None, table_force_n: float, noise_key: int) -> None:
+        """Start env ``i`` on ``reference`` with plant ``params`` at its bias speed."""
+        steps = max(1, round(reference.duration_s / self.dt))
+        self._ensure_capacity(steps + 2 + PREVIEW)
+        x, v, a = reference.sample(self.dt, self.capacity)
+        self.refs[i, :, 0], self.refs[i, :, 1], self.refs[i, :, 2] = x, v, a
+        self.refs[i, :, 3] = 0.0
+        self.references[i] = reference
+        w0 = bias_rad_s if self.drive_mode == "dual" else 0.0
+        w_s = w0 + v[0] / params.lead_ratio
+        plant = self.plant
+        plant.reset_one(i, omega_screw=w_s, omega_nut=w0, position_m=0.0, oil_temperature_c=oil_temperature_c,
+                        steady=True, noise_key=noise_key, params=params)
+        plant.inputs[i, L.U_FORCE] = table_force_n
+        out, pk, task = plant.outputs[i], plant.packed[i], self.task[i]
+        task[:] = 0.0
+        task[T_EPISODE] = steps
+        task[T_BIAS] = w0
+        task[T_ACTIVE] = 1.0
+        task[T_PENC_S] = out[L.O_ENC_S] - w_s * self.dt
+        task[T_PENC_N] = out[L.O_ENC_N] - w0 * self.dt
+        task[T_PACT_S] = plant.state[i, L.S_TM_S] / pk[L.P_MOTOR_S + L.M_TPEAK]
+        task[T_PACT_N] = plant.state[i, L.S_TM_N] / pk[L.P_MOTOR_N + L.M_TPEAK]
+        observe(i, plant.state, plant.packed, plant.outputs, self.task, self.refs, self.obs, self.info)
+
+    def step(self, actions: np.ndarray) -> None:
+        """Advance every active env one control period (inactive rows are held at zero command)."""
+        plant = self.plant
+        self._commands[...] = actions
+        code = env_step(plant.state, plant.packed, plant.inputs, plant.keys, plant.outputs, self.task, self.refs,
+                        self.obs, self.info, self.consts)
+        if code:
+            raise PlantInputError(f"action of env {code - 1}: non-finite value "
+                                  f"{plant.inputs[code - 1, :2].tolist()}; no env was stepped")
+
+    # ------------------------------------------------------------------ reporting
+    def episode_metrics(self, i: int) -> dict[str, Any]:
+        """Section-5 metrics of env ``i``'s episode so far (true error after the settling window)."""
+        k = int(self.task[i, T_STEP])
+        start = min(self.settle_steps + 1, k)
+        err = np.abs(self.refs[i, start:k + 1, 3])
+        return {"rms_error_nm": float(np.sqrt(np.mean(err**2)) * 1e9), "max_abs_error_nm": float(err.max() * 1e9),
+                "mean_abs_error_nm": float(err.mean() * 1e9), "p95_abs_error_nm": float(np.percentile(err, 95) * 1e9),
+                "terminated": bool(self.task[i, T_TERMINATED]),
+                "termination_reason": TERMINATION_REASONS[int(self.task[i, T_REASON])], "steps": k}
+
+    def info_dict(self, i: int) -> dict[str, Any]:
+        """The documented ``info`` of env ``i`` (Python floats, SI units)."""
+        (t, x_ref, x, err, err_m, w_s, w_n, tau_s, tau_n, t_nut, t_hb, mu_nut, mu_hb,
+         f_bs, f_g, f_bn, f_nut, f_hb) = self.info[i].tolist()
+        r_track, r_eff, r_rate, r_term = self.task[i, T_R_TRACK:T_R_TERM + 1].tolist()
+        return {
+            "time_s": t, "reference_position_m": x_ref, "table_position_m": x, "tracking_error_m": err,
+            "measured_tracking_error_m": err_m, "screw_speed_rad_s": w_s, "nut_speed_rad_s": w_n,
+            "motor_torque_nm": np.array([tau_s, tau_n]),
+            "oil_temperature_c": {"thread_film": t_nut, "nut_bearings": t_hb},
+            "oil_viscosity_pa_s": {"thread_film": mu_nut, "nut_bearings": mu_hb},
+            "friction_torque_nm": {"screw_bearings": f_bs, "guide": f_g, "nut_rolling": f_bn, "thread_film": f_nut,
+                                   "nut_bearings": f_hb},
+            "reward_terms": {"tracking": r_track, "effort": r_eff, "rate": r_rate, "termination": r_term},
+        }
+
+    def info_batch(self) -> dict[str, Any]:
+        """The documented ``info`` of every env as arrays (for the vector env)."""
+        f, tk = self.info, self.task
+        col = lambda j: f[:, j].copy()  # noqa: E731
+        return {
+            "time_s": col(I_TIME), "reference_position_m": col(I_XREF), "table_position_m": col(I_X),
+            "tracking_error_m": col(I_ERR), "measured_tracking_error_m": col(I_ERR_MEAS),
+            "screw_speed_rad_s": col(I_WS), "nut_speed_rad_s": col(I_WN),
+            "motor_torque_nm": f[:, I_TAU_S:I_TAU_N + 1].copy(),
+            "oil_temperature_c": {"thread_film": col(I_T_NUT), "nut_bearings": col(I_T_HB)},
+            "oil_viscosity_pa_s": {"thread_film": col(I_MU_NUT), "nut_bearings": col(I_MU_HB)},
+            "friction_torque_nm": {"screw_bearings": col(I_F_BS), "guide": col(I_F_G), "nut_rolling": col(I_F_BN),
+                                   "thread_film": col(I_F_NUT), "nut_bearings": col(I_F_HB)},
+            "reward_terms": {name: tk[:, T_R_TRACK + j].copy() for j, name in enumerate(REWARD_TERMS)},
+        }

@@ -1,0 +1,183 @@
+"""``ddhls_gym/DDHLS-v0``: nanometre tracking with the dual-drive hydrostatic lead screw."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ddhls_gym.envs.core import (
+    OBS_HIGH,
+    OBS_LOW,
+    T_REWARD,
+    T_STEP,
+    T_TERMINATED,
+    T_TRUNCATED,
+    RewardWeights,
+    TaskBatch,
+    TaskLimits,
+)
+from ddhls_gym.envs.episode import EpisodeConfig, draw_episode
+from ddhls_gym.errors import PlantInputError, ResetNeededError
+
+__all__ = ["DDHLSEnv"]
+
+
+class DDHLSEnv(gym.Env):
+    r"""Track a nanometre-scale table reference with a dual-drive hydrostatic lead screw feed system.
+
+    ## Description
+    A screw (servo motor S, rolling support bearings) and a hydrostatic nut (servo motor N,
+    hydrostatic journal/thrust bearings) both turn fast in the same direction; the table on an LM
+    rolling guide moves at the difference, ``x = P/(2π)(θ_s − θ_n)``. The agent commands both motor
+    torques every millisecond and must make the table follow a reference x_d(t) — constant feeds of
+    100 nm/s to 10 µm/s, reversals, micro-steps — against LuGre friction in the rolling parts,
+    temperature-dependent oil-film drag in the hydrostatic parts, motor cogging and sensor noise.
+    The plant is documented in ``docs/physics.md``; this environment in ``docs/environment.md``.
+
+    The nut follows the bias ``θ_n^d = ω0 t`` and the screw ``θ_s^d = ω0 t + x_d/p``; ω0 follows the
+    rule ``max(2π rad/s, 10·max|v_d|/p)`` (kwarg ``bias_rad_s`` overrides). In ``drive_mode="single"``
+    the nut is locked (conventional drive): ω0 = 0 and the nut command is ignored.
+
+    ## Action Space
+    ``Box(-1, 1, (2,), float32)``: torque commands normalised to each motor's peak torque (4 N·m).
+
+    | index | action | min | max |
+    |---|---|---|---|
+    | 0 | screw motor torque / peak | -1 | 1 |
+    | 1 | nut motor torque / peak (ignored in single drive) | -1 | 1 |
+
+    Finite values outside [-1, 1] saturate at the bound, as a real drive does (the step equals the
+    step with the clipped action, bit for bit). NaN/inf or a shape other than (2,) raise
+    ``PlantInputError`` (a ``ValueError``) before any state changes.
+
+    ## Observation Space
+    ``Box(low, high, (23,), float32)`` with finite bounds (values are clipped to them). Errors are
+    in units of 100 nm (1 nm = 0.01), speeds in units of 10 µm/s of table-equivalent speed
+    (``p·ω``), so float32 keeps picometre detail. Measured signals only (grating, encoders, oil
+    thermometers).
+
+    | index | observation | scale | bound |
+    |---|---|---|---|
+    | 0 | table error x_d − x_grating | 100 nm | ±1000 |
+    | 1 | nut angle error p(ω0 t − θ_n,enc) | 100 nm | ±1000 |
+    | 2 | screw speed error p(ω_s^d − ω̂_s) (encoder difference) | 10 µm/s | ±1e4 |
+    | 3 | nut speed error p(ω0 − ω̂_n) | 10 µm/s | ±1e4 |
+    | 4 | reference velocity v_d | 10 µm/s | ±1e4 |
+    | 5 | reference acceleration a_d | 1e-4 m/s² | ±1e4 |
+    | 6–10 | preview x_d(t + j dt) − x_d(t), j = 1..5 | 100 nm | ±1000 |
+    | 11–14 | sin, cos of the screw and nut encoder angles | 1 | ±1 |
+    | 15–18 | sin, cos of N_cog × the screw and nut encoder angles | 1 | ±1 |
+    | 19–20 | oil temperature of thread film and nut bearings, (T − 20 °C)/10 K | 10 K | ±20 |
+    | 21–22 | previous (clipped) action | 1 | ±1 |
+
+    ## Rewards
+    ``r = −min((e/100 nm)², 100) − 0.5·10⁻³|a|² − 0.5·10⁻²|a − a_prev|²`` with e the *true* tracking
+    error x_d − x (the benchmark's metric); so r ∈ [−100.021, 0] per step. The terms are in
+    ``info["reward_terms"]`` and sum to the reward exactly. On termination the step also gets
+    ``(remaining steps) × (−100.021)``, the worst case for the rest of the episode, so ending early
+    never pays.
+
+    ## Starting State
+    Both shafts at the bias speed in steady sliding (bristles at their steady offsets, motor torques
+    balancing friction), table at x = 0, oil at ambient (``oil_temperature_c`` overrides).
+
+    ## Episode End
+    Termination (``terminated=True``), reason in ``info["episode_metrics"]["termination_reason"]``:
+    |x| > 50 mm travel; a shaft above 314 rad/s; |e| > 20 µm; oil above 60 °C. Truncation
+    (``truncated=True``) only when the reference ends (``episode_s`` for the random task, the case's
+    or CSV file's duration otherwise). Calling ``step`` after either raises ``ResetNeededError``.
+    At the end ``info["episode_metrics"]`` holds rms/max/mean/p95 absolute error [nm] after the
+    settling window (``settle_s``, default 0.5 s) and ``terminated``.
+
+    ## Arguments
+    ``gym.make("ddhls_gym/DDHLS-v0", task="random", reference=None, plant=None, drive_mode="dual",
+    randomize=False, render_mode=None, bias_rad_s=None, episode_s=2.0, settle_s=0.5,
+    oil_temperature_c=None, limits=None, reward=None)``
+
+    - ``task``: ``"random"`` (the training distribution, see ``ddhls_gym.envs.tasks``) or a case name
+      such as ``"low-speed/1um_s"``.
+    - ``reference``: a CSV path (``time_s,position_m``), a mapping ``{"kind": ..., ...}`` or a
+      ``Reference``; overrides ``task``.
+    - ``plant``: a plant TOML path or a mapping of sections (``docs/parameters.md``).
+    - ``randomize``: ``False``, ``True`` (default spec) or a spec mapping (``docs/environment.md``).
+    - ``limits`` / ``reward``: mappings overriding ``TaskLimits`` / ``RewardWeights`` fields.
+    - ``reset(seed=..., options=...)``: options may carry ``reference``, ``plant``, ``task``,
+      ``oil_temperature_c`` for that episode; unknown keys raise ``ConfigError``.
+
+    >>> import gymnasium as gym, ddhls_gym
+    >>> env = gym.make("ddhls_gym/DDHLS-v0", task="low-speed/1um_s")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape
+    (23,)
+
+    ## Version History
+    - v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, task: str = "random", reference: str | Path | Mapping[str, Any] | Any = None,
+                 plant: str | Path | Mapping[str, Any] | None = None, drive_mode: str = "dual",
+                 randomize: bool | Mapping[str, Any] = False, render_mode: str | None = None,
+                 bias_rad_s: float | None = None, episode_s: float = 2.0, settle_s: float = 0.5,
+                 oil_temperature_c: float | None = None, limits: Mapping[str, float] | None = None,
+                 reward: Mapping[str, float] | None = None) -> None:
+        self.config = EpisodeConfig.build(task=task, reference=reference, plant=plant, drive_mode=drive_mode,
+                                          randomize=randomize, bias_rad_s=bias_rad_s, episode_s=episode_s,
+                                          oil_temperature_c=oil_temperature_c)
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode = {render_mode!r}: must be None or 'rgb_array'")
+        self.render_mode = render_mode
+        self.core = TaskBatch(1, drive_mode, self.config.plant, TaskLimits(**dict(limits or {})),
+                              RewardWeights(**dict(reward or {})), settle_s=settle_s)
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        self._needs_reset = True
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode; see the class docstring for ``options``."""
+        super().reset(seed=seed)
+        episode = draw_episode(self.config, self.np_random, options)
+        self.core.reset_env(0, episode.reference, episode.params, bias_rad_s=episode.bias_rad_s,
+                            oil_temperature_c=episode.oil_temperature_c, table_force_n=episode.table_force_n,
+                            noise_key=episode.noise_key)
+        self._needs_reset = False
+        return self.core.obs[0].copy(), self.core.info_dict(0)
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Advance one control period."""
+        if self._needs_reset:
+            raise ResetNeededError("step() called after the episode ended (or before reset()); call reset()")
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise PlantInputError(f"action: expected 2 numbers, got {action!r}") from exc
+        if a.shape != (2,):
+            raise PlantInputError(f"action: expected shape (2,), got {a.shape}")
+        core = self.core
+        core.step(a)  # raises PlantInputError for NaN/inf before anything moves
+        task = core.task[0]
+        terminated, truncated = task[T_TERMINATED] != 0.0, task[T_TRUNCATED] != 0.0
+        info = core.info_dict(0)
+        if terminated or truncated:
+            self._needs_reset = True
+            info["episode_metrics"] = core.episode_metrics(0)
+        return core.obs[0].copy(), float(task[T_REWARD]), bool(terminated), bool(truncated), info
+
+    def render(self) -> np.ndarray | None:
+        """``rgb_array``: reference, position and error [nm] of the episode so far."""
+        if self.render_mode != "rgb_array":
+            return None
+        from ddhls_gym.envs.render import render_episode
+
+        core = self.core
+        k = int(core.task[0, T_STEP])
+        x_ref = core.refs[0, :k + 1, 0]
+        err = core.refs[0, :k + 1, 3]
+        return render_episode(np.arange(k + 1) * core.dt, x_ref, x_ref - err, err)

@@ -1,0 +1,126 @@
+"""What one episode runs on: reference, plant, bias, and the seeded draws that choose them.
+
+Both the single and the vector environment call :func:`draw_episode` with the episode's own
+generator (``env.np_random``; sub-environment i of a vector env is seeded ``seed + i``), so a vector
+env reproduces N single envs exactly. Draw order: task (random reference), randomisation, noise key.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ddhls_gym.envs.randomization import sample_randomization, validate_spec
+from ddhls_gym.envs.tasks import bias_speed, case_reference, random_reference
+from ddhls_gym.errors import ConfigError
+from ddhls_gym.physics.config import plant_params_from
+from ddhls_gym.physics.layout import DRIVE_MODES
+from ddhls_gym.physics.params import PlantParams
+from ddhls_gym.references import CsvReference, Reference, reference_from_mapping
+
+__all__ = ["RESET_OPTIONS", "Episode", "EpisodeConfig", "draw_episode"]
+
+RESET_OPTIONS = ("reference", "plant", "task", "oil_temperature_c")
+
+
+def _reference_from(spec: Any) -> Reference:
+    if isinstance(spec, Reference):
+        return spec
+    if isinstance(spec, (str, Path)):
+        return CsvReference(str(spec))
+    if isinstance(spec, Mapping):
+        return reference_from_mapping(spec)
+    raise ConfigError(f"reference: expected a CSV path, a mapping or a Reference, got {type(spec).__name__}")
+
+
+def _check_task(task: Any) -> str:
+    if not isinstance(task, str):
+        raise ConfigError(f"task = {task!r}: expected 'random' or a case name")
+    if task != "random":
+        case_reference(task)  # raises for unknown names
+    return task
+
+
+def _check_temperature(value: Any, key: str) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (-20.0 <= value <= 100.0):
+        raise ConfigError(f"{key} = {value!r}: must be a temperature in [-20, 100] °C or None")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """Validated constructor arguments of an environment."""
+
+    task: str
+    reference: Reference | None
+    plant: PlantParams
+    drive_mode: str
+    randomize: Mapping[str, tuple[str, float, float]] | None
+    bias_rad_s: float | None
+    episode_s: float
+    oil_temperature_c: float | None
+
+    @classmethod
+    def build(cls, *, task: str, reference: Any, plant: Any, drive_mode: str, randomize: Any,
+              bias_rad_s: float | None, episode_s: float, oil_temperature_c: float | None) -> EpisodeConfig:
+        """Validate every argument; raise `ConfigError` naming the bad one."""
+        if drive_mode not in DRIVE_MODES:
+            raise ConfigError(f"drive_mode = {drive_mode!r}: must be one of {list(DRIVE_MODES)}")
+        if bias_rad_s is not None and not (isinstance(bias_rad_s, (int, float)) and math.isfinite(bias_rad_s)
+                                           and 0 < bias_rad_s <= 300):
+            raise ConfigError(f"bias_rad_s = {bias_rad_s!r}: must be in (0, 300] rad/s or None")
+        if not (isinstance(episode_s, (int, float)) and math.isfinite(episode_s) and 0 < episode_s <= 3600):
+            raise ConfigError(f"episode_s = {episode_s!r}: must be in (0, 3600] s")
+        spec = None if randomize is False or randomize is None else validate_spec(randomize)
+        return cls(task=_check_task(task), reference=None if reference is None else _reference_from(reference),
+                   plant=plant_params_from(plant), drive_mode=drive_mode, randomize=spec,
+                   bias_rad_s=None if bias_rad_s is None else float(bias_rad_s), episode_s=float(episode_s),
+                   oil_temperature_c=_check_temperature(oil_temperature_c, "oil_temperature_c"))
+
+
+@dataclass(frozen=True)
+class Episode:
+    """The draws of one episode."""
+
+    reference: Reference
+    params: PlantParams
+    bias_rad_s: float
+    table_force_n: float
+    noise_key: int
+    oil_temperature_c: float | None
+
+
+def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mapping[str, Any] | None) -> Episode:
+    """Choose the episode's reference and plant from ``config``, ``options`` and ``rng``."""
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(RESET_OPTIONS))
+    if unknown:
+        raise ConfigError(f"reset options: unknown key(s) {unknown}; allowed: {list(RESET_OPTIONS)}")
+    if options.get("reference") is not None:
+        reference = _reference_from(options["reference"])
+    elif options.get("task") is not None:
+        task = _check_task(options["task"])
+        reference = random_reference(rng, config.episode_s) if task == "random" else case_reference(task)
+    elif config.reference is not None:
+        reference = config.reference
+    elif config.task == "random":
+        reference = random_reference(rng, config.episode_s)
+    else:
+        reference = case_reference(config.task)
+    params = config.plant if options.get("plant") is None else plant_params_from(options["plant"])
+    extras: dict[str, float] = {}
+    if config.randomize:
+        params, extras = sample_randomization(config.randomize, params, rng)
+    noise_key = int(rng.integers(0, 2**63 - 1))
+    temp = _check_temperature(options.get("oil_temperature_c", config.oil_temperature_c), "oil_temperature_c")
+    bias = config.bias_rad_s if config.bias_rad_s is not None else bias_speed(reference, params.lead_ratio)
+    return Episode(reference=reference, params=params, bias_rad_s=bias,
+                   table_force_n=float(extras.get("table_force_n", 0.0)), noise_key=noise_key,
+                   oil_temperature_c=temp)

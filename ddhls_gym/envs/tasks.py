@@ -1,0 +1,84 @@
+"""Tasks: named benchmark cases, the random training distribution, and the bias-speed rule.
+
+A *task* is a reference trajectory plus the plant condition it runs on. ``task="random"`` draws
+from the training distribution below with the environment's seeded generator; a case name such as
+``"low-speed/1um_s"`` selects a fixed case. The full benchmark suites (reversal, micro-step,
+thermal, robust) are defined with the baselines; the ``low-speed`` cases are here because the
+environment's ``task`` argument accepts them.
+
+Training distribution (``task="random"``), every draw from the env's generator:
+
+| kind | probability | parameters |
+|---|---|---|
+| constant feed | 0.35 | speed log-uniform in [100 nm/s, 10 µm/s], sign ±, ramp 0.2–0.5 s |
+| sinusoid | 0.2 | amplitude log-uniform [50 nm, 5 µm], frequency log-uniform [0.2, 2] Hz |
+| triangle | 0.15 | stroke log-uniform [100 nm, 5 µm], speed log-uniform [200 nm/s, 10 µm/s] |
+| staircase | 0.15 | step uniform [10, 100] nm, dwell uniform [0.2, 0.6] s |
+| S-curve | 0.15 | distance log-uniform [1, 10] µm, speed log-uniform [1, 10] µm/s |
+
+Episodes of the random task last ``episode_s`` (default 2 s).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ddhls_gym.errors import ConfigError
+from ddhls_gym.references import ConstantFeed, Reference, SCurve, Sinusoid, Staircase, Triangle
+
+__all__ = ["LOW_SPEED_CASES", "bias_speed", "case_reference", "random_reference"]
+
+LOW_SPEED_CASES = {"100nm_s": 100e-9, "200nm_s": 200e-9, "500nm_s": 500e-9, "1um_s": 1e-6, "2um_s": 2e-6,
+                   "5um_s": 5e-6, "10um_s": 10e-6}
+
+#: Minimum bias speed [rad/s] (60 rpm): ≥ 100× the rolling bearings' Stribeck speed of 0.05 rad/s.
+MIN_BIAS_RAD_S = 2 * math.pi
+#: The bias is at least this multiple of the largest relative shaft speed |v_d|/p, so no shaft reverses.
+BIAS_MARGIN = 10.0
+
+
+def bias_speed(reference: Reference, lead_ratio: float) -> float:
+    """The documented bias-speed rule: ``ω0 = max(2π rad/s, 10 · max|v_d| / p)``.
+
+    60 rpm keeps both shafts far above the bearings' Stribeck region (vs = 0.05 rad/s) while the
+    shear heat of the nut bearings stays below 1 W (c_hb ω0² ≈ 0.8 W); the factor 10 keeps the
+    screw within ±10 % of the nut speed, so neither shaft ever reverses, even at table reversals.
+    """
+    return max(MIN_BIAS_RAD_S, BIAS_MARGIN * reference.max_speed() / lead_ratio)
+
+
+def case_reference(name: str) -> Reference:
+    """The reference of a named case (``low-speed/<feed>``): 0.5 s smooth start, 3 s run."""
+    suite, _, case = name.partition("/")
+    if suite == "low-speed" and case in LOW_SPEED_CASES:
+        return ConstantFeed(LOW_SPEED_CASES[case], duration_s=3.0, ramp_s=0.5)
+    known = [f"low-speed/{c}" for c in LOW_SPEED_CASES]
+    raise ConfigError(f"task = {name!r}: unknown case; known: 'random', {known}")
+
+
+def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
+    return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+
+
+def random_reference(rng: np.random.Generator, episode_s: float = 2.0) -> Reference:
+    """One draw of the training distribution (see the module docstring)."""
+    kind = rng.choice(5, p=[0.35, 0.2, 0.15, 0.15, 0.15])
+    sign = 1.0 if rng.random() < 0.5 else -1.0
+    if kind == 0:
+        return ConstantFeed(sign * _log_uniform(rng, 100e-9, 10e-6), duration_s=episode_s,
+                            ramp_s=float(rng.uniform(0.2, 0.5)))
+    if kind == 1:
+        return Sinusoid(sign * _log_uniform(rng, 50e-9, 5e-6), _log_uniform(rng, 0.2, 2.0), duration_s=episode_s,
+                        ramp_s=0.3)
+    if kind == 2:
+        speed = _log_uniform(rng, 200e-9, 10e-6)
+        stroke = max(_log_uniform(rng, 100e-9, 5e-6), speed * 0.1)
+        return Triangle(stroke, speed, duration_s=episode_s, blend_s=0.1)
+    if kind == 3:
+        return Staircase(sign * float(rng.uniform(10e-9, 100e-9)), float(rng.uniform(0.2, 0.6)),
+                         duration_s=episode_s, rise_s=0.05)
+    speed = _log_uniform(rng, 1e-6, 10e-6)
+    distance = max(_log_uniform(rng, 1e-6, 10e-6), speed * 0.35)
+    return SCurve(sign * distance, speed, duration_s=episode_s, accel_time_s=0.3, start_s=0.2)

@@ -1,0 +1,133 @@
+"""Batched vector environment of ``ddhls_gym/DDHLS-v0`` (``gymnasium.make_vec(..., "vector_entry_point")``).
+
+One :class:`~ddhls_gym.envs.core.TaskBatch` steps all N plants in one numba call. Sub-environment i
+owns its generator, seeded ``seed + i`` on a seeded reset (Gymnasium's convention for vector envs),
+and draws its episodes exactly as a single ``DDHLSEnv`` with that seed does, so the vector env
+reproduces N single envs bit for bit. Autoreset follows ``AutoresetMode.NEXT_STEP``: the step after
+an episode ends resets that sub-environment (its action is ignored; reward 0, both flags False).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ddhls_gym.envs.core import (
+    OBS_HIGH,
+    OBS_LOW,
+    T_ACTIVE,
+    T_REWARD,
+    T_TERMINATED,
+    T_TRUNCATED,
+    RewardWeights,
+    TaskBatch,
+    TaskLimits,
+)
+from ddhls_gym.envs.episode import EpisodeConfig, draw_episode
+from ddhls_gym.errors import PlantInputError
+
+__all__ = ["DDHLSVectorEnv"]
+
+
+class DDHLSVectorEnv(VectorEnv):
+    """N independent ``DDHLS-v0`` environments stepped by one batched kernel.
+
+    Accepts the keyword arguments of :class:`~ddhls_gym.envs.ddhls_env.DDHLSEnv` (shared by all
+    sub-environments) plus ``num_envs``. ``reset(seed=s)`` seeds sub-env i with ``s + i`` (or takes a
+    list of N seeds); ``options`` apply to every sub-env being reset.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 1, task: str = "random", reference: str | Path | Mapping[str, Any] | Any = None,
+                 plant: str | Path | Mapping[str, Any] | None = None, drive_mode: str = "dual",
+                 randomize: bool | Mapping[str, Any] = False, render_mode: str | None = None,
+                 bias_rad_s: float | None = None, episode_s: float = 2.0, settle_s: float = 0.5,
+                 oil_temperature_c: float | None = None, limits: Mapping[str, float] | None = None,
+                 reward: Mapping[str, float] | None = None) -> None:
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs = {num_envs!r}: must be a positive integer")
+        if render_mode is not None:
+            raise ValueError("the batched vector env does not render; use vectorization_mode='sync' to render")
+        self.num_envs = num_envs
+        self.config = EpisodeConfig.build(task=task, reference=reference, plant=plant, drive_mode=drive_mode,
+                                          randomize=randomize, bias_rad_s=bias_rad_s, episode_s=episode_s,
+                                          oil_temperature_c=oil_temperature_c)
+        self.core = TaskBatch(num_envs, drive_mode, self.config.plant, TaskLimits(**dict(limits or {})),
+                              RewardWeights(**dict(reward or {})), settle_s=settle_s)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.single_observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.render_mode = None
+        self._generators: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(num_envs)]
+        self._autoreset = np.zeros(num_envs, dtype=np.bool_)
+        self._was_reset = False
+
+    @property
+    def np_random_list(self) -> list[np.random.Generator]:
+        """The generator of each sub-environment."""
+        return self._generators
+
+    def _reset_one(self, i: int, options: Mapping[str, Any] | None) -> None:
+        episode = draw_episode(self.config, self._generators[i], options)
+        self.core.reset_env(i, episode.reference, episode.params, bias_rad_s=episode.bias_rad_s,
+                            oil_temperature_c=episode.oil_temperature_c, table_force_n=episode.table_force_n,
+                            noise_key=episode.noise_key)
+
+    def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every sub-environment."""
+        if seed is not None:
+            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, (int, np.integer)) else list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seeds)}")
+            self._generators = [seeding.np_random(int(s))[0] for s in seeds]
+        for i in range(self.num_envs):
+            self._reset_one(i, options)
+        self._autoreset[:] = False
+        self._was_reset = True
+        return self.core.obs.copy(), self.core.info_batch()
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step all sub-environments (those that ended last step are reset instead)."""
+        if not self._was_reset:
+            raise RuntimeError("reset() must be called before step()")
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise PlantInputError(f"actions: expected {self.num_envs}×2 numbers") from exc
+        if a.shape != (self.num_envs, 2):
+            raise PlantInputError(f"actions: expected shape ({self.num_envs}, 2), got {a.shape}")
+        core = self.core
+        resetting = np.flatnonzero(self._autoreset)
+        if resetting.size:
+            core.task[resetting, T_ACTIVE] = 0.0
+            a = a.copy()
+            a[resetting] = 0.0  # ignored actions of sub-envs that reset now
+        core.step(a)
+        for i in resetting:
+            self._reset_one(int(i), None)
+        task = core.task
+        terminated = task[:, T_TERMINATED] != 0.0
+        truncated = task[:, T_TRUNCATED] != 0.0
+        rewards = task[:, T_REWARD].copy()
+        if resetting.size:
+            terminated[resetting] = truncated[resetting] = False
+            rewards[resetting] = 0.0
+        infos = core.info_batch()
+        done = terminated | truncated
+        if done.any():
+            metrics = [core.episode_metrics(int(i)) if done[i] else None for i in range(self.num_envs)]
+            infos["episode_metrics"] = {key: np.array([m[key] if m else (0 if key != "termination_reason" else "")
+                                                       for m in metrics]) for key in metrics[int(np.argmax(done))]}
+            infos["_episode_metrics"] = done.copy()
+        self._autoreset = done
+        return core.obs.copy(), rewards, terminated, truncated, infos
