@@ -1,7 +1,11 @@
-"""Speed measurements of the plant kernel (``ddhls-gym bench``).
+"""Speed measurements (``ddhls-gym bench``), side by side with Gymnasium's own environments in one run.
 
-Medians over repeats after a warm-up; the machine is shared and noisy, so quote medians and ratios.
-Environment, vector-env and training figures join with their issues.
+Every figure is the median over repeats after a warm-up; the machine is shared and noisy, so quote
+medians and ratios. Both environments of a pair run the same loop (``gym.make`` with its default
+wrappers, a constant action, reset on episode end). The DDHLS loops hold the start's steady torques
+on ``low-speed/1um_s`` with the tracking-error termination disabled (``limits={"max_error_m": 1}``),
+so episodes run their full 3 s and resets cost what they cost in training. Training figures
+(PPO), the residual env, AACA and cold start join with their issues.
 """
 
 from __future__ import annotations
@@ -9,10 +13,14 @@ from __future__ import annotations
 import os
 import platform
 import time
+from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["run_plant_bench"]
+__all__ = ["run_bench"]
+
+ID = "ddhls_gym/DDHLS-v0"
+BENCH_KWARGS = {"task": "low-speed/1um_s", "limits": {"max_error_m": 1.0}}
 
 
 def _cpu_model() -> str:
@@ -26,7 +34,8 @@ def _cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
-def _median_rate(fn, steps: int, repeats: int) -> float:
+def _median_rate(fn: Callable[[int], None], steps: int, repeats: int) -> float:
+    fn(max(1, steps // 10))  # warm-up
     rates = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -35,18 +44,46 @@ def _median_rate(fn, steps: int, repeats: int) -> float:
     return float(np.median(rates))
 
 
-def run_plant_bench(quick: bool = False, n: int = 1024) -> dict[str, float | int | str]:
-    """Batched and single plant step rates at default fidelity (dual drive, bias 2π rad/s)."""
+def _env_loop(env, action: np.ndarray) -> Callable[[int], None]:
+    env.reset(seed=0)
+
+    def run(steps: int) -> None:
+        for _ in range(steps):
+            _, _, term, trunc, _ = env.step(action)
+            if term or trunc:
+                env.reset()
+
+    return run
+
+
+def _vector_loop(venv, actions: np.ndarray) -> Callable[[int], None]:
+    venv.reset(seed=0)
+
+    def run(steps: int) -> None:
+        for _ in range(steps):
+            venv.step(actions)
+
+    return run
+
+
+def run_bench(quick: bool = False, n: int = 1024) -> dict[str, float | int | str]:
+    """Plant, single-env and vector-env rates, with Pendulum-v1 and CartPole-v1 measured alongside."""
+    import gymnasium as gym
+
+    import ddhls_gym  # noqa: F401  (registers the IDs)
     from ddhls_gym.physics import Plant, PlantParams
     from ddhls_gym.physics import layout as L
 
+    repeats = 3 if quick else 7
     params = PlantParams()
-    repeats = 3 if quick else 9
+    result: dict[str, float | int | str] = {}
+
+    # the batched plant alone, and a single plant
     batch = Plant(params, n=n)
     batch.reset(omega_screw=2 * np.pi, omega_nut=2 * np.pi)
     cmd = np.tile(batch.state[0, [L.S_TM_S, L.S_TM_N]] / params.screw_motor.peak_torque_nm, (n, 1))
 
-    def run_batch(steps: int) -> None:
+    def plant_batch(steps: int) -> None:
         for _ in range(steps):
             batch.step(cmd)
 
@@ -54,22 +91,38 @@ def run_plant_bench(quick: bool = False, n: int = 1024) -> dict[str, float | int
     single.reset(omega_screw=2 * np.pi, omega_nut=2 * np.pi)
     one = cmd[0].copy()
 
-    def run_single(steps: int) -> None:
+    def plant_single(steps: int) -> None:
         for _ in range(steps):
             single.step(one)
 
-    run_batch(5)
-    run_single(100)
-    batch_rate = _median_rate(run_batch, 20 if quick else 100, repeats) * n
-    single_rate = _median_rate(run_single, 2000 if quick else 20000, repeats)
+    result["plant_steps_per_s"] = _median_rate(plant_batch, 10 if quick else 60, repeats) * n
+    result["single_plant_step_us"] = 1e6 / _median_rate(plant_single, 2000 if quick else 20000, repeats)
+
+    # single environments: DDHLS-v0 against Pendulum-v1, same loop and wrappers
+    env = gym.make(ID, **BENCH_KWARGS)
+    obs, _ = env.reset(seed=0)
+    hold = obs[21:23].copy()
+    steps = 2000 if quick else 20000
+    result["single_env_steps_per_s"] = _median_rate(_env_loop(env, hold), steps, repeats)
+    pend = gym.make("Pendulum-v1")
+    result["pendulum_steps_per_s"] = _median_rate(_env_loop(pend, np.zeros(1, np.float32)), steps, repeats)
+
+    # vector environments at the same N: DDHLS-v0 batched entry point against CartPole-v1's
+    venv = gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point", **BENCH_KWARGS)
+    obs, _ = venv.reset(seed=0)
+    vsteps = 10 if quick else 60
+    result["vector_env_steps_per_s"] = _median_rate(_vector_loop(venv, obs[:, 21:23].copy()), vsteps, repeats) * n
+    cart = gym.make_vec("CartPole-v1", num_envs=n, vectorization_mode="vector_entry_point")
+    result["cartpole_vector_steps_per_s"] = _median_rate(
+        _vector_loop(cart, np.zeros(n, dtype=np.int64)), vsteps, repeats) * n
+
     dt = params.integrator.control_period_s
-    return {
-        "plant_steps_per_s": batch_rate,
-        "plant_batch_size": n,
-        "single_plant_step_us": 1e6 / single_rate,
-        "plant_speedup_over_real_time_per_plant": batch_rate * dt / n,
-        "plant_speedup_over_real_time_batch": batch_rate * dt,
-        "substeps": params.integrator.substeps,
-        "cpu_model": _cpu_model(),
-        "cpu_count": os.cpu_count() or 0,
-    }
+    result["plant_speedup_over_real_time_batch"] = result["plant_steps_per_s"] * dt
+    result["single_env_vs_pendulum"] = result["single_env_steps_per_s"] / result["pendulum_steps_per_s"]
+    result["vector_env_vs_cartpole"] = result["vector_env_steps_per_s"] / result["cartpole_vector_steps_per_s"]
+    result["num_envs"] = n
+    result["substeps"] = params.integrator.substeps
+    result["cpu_model"] = _cpu_model()
+    result["cpu_count"] = os.cpu_count() or 0
+    result["date"] = time.strftime("%Y-%m-%d")
+    return result

@@ -77,9 +77,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from ddhls_gym.bench import run_plant_bench
+    from ddhls_gym.bench import run_bench
 
-    result = run_plant_bench(quick=args.quick)
+    result = run_bench(quick=args.quick)
     for key, value in result.items():
         print(f"{key:>34}: {value:.4g}" if isinstance(value, float) else f"{key:>34}: {value}")
     if args.json:
@@ -137,7 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--plot", help="write a PNG of position error traces")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.set_defaults(func=_cmd_simulate)
-    bench = sub.add_parser("bench", help="speed of the plant kernel (environment figures come with the env)")
+    bench = sub.add_parser("bench", help="speed of plant, env and vector env beside Pendulum-v1 and CartPole-v1")
     bench.add_argument("--json", help="write the figures as JSON")
     bench.add_argument("--quick", action="store_true", help="short measurement (CI)")
     bench.set_defaults(func=_cmd_bench)

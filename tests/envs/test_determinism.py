@@ -1,0 +1,56 @@
+"""Seeded determinism: bit-identical across envs and processes, a golden trajectory, and anti-tests."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .rollout import digest, rollout
+
+GOLDEN = Path(__file__).resolve().parents[1] / "data" / "golden_DDHLS-v0.json"
+
+
+def test_same_seed_is_bit_identical_and_another_seed_differs():
+    a, b, c = rollout(7), rollout(7), rollout(8)
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key])
+    assert sum(bool(f[0] or f[1]) for f in a["flags"]) >= 2  # the rollout crossed episode boundaries
+    assert not np.array_equal(a["obs"], c["obs"])
+
+
+def test_bit_identical_across_processes():
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run([sys.executable, "-m", "tests.envs.rollout", "7"], capture_output=True, text=True,
+                         check=True, cwd=root).stdout.strip()
+    assert out == digest(rollout(7))
+
+
+def test_global_numpy_rng_is_not_used():
+    np.random.seed(1)  # noqa: NPY002  (the point: the global RNG must not matter)
+    a = rollout(3, steps=100)
+    np.random.seed(2)  # noqa: NPY002
+    b = rollout(3, steps=100)
+    np.testing.assert_array_equal(a["obs"], b["obs"])
+
+
+def test_matches_the_golden_trajectory_of_this_env_version():
+    """Regenerate with ``python -m tests.envs.test_determinism`` only when bumping the env version."""
+    golden = json.loads(GOLDEN.read_text())
+    data = rollout(golden["seed"], steps=golden["steps"])
+    np.testing.assert_allclose(data["obs"][:: golden["stride"]], np.array(golden["obs"], dtype=np.float32),
+                               rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(data["reward"][:: golden["stride"]], golden["reward"], rtol=1e-9, atol=1e-12)
+
+
+def _write_golden() -> None:
+    seed, steps, stride = 11, 600, 25
+    data = rollout(seed, steps=steps)
+    GOLDEN.write_text(json.dumps({"env": "ddhls_gym/DDHLS-v0", "seed": seed, "steps": steps, "stride": stride,
+                                  "obs": data["obs"][::stride].tolist(),
+                                  "reward": data["reward"][::stride].tolist(), "sha256": digest(data)}, indent=1))
+
+
+if __name__ == "__main__":
+    _write_golden()
