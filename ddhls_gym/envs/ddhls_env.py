@@ -97,7 +97,7 @@ class DDHLSEnv(gym.Env):
     ## Arguments
     ``gym.make("ddhls_gym/DDHLS-v0", task="random", reference=None, plant=None, drive_mode="dual",
     randomize=False, render_mode=None, bias_rad_s=None, episode_s=2.0, settle_s=0.5,
-    oil_temperature_c=None, limits=None, reward=None)``
+    oil_temperature_c=None, limits=None, reward=None, control_period_s=None)``
 
     - ``task``: ``"random"`` (the training distribution, see ``ddhls_gym.envs.tasks``) or a case name
       such as ``"low-speed/1um_s"``.
@@ -106,6 +106,8 @@ class DDHLSEnv(gym.Env):
     - ``plant``: a plant TOML path or a mapping of sections (``docs/parameters.md``).
     - ``randomize``: ``False``, ``True`` (default spec) or a spec mapping (``docs/environment.md``).
     - ``limits`` / ``reward``: mappings overriding ``TaskLimits`` / ``RewardWeights`` fields.
+    - ``control_period_s``: the control period (default 1 ms, the plant file's); the physics sub-steps
+      scale with it so their length stays 125 µs.
     - ``reset(seed=..., options=...)``: options may carry ``reference``, ``plant``, ``task``,
       ``oil_temperature_c`` for that episode; unknown keys raise ``ConfigError``.
 
@@ -126,10 +128,10 @@ class DDHLSEnv(gym.Env):
                  randomize: bool | Mapping[str, Any] = False, render_mode: str | None = None,
                  bias_rad_s: float | None = None, episode_s: float = 2.0, settle_s: float = 0.5,
                  oil_temperature_c: float | None = None, limits: Mapping[str, float] | None = None,
-                 reward: Mapping[str, float] | None = None) -> None:
+                 reward: Mapping[str, float] | None = None, control_period_s: float | None = None) -> None:
         self.config = EpisodeConfig.build(task=task, reference=reference, plant=plant, drive_mode=drive_mode,
                                           randomize=randomize, bias_rad_s=bias_rad_s, episode_s=episode_s,
-                                          oil_temperature_c=oil_temperature_c)
+                                          oil_temperature_c=oil_temperature_c, control_period_s=control_period_s)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode = {render_mode!r}: must be None or 'rgb_array'")
         self.render_mode = render_mode

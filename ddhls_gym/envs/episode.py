@@ -69,8 +69,13 @@ class EpisodeConfig:
 
     @classmethod
     def build(cls, *, task: str, reference: Any, plant: Any, drive_mode: str, randomize: Any,
-              bias_rad_s: float | None, episode_s: float, oil_temperature_c: float | None) -> EpisodeConfig:
-        """Validate every argument; raise `ConfigError` naming the bad one."""
+              bias_rad_s: float | None, episode_s: float, oil_temperature_c: float | None,
+              control_period_s: float | None = None) -> EpisodeConfig:
+        """Validate every argument; raise `ConfigError` naming the bad one.
+
+        ``control_period_s`` overrides the plant's control period and scales its sub-steps so the
+        physics step stays that of the default (1 ms / 8).
+        """
         if drive_mode not in DRIVE_MODES:
             raise ConfigError(f"drive_mode = {drive_mode!r}: must be one of {list(DRIVE_MODES)}")
         if bias_rad_s is not None and not (isinstance(bias_rad_s, (int, float)) and math.isfinite(bias_rad_s)
@@ -79,8 +84,16 @@ class EpisodeConfig:
         if not (isinstance(episode_s, (int, float)) and math.isfinite(episode_s) and 0 < episode_s <= 3600):
             raise ConfigError(f"episode_s = {episode_s!r}: must be in (0, 3600] s")
         spec = None if randomize is False or randomize is None else validate_spec(randomize)
+        params = plant_params_from(plant)
+        if control_period_s is not None:
+            if not (isinstance(control_period_s, (int, float)) and math.isfinite(control_period_s)):
+                raise ConfigError(f"control_period_s = {control_period_s!r}: must be a number of seconds")
+            base = params.integrator
+            sub = max(1, round(base.substeps * control_period_s / base.control_period_s))
+            params = params.replace(**{"integrator.control_period_s": float(control_period_s),
+                                       "integrator.substeps": sub})
         return cls(task=_check_task(task), reference=None if reference is None else _reference_from(reference),
-                   plant=plant_params_from(plant), drive_mode=drive_mode, randomize=spec,
+                   plant=params, drive_mode=drive_mode, randomize=spec,
                    bias_rad_s=None if bias_rad_s is None else float(bias_rad_s), episode_s=float(episode_s),
                    oil_temperature_c=_check_temperature(oil_temperature_c, "oil_temperature_c"))
 
@@ -114,7 +127,11 @@ def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mappi
         reference = random_reference(rng, config.episode_s)
     else:
         reference = case_reference(config.task)
-    params = config.plant if options.get("plant") is None else plant_params_from(options["plant"])
+    params = config.plant
+    if options.get("plant") is not None:
+        params = plant_params_from(options["plant"]).replace(**{
+            "integrator.control_period_s": config.plant.integrator.control_period_s,
+            "integrator.substeps": config.plant.integrator.substeps})
     extras: dict[str, float] = {}
     if config.randomize:
         params, extras = sample_randomization(config.randomize, params, rng)

@@ -51,7 +51,7 @@ class DDHLSVectorEnv(VectorEnv):
                  randomize: bool | Mapping[str, Any] = False, render_mode: str | None = None,
                  bias_rad_s: float | None = None, episode_s: float = 2.0, settle_s: float = 0.5,
                  oil_temperature_c: float | None = None, limits: Mapping[str, float] | None = None,
-                 reward: Mapping[str, float] | None = None) -> None:
+                 reward: Mapping[str, float] | None = None, control_period_s: float | None = None) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r}: must be a positive integer")
         if render_mode is not None:
@@ -59,7 +59,7 @@ class DDHLSVectorEnv(VectorEnv):
         self.num_envs = num_envs
         self.config = EpisodeConfig.build(task=task, reference=reference, plant=plant, drive_mode=drive_mode,
                                           randomize=randomize, bias_rad_s=bias_rad_s, episode_s=episode_s,
-                                          oil_temperature_c=oil_temperature_c)
+                                          oil_temperature_c=oil_temperature_c, control_period_s=control_period_s)
         self.core = TaskBatch(num_envs, drive_mode, self.config.plant, TaskLimits(**dict(limits or {})),
                               RewardWeights(**dict(reward or {})), settle_s=settle_s)
         self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)

@@ -128,3 +128,12 @@ def test_single_drive_ignores_the_nut_command():
     for _ in range(20):
         np.testing.assert_array_equal(a.step(np.array([0.01, 0.9]))[0][:21], b.step(np.array([0.01, -0.4]))[0][:21])
     assert a.core.plant.state[0, 2] == 0.0  # the nut never turns
+
+
+def test_control_period_kwarg_scales_substeps_and_time():
+    env = DDHLSEnv(task="low-speed/1um_s", control_period_s=2e-3)
+    obs, _ = env.reset(seed=0)
+    assert env.core.plant.params_list[0].integrator.substeps == 16
+    _, _, _, _, info = env.step(_hold(obs))
+    assert info["time_s"] == 2e-3
+    assert env.core.task[0, 1] == 1500  # a 3 s case at 2 ms
