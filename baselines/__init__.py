@@ -1,11 +1,15 @@
 """Baseline controllers of ddhls-gym (numpy only; no gymnasium, torch or stable-baselines3).
 
-- :class:`~baselines.cascade.FixedGainCascade`: a fixed-gain cascaded PID per shaft on raw
-  plant measurements; the reference controller of the physics tests and of ``ddhls-gym simulate``.
+- :class:`~baselines.pid.PIDController`: cascaded PID per shaft on the ``DDHLS-v0`` observation,
+  pole-placement gains at a bandwidth chosen by the documented procedure in :mod:`baselines.tuning`
+  (the procedure itself runs episodes in the environment; the controller needs no gymnasium).
+- :class:`~baselines.cascade.FixedGainCascade`: a fixed-gain cascaded PID per shaft on raw plant
+  measurements; the reference controller of the physics tests and of ``ddhls-gym simulate``.
 
-AACA and the tuned PID policies on the environment observation arrive with the baselines issue.
+AACA (all-component adaptive friction compensation) is not implemented yet (issue #4).
 """
 
 from baselines.cascade import CascadeGains, FixedGainCascade
+from baselines.pid import PIDController
 
-__all__ = ["CascadeGains", "FixedGainCascade"]
+__all__ = ["CascadeGains", "FixedGainCascade", "PIDController"]

@@ -108,6 +108,75 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_suites(args: argparse.Namespace) -> int:
+    from ddhls_gym.suites import SUITES, SUITES_VERSION
+
+    print(f"benchmark suites ({SUITES_VERSION})")
+    for suite, cases in SUITES.items():
+        if args.suite and suite != args.suite:
+            continue
+        print(f"\n{suite} ({len(cases)} cases)")
+        for case in cases:
+            print(f"  {case.name:<48} {case.description}")
+    return 0
+
+
+def _make_controller(name: str, drive_mode: str, plant) -> object:
+    from baselines.pid import PIDController
+
+    if name == "pid":
+        return PIDController(plant, drive_mode=drive_mode)
+    raise DDHLSError(f"controller {name!r} is not available")  # pragma: no cover - argparse limits choices
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from ddhls_gym.evaluate import evaluate_cases, summarize
+    from ddhls_gym.physics.config import plant_params_from
+    from ddhls_gym.references import CsvReference
+    from ddhls_gym.suites import list_cases
+
+    plant = plant_params_from(args.plant)
+    reference = None
+    cases: list[str] = []
+    if args.reference:
+        reference = CsvReference(args.reference)  # validates the file up front
+    else:
+        cases = [c.name for c in list_cases(args.suite)]
+    runs = evaluate_cases(lambda: _make_controller(args.controller, args.drive_mode, plant), cases, args.seeds,
+                          plant=plant if args.plant else None, drive_mode=args.drive_mode,
+                          progress=not args.quiet, reference=reference)
+    result = {"controller": args.controller, "drive_mode": args.drive_mode,
+              "cases": [r.record() for r in runs], "summary": summarize(runs)}
+    print(f"{'case':<48} {'seed':>4} {'RMS [nm]':>10} {'max [nm]':>10} {'p95 [nm]':>10} term")
+    for rec in result["cases"]:
+        print(f"{rec['case']:<48} {rec['seed']:>4} {rec['rms_error_nm']:>10.2f} {rec['max_abs_error_nm']:>10.2f} "
+              f"{rec['p95_abs_error_nm']:>10.2f} {'yes' if rec['terminated'] else 'no'}")
+    print(f"summary: mean RMS {result['summary']['rms_error_nm']:.2f} nm, "
+          f"largest max {result['summary']['max_abs_error_nm']:.2f} nm")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(result, fh, indent=2)
+    if args.plot:
+        from ddhls_gym.plotting import plot_cases
+
+        plot_cases(runs, args.plot)
+        print(f"plot written to {args.plot}")
+    return 0
+
+
+def _cmd_tune_pid(args: argparse.Namespace) -> int:
+    from baselines.pid import DEFAULT_BANDWIDTH_HZ
+    from baselines.tuning import tune_pid
+
+    chosen, rows = tune_pid()
+    print(f"{'bandwidth [Hz]':>14} {'mean RMS [nm]':>14} {'terminated':>10} {'admissible':>10}")
+    for r in rows:
+        print(f"{r['bandwidth_hz']:>14g} {r['mean_rms_error_nm']:>14.2f} {r['terminated']!s:>10} "
+              f"{r['admissible']!s:>10}")
+    print(f"chosen bandwidth: {chosen:g} Hz (PIDController default: {DEFAULT_BANDWIDTH_HZ:g} Hz)")
+    return 0
+
+
 def _cmd_params(args: argparse.Namespace) -> int:
     from ddhls_gym.physics.config import dump_plant_params, plant_params_from
     from ddhls_gym.physics.paramdoc import parameter_table_markdown
@@ -146,6 +215,24 @@ def build_parser() -> argparse.ArgumentParser:
     ver.add_argument("--duration", type=float, default=2.0, help="closed-loop run length [s]")
     ver.add_argument("--rtol", type=float, default=1e-9, help="Radau relative tolerance")
     ver.set_defaults(func=_cmd_verify)
+    sts = sub.add_parser("suites", help="list the benchmark suites and their cases")
+    sts.add_argument("--suite", help="only this suite")
+    sts.set_defaults(func=_cmd_suites)
+    ev = sub.add_parser("evaluate", help="evaluate a controller on a suite or a reference CSV")
+    ev.add_argument("--controller", choices=["pid"], required=True,
+                    help="controller (aaca and residual arrive with their issues)")
+    src = ev.add_mutually_exclusive_group(required=True)
+    src.add_argument("--suite", help="suite name (see `ddhls-gym suites`)")
+    src.add_argument("--reference", help="reference CSV with header time_s,position_m")
+    ev.add_argument("--plant", help="plant TOML file (applied under each case's plant condition)")
+    ev.add_argument("--drive-mode", choices=["dual", "single"], default="dual")
+    ev.add_argument("--seeds", nargs="+", type=int, default=[0], help="seeds (default: 0)")
+    ev.add_argument("--json", help="write results as JSON")
+    ev.add_argument("--plot", help="write a PNG of reference, position and error per case")
+    ev.add_argument("--quiet", action="store_true", help="no progress bar")
+    ev.set_defaults(func=_cmd_evaluate)
+    tp = sub.add_parser("tune-pid", help="the PID baseline's documented bandwidth-tuning procedure")
+    tp.set_defaults(func=_cmd_tune_pid)
     prm = sub.add_parser("params", help="print the plant parameters as TOML, or their reference as Markdown")
     prm.add_argument("--plant", help="plant TOML file to validate and show (default: built-in defaults)")
     prm.add_argument("--markdown", action="store_true", help="the documented parameter table")

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["plot_closed_loop"]
+__all__ = ["plot_cases", "plot_closed_loop"]
 
 
 def plot_closed_loop(traces: Mapping[tuple[float, str], Any], path: str) -> None:
@@ -27,4 +27,28 @@ def plot_closed_loop(traces: Mapping[tuple[float, str], Any], path: str) -> None
     axes[-1, 0].set_xlabel("time [s]")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_cases(runs, path: str) -> None:
+    """Reference and position [nm] (left) and error [nm] (right), one row per evaluated case."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(runs), 2, figsize=(10, 1.9 * len(runs) + 0.5), squeeze=False)
+    for (ax_pos, ax_err), run in zip(axes, runs, strict=True):
+        ax_pos.plot(run.time_s, run.reference_m * 1e9, lw=1.0, label="reference")
+        ax_pos.plot(run.time_s, (run.reference_m - run.error_m) * 1e9, lw=0.8, label="table")
+        ax_pos.set_ylabel("x [nm]")
+        ax_pos.set_title(f"{run.case} (seed {run.seed})", fontsize=8)
+        ax_err.plot(run.time_s, run.error_m * 1e9, lw=0.7, color="C3")
+        ax_err.set_ylabel("error [nm]")
+        ax_err.set_title(f"RMS {run.metrics['rms_error_nm']:.2f} nm", fontsize=8)
+    axes[0, 0].legend(fontsize=7)
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[-1, 1].set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -22,6 +22,7 @@ from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.layout import DRIVE_MODES
 from ddhls_gym.physics.params import PlantParams
 from ddhls_gym.references import CsvReference, Reference, reference_from_mapping
+from ddhls_gym.suites import get_case
 
 __all__ = ["RESET_OPTIONS", "Episode", "EpisodeConfig", "draw_episode"]
 
@@ -116,27 +117,34 @@ def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mappi
     unknown = sorted(set(options) - set(RESET_OPTIONS))
     if unknown:
         raise ConfigError(f"reset options: unknown key(s) {unknown}; allowed: {list(RESET_OPTIONS)}")
+    case = None
     if options.get("reference") is not None:
         reference = _reference_from(options["reference"])
-    elif options.get("task") is not None:
-        task = _check_task(options["task"])
-        reference = random_reference(rng, config.episode_s) if task == "random" else case_reference(task)
-    elif config.reference is not None:
-        reference = config.reference
-    elif config.task == "random":
-        reference = random_reference(rng, config.episode_s)
     else:
-        reference = case_reference(config.task)
+        task = _check_task(options["task"]) if options.get("task") is not None else (
+            None if config.reference is not None else config.task)
+        if task is None:
+            reference = config.reference
+        elif task == "random":
+            reference = random_reference(rng, config.episode_s)
+        else:
+            case = get_case(task)
+            reference = reference_from_mapping(case.reference)
     params = config.plant
     if options.get("plant") is not None:
-        params = plant_params_from(options["plant"]).replace(**{
-            "integrator.control_period_s": config.plant.integrator.control_period_s,
-            "integrator.substeps": config.plant.integrator.substeps})
-    extras: dict[str, float] = {}
+        params = plant_params_from(options["plant"])
+    if case is not None and case.plant:
+        params = PlantParams.from_mapping(case.plant, base=params)  # the case's plant condition
+    params = params.replace(**{"integrator.control_period_s": config.plant.integrator.control_period_s,
+                               "integrator.substeps": config.plant.integrator.substeps})
+    extras: dict[str, float] = {"table_force_n": case.table_force_n} if case is not None else {}
     if config.randomize:
-        params, extras = sample_randomization(config.randomize, params, rng)
+        params, drawn = sample_randomization(config.randomize, params, rng)
+        extras.update(drawn)
     noise_key = int(rng.integers(0, 2**63 - 1))
-    temp = _check_temperature(options.get("oil_temperature_c", config.oil_temperature_c), "oil_temperature_c")
+    default_temp = case.oil_temperature_c if case is not None and case.oil_temperature_c is not None else (
+        config.oil_temperature_c)
+    temp = _check_temperature(options.get("oil_temperature_c", default_temp), "oil_temperature_c")
     bias = config.bias_rad_s if config.bias_rad_s is not None else bias_speed(reference, params.lead_ratio)
     return Episode(reference=reference, params=params, bias_rad_s=bias,
                    table_force_n=float(extras.get("table_force_n", 0.0)), noise_key=noise_key,

@@ -2,9 +2,8 @@
 
 A *task* is a reference trajectory plus the plant condition it runs on. ``task="random"`` draws
 from the training distribution below with the environment's seeded generator; a case name such as
-``"low-speed/1um_s"`` selects a fixed case. The full benchmark suites (reversal, micro-step,
-thermal, robust) are defined with the baselines; the ``low-speed`` cases are here because the
-environment's ``task`` argument accepts them.
+``"low-speed/1um_s"`` selects the reference of a benchmark case (``ddhls_gym.suites``; its plant
+condition is applied by ``ddhls-gym evaluate``, or pass it as ``plant=``).
 
 Training distribution (``task="random"``), every draw from the env's generator:
 
@@ -26,12 +25,17 @@ import math
 import numpy as np
 
 from ddhls_gym.errors import ConfigError
-from ddhls_gym.references import ConstantFeed, Reference, SCurve, Sinusoid, Staircase, Triangle
+from ddhls_gym.references import (
+    ConstantFeed,
+    Reference,
+    SCurve,
+    Sinusoid,
+    Staircase,
+    Triangle,
+    reference_from_mapping,
+)
 
-__all__ = ["LOW_SPEED_CASES", "bias_speed", "case_reference", "random_reference"]
-
-LOW_SPEED_CASES = {"100nm_s": 100e-9, "200nm_s": 200e-9, "500nm_s": 500e-9, "1um_s": 1e-6, "2um_s": 2e-6,
-                   "5um_s": 5e-6, "10um_s": 10e-6}
+__all__ = ["bias_speed", "case_reference", "random_reference"]
 
 #: Minimum bias speed [rad/s] (60 rpm): ≥ 100× the rolling bearings' Stribeck speed of 0.05 rad/s.
 MIN_BIAS_RAD_S = 2 * math.pi
@@ -50,12 +54,13 @@ def bias_speed(reference: Reference, lead_ratio: float) -> float:
 
 
 def case_reference(name: str) -> Reference:
-    """The reference of a named case (``low-speed/<feed>``): 0.5 s smooth start, 3 s run."""
-    suite, _, case = name.partition("/")
-    if suite == "low-speed" and case in LOW_SPEED_CASES:
-        return ConstantFeed(LOW_SPEED_CASES[case], duration_s=3.0, ramp_s=0.5)
-    known = [f"low-speed/{c}" for c in LOW_SPEED_CASES]
-    raise ConfigError(f"task = {name!r}: unknown case; known: 'random', {known}")
+    """The reference of a named benchmark case (``ddhls_gym.suites``), e.g. ``low-speed/1um_s``."""
+    from ddhls_gym.suites import get_case
+
+    try:
+        return reference_from_mapping(get_case(name).reference)
+    except ConfigError:
+        raise ConfigError(f"task = {name!r}: unknown case; 'random' or a name listed by `ddhls-gym suites`") from None
 
 
 def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:

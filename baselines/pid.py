@@ -1,0 +1,99 @@
+"""Cascaded PID per shaft on the ``DDHLS-v0`` observation, tuned by pole placement to a bandwidth.
+
+Per shaft (screw: the table loop through the grating; nut: its bias angle)::
+
+    τ = Kp e + Ki ∫e dt + Kd ė + J a_ff,       Kd = 3Jω_c, Kp = 3Jω_c², Ki = Jω_c³
+
+i.e. the closed loop of the rigid inertia J has a triple pole at −ω_c (the *bandwidth*). The same
+ω_c sets the linear part of AACA, so the two are compared at equal bandwidth. The integrators start
+at the observation's previous action (the env's steady start torques), so the start is bumpless,
+and are clamped to the motor's peak torque (anti-windup). ``ddhls-gym tune-pid`` documents how the
+default bandwidth was chosen (``docs/baselines.md``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ddhls_gym.physics.params import PlantParams
+
+__all__ = ["DEFAULT_BANDWIDTH_HZ", "PIDController", "pole_placement_gains"]
+
+#: Chosen by ``ddhls-gym tune-pid`` on the validation references (see docs/baselines.md).
+DEFAULT_BANDWIDTH_HZ = 40.0
+
+# observation scales (ddhls_gym.envs.core): errors in 100 nm, speeds in 10 µm/s, acceleration in 1e-4 m/s²
+_E, _V, _A = 100e-9, 10e-6, 1e-4
+
+
+def pole_placement_gains(inertia: float, bandwidth_rad_s: float) -> tuple[float, float, float]:
+    """(Kp, Ki, Kd) placing the rigid closed loop's three poles at −ω_c."""
+    w = bandwidth_rad_s
+    return 3.0 * inertia * w * w, inertia * w**3, 3.0 * inertia * w
+
+
+class PIDController:
+    """Fixed-gain cascaded PID; ``act(obs)`` returns the normalised torque commands.
+
+    Parameters
+    ----------
+    params : PlantParams, optional
+        Nominal plant (lead, inertias, peak torques); no friction model is used.
+    bandwidth_hz : float
+        Closed-loop bandwidth ω_c / 2π of both shafts.
+    drive_mode : {"dual", "single"}
+    control_period_s : float
+        Integration step of the integrators (the env's control period).
+    """
+
+    def __init__(self, params: PlantParams | None = None, bandwidth_hz: float = DEFAULT_BANDWIDTH_HZ,
+                 drive_mode: str = "dual", control_period_s: float = 1e-3) -> None:
+        params = params or PlantParams()
+        tr = params.transmission
+        self.p = params.lead_ratio
+        mp2 = tr.table_mass_kg * self.p**2
+        self.inertia = np.array([tr.screw_inertia_kg_m2 + mp2, tr.nut_inertia_kg_m2 + mp2])
+        self.peak = np.array([params.screw_motor.peak_torque_nm, params.nut_motor.peak_torque_nm])
+        w = 2 * np.pi * bandwidth_hz
+        gains = [pole_placement_gains(j, w) for j in self.inertia]
+        self.kp, self.ki, self.kd = (np.array(g) for g in zip(*gains, strict=True))
+        self.dual = drive_mode == "dual"
+        self.dt = control_period_s
+        self.bandwidth_hz = bandwidth_hz
+        self._integral: np.ndarray | None = None
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget the integrators (re-initialised bumplessly from the next observation)."""
+        del seed
+        self._integral = None
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        """Normalised torque commands ``[screw, nut]`` (float32) for one observation."""
+        obs = np.asarray(observation, dtype=np.float64)
+        err = np.array([obs[0], obs[1]]) * (_E / self.p)  # screw: table error; nut: bias angle error [rad]
+        derr = np.array([obs[2], obs[3]]) * (_V / self.p)  # speed errors [rad/s]
+        if self._integral is None:  # bumpless: integral term = the start torques
+            self._integral = np.array([obs[21], obs[22]]) * self.peak / self.ki
+        self._integral = self._integral + self.dt * err
+        limit = self.peak / self.ki
+        np.clip(self._integral, -limit, limit, out=self._integral)
+        ff = np.array([self.inertia[0] * obs[5] * _A / self.p, 0.0])
+        tau = self.kp * err + self.ki * self._integral + self.kd * derr + ff
+        if not self.dual:
+            tau[1] = 0.0
+        return np.clip(tau / self.peak, -1.0, 1.0).astype(np.float32)
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        """stable-baselines3-style ``predict`` for one observation (``evaluate_policy`` compatible)."""
+        del deterministic
+        if episode_start is not None and np.any(episode_start):
+            self.reset()
+        obs = np.asarray(observation)
+        if obs.ndim == 2:
+            if obs.shape[0] != 1:
+                raise ValueError("PIDController.predict holds one controller state: pass one observation")
+            return self.act(obs[0])[None, :], state
+        return self.act(obs), state

@@ -1,0 +1,71 @@
+"""Suites and ``ddhls-gym evaluate``: JSON as the interfaces note says, deterministic, clean errors."""
+
+import json
+
+import pytest
+
+from ddhls_gym.cli import main
+from ddhls_gym.errors import ConfigError
+from ddhls_gym.suites import SUITES, get_case, list_cases
+
+
+def test_suites_hold_the_fixed_case_names():
+    names = {c.name for c in list_cases("low-speed")}
+    assert names == {f"low-speed/{n}" for n in ("100nm_s", "200nm_s", "500nm_s", "1um_s", "2um_s", "5um_s",
+                                                "10um_s")}
+    assert set(SUITES) == {"low-speed", "reversal", "micro-step", "thermal", "robust"}
+    assert all(c.plant or c.table_force_n for c in list_cases("robust"))
+    with pytest.raises(ConfigError, match="unknown case"):
+        get_case("low-speed/3um_s")
+
+
+def test_every_case_makes_a_valid_episode():
+    from ddhls_gym.envs import DDHLSEnv
+
+    for case in list_cases():
+        env = DDHLSEnv(task=case.name)
+        obs, _ = env.reset(seed=case.seed)
+        assert obs in env.observation_space, case.name
+        if case.oil_temperature_c is not None:
+            assert env.core.plant.state[0, 9] == case.oil_temperature_c
+        for section, values in case.plant.items():
+            for key, value in values.items():
+                assert env.core.plant.params_list[0].get(f"{section}.{key}") == value
+
+
+def test_evaluate_json_format_and_determinism(tmp_path, capsys):
+    out1, out2 = tmp_path / "a.json", tmp_path / "b.json"
+    args = ["evaluate", "--controller", "pid", "--suite", "micro-step", "--seeds", "0", "1", "--quiet"]
+    assert main([*args, "--json", str(out1), "--plot", str(tmp_path / "p.png")]) == 0
+    assert main([*args, "--json", str(out2)]) == 0
+    assert out1.read_text() == out2.read_text()  # same seeds, identical JSON
+    data = json.loads(out1.read_text())
+    assert data["controller"] == "pid" and data["drive_mode"] == "dual"
+    assert len(data["cases"]) == 2 * len(list_cases("micro-step"))
+    rec = data["cases"][0]
+    assert set(rec) == {"case", "seed", "rms_error_nm", "max_abs_error_nm", "mean_abs_error_nm",
+                        "p95_abs_error_nm", "terminated"}
+    mean_rms = sum(c["rms_error_nm"] for c in data["cases"]) / len(data["cases"])
+    assert data["summary"]["rms_error_nm"] == pytest.approx(mean_rms)
+    assert data["summary"]["max_abs_error_nm"] == max(c["max_abs_error_nm"] for c in data["cases"])
+    assert (tmp_path / "p.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize(("text", "match"), [
+    ("time_s\n0\n1\n", "header"),
+    ("time_s,position_m\n0,0\n0.5,1e-9\n0.5,2e-9\n", "strictly increase"),
+    ("time_s,position_m\n0,0\n0.5,nan\n", "non-finite"),
+    ("time_s,position_m\n0,0\n0.5\n", "2 columns"),
+])
+def test_evaluate_on_malformed_csv_names_the_problem(tmp_path, capsys, text, match):
+    path = tmp_path / "ref.csv"
+    path.write_text(text)
+    assert main(["evaluate", "--controller", "pid", "--reference", str(path), "--quiet"]) == 2
+    assert match in capsys.readouterr().err
+
+
+def test_evaluate_on_a_csv(tmp_path, capsys):
+    path = tmp_path / "ref.csv"
+    path.write_text("time_s,position_m\n0,0\n0.5,0\n1.0,5e-8\n1.5,5e-8\n")
+    assert main(["evaluate", "--controller", "pid", "--reference", str(path), "--quiet"]) == 0
+    assert "ref.csv" in capsys.readouterr().out
