@@ -249,7 +249,6 @@ class TaskBatch:
         self.consts = np.array([limits.travel_m, limits.max_speed_rad_s, limits.max_error_m,
                                 limits.max_oil_temperature_c, weights.cap, weights.effort, weights.rate,
                                 weights.min_step_reward])
-        self._commands = self.plant.inputs[:, :2]
 
     def _ensure_capacity(self, length: int) -> None:
         if length <= self.capacity:
@@ -288,7 +287,7 @@ class TaskBatch:
     def step(self, actions: np.ndarray) -> None:
         """Advance every active env one control period (inactive rows are held at zero command)."""
         plant = self.plant
-        self._commands[...] = actions
+        plant.inputs[:, :2] = actions  # (no cached view: views do not survive pickling)
         code = env_step(plant.state, plant.packed, plant.inputs, plant.keys, plant.outputs, self.task, self.refs,
                         self.obs, self.info, self.consts)
         if code:

@@ -106,18 +106,22 @@ def test_observation_keeps_nanometre_detail_in_float32():
 
 
 def test_pickle_mid_episode_continues_identically():
-    env = gym.make(ID)
+    env = gym.make(ID, task="low-speed/1um_s", limits={"max_error_m": 1.0})
     obs, _ = env.reset(seed=5)
     for _ in range(100):
         obs, *_ = env.step(_hold(obs))
     clone = pickle.loads(pickle.dumps(env))
-    for _ in range(100):
-        a = _hold(obs)
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        a = _hold(obs) + rng.normal(0.0, 0.01, 2).astype(np.float32)  # varying actions must reach both
         r1 = env.step(a)
         r2 = clone.step(a)
         np.testing.assert_array_equal(r1[0], r2[0])
         assert r1[1] == r2[1]
         obs = r1[0]
+    fresh = gym.make(ID, task="low-speed/1um_s", limits={"max_error_m": 1.0})
+    fresh.reset(seed=5)
+    assert not np.array_equal(fresh.step(_hold(obs))[0], r1[0])  # anti-test: the actions mattered
 
 
 def test_single_drive_ignores_the_nut_command():
