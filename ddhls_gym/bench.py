@@ -66,8 +66,11 @@ def _vector_loop(venv, actions: np.ndarray) -> Callable[[int], None]:
     return run
 
 
-def run_bench(quick: bool = False, n: int = 1024) -> dict[str, float | int | str]:
-    """Plant, single-env and vector-env rates, with Pendulum-v1 and CartPole-v1 measured alongside."""
+def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -> dict[str, float | int | str]:
+    """Plant, single-env and vector-env rates, with Pendulum-v1 and CartPole-v1 measured alongside.
+
+    ``substeps`` overrides the plant's default fidelity (8 per control period) everywhere.
+    """
     import gymnasium as gym
 
     import ddhls_gym  # noqa: F401  (registers the IDs)
@@ -76,6 +79,10 @@ def run_bench(quick: bool = False, n: int = 1024) -> dict[str, float | int | str
 
     repeats = 3 if quick else 7
     params = PlantParams()
+    kwargs: dict = dict(BENCH_KWARGS)
+    if substeps is not None:
+        params = params.replace(**{"integrator.substeps": substeps})
+        kwargs["plant"] = {"integrator": {"substeps": substeps}}
     result: dict[str, float | int | str] = {}
 
     # the batched plant alone, and a single plant
@@ -99,7 +106,7 @@ def run_bench(quick: bool = False, n: int = 1024) -> dict[str, float | int | str
     result["single_plant_step_us"] = 1e6 / _median_rate(plant_single, 2000 if quick else 20000, repeats)
 
     # single environments: DDHLS-v0 against Pendulum-v1, same loop and wrappers
-    env = gym.make(ID, **BENCH_KWARGS)
+    env = gym.make(ID, **kwargs)
     obs, _ = env.reset(seed=0)
     hold = obs[21:23].copy()
     steps = 2000 if quick else 20000
@@ -108,7 +115,7 @@ def run_bench(quick: bool = False, n: int = 1024) -> dict[str, float | int | str
     result["pendulum_steps_per_s"] = _median_rate(_env_loop(pend, np.zeros(1, np.float32)), steps, repeats)
 
     # vector environments at the same N: DDHLS-v0 batched entry point against CartPole-v1's
-    venv = gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point", **BENCH_KWARGS)
+    venv = gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     obs, _ = venv.reset(seed=0)
     vsteps = 10 if quick else 60
     result["vector_env_steps_per_s"] = _median_rate(_vector_loop(venv, obs[:, 21:23].copy()), vsteps, repeats) * n

@@ -79,7 +79,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from ddhls_gym.bench import run_bench
 
-    result = run_bench(quick=args.quick)
+    result = run_bench(quick=args.quick, substeps=args.substeps)
     for key, value in result.items():
         print(f"{key:>34}: {value:.4g}" if isinstance(value, float) else f"{key:>34}: {value}")
     if args.json:
@@ -209,6 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="speed of plant, env and vector env beside Pendulum-v1 and CartPole-v1")
     bench.add_argument("--json", help="write the figures as JSON")
     bench.add_argument("--quick", action="store_true", help="short measurement (CI)")
+    bench.add_argument("--substeps", type=int, help="override the plant's sub-steps per control period (default 8)")
     bench.set_defaults(func=_cmd_bench)
     ver = sub.add_parser("verify", help="integrator accuracy against scipy Radau and its convergence order")
     ver.add_argument("--substeps", nargs="+", type=int, default=[8], help="sub-step counts to compare")
