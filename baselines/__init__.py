@@ -5,11 +5,12 @@
   (the procedure itself runs episodes in the environment; the controller needs no gymnasium).
 - :class:`~baselines.cascade.FixedGainCascade`: a fixed-gain cascaded PID per shaft on raw plant
   measurements; the reference controller of the physics tests and of ``ddhls-gym simulate``.
-
-AACA (all-component adaptive friction compensation) is not implemented yet (issue #4).
+- :class:`~baselines.aaca.AACAController`: all-component adaptive friction compensation (first increment;
+  `docs/aaca.md`).
 """
 
+from baselines.aaca import AACAController, AACAGains
 from baselines.cascade import CascadeGains, FixedGainCascade
 from baselines.pid import PIDController
 
-__all__ = ["CascadeGains", "FixedGainCascade", "PIDController"]
+__all__ = ["AACAController", "AACAGains", "CascadeGains", "FixedGainCascade", "PIDController"]

@@ -5,7 +5,8 @@ Procedure: sweep the closed-loop bandwidth over ``BANDWIDTHS_HZ``; on each valid
 bandwidth is *admissible* when no run terminates and its mean RMS error is below 1 µm (no limit
 cycle); the chosen bandwidth is the admissible one with the lowest mean RMS whose next grid value is
 also admissible (one grid step of margin against model error). ``ddhls-gym tune-pid`` prints the
-table.
+table. AACA's linear part takes the PID's bandwidth; its adaptation rate is chosen by the same rule
+(``ddhls-gym tune-aaca``).
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["BANDWIDTHS_HZ", "VALIDATION_REFERENCES", "tune_pid"]
+__all__ = ["ADAPTATION_RATES", "BANDWIDTHS_HZ", "VALIDATION_PLANT", "VALIDATION_REFERENCES", "tune_aaca",
+           "tune_pid"]
 
 BANDWIDTHS_HZ = (10.0, 15.0, 20.0, 30.0, 40.0, 50.0, 60.0)
 VALIDATION_REFERENCES: tuple[dict[str, Any], ...] = (
@@ -24,20 +26,50 @@ VALIDATION_REFERENCES: tuple[dict[str, Any], ...] = (
 )
 
 
+def _choose(rows: list[dict[str, Any]], key: str) -> float:
+    """Lowest mean RMS among admissible grid values whose next grid value is admissible too."""
+    candidates = [r for i, r in enumerate(rows[:-1]) if r["admissible"] and rows[i + 1]["admissible"]]
+    if not candidates:
+        raise RuntimeError(f"no admissible {key} with margin in the grid")
+    return float(min(candidates, key=lambda r: r["mean_rms_error_nm"])[key])
+
+
+#: A validation plant for the adaptive controller (a perturbation used by no suite case).
+VALIDATION_PLANT = {"screw_motor": {"cogging_amplitude_nm": 0.009}, "nut_motor": {"cogging_amplitude_nm": 0.009},
+                    "guide": {"coulomb": 6.4, "static": 8.0}}
+
+
+def _row(key: str, value: float, make_controller: Any, plants: tuple[Any, ...] = (None,)) -> dict[str, Any]:
+    from ddhls_gym.evaluate import run_case
+
+    runs = [run_case(make_controller(), reference=ref, plant=plant, seed=0)
+            for plant in plants for ref in VALIDATION_REFERENCES]
+    rms = float(np.mean([r.metrics["rms_error_nm"] for r in runs]))
+    terminated = any(r.metrics["terminated"] for r in runs)
+    return {key: value, "mean_rms_error_nm": rms, "terminated": terminated,
+            "admissible": (not terminated) and rms < 1000.0}
+
+
+#: AACA's adaptation-rate grid (1/s at the reference error); the bandwidth is the PID's.
+ADAPTATION_RATES = (0.0, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
+
+
+def tune_aaca(rates: tuple[float, ...] = ADAPTATION_RATES) -> tuple[float, list[dict[str, Any]]]:
+    """The same rule for AACA's adaptation rate, on the nominal and the validation plant.
+
+    Its linear part already has the PID's bandwidth; an adaptive loop must also survive a plant unlike
+    its model, so every rate runs the validation references on both plants.
+    """
+    from baselines.aaca import AACAController, AACAGains
+
+    rows = [_row("adaptation_rate", rate, lambda rate=rate: AACAController(gains=AACAGains(adaptation_rate=rate)),
+                 plants=(None, VALIDATION_PLANT)) for rate in rates]
+    return _choose(rows, "adaptation_rate"), rows
+
+
 def tune_pid(bandwidths: tuple[float, ...] = BANDWIDTHS_HZ) -> tuple[float, list[dict[str, Any]]]:
     """Run the procedure; return the chosen bandwidth [Hz] and one row per bandwidth."""
     from baselines.pid import PIDController
-    from ddhls_gym.evaluate import run_case
 
-    rows = []
-    for bw in bandwidths:
-        runs = [run_case(PIDController(bandwidth_hz=bw), reference=ref, seed=0) for ref in VALIDATION_REFERENCES]
-        rms = [r.metrics["rms_error_nm"] for r in runs]
-        terminated = any(r.metrics["terminated"] for r in runs)
-        rows.append({"bandwidth_hz": bw, "mean_rms_error_nm": float(np.mean(rms)), "terminated": terminated,
-                     "admissible": (not terminated) and float(np.mean(rms)) < 1000.0})
-    candidates = [r for i, r in enumerate(rows[:-1]) if r["admissible"] and rows[i + 1]["admissible"]]
-    if not candidates:
-        raise RuntimeError("no admissible PID bandwidth with margin in the grid")
-    best = min(candidates, key=lambda r: r["mean_rms_error_nm"])
-    return float(best["bandwidth_hz"]), rows
+    rows = [_row("bandwidth_hz", bw, lambda bw=bw: PIDController(bandwidth_hz=bw)) for bw in bandwidths]
+    return _choose(rows, "bandwidth_hz"), rows

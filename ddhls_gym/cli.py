@@ -122,10 +122,13 @@ def _cmd_suites(args: argparse.Namespace) -> int:
 
 
 def _make_controller(name: str, drive_mode: str, plant) -> object:
+    from baselines.aaca import AACAController
     from baselines.pid import PIDController
 
     if name == "pid":
         return PIDController(plant, drive_mode=drive_mode)
+    if name == "aaca":
+        return AACAController(plant, drive_mode=drive_mode)
     raise DDHLSError(f"controller {name!r} is not available")  # pragma: no cover - argparse limits choices
 
 
@@ -177,6 +180,19 @@ def _cmd_tune_pid(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune_aaca(args: argparse.Namespace) -> int:
+    from baselines.aaca import AACAGains
+    from baselines.tuning import tune_aaca
+
+    chosen, rows = tune_aaca()
+    print(f"{'rate [1/s]':>10} {'mean RMS [nm]':>14} {'terminated':>10} {'admissible':>10}")
+    for r in rows:
+        print(f"{r['adaptation_rate']:>10g} {r['mean_rms_error_nm']:>14.2f} {r['terminated']!s:>10} "
+              f"{r['admissible']!s:>10}")
+    print(f"chosen adaptation rate: {chosen:g} 1/s (AACAGains default: {AACAGains().adaptation_rate:g})")
+    return 0
+
+
 def _cmd_params(args: argparse.Namespace) -> int:
     from ddhls_gym.physics.config import dump_plant_params, plant_params_from
     from ddhls_gym.physics.paramdoc import parameter_table_markdown
@@ -220,8 +236,8 @@ def build_parser() -> argparse.ArgumentParser:
     sts.add_argument("--suite", help="only this suite")
     sts.set_defaults(func=_cmd_suites)
     ev = sub.add_parser("evaluate", help="evaluate a controller on a suite or a reference CSV")
-    ev.add_argument("--controller", choices=["pid"], required=True,
-                    help="controller (aaca and residual arrive with their issues)")
+    ev.add_argument("--controller", choices=["aaca", "pid"], required=True,
+                    help="controller (residual policies arrive with their issue)")
     src = ev.add_mutually_exclusive_group(required=True)
     src.add_argument("--suite", help="suite name (see `ddhls-gym suites`)")
     src.add_argument("--reference", help="reference CSV with header time_s,position_m")
@@ -234,6 +250,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.set_defaults(func=_cmd_evaluate)
     tp = sub.add_parser("tune-pid", help="the PID baseline's documented bandwidth-tuning procedure")
     tp.set_defaults(func=_cmd_tune_pid)
+    ta = sub.add_parser("tune-aaca", help="AACA's documented adaptation-rate tuning procedure")
+    ta.set_defaults(func=_cmd_tune_aaca)
     prm = sub.add_parser("params", help="print the plant parameters as TOML, or their reference as Markdown")
     prm.add_argument("--plant", help="plant TOML file to validate and show (default: built-in defaults)")
     prm.add_argument("--markdown", action="store_true", help="the documented parameter table")

@@ -1,0 +1,223 @@
+"""AACA: all-component adaptive friction compensation (backstepping + integral, adaptive, dual observers).
+
+A reconstruction of the paper's controller (its equations were lost; ``docs/aaca.md`` writes the
+laws out and says where this version departs). Per shaft, on the ``DDHLS-v0`` observation:
+
+- errors: screw ``e1 = (x − x_d)/p`` through the grating (the table loop), nut ``e1 = θ_n − ω0 t``;
+  ``χ = ∫e1``; ``e2 = ė1 + c1 e1 + kI χ``; ``dα/dt = ω̇_d − c1 ė1 − kI e1``;
+- control: ``τ = Ĵ dα/dt + F̂ − w e1 − c2 e2`` with the all-component friction estimate
+  screw ``F̂ = F̂_bs(ω_s) + p F̂_g(v) + ĉ_nut f(T_nut) ω_r + d̂_s``,
+  nut ``F̂ = F̂_bn(ω_n) + ĉ_hb f(T_hb) ω_n − ĉ_nut f(T_nut) ω_r − p F̂_g(v) + d̂_n``
+  (``f(T) = exp(−λ (T − T_ref))`` from the measured oil temperatures, variable-viscosity regressor);
+- LuGre estimates ``F̂ = σ̂0 ẑ0 + σ̂1 (v − a(v) ẑ1) + σ̂2 v`` with two nonlinear observers per rolling
+  component (``dẑ0 = v − a ẑ0 − k0 e2``, ``dẑ1 = v − a ẑ1 + k1 a e2``): bearings and guide on the screw
+  shaft (four), nut rolling and guide on the nut shaft; integrated exactly over the control period;
+- adaptive laws ``dθ̂/dt = −Γ Y e2 − ρ (θ̂ − θ_0)`` for every uncertain parameter (σ-modification,
+  ρ = ``leakage_per_s``, for robustness to noise and unmodelled cogging), projected into physical bounds.
+
+The linear part places the rigid closed loop's three poles at −ω_c (``c1 = ω_c``, ``kI = ω_c²/2``,
+``c2 = 2Jω_c``, ``w = Jω_c²/2``), the same bandwidth as the PID baseline.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from baselines.pid import DEFAULT_BANDWIDTH_HZ
+from ddhls_gym.physics.friction import stribeck_level
+from ddhls_gym.physics.params import LuGreParams, PlantParams
+
+__all__ = ["AACAController", "AACAGains"]
+
+_E, _V, _A = 100e-9, 10e-6, 1e-4  # observation scales (ddhls_gym.envs.core)
+
+
+@dataclass(frozen=True)
+class AACAGains:
+    """Design constants of AACA (fixed before any suite is run; see docs/aaca.md)."""
+
+    bandwidth_hz: float = DEFAULT_BANDWIDTH_HZ
+    observer_k0: float = 0.0
+    observer_k1: float = 0.0
+    adaptation_rate: float = 0.1  # 1/s at the reference error; chosen by `ddhls-gym tune-aaca`
+    reference_error_rad_s: float = 1e-3
+    leakage_per_s: float = 0.5  # σ-modification: estimates relax toward their starting values (robustness)
+    bounds: tuple[float, float] = (0.2, 5.0)  # projection, as multiples of the nominal value
+    disturbance_bound_nm: float = 0.5
+
+
+class _LuGreEstimate:
+    """Two observers and three adapted parameters of one rolling component."""
+
+    def __init__(self, lug: LuGreParams, v_nom: float, gains: AACAGains, dt: float) -> None:
+        self.lug = lug
+        self.theta_nom = np.array([lug.sigma0, lug.sigma1, lug.sigma2])
+        lo, hi = gains.bounds
+        self.low, self.high = lo * self.theta_nom, hi * self.theta_nom
+        z_nom = lug.coulomb / lug.sigma0
+        y_nom = np.array([z_nom, max(v_nom, lug.stribeck_velocity), max(v_nom, lug.stribeck_velocity)])
+        self.gamma = gains.adaptation_rate * self.theta_nom / (y_nom * gains.reference_error_rad_s)
+        self.k0, self.k1 = gains.observer_k0, gains.observer_k1
+        self.leak = gains.leakage_per_s
+        self.dt = dt
+        self.reset()
+
+    def reset(self) -> None:
+        self.theta = self.theta_nom.copy()
+        self.z0 = self.z1 = 0.0
+        self.started = False
+
+    def rate(self, v: float) -> float:
+        """a(v) = σ0 |v| / g(v) with the nominal Stribeck level."""
+        return self.lug.sigma0 * abs(v) / float(stribeck_level(self.lug, v))
+
+    def start(self, v: float) -> None:
+        """Observers at the steady offset of the starting speed."""
+        a = self.rate(v)
+        self.z0 = self.z1 = v / a if a > 0 else 0.0
+        self.started = True
+
+    def regressor(self, v: float) -> np.ndarray:
+        return np.array([self.z0, v - self.rate(v) * self.z1, v])
+
+    def force(self, v: float) -> float:
+        return float(self.theta @ self.regressor(v))
+
+    def update(self, v: float, e2: float) -> None:
+        """Adaptive law (projected) and exact observer update over one control period."""
+        y = self.regressor(v)
+        step = self.gamma * y * e2 + self.leak * (self.theta - self.theta_nom)
+        self.theta = np.clip(self.theta - step * self.dt, self.low, self.high)
+        a = self.rate(v)
+        x = a * self.dt
+        phi = self.dt if x < 1e-12 else -math.expm1(-x) / a
+        e = math.exp(-x)
+        self.z0 = e * self.z0 + phi * (v - self.k0 * e2)
+        self.z1 = e * self.z1 + phi * (v + self.k1 * a * e2)
+
+
+class AACAController:
+    """All-component adaptive friction compensation; ``act(obs)`` returns normalised torque commands.
+
+    Parameters
+    ----------
+    params : PlantParams, optional
+        The friction and plant parameters the controller starts from (nominal values, or ACRFIM's
+        identified ones loaded with ``load_plant_params``).
+    gains : AACAGains, optional
+    drive_mode : {"dual", "single"}
+    bias_rad_s : float
+        The env's bias speed ω0 (the env's rule gives 2π rad/s for every suite case).
+    control_period_s : float
+    """
+
+    def __init__(self, params: PlantParams | None = None, gains: AACAGains | None = None, drive_mode: str = "dual",
+                 bias_rad_s: float = 2 * math.pi, control_period_s: float = 1e-3) -> None:
+        self.params = params = params or PlantParams()
+        self.gains = gains = gains or AACAGains()
+        self.dual = drive_mode == "dual"
+        self.bias = bias_rad_s if self.dual else 0.0
+        self.dt = control_period_s
+        tr = params.transmission
+        self.p = p = params.lead_ratio
+        mp2 = tr.table_mass_kg * p * p
+        self.j_nom = np.array([tr.screw_inertia_kg_m2 + mp2, tr.nut_inertia_kg_m2 + mp2])
+        self.peak = np.array([params.screw_motor.peak_torque_nm, params.nut_motor.peak_torque_nm])
+        w = 2 * math.pi * gains.bandwidth_hz
+        self.c1, self.ki = w, 0.5 * w * w
+        self.c2 = 2.0 * self.j_nom * w
+        self.wc = 0.5 * self.j_nom * w * w
+        self.bearings = _LuGreEstimate(params.screw_bearings, self.bias, gains, self.dt)
+        self.guide = _LuGreEstimate(params.guide, 1e-6, gains, self.dt)
+        self.nut_rolling = _LuGreEstimate(params.nut_rolling, self.bias, gains, self.dt)
+        c_nom = params.viscous_coefficients()  # at the oil's reference temperature
+        self.c_nom = np.array([c_nom["thread_film"], c_nom["nut_bearings"]])
+        lo, hi = gains.bounds
+        self.c_low, self.c_high = lo * self.c_nom, hi * self.c_nom
+        self.gamma_c = gains.adaptation_rate * self.c_nom / (max(self.bias, 1.0) * gains.reference_error_rad_s)
+        self.gamma_j = gains.adaptation_rate * self.j_nom / (1.0 * gains.reference_error_rad_s)
+        self.gamma_d = gains.adaptation_rate * 0.01 / gains.reference_error_rad_s
+        self.lam = params.oil.viscosity_temperature_coefficient
+        self.t_ref = params.oil.reference_temperature_c
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        """Back to the nominal parameters; integrators and observers re-start from the next observation."""
+        del seed
+        for est in (self.bearings, self.guide, self.nut_rolling):
+            est.reset()
+        self.c_hat = self.c_nom.copy()
+        self.j_hat = self.j_nom.copy()
+        self.d_hat = np.zeros(2)
+        self.chi = np.zeros(2)
+        self._first = True
+
+    def adapted_parameters(self) -> dict[str, np.ndarray]:
+        """Current estimates (for inspection and tests)."""
+        return {"screw_bearings": self.bearings.theta.copy(), "guide": self.guide.theta.copy(),
+                "nut_rolling": self.nut_rolling.theta.copy(), "viscous": self.c_hat.copy(),
+                "inertia": self.j_hat.copy(), "disturbance": self.d_hat.copy()}
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        """Normalised torque commands ``[screw, nut]`` (float32) for one observation."""
+        obs = np.asarray(observation, dtype=np.float64)
+        p = self.p
+        v_d, a_d = obs[4] * _V, obs[5] * _A
+        e1 = np.array([-obs[0] * _E / p, -obs[1] * _E / p])
+        de1 = np.array([-obs[2] * _V / p, -obs[3] * _V / p])  # screw and nut speed errors
+        w_s = self.bias + v_d / p + de1[0]
+        w_n = self.bias + de1[1]
+        w_r = w_s - w_n
+        v = p * w_r
+        f_nut = math.exp(-self.lam * (obs[19] * 10.0 + 20.0 - self.t_ref))
+        f_hb = math.exp(-self.lam * (obs[20] * 10.0 + 20.0 - self.t_ref))
+        if self._first:
+            self.bearings.start(w_s)
+            self.guide.start(v)
+            self.nut_rolling.start(w_n)
+        self.chi += self.dt * e1
+        e2 = de1 + self.c1 * e1 + self.ki * self.chi
+        dalpha = np.array([a_d / p, 0.0]) - self.c1 * de1 - self.ki * e1
+        f_g = self.guide.force(v)
+        film = self.c_hat[0] * f_nut * w_r
+        friction = np.array([self.bearings.force(w_s) + p * f_g + film,
+                             self.nut_rolling.force(w_n) + self.c_hat[1] * f_hb * w_n - film - p * f_g])
+        if self._first:  # bumpless start: the lumped disturbance absorbs the model's start error
+            start = np.array([obs[21], obs[22]]) * self.peak
+            self.d_hat = np.clip(start - friction, -self.gains.disturbance_bound_nm, self.gains.disturbance_bound_nm)
+            self._first = False
+        tau = self.j_hat * dalpha + friction + self.d_hat - self.wc * e1 - self.c2 * e2
+        # adaptation and observers (after the command: they use this period's errors)
+        dt = self.dt
+        self.bearings.update(w_s, e2[0])
+        self.guide.update(v, p * (e2[0] - e2[1]))
+        self.nut_rolling.update(w_n, e2[1])
+        y_c = np.array([f_nut * w_r * (e2[0] - e2[1]), f_hb * w_n * e2[1]])
+        leak = self.gains.leakage_per_s
+        self.c_hat = np.clip(self.c_hat - (self.gamma_c * y_c + leak * (self.c_hat - self.c_nom)) * dt,
+                             self.c_low, self.c_high)
+        lo, hi = self.gains.bounds
+        self.j_hat = np.clip(self.j_hat - (self.gamma_j * dalpha * e2 + leak * (self.j_hat - self.j_nom)) * dt,
+                             lo * self.j_nom, hi * self.j_nom)
+        bound = self.gains.disturbance_bound_nm
+        self.d_hat = np.clip(self.d_hat - self.gamma_d * e2 * dt, -bound, bound)  # no leakage: it is the integral
+        if not self.dual:
+            tau[1] = 0.0
+        return np.clip(tau / self.peak, -1.0, 1.0).astype(np.float32)
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        """stable-baselines3-style ``predict`` for one observation."""
+        del deterministic
+        if episode_start is not None and np.any(episode_start):
+            self.reset()
+        obs = np.asarray(observation)
+        if obs.ndim == 2:
+            if obs.shape[0] != 1:
+                raise ValueError("AACAController.predict holds one controller state: pass one observation")
+            return self.act(obs[0])[None, :], state
+        return self.act(obs), state

@@ -1,0 +1,47 @@
+"""AACA: its linear part equals the PID at the same bandwidth, projection bounds hold, deterministic."""
+
+import numpy as np
+
+from baselines.aaca import AACAController, AACAGains
+from baselines.pid import PIDController
+from ddhls_gym.evaluate import run_case
+
+
+def test_linear_part_has_the_pid_gains():
+    """With the friction model and adaptation switched off, AACA's effective gains are the PID's."""
+    aaca, pid = AACAController(), PIDController()
+    j, w = aaca.j_nom, 2 * np.pi * aaca.gains.bandwidth_hz
+    kp_eff = aaca.c2 * aaca.c1 + aaca.wc + j * aaca.ki
+    kd_eff = aaca.c2 + j * aaca.c1
+    ki_eff = aaca.c2 * aaca.ki
+    np.testing.assert_allclose(kp_eff, pid.kp, rtol=1e-12)
+    np.testing.assert_allclose(kd_eff, pid.kd, rtol=1e-12)
+    np.testing.assert_allclose(ki_eff, pid.ki, rtol=1e-12)
+    assert np.allclose(pid.kp, 3 * j * w**2)
+
+
+def test_estimates_stay_within_their_projection_bounds_and_the_run_is_deterministic():
+    ctrl = AACAController()
+    run = run_case(ctrl, case="reversal/sine_1um_0p5hz")
+    lo, hi = ctrl.gains.bounds
+    for est in (ctrl.bearings, ctrl.guide, ctrl.nut_rolling):
+        assert np.all(est.theta >= lo * est.theta_nom) and np.all(est.theta <= hi * est.theta_nom)
+    assert np.all(ctrl.c_hat >= lo * ctrl.c_nom) and np.all(ctrl.c_hat <= hi * ctrl.c_nom)
+    assert np.all(np.abs(ctrl.d_hat) <= ctrl.gains.disturbance_bound_nm)
+    again = run_case(AACAController(), case="reversal/sine_1um_0p5hz")
+    np.testing.assert_array_equal(run.error_m, again.error_m)
+    assert not run.metrics["terminated"] and run.metrics["rms_error_nm"] < 100.0
+
+
+def test_without_adaptation_aaca_is_close_to_the_pid():
+    """Same bandwidth: with frozen nominal friction estimates the two differ by the compensation only."""
+    a = run_case(AACAController(gains=AACAGains(adaptation_rate=0.0)), case="low-speed/1um_s")
+    p = run_case(PIDController(), case="low-speed/1um_s")
+    assert 0.5 < a.metrics["rms_error_nm"] / p.metrics["rms_error_nm"] < 2.0
+
+
+def test_needs_no_gymnasium_to_act():
+    obs = np.zeros(23, dtype=np.float32)
+    obs[21], obs[22] = 0.0066, 0.048
+    act = AACAController().act(obs)
+    assert act.shape == (2,) and act.dtype == np.float32 and np.all(np.abs(act) <= 1)
