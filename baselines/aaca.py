@@ -46,7 +46,8 @@ class AACAGains:
     adaptation_rate: float = 0.1  # 1/s at the reference error; chosen by `ddhls-gym tune-aaca`
     reference_error_rad_s: float = 1e-3
     leakage_per_s: float = 0.5  # σ-modification: estimates relax toward their starting values (robustness)
-    bounds: tuple[float, float] = (0.2, 5.0)  # projection, as multiples of the nominal value
+    bounds: tuple[float, float] = (0.2, 5.0)  # projection of friction parameters, multiples of nominal
+    inertia_bounds: tuple[float, float] = (0.7, 1.5)  # inertias are known from geometry to ±30 %
     disturbance_bound_nm: float = 0.5
 
 
@@ -200,7 +201,7 @@ class AACAController:
         leak = self.gains.leakage_per_s
         self.c_hat = np.clip(self.c_hat - (self.gamma_c * y_c + leak * (self.c_hat - self.c_nom)) * dt,
                              self.c_low, self.c_high)
-        lo, hi = self.gains.bounds
+        lo, hi = self.gains.inertia_bounds
         self.j_hat = np.clip(self.j_hat - (self.gamma_j * dalpha * e2 + leak * (self.j_hat - self.j_nom)) * dt,
                              lo * self.j_nom, hi * self.j_nom)
         bound = self.gains.disturbance_bound_nm

@@ -123,6 +123,18 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
     result["cartpole_vector_steps_per_s"] = _median_rate(
         _vector_loop(cart, np.zeros(n, dtype=np.int64)), vsteps, repeats) * n
 
+    # the AACA baseline's control law alone (one observation per call)
+    from baselines.aaca import AACAController
+
+    aaca = AACAController()
+    obs_one = env.reset(seed=0)[0]
+
+    def aaca_loop(steps: int) -> None:
+        for _ in range(steps):
+            aaca.act(obs_one)
+
+    result["aaca_steps_per_s"] = _median_rate(aaca_loop, 500 if quick else 5000, repeats)
+
     dt = params.integrator.control_period_s
     result["plant_speedup_over_real_time_batch"] = result["plant_steps_per_s"] * dt
     result["single_env_vs_pendulum"] = result["single_env_steps_per_s"] / result["pendulum_steps_per_s"]

@@ -45,3 +45,13 @@ def test_needs_no_gymnasium_to_act():
     obs[21], obs[22] = 0.0066, 0.048
     act = AACAController().act(obs)
     assert act.shape == (2,) and act.dtype == np.float32 and np.all(np.abs(act) <= 1)
+
+
+def test_robust_suite_stays_bounded():
+    """Every perturbed-plant case: no termination and no divergence (RMS below 100 nm)."""
+    from ddhls_gym.suites import list_cases
+
+    for case in list_cases("robust"):
+        run = run_case(AACAController(), case=case.name)
+        assert not run.metrics["terminated"], case.name
+        assert run.metrics["rms_error_nm"] < 100.0, (case.name, run.metrics["rms_error_nm"])
