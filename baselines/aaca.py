@@ -28,7 +28,6 @@ from typing import Any
 import numpy as np
 
 from baselines.pid import DEFAULT_BANDWIDTH_HZ
-from ddhls_gym.physics.friction import stribeck_level
 from ddhls_gym.physics.params import LuGreParams, PlantParams
 
 __all__ = ["AACAController", "AACAGains"]
@@ -52,50 +51,58 @@ class AACAGains:
 
 
 class _LuGreEstimate:
-    """Two observers and three adapted parameters of one rolling component."""
+    """Two observers and three adapted parameters of one rolling component (plain floats: speed)."""
 
     def __init__(self, lug: LuGreParams, v_nom: float, gains: AACAGains, dt: float) -> None:
         self.lug = lug
+        self.sigma0_nom = lug.sigma0
         self.theta_nom = np.array([lug.sigma0, lug.sigma1, lug.sigma2])
         lo, hi = gains.bounds
-        self.low, self.high = lo * self.theta_nom, hi * self.theta_nom
+        self.low, self.high = (lo * self.theta_nom).tolist(), (hi * self.theta_nom).tolist()
         z_nom = lug.coulomb / lug.sigma0
         y_nom = np.array([z_nom, max(v_nom, lug.stribeck_velocity), max(v_nom, lug.stribeck_velocity)])
-        self.gamma = gains.adaptation_rate * self.theta_nom / (y_nom * gains.reference_error_rad_s)
+        self.gamma = (gains.adaptation_rate * self.theta_nom / (y_nom * gains.reference_error_rad_s)).tolist()
         self.k0, self.k1 = gains.observer_k0, gains.observer_k1
         self.leak = gains.leakage_per_s
         self.dt = dt
+        self._fc, self._fs = lug.coulomb, lug.static
+        self._vs, self._delta = lug.stribeck_velocity, lug.stribeck_exponent
         self.reset()
 
+    @property
+    def theta(self) -> np.ndarray:
+        """Current estimates (σ0, σ1, σ2)."""
+        return np.array(self._theta)
+
     def reset(self) -> None:
-        self.theta = self.theta_nom.copy()
+        self._theta = self.theta_nom.tolist()
         self.z0 = self.z1 = 0.0
-        self.started = False
 
     def rate(self, v: float) -> float:
         """a(v) = σ0 |v| / g(v) with the nominal Stribeck level."""
-        return self.lug.sigma0 * abs(v) / float(stribeck_level(self.lug, v))
+        s = (abs(v) / self._vs) ** self._delta
+        g = self._fc + (self._fs - self._fc) * math.exp(-s) if s < 700.0 else self._fc
+        return self.sigma0_nom * abs(v) / g
 
     def start(self, v: float) -> None:
         """Observers at the steady offset of the starting speed."""
         a = self.rate(v)
         self.z0 = self.z1 = v / a if a > 0 else 0.0
-        self.started = True
-
-    def regressor(self, v: float) -> np.ndarray:
-        return np.array([self.z0, v - self.rate(v) * self.z1, v])
 
     def force(self, v: float) -> float:
-        return float(self.theta @ self.regressor(v))
+        t0, t1, t2 = self._theta
+        return t0 * self.z0 + t1 * (v - self.rate(v) * self.z1) + t2 * v
 
     def update(self, v: float, e2: float) -> None:
-        """Adaptive law (projected) and exact observer update over one control period."""
-        y = self.regressor(v)
-        step = self.gamma * y * e2 + self.leak * (self.theta - self.theta_nom)
-        self.theta = np.clip(self.theta - step * self.dt, self.low, self.high)
+        """Adaptive law (projected, σ-modified) and exact observer update over one control period."""
         a = self.rate(v)
-        x = a * self.dt
-        phi = self.dt if x < 1e-12 else -math.expm1(-x) / a
+        y = (self.z0, v - a * self.z1, v)
+        dt, leak = self.dt, self.leak
+        self._theta = [min(hi, max(lo, th - (g * yk * e2 + leak * (th - nom)) * dt))
+                       for th, g, yk, nom, lo, hi in zip(self._theta, self.gamma, y, self.theta_nom.tolist(),
+                                                         self.low, self.high, strict=True)]
+        x = a * dt
+        phi = dt if x < 1e-12 else -math.expm1(-x) / a
         e = math.exp(-x)
         self.z0 = e * self.z0 + phi * (v - self.k0 * e2)
         self.z1 = e * self.z1 + phi * (v + self.k1 * a * e2)
@@ -144,6 +151,13 @@ class AACAController:
         self.gamma_d = gains.adaptation_rate * 0.01 / gains.reference_error_rad_s
         self.lam = params.oil.viscosity_temperature_coefficient
         self.t_ref = params.oil.reference_temperature_c
+        # plain-float copies for the per-step law (numpy on 2-element arrays costs more than the arithmetic)
+        ilo, ihi = gains.inertia_bounds
+        self._peak, self._wc, self._c2 = self.peak.tolist(), self.wc.tolist(), self.c2.tolist()
+        self._c_nom, self._c_low, self._c_high = self.c_nom.tolist(), self.c_low.tolist(), self.c_high.tolist()
+        self._j_nom = self.j_nom.tolist()
+        self._j_low, self._j_high = (ilo * self.j_nom).tolist(), (ihi * self.j_nom).tolist()
+        self._gamma_c, self._gamma_j = self.gamma_c.tolist(), self.gamma_j.tolist()
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
@@ -151,64 +165,84 @@ class AACAController:
         del seed
         for est in (self.bearings, self.guide, self.nut_rolling):
             est.reset()
-        self.c_hat = self.c_nom.copy()
-        self.j_hat = self.j_nom.copy()
-        self.d_hat = np.zeros(2)
-        self.chi = np.zeros(2)
+        self._c_hat = self.c_nom.tolist()
+        self._j_hat = self.j_nom.tolist()
+        self._d_hat = [0.0, 0.0]
+        self._chi = [0.0, 0.0]
         self._first = True
+
+    @property
+    def c_hat(self) -> np.ndarray:
+        """Adapted viscous coefficients [thread film, nut bearings] at the reference temperature."""
+        return np.array(self._c_hat)
+
+    @property
+    def j_hat(self) -> np.ndarray:
+        """Adapted inertias [screw, nut]."""
+        return np.array(self._j_hat)
+
+    @property
+    def d_hat(self) -> np.ndarray:
+        """Adapted lumped disturbances [screw, nut] (N·m)."""
+        return np.array(self._d_hat)
 
     def adapted_parameters(self) -> dict[str, np.ndarray]:
         """Current estimates (for inspection and tests)."""
-        return {"screw_bearings": self.bearings.theta.copy(), "guide": self.guide.theta.copy(),
-                "nut_rolling": self.nut_rolling.theta.copy(), "viscous": self.c_hat.copy(),
-                "inertia": self.j_hat.copy(), "disturbance": self.d_hat.copy()}
+        return {"screw_bearings": self.bearings.theta, "guide": self.guide.theta,
+                "nut_rolling": self.nut_rolling.theta, "viscous": self.c_hat, "inertia": self.j_hat,
+                "disturbance": self.d_hat}
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         """Normalised torque commands ``[screw, nut]`` (float32) for one observation."""
-        obs = np.asarray(observation, dtype=np.float64)
-        p = self.p
-        v_d, a_d = obs[4] * _V, obs[5] * _A
-        e1 = np.array([-obs[0] * _E / p, -obs[1] * _E / p])
-        de1 = np.array([-obs[2] * _V / p, -obs[3] * _V / p])  # screw and nut speed errors
+        o = observation
+        p, dt = self.p, self.dt
+        v_d, a_d = float(o[4]) * _V, float(o[5]) * _A
+        e1 = (-float(o[0]) * _E / p, -float(o[1]) * _E / p)
+        de1 = (-float(o[2]) * _V / p, -float(o[3]) * _V / p)  # screw and nut speed errors
         w_s = self.bias + v_d / p + de1[0]
         w_n = self.bias + de1[1]
         w_r = w_s - w_n
         v = p * w_r
-        f_nut = math.exp(-self.lam * (obs[19] * 10.0 + 20.0 - self.t_ref))
-        f_hb = math.exp(-self.lam * (obs[20] * 10.0 + 20.0 - self.t_ref))
+        f_nut = math.exp(-self.lam * (float(o[19]) * 10.0 + 20.0 - self.t_ref))
+        f_hb = math.exp(-self.lam * (float(o[20]) * 10.0 + 20.0 - self.t_ref))
         if self._first:
             self.bearings.start(w_s)
             self.guide.start(v)
             self.nut_rolling.start(w_n)
-        self.chi += self.dt * e1
-        e2 = de1 + self.c1 * e1 + self.ki * self.chi
-        dalpha = np.array([a_d / p, 0.0]) - self.c1 * de1 - self.ki * e1
+        c1, ki = self.c1, self.ki
+        chi = self._chi
+        chi[0] += dt * e1[0]
+        chi[1] += dt * e1[1]
+        e2 = (de1[0] + c1 * e1[0] + ki * chi[0], de1[1] + c1 * e1[1] + ki * chi[1])
+        dalpha = (a_d / p - c1 * de1[0] - ki * e1[0], 0.0 - c1 * de1[1] - ki * e1[1])
         f_g = self.guide.force(v)
-        film = self.c_hat[0] * f_nut * w_r
-        friction = np.array([self.bearings.force(w_s) + p * f_g + film,
-                             self.nut_rolling.force(w_n) + self.c_hat[1] * f_hb * w_n - film - p * f_g])
+        c_hat, j_hat, d_hat = self._c_hat, self._j_hat, self._d_hat
+        film = c_hat[0] * f_nut * w_r
+        friction = (self.bearings.force(w_s) + p * f_g + film,
+                    self.nut_rolling.force(w_n) + c_hat[1] * f_hb * w_n - film - p * f_g)
+        bound = self.gains.disturbance_bound_nm
         if self._first:  # bumpless start: the lumped disturbance absorbs the model's start error
-            start = np.array([obs[21], obs[22]]) * self.peak
-            self.d_hat = np.clip(start - friction, -self.gains.disturbance_bound_nm, self.gains.disturbance_bound_nm)
+            for k in range(2):
+                d_hat[k] = min(bound, max(-bound, float(o[21 + k]) * self._peak[k] - friction[k]))
             self._first = False
-        tau = self.j_hat * dalpha + friction + self.d_hat - self.wc * e1 - self.c2 * e2
+        tau = [j_hat[k] * dalpha[k] + friction[k] + d_hat[k] - self._wc[k] * e1[k] - self._c2[k] * e2[k]
+               for k in range(2)]
         # adaptation and observers (after the command: they use this period's errors)
-        dt = self.dt
         self.bearings.update(w_s, e2[0])
         self.guide.update(v, p * (e2[0] - e2[1]))
         self.nut_rolling.update(w_n, e2[1])
-        y_c = np.array([f_nut * w_r * (e2[0] - e2[1]), f_hb * w_n * e2[1]])
+        y_c = (f_nut * w_r * (e2[0] - e2[1]), f_hb * w_n * e2[1])
         leak = self.gains.leakage_per_s
-        self.c_hat = np.clip(self.c_hat - (self.gamma_c * y_c + leak * (self.c_hat - self.c_nom)) * dt,
-                             self.c_low, self.c_high)
-        lo, hi = self.gains.inertia_bounds
-        self.j_hat = np.clip(self.j_hat - (self.gamma_j * dalpha * e2 + leak * (self.j_hat - self.j_nom)) * dt,
-                             lo * self.j_nom, hi * self.j_nom)
-        bound = self.gains.disturbance_bound_nm
-        self.d_hat = np.clip(self.d_hat - self.gamma_d * e2 * dt, -bound, bound)  # no leakage: it is the integral
+        for k in range(2):
+            step_c = (self._gamma_c[k] * y_c[k] + leak * (c_hat[k] - self._c_nom[k])) * dt
+            c_hat[k] = min(self._c_high[k], max(self._c_low[k], c_hat[k] - step_c))
+            step_j = (self._gamma_j[k] * dalpha[k] * e2[k] + leak * (j_hat[k] - self._j_nom[k])) * dt
+            j_hat[k] = min(self._j_high[k], max(self._j_low[k], j_hat[k] - step_j))
+            d_hat[k] = min(bound, max(-bound, d_hat[k] - self.gamma_d * e2[k] * dt))  # d̂ is the integral: no leakage
         if not self.dual:
             tau[1] = 0.0
-        return np.clip(tau / self.peak, -1.0, 1.0).astype(np.float32)
+        return np.array([min(1.0, max(-1.0, tau[0] / self._peak[0])), min(1.0, max(-1.0, tau[1] / self._peak[1]))],
+                        dtype=np.float32)
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
