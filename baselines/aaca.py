@@ -23,10 +23,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
+from baselines.base import Controller
 from baselines.pid import DEFAULT_BANDWIDTH_HZ
 from ddhls_gym.physics.params import LuGreParams, PlantParams
 
@@ -108,7 +108,7 @@ class _LuGreEstimate:
         self.z1 = e * self.z1 + phi * (v + self.k1 * a * e2)
 
 
-class AACAController:
+class AACAController(Controller):
     """All-component adaptive friction compensation; ``act(obs)`` returns normalised torque commands.
 
     Parameters
@@ -243,16 +243,3 @@ class AACAController:
             tau[1] = 0.0
         return np.array([min(1.0, max(-1.0, tau[0] / self._peak[0])), min(1.0, max(-1.0, tau[1] / self._peak[1]))],
                         dtype=np.float32)
-
-    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        """stable-baselines3-style ``predict`` for one observation."""
-        del deterministic
-        if episode_start is not None and np.any(episode_start):
-            self.reset()
-        obs = np.asarray(observation)
-        if obs.ndim == 2:
-            if obs.shape[0] != 1:
-                raise ValueError("AACAController.predict holds one controller state: pass one observation")
-            return self.act(obs[0])[None, :], state
-        return self.act(obs), state

@@ -13,10 +13,9 @@ default bandwidth was chosen (``docs/baselines.md``).
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
+from baselines.base import Controller
 from ddhls_gym.physics.params import PlantParams
 
 __all__ = ["DEFAULT_BANDWIDTH_HZ", "PIDController", "pole_placement_gains"]
@@ -34,7 +33,7 @@ def pole_placement_gains(inertia: float, bandwidth_rad_s: float) -> tuple[float,
     return 3.0 * inertia * w * w, inertia * w**3, 3.0 * inertia * w
 
 
-class PIDController:
+class PIDController(Controller):
     """Fixed-gain cascaded PID; ``act(obs)`` returns the normalised torque commands.
 
     Parameters
@@ -84,16 +83,3 @@ class PIDController:
         if not self.dual:
             tau[1] = 0.0
         return np.clip(tau / self.peak, -1.0, 1.0).astype(np.float32)
-
-    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        """stable-baselines3-style ``predict`` for one observation (``evaluate_policy`` compatible)."""
-        del deterministic
-        if episode_start is not None and np.any(episode_start):
-            self.reset()
-        obs = np.asarray(observation)
-        if obs.ndim == 2:
-            if obs.shape[0] != 1:
-                raise ValueError("PIDController.predict holds one controller state: pass one observation")
-            return self.act(obs[0])[None, :], state
-        return self.act(obs), state

@@ -167,16 +167,19 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_tuning(rows: list[dict], key: str, label: str, chosen: float, default: float) -> None:
+    print(f"{label:>14} {'mean RMS [nm]':>14} {'terminated':>10} {'admissible':>10}")
+    for r in rows:
+        print(f"{r[key]:>14g} {r['mean_rms_error_nm']:>14.2f} {r['terminated']!s:>10} {r['admissible']!s:>10}")
+    print(f"chosen: {chosen:g} (the controller's default: {default:g})")
+
+
 def _cmd_tune_pid(args: argparse.Namespace) -> int:
     from baselines.pid import DEFAULT_BANDWIDTH_HZ
     from baselines.tuning import tune_pid
 
     chosen, rows = tune_pid()
-    print(f"{'bandwidth [Hz]':>14} {'mean RMS [nm]':>14} {'terminated':>10} {'admissible':>10}")
-    for r in rows:
-        print(f"{r['bandwidth_hz']:>14g} {r['mean_rms_error_nm']:>14.2f} {r['terminated']!s:>10} "
-              f"{r['admissible']!s:>10}")
-    print(f"chosen bandwidth: {chosen:g} Hz (PIDController default: {DEFAULT_BANDWIDTH_HZ:g} Hz)")
+    _print_tuning(rows, "bandwidth_hz", "bandwidth [Hz]", chosen, DEFAULT_BANDWIDTH_HZ)
     return 0
 
 
@@ -185,11 +188,7 @@ def _cmd_tune_aaca(args: argparse.Namespace) -> int:
     from baselines.tuning import tune_aaca
 
     chosen, rows = tune_aaca()
-    print(f"{'rate [1/s]':>10} {'mean RMS [nm]':>14} {'terminated':>10} {'admissible':>10}")
-    for r in rows:
-        print(f"{r['adaptation_rate']:>10g} {r['mean_rms_error_nm']:>14.2f} {r['terminated']!s:>10} "
-              f"{r['admissible']!s:>10}")
-    print(f"chosen adaptation rate: {chosen:g} 1/s (AACAGains default: {AACAGains().adaptation_rate:g})")
+    _print_tuning(rows, "adaptation_rate", "rate [1/s]", chosen, AACAGains().adaptation_rate)
     return 0
 
 
