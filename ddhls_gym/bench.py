@@ -4,8 +4,10 @@ Every figure is the median over repeats after a warm-up; the machine is shared a
 medians and ratios. Both environments of a pair run the same loop (``gym.make`` with its default
 wrappers, a constant action, reset on episode end). The DDHLS loops hold the start's steady torques
 on ``low-speed/1um_s`` with the tracking-error termination disabled (``limits={"max_error_m": 1}``),
-so episodes run their full 3 s and resets cost what they cost in training. Training figures
-(PPO), the residual env, AACA and cold start join with their issues.
+so episodes run their full 3 s and resets cost what they cost in training. ``cold_start_s`` is a
+fresh process importing, making, resetting and stepping once with numba's cache warm;
+``cold_start_first_ever_s`` the same with an empty cache (every kernel compiled). Training figures
+(PPO) and the residual env join with their issues.
 """
 
 from __future__ import annotations
@@ -64,6 +66,45 @@ def _vector_loop(venv, actions: np.ndarray) -> Callable[[int], None]:
             venv.step(actions)
 
     return run
+
+
+_COLD = """
+import time
+t0 = time.perf_counter()
+import numpy as np, gymnasium as gym, ddhls_gym
+env = gym.make("ddhls_gym/DDHLS-v0", task="low-speed/1um_s")
+obs, _ = env.reset(seed=0)
+env.step(obs[21:23])
+print(time.perf_counter() - t0)
+"""
+
+_MEMORY = """
+import resource, numpy as np, gymnasium as gym, ddhls_gym
+venv = gym.make_vec("ddhls_gym/DDHLS-v0", num_envs=1024, vectorization_mode="vector_entry_point")
+obs, _ = venv.reset(seed=0)
+for _ in range(50):
+    venv.step(obs[:, 21:23])
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+"""
+
+
+def _subprocess_float(code: str, env: dict | None = None) -> float:
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def cold_start(first_ever: bool) -> float:
+    """Seconds for a fresh process to import, make, reset and step once (first ever: empty JIT cache)."""
+    import tempfile
+
+    if not first_ever:
+        _subprocess_float(_COLD)  # make sure the cache is warm
+        return _subprocess_float(_COLD)
+    with tempfile.TemporaryDirectory() as cache:
+        return _subprocess_float(_COLD, env={**os.environ, "NUMBA_CACHE_DIR": cache})
 
 
 def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -> dict[str, float | int | str]:
@@ -134,6 +175,10 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
             aaca.act(obs_one)
 
     result["aaca_steps_per_s"] = _median_rate(aaca_loop, 500 if quick else 5000, repeats)
+
+    result["cold_start_s"] = cold_start(first_ever=False)
+    result["cold_start_first_ever_s"] = cold_start(first_ever=True)
+    result["vector_env_1024_peak_rss_mb"] = _subprocess_float(_MEMORY)
 
     dt = params.integrator.control_period_s
     result["plant_speedup_over_real_time_batch"] = result["plant_steps_per_s"] * dt
