@@ -77,9 +77,9 @@ class DDHLSEnv(gym.Env):
 
     ## Rewards
     ``r = −min((e/100 nm)², 100) − 0.5·10⁻³|a|² − 0.5·10⁻²|a − a_prev|²`` with e the *true* tracking
-    error x_d − x (the benchmark's metric); so r ∈ [−100.021, 0] per step. The terms are in
+    error x_d − x (the benchmark's metric); so r ∈ [−100.041, 0] per step (effort ≤ 10⁻³, rate ≤ 0.04). The terms are in
     ``info["reward_terms"]`` and sum to the reward exactly. On termination the step also gets
-    ``(remaining steps) × (−100.021)``, the worst case for the rest of the episode, so ending early
+    ``(remaining steps) × (−100.041)``, the worst case for the rest of the episode, so ending early
     never pays.
 
     ## Starting State

@@ -80,6 +80,12 @@ def test_truncation_only_at_the_end_of_the_reference():
                                             "p95_abs_error_nm", "terminated"}
 
 
+def test_documented_worst_step_reward():
+    """The docstring's bound: −(100 + 0.5·1e-3·2 + 0.5·1e-2·8) = −100.041."""
+    assert DDHLSEnv().core.weights.min_step_reward == pytest.approx(-100.041)
+    assert "−100.041" in DDHLSEnv.__doc__
+
+
 def test_reward_is_the_sum_of_its_terms_and_info_matches_obs():
     env = DDHLSEnv()
     obs, _ = env.reset(seed=2)
@@ -89,7 +95,7 @@ def test_reward_is_the_sum_of_its_terms_and_info_matches_obs():
         obs, r, term, trunc, info = env.step(action)
         terms = info["reward_terms"]
         assert r == terms["tracking"] + terms["effort"] + terms["rate"] + terms["termination"]
-        assert -100.021 - 1e-9 <= r - terms["termination"] <= 0.0
+        assert env.core.weights.min_step_reward - 1e-9 <= r - terms["termination"] <= 0.0
         assert obs[0] == np.float32(info["measured_tracking_error_m"] / 100e-9)
         assert obs in env.observation_space
         if term or trunc:
