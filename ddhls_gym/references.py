@@ -265,8 +265,16 @@ class CsvReference(Reference):
         object.__setattr__(self, "_positions", positions)
 
     def _eval(self, t):
-        x = np.interp(t, self._times, self._positions)  # type: ignore[attr-defined]
-        return x, np.zeros_like(x), np.zeros_like(x)
+        """Linear interpolant: position, its piecewise-constant slope, zero acceleration.
+
+        ``sample`` (what the environments use) derives velocity and acceleration from the resampled
+        positions instead, as documented in the module docstring.
+        """
+        times, positions = self._times, self._positions  # type: ignore[attr-defined]
+        x = np.interp(t, times, positions)
+        seg = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+        v = np.where(t <= times[-1], (positions[seg + 1] - positions[seg]) / (times[seg + 1] - times[seg]), 0.0)
+        return x, v, np.zeros_like(x)
 
     def sample(self, dt: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Linear interpolation of position; velocity and acceleration by differences of the samples."""

@@ -94,3 +94,14 @@ def test_reference_csv_errors(tmp_path):
         bad.write_text(text)
         with pytest.raises(ConfigError, match=match):
             DDHLSEnv(reference=str(bad))
+
+
+def test_csv_reference_velocity_is_the_slope_of_its_interpolant(tmp_path):
+    from ddhls_gym.references import CsvReference
+
+    path = tmp_path / "r.csv"
+    path.write_text("time_s,position_m\n0,0\n1,2e-6\n2,2e-6\n")
+    ref = CsvReference(str(path))
+    assert ref.evaluate(0.5) == pytest.approx((1e-6, 2e-6, 0.0))
+    assert ref.evaluate(1.5)[1] == 0.0
+    assert ref.max_speed() == pytest.approx(2e-6, rel=0.01)
