@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ddhls_gym.envs.randomization import sample_randomization, validate_spec
-from ddhls_gym.envs.tasks import bias_speed, case_reference, random_reference
+from ddhls_gym.envs.tasks import bias_speed, random_reference
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.layout import DRIVE_MODES
@@ -43,7 +43,7 @@ def _check_task(task: Any) -> str:
     if not isinstance(task, str):
         raise ConfigError(f"task = {task!r}: expected 'random' or a case name")
     if task != "random":
-        case_reference(task)  # raises for unknown names
+        get_case(task)  # raises ConfigError naming an unknown case
     return task
 
 

@@ -24,7 +24,6 @@ import math
 
 import numpy as np
 
-from ddhls_gym.errors import ConfigError
 from ddhls_gym.references import (
     ConstantFeed,
     Reference,
@@ -32,10 +31,9 @@ from ddhls_gym.references import (
     Sinusoid,
     Staircase,
     Triangle,
-    reference_from_mapping,
 )
 
-__all__ = ["bias_speed", "case_reference", "random_reference"]
+__all__ = ["bias_speed", "random_reference"]
 
 #: Minimum bias speed [rad/s] (60 rpm): ≥ 100× the rolling bearings' Stribeck speed of 0.05 rad/s.
 MIN_BIAS_RAD_S = 2 * math.pi
@@ -51,16 +49,6 @@ def bias_speed(reference: Reference, lead_ratio: float) -> float:
     screw within ±10 % of the nut speed, so neither shaft ever reverses, even at table reversals.
     """
     return max(MIN_BIAS_RAD_S, BIAS_MARGIN * reference.max_speed() / lead_ratio)
-
-
-def case_reference(name: str) -> Reference:
-    """The reference of a named benchmark case (``ddhls_gym.suites``), e.g. ``low-speed/1um_s``."""
-    from ddhls_gym.suites import get_case
-
-    try:
-        return reference_from_mapping(get_case(name).reference)
-    except ConfigError:
-        raise ConfigError(f"task = {name!r}: unknown case; 'random' or a name listed by `ddhls-gym suites`") from None
 
 
 def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
