@@ -140,12 +140,13 @@ class DDHLSEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
         self._needs_reset = True
+        self.episode = None  # the draws of the current episode (ddhls_gym.envs.episode.Episode)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode; see the class docstring for ``options``."""
         super().reset(seed=seed)
-        episode = draw_episode(self.config, self.np_random, options)
+        self.episode = episode = draw_episode(self.config, self.np_random, options)
         self.core.reset_env(0, episode.reference, episode.params, bias_rad_s=episode.bias_rad_s,
                             oil_temperature_c=episode.oil_temperature_c, table_force_n=episode.table_force_n,
                             noise_key=episode.noise_key)

@@ -70,6 +70,7 @@ class DDHLSVectorEnv(VectorEnv):
         self._generators: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(num_envs)]
         self._autoreset = np.zeros(num_envs, dtype=np.bool_)
         self._was_reset = False
+        self.episodes: list[Any] = [None] * num_envs  # the draws of each sub-env's current episode
 
     @property
     def np_random_list(self) -> list[np.random.Generator]:
@@ -78,6 +79,7 @@ class DDHLSVectorEnv(VectorEnv):
 
     def _reset_one(self, i: int, options: Mapping[str, Any] | None) -> None:
         episode = draw_episode(self.config, self._generators[i], options)
+        self.episodes[i] = episode
         self.core.reset_env(i, episode.reference, episode.params, bias_rad_s=episode.bias_rad_s,
                             oil_temperature_c=episode.oil_temperature_c, table_force_n=episode.table_force_n,
                             noise_key=episode.noise_key)

@@ -1,0 +1,101 @@
+"""The AACA baseline inside the residual environments: one controller per (sub-)environment.
+
+:class:`BaseControllers` builds each episode's :class:`~baselines.aaca.AACAController` exactly as
+``ddhls-gym evaluate --controller aaca`` does (same starting parameters, the episode's bias speed and
+control period), so a zero residual reproduces AACA's evaluation bit for bit. It also validates and
+combines the residual: ``command = clip(base + residual_scale · clip(residual, −1, 1), −1, 1)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ddhls_gym.errors import ConfigError, PlantInputError
+from ddhls_gym.physics.config import plant_params_from
+from ddhls_gym.physics.params import PlantParams
+
+__all__ = ["DEFAULT_RESIDUAL_SCALE", "BaseControllers", "check_residual_scale", "residual_observation_bounds"]
+
+DEFAULT_RESIDUAL_SCALE = 0.01
+"""Residual authority as a fraction of peak torque: 0.04 N·m, about 7× the motors' cogging amplitude
+and a tenth of the friction torques AACA compensates, small enough that a bad policy cannot throw the
+table out of the nanometre regime in one step."""
+
+
+def check_residual_scale(value: Any) -> float:
+    """``residual_scale`` must be a finite fraction of peak torque in (0, 1]."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or not (
+            0.0 < value <= 1.0):
+        raise ConfigError(f"residual_scale = {value!r}: must be a fraction of peak torque in (0, 1]")
+    return float(value)
+
+
+def residual_observation_bounds(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ``DDHLS-v0`` bounds with the two base-action entries (±1) appended."""
+    return (np.concatenate([low, [-1.0, -1.0]]).astype(np.float32),
+            np.concatenate([high, [1.0, 1.0]]).astype(np.float32))
+
+
+class BaseControllers:
+    """One AACA controller per environment, rebuilt when an episode's bias speed changes.
+
+    Parameters
+    ----------
+    n : int
+        Number of environments.
+    drive_mode : {"dual", "single"}
+    params : PlantParams, mapping, TOML path or None
+        The parameters AACA starts from (the env's configured plant by default, as ``evaluate`` does;
+        ACRFIM's identified file to start from identified values).
+    gains : mapping or None
+        ``AACAGains`` fields.
+    control_period_s : float
+    """
+
+    def __init__(self, n: int, drive_mode: str, params: PlantParams | Mapping[str, Any] | str | Path | None,
+                 gains: Mapping[str, Any] | None, control_period_s: float) -> None:
+        from baselines.aaca import AACAController, AACAGains
+
+        self._cls = AACAController
+        self.params = plant_params_from(params)
+        try:
+            self.gains = AACAGains(**dict(gains or {}))
+        except TypeError as exc:
+            raise ConfigError(f"aaca_gains: {exc}") from None
+        self.drive_mode = drive_mode
+        self.dt = float(control_period_s)
+        self.controllers: list[Any] = [None] * n
+        self.base = np.zeros((n, 2), dtype=np.float32)
+
+    def start(self, i: int, bias_rad_s: float, observation: np.ndarray) -> None:
+        """New episode of env ``i``: a fresh (or reset) controller and its first command."""
+        ctrl = self.controllers[i]
+        if ctrl is None or ctrl.bias != (bias_rad_s if self.drive_mode == "dual" else 0.0):
+            ctrl = self._cls(self.params, self.gains, drive_mode=self.drive_mode, bias_rad_s=bias_rad_s,
+                             control_period_s=self.dt)
+            self.controllers[i] = ctrl
+        else:
+            ctrl.reset()
+        self.base[i] = ctrl.act(observation)
+
+    def advance(self, i: int, observation: np.ndarray) -> None:
+        """Env ``i`` stepped: its controller's command for the new observation."""
+        self.base[i] = self.controllers[i].act(observation)
+
+    @staticmethod
+    def residual(action: Any, shape: tuple[int, ...]) -> np.ndarray:
+        """Validated residual as float64: finite, of ``shape``, clipped to [-1, 1]."""
+        try:
+            r = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise PlantInputError(f"residual action: expected {shape} numbers, got {action!r}") from exc
+        if r.shape != shape:
+            raise PlantInputError(f"residual action: expected shape {shape}, got {r.shape}")
+        if not np.all(np.isfinite(r)):
+            raise PlantInputError(f"residual action: non-finite value {r.tolist()}; nothing was stepped")
+        return np.clip(r, -1.0, 1.0)

@@ -1,0 +1,120 @@
+"""``ddhls_gym/DDHLSResidual-v0``: a learned residual on top of the AACA baseline."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from ddhls_gym.envs.core import OBS_HIGH, OBS_LOW
+from ddhls_gym.envs.ddhls_env import DDHLSEnv
+from ddhls_gym.envs.residual_base import (
+    DEFAULT_RESIDUAL_SCALE,
+    BaseControllers,
+    check_residual_scale,
+    residual_observation_bounds,
+)
+from ddhls_gym.errors import ResetNeededError
+
+__all__ = ["DDHLSResidualEnv"]
+
+
+class DDHLSResidualEnv(DDHLSEnv):
+    r"""Residual policy learning on the DDHLS: the agent corrects the AACA baseline's torque commands.
+
+    ## Description
+    The plant, tasks, reward and episode end are those of ``ddhls_gym/DDHLS-v0`` (see its
+    documentation). Inside the environment the AACA controller (``baselines.AACAController``, built
+    per episode exactly as ``ddhls-gym evaluate --controller aaca`` builds it) computes its command
+    ``a_base`` from each observation; the agent's action ``r`` is added to it:
+
+    ``a = clip(a_base + residual_scale · clip(r, −1, 1), −1, 1)``
+
+    so a zero residual reproduces AACA's evaluation bit for bit, and an untrained policy whose output
+    is zero starts as AACA (residual policy learning, Silver et al. 2018; Johannink et al. 2019).
+
+    ## Action Space
+    ``Box(-1, 1, (2,), float32)``: the residual for the screw and nut motors in units of
+    ``residual_scale`` × peak torque (default 0.01 × 4 N·m = 0.04 N·m). Finite values outside
+    [-1, 1] saturate at the bound; the sum saturates at the motors' peak torque, as a real drive
+    does. NaN/inf or a shape other than (2,) raise ``PlantInputError`` before anything changes.
+
+    ## Observation Space
+    ``Box(low, high, (25,), float32)``: the 23 entries of the ``DDHLS-v0`` observation (same scales;
+    entries 21–22 are the previous *applied* command) followed by
+
+    | index | observation | scale | bound |
+    |---|---|---|---|
+    | 23 | AACA's screw command for this step, a_base[0] | peak torque | ±1 |
+    | 24 | AACA's nut command for this step, a_base[1] | peak torque | ±1 |
+
+    ## Rewards
+    Those of ``DDHLS-v0``, computed on the applied command ``a``. ``info["base_action"]`` is AACA's
+    command of the step just taken, ``info["residual_action"]`` the clipped residual.
+
+    ## Starting State, Episode End
+    As ``DDHLS-v0``. AACA is reset (nominal or file parameters, observers at the steady offset) at
+    every reset; it is rebuilt when the episode's bias speed differs from the previous one.
+
+    ## Arguments
+    Every ``DDHLS-v0`` argument, plus
+
+    - ``residual_scale`` (0.01): the residual's authority as a fraction of peak torque, in (0, 1];
+    - ``aaca_params`` (None): the parameters AACA starts from: a plant TOML path (e.g. ACRFIM's
+      ``identify --params-out`` file) or mapping; ``None`` uses the env's ``plant`` as ``evaluate`` does;
+    - ``aaca_gains`` (None): a mapping of ``baselines.AACAGains`` fields.
+
+    >>> import gymnasium as gym, ddhls_gym
+    >>> env = gym.make("ddhls_gym/DDHLSResidual-v0", task="low-speed/1um_s")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape
+    (25,)
+
+    ## Version History
+    - v0: initial version.
+    """
+
+    def __init__(self, task: str = "random", reference: str | Path | Mapping[str, Any] | Any = None,
+                 plant: str | Path | Mapping[str, Any] | None = None, drive_mode: str = "dual",
+                 randomize: bool | Mapping[str, Any] = False, render_mode: str | None = None,
+                 bias_rad_s: float | None = None, episode_s: float = 2.0, settle_s: float = 0.5,
+                 oil_temperature_c: float | None = None, limits: Mapping[str, float] | None = None,
+                 reward: Mapping[str, float] | None = None, control_period_s: float | None = None,
+                 residual_scale: float = DEFAULT_RESIDUAL_SCALE,
+                 aaca_params: str | Path | Mapping[str, Any] | None = None,
+                 aaca_gains: Mapping[str, Any] | None = None) -> None:
+        self.residual_scale = check_residual_scale(residual_scale)
+        super().__init__(task=task, reference=reference, plant=plant, drive_mode=drive_mode, randomize=randomize,
+                         render_mode=render_mode, bias_rad_s=bias_rad_s, episode_s=episode_s, settle_s=settle_s,
+                         oil_temperature_c=oil_temperature_c, limits=limits, reward=reward,
+                         control_period_s=control_period_s)
+        self.base = BaseControllers(1, drive_mode, self.config.plant if aaca_params is None else aaca_params,
+                                    aaca_gains, self.core.dt)
+        low, high = residual_observation_bounds(OBS_LOW, OBS_HIGH)
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+
+    def _observation(self, obs: np.ndarray) -> np.ndarray:
+        return np.concatenate([obs, self.base.base[0]])
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode (see ``DDHLS-v0``) and AACA's first command."""
+        obs, info = super().reset(seed=seed, options=options)
+        self.base.start(0, self.episode.bias_rad_s, obs)
+        return self._observation(obs), info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Apply AACA's command plus the scaled residual for one control period."""
+        if self._needs_reset:
+            raise ResetNeededError("step() called after the episode ended (or before reset()); call reset()")
+        r = self.base.residual(action, (2,))
+        base = self.base.base[0].copy()
+        command = base.astype(np.float64) + self.residual_scale * r
+        obs, reward, terminated, truncated, info = super().step(command)
+        self.base.advance(0, obs)
+        info["base_action"] = base
+        info["residual_action"] = r
+        return self._observation(obs), reward, terminated, truncated, info

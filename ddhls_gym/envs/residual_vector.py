@@ -1,0 +1,79 @@
+"""Batched vector environment of ``ddhls_gym/DDHLSResidual-v0`` (``vector_entry_point``).
+
+The plants of all sub-environments step in one numba call (:class:`~ddhls_gym.envs.vector.DDHLSVectorEnv`);
+each sub-environment's AACA controller runs in Python (about 14 µs per step), so this env reaches
+tens of thousands of env-steps per second, not the million of ``DDHLS-v0`` (``ddhls-gym bench``
+measures both). It reproduces N single ``DDHLSResidual-v0`` envs bit for bit, autoresets included.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector.utils import batch_space
+
+from ddhls_gym.envs.core import OBS_HIGH, OBS_LOW
+from ddhls_gym.envs.residual_base import (
+    DEFAULT_RESIDUAL_SCALE,
+    BaseControllers,
+    check_residual_scale,
+    residual_observation_bounds,
+)
+from ddhls_gym.envs.vector import DDHLSVectorEnv
+
+__all__ = ["DDHLSResidualVectorEnv"]
+
+
+class DDHLSResidualVectorEnv(DDHLSVectorEnv):
+    """N ``DDHLSResidual-v0`` environments; arguments as ``DDHLSResidualEnv`` plus ``num_envs``."""
+
+    def __init__(self, num_envs: int = 1, task: str = "random", reference: str | Path | Mapping[str, Any] | Any = None,
+                 plant: str | Path | Mapping[str, Any] | None = None, drive_mode: str = "dual",
+                 randomize: bool | Mapping[str, Any] = False, render_mode: str | None = None,
+                 bias_rad_s: float | None = None, episode_s: float = 2.0, settle_s: float = 0.5,
+                 oil_temperature_c: float | None = None, limits: Mapping[str, float] | None = None,
+                 reward: Mapping[str, float] | None = None, control_period_s: float | None = None,
+                 residual_scale: float = DEFAULT_RESIDUAL_SCALE,
+                 aaca_params: str | Path | Mapping[str, Any] | None = None,
+                 aaca_gains: Mapping[str, Any] | None = None) -> None:
+        self.residual_scale = check_residual_scale(residual_scale)
+        super().__init__(num_envs=num_envs, task=task, reference=reference, plant=plant, drive_mode=drive_mode,
+                         randomize=randomize, render_mode=render_mode, bias_rad_s=bias_rad_s, episode_s=episode_s,
+                         settle_s=settle_s, oil_temperature_c=oil_temperature_c, limits=limits, reward=reward,
+                         control_period_s=control_period_s)
+        self.base = BaseControllers(num_envs, drive_mode, self.config.plant if aaca_params is None else aaca_params,
+                                    aaca_gains, self.core.dt)
+        low, high = residual_observation_bounds(OBS_LOW, OBS_HIGH)
+        self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+
+    def _reset_one(self, i: int, options: Mapping[str, Any] | None) -> None:
+        super()._reset_one(i, options)
+        self.base.start(i, self.episodes[i].bias_rad_s, self.core.obs[i])
+
+    def _observation(self, obs: np.ndarray) -> np.ndarray:
+        return np.concatenate([obs, self.base.base], axis=1)
+
+    def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every sub-environment and its AACA controller."""
+        obs, infos = super().reset(seed=seed, options=options)
+        return self._observation(obs), infos
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """AACA's commands plus the scaled residuals for every sub-environment."""
+        if not self._was_reset:
+            raise RuntimeError("reset() must be called before step()")
+        r = self.base.residual(actions, (self.num_envs, 2))
+        base = self.base.base.copy()
+        resetting = self._autoreset.copy()
+        obs, rewards, terminated, truncated, infos = super().step(base.astype(np.float64) + self.residual_scale * r)
+        for i in np.flatnonzero(~resetting):  # the resetting ones got their first command in _reset_one
+            self.base.advance(int(i), obs[i])
+        infos["base_action"] = base
+        infos["residual_action"] = r
+        return self._observation(obs), rewards, terminated, truncated, infos

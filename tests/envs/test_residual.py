@@ -1,0 +1,155 @@
+"""``DDHLSResidual-v0``: API, zero residual == AACA's evaluation, vector == single envs, bad input."""
+
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import ddhls_gym  # noqa: F401
+from baselines.aaca import AACAController
+from ddhls_gym.errors import ConfigError, PlantInputError, ResetNeededError
+from ddhls_gym.evaluate import run_case
+
+ID = "ddhls_gym/DDHLSResidual-v0"
+
+
+def _rollout(env, residual, seed=0):
+    obs, _ = env.reset(seed=seed)
+    errors, bases = [], []
+    while True:
+        obs, _, term, trunc, info = env.step(residual(obs))
+        errors.append(info["tracking_error_m"])
+        bases.append(info["base_action"])
+        if term or trunc:
+            return np.array(errors), np.array(bases), info["episode_metrics"]
+
+
+def test_checkers_pass():
+    with __import__("warnings").catch_warnings():
+        __import__("warnings").simplefilter("error")
+        check_env(gym.make(ID).unwrapped, skip_render_check=True)
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    sb3_check(gym.make(ID, task="low-speed/1um_s"), warn=True)
+
+
+@pytest.mark.parametrize(("case", "drive_mode"), [("low-speed/100nm_s", "dual"), ("reversal/sine_1um_0p5hz", "dual"),
+                                                   ("robust/1um_s__strong_cogging", "dual"),
+                                                   ("low-speed/1um_s", "single")])
+def test_zero_residual_reproduces_aaca_evaluation_bit_for_bit(case, drive_mode):
+    env = gym.make(ID, task=case, drive_mode=drive_mode)
+    _, _, metrics = _rollout(env, lambda o: np.zeros(2, np.float32), seed=3)
+    ref = run_case(AACAController(drive_mode=drive_mode), case=case, drive_mode=drive_mode, seed=3)
+    for key in ("rms_error_nm", "max_abs_error_nm", "p95_abs_error_nm", "steps"):
+        assert metrics[key] == ref.metrics[key], key
+
+
+def test_observation_carries_the_base_action_and_residual_moves_the_command():
+    env = gym.make(ID, task="low-speed/1um_s", residual_scale=0.05)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (25,) and env.observation_space.contains(obs)
+    base0 = obs[23:25].copy()
+    obs, _, _, _, info = env.step(np.array([1.0, -1.0], np.float32))
+    np.testing.assert_array_equal(info["base_action"], base0)
+    peak = 4.0
+    expected = np.clip(base0.astype(np.float64) + 0.05 * np.array([1.0, -1.0]), -1, 1)
+    np.testing.assert_allclose(obs[21:23], expected, rtol=0, atol=1e-7)  # previous applied command (float32)
+    del info, peak
+
+
+def test_residual_changes_the_tracking():
+    zero = _rollout(gym.make(ID, task="low-speed/1um_s", episode_s=0.3), lambda o: np.zeros(2))[0]
+    push = _rollout(gym.make(ID, task="low-speed/1um_s", episode_s=0.3), lambda o: np.array([0.5, 0.0]))[0]
+    assert np.max(np.abs(push - zero)) > 1e-9
+
+
+def test_out_of_range_residual_saturates_bit_for_bit():
+    a = _rollout(gym.make(ID, task="micro-step/20nm"), lambda o: np.array([7.0, -3.0]))
+    b = _rollout(gym.make(ID, task="micro-step/20nm"), lambda o: np.array([1.0, -1.0]))
+    np.testing.assert_array_equal(a[0], b[0])
+
+
+@pytest.mark.parametrize("bad", [[np.nan, 0.0], [0.0, np.inf], [0.0], [[0.0, 0.0]], "x"])
+def test_bad_residual_raises_and_changes_nothing(bad):
+    env = gym.make(ID, task="low-speed/1um_s").unwrapped
+    env.reset(seed=0)
+    env.step(np.zeros(2))
+    before = pickle.dumps((env.core.plant.state, env.core.task, env.base.base))
+    with pytest.raises(PlantInputError):
+        env.step(bad)
+    assert pickle.dumps((env.core.plant.state, env.core.task, env.base.base)) == before
+
+
+def test_step_after_end_raises():
+    env = gym.make(ID, task="low-speed/1um_s", episode_s=0.01)
+    env.reset(seed=0)
+    with pytest.raises(ResetNeededError):
+        while True:
+            env.step(np.zeros(2))
+
+
+@pytest.mark.parametrize("scale", [0.0, -0.1, 1.5, float("nan"), True])
+def test_bad_residual_scale_is_a_config_error(scale):
+    with pytest.raises(ConfigError, match="residual_scale"):
+        gym.make(ID, residual_scale=scale)
+
+
+def test_unknown_aaca_gain_is_a_config_error():
+    with pytest.raises(ConfigError, match="aaca_gains"):
+        gym.make(ID, aaca_gains={"bandwith_hz": 10.0})
+
+
+def test_pickle_mid_episode_continues_identically():
+    env = gym.make(ID, task="reversal/sine_1um_0p5hz").unwrapped
+    env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        env.step(rng.uniform(-1, 1, 2))
+    clone = pickle.loads(pickle.dumps(env))
+    for _ in range(50):
+        act = rng.uniform(-1, 1, 2)
+        a, b = env.step(act), clone.step(act)
+        np.testing.assert_array_equal(a[0], b[0])
+
+
+@pytest.mark.parametrize("drive_mode", ["dual", "single"])
+def test_vector_entry_point_matches_single_envs_through_autoresets(drive_mode):
+    n, seed = 4, 5
+    kwargs = {"randomize": True, "episode_s": 0.12, "drive_mode": drive_mode}
+    venv = gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    singles = [gym.make(ID, **kwargs) for _ in range(n)]
+    obs_v, _ = venv.reset(seed=seed)
+    obs_s = [env.reset(seed=seed + i)[0] for i, env in enumerate(singles)]
+    np.testing.assert_array_equal(obs_v, np.stack(obs_s))
+    rng = np.random.default_rng(0)
+    pending = [False] * n
+    ends = 0
+    for _ in range(300):
+        actions = rng.uniform(-1, 1, (n, 2))
+        obs_v, rew_v, term_v, trunc_v, info_v = venv.step(actions)
+        for i, env in enumerate(singles):
+            if pending[i]:
+                obs, _ = env.reset()
+                rew, term, trunc = 0.0, False, False
+                pending[i] = False
+            else:
+                obs, rew, term, trunc, info = env.step(actions[i])
+                np.testing.assert_array_equal(info_v["base_action"][i], info["base_action"])
+            np.testing.assert_array_equal(obs_v[i], obs)
+            assert rew_v[i] == rew and term_v[i] == term and trunc_v[i] == trunc
+            if term or trunc:
+                pending[i] = True
+                ends += 1
+            obs_s[i] = obs
+    assert ends >= n
+
+
+def test_vector_bad_residual_raises():
+    venv = gym.make_vec(ID, num_envs=2, vectorization_mode="vector_entry_point")
+    venv.reset(seed=0)
+    with pytest.raises(PlantInputError):
+        venv.step(np.array([[0.0, np.nan], [0.0, 0.0]]))
+    with pytest.raises(PlantInputError):
+        venv.step(np.zeros((3, 2)))
