@@ -145,9 +145,27 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         reference = CsvReference(args.reference)  # validates the file up front
     else:
         cases = [c.name for c in list_cases(args.suite)]
-    runs = evaluate_cases(lambda: _make_controller(args.controller, args.drive_mode, plant), cases, args.seeds,
-                          plant=plant if args.plant else None, drive_mode=args.drive_mode,
-                          progress=not args.quiet, reference=reference)
+    env_id, env_kwargs = "ddhls_gym/DDHLS-v0", None
+    if args.controller == "residual":
+        if not args.model:
+            raise DDHLSError("--controller residual needs --model DIR (a trained or shipped model directory)")
+        from agents.policy import ResidualPolicy
+
+        policy = ResidualPolicy.load(args.model)
+        env_id, env_kwargs = "ddhls_gym/DDHLSResidual-v0", {"residual_scale": policy.residual_scale}
+        if args.plant:
+            env_kwargs["aaca_params"] = plant
+
+        def make() -> object:
+            return policy
+    else:
+        if args.model:
+            raise DDHLSError(f"--model is for --controller residual, not {args.controller!r}")
+
+        def make() -> object:
+            return _make_controller(args.controller, args.drive_mode, plant)
+    runs = evaluate_cases(make, cases, args.seeds, plant=plant if args.plant else None, drive_mode=args.drive_mode,
+                          progress=not args.quiet, reference=reference, env_id=env_id, env_kwargs=env_kwargs)
     result = {"controller": args.controller, "drive_mode": args.drive_mode,
               "cases": [r.record() for r in runs], "summary": summarize(runs)}
     print(f"{'case':<48} {'seed':>4} {'RMS [nm]':>10} {'max [nm]':>10} {'p95 [nm]':>10} term")
@@ -164,6 +182,25 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
         plot_cases(runs, args.plot)
         print(f"plot written to {args.plot}")
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from agents.train import train
+
+    train(args.algo, args.timesteps, args.seed, args.out, args.config, progress=not args.quiet)
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from agents.compare import pretrained_models, run_compare
+
+    models = args.models if args.models else pretrained_models()
+    result = run_compare(args.suite, models, args.out, seeds=args.seeds, drive_mode=args.drive_mode,
+                         plant=args.plant, workers=args.workers, progress=not args.quiet)
+    print((__import__("pathlib").Path(args.out) / "results.md").read_text(encoding="utf-8"))
+    print(f"results in {args.out}/results.json, results.md, traces.png, learning_curves.png")
+    del result
     return 0
 
 
@@ -235,8 +272,9 @@ def build_parser() -> argparse.ArgumentParser:
     sts.add_argument("--suite", help="only this suite")
     sts.set_defaults(func=_cmd_suites)
     ev = sub.add_parser("evaluate", help="evaluate a controller on a suite or a reference CSV")
-    ev.add_argument("--controller", choices=["aaca", "pid"], required=True,
-                    help="controller (residual policies arrive with their issue)")
+    ev.add_argument("--controller", choices=["aaca", "pid", "residual"], required=True,
+                    help="a baseline, or a residual policy on top of AACA (with --model)")
+    ev.add_argument("--model", help="residual model directory (e.g. agents/pretrained/ppo_seed0)")
     src = ev.add_mutually_exclusive_group(required=True)
     src.add_argument("--suite", help="suite name (see `ddhls-gym suites`)")
     src.add_argument("--reference", help="reference CSV with header time_s,position_m")
@@ -247,6 +285,24 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--plot", help="write a PNG of reference, position and error per case")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     ev.set_defaults(func=_cmd_evaluate)
+    tr = sub.add_parser("train", help="train a residual policy on DDHLSResidual-v0 (stable-baselines3)")
+    tr.add_argument("--algo", choices=["ppo", "sac", "td3"], required=True)
+    tr.add_argument("--timesteps", type=int, required=True, help="environment steps")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--out", required=True, help="output directory (best/, final/, checkpoints/, tb/)")
+    tr.add_argument("--config", help="YAML config (default: agents/configs/<algo>.yaml)")
+    tr.add_argument("--quiet", action="store_true", help="no progress bar")
+    tr.set_defaults(func=_cmd_train)
+    cmp_ = sub.add_parser("compare", help="AACA, PID and residual models on the suites: JSON, Markdown, plots")
+    cmp_.add_argument("--suite", nargs="+", default=["low-speed", "reversal", "micro-step", "thermal", "robust"])
+    cmp_.add_argument("--models", nargs="+", help="model directories (default: the shipped agents/pretrained/*)")
+    cmp_.add_argument("--out", default="compare-results", help="output directory")
+    cmp_.add_argument("--seeds", nargs="+", type=int, default=[0], help="evaluation seeds")
+    cmp_.add_argument("--drive-mode", choices=["dual", "single"], default="dual")
+    cmp_.add_argument("--plant", help="plant TOML file")
+    cmp_.add_argument("--workers", type=int, help="processes (default: min(2, cores))")
+    cmp_.add_argument("--quiet", action="store_true", help="no progress bar")
+    cmp_.set_defaults(func=_cmd_compare)
     tp = sub.add_parser("tune-pid", help="the PID baseline's documented bandwidth-tuning procedure")
     tp.set_defaults(func=_cmd_tune_pid)
     ta = sub.add_parser("tune-aaca", help="AACA's documented adaptation-rate tuning procedure")

@@ -36,18 +36,23 @@ class CaseRun:
 
 
 def run_case(controller: Any, *, case: str | None = None, reference: Any = None, plant: Any = None,
-             drive_mode: str = "dual", seed: int = 0) -> CaseRun:
-    """Run ``controller`` on one case (by name) or one reference (CSV path or mapping)."""
+             drive_mode: str = "dual", seed: int = 0, env_id: str = "ddhls_gym/DDHLS-v0",
+             env_kwargs: dict[str, Any] | None = None) -> CaseRun:
+    """Run ``controller`` on one case (by name) or one reference (CSV path or mapping).
+
+    ``env_id``/``env_kwargs`` select the environment: ``DDHLS-v0`` for the baselines, or
+    ``DDHLSResidual-v0`` (with its ``residual_scale``) for a residual policy.
+    """
     import gymnasium as gym
 
     import ddhls_gym  # noqa: F401
 
-    kwargs: dict[str, Any] = {"drive_mode": drive_mode, "plant": plant}
+    kwargs: dict[str, Any] = {"drive_mode": drive_mode, "plant": plant, **(env_kwargs or {})}
     if reference is not None:
         kwargs["reference"] = reference
     else:
         kwargs["task"] = case
-    env = gym.make("ddhls_gym/DDHLS-v0", **kwargs)
+    env = gym.make(env_id, **kwargs)
     obs, info = env.reset(seed=seed)
     controller.reset(seed)
     while True:
@@ -64,15 +69,16 @@ def run_case(controller: Any, *, case: str | None = None, reference: Any = None,
 
 def evaluate_cases(make_controller: Callable[[], Any], cases: Iterable[str], seeds: Sequence[int],
                    plant: Any = None, drive_mode: str = "dual", progress: bool = False,
-                   reference: Any = None) -> list[CaseRun]:
+                   reference: Any = None, env_id: str = "ddhls_gym/DDHLS-v0",
+                   env_kwargs: dict[str, Any] | None = None, desc: str = "evaluate") -> list[CaseRun]:
     """Every (case, seed) pair, a fresh controller each; ``reference`` replaces the cases by one file."""
     from tqdm import tqdm
 
     jobs = [(None, s) for s in seeds] if reference is not None else [(c, s) for c in cases for s in seeds]
     runs = []
-    for case, seed in tqdm(jobs, desc="evaluate", disable=not progress):
+    for case, seed in tqdm(jobs, desc=desc, disable=not progress):
         runs.append(run_case(make_controller(), case=case, reference=reference, plant=plant,
-                             drive_mode=drive_mode, seed=seed))
+                             drive_mode=drive_mode, seed=seed, env_id=env_id, env_kwargs=env_kwargs))
     return runs
 
 

@@ -1,0 +1,171 @@
+"""``ddhls-gym compare``: AACA, PID and residual policies on the benchmark suites, with statistics.
+
+Every controller runs every case of the chosen suites for every evaluation seed in the same
+environment configuration (``DDHLS-v0`` for the baselines, ``DDHLSResidual-v0`` with the model's
+``residual_scale`` for residual policies; the residual env's AACA is the AACA baseline, so a zero
+residual scores exactly AACA). Residual models are grouped by algorithm; their training seeds are
+the runs of :func:`agents.stats.aggregate`. Outputs in ``OUT``: ``results.json``, ``results.md``,
+``traces.png`` (error of AACA, PID and each algorithm's first model on representative cases) and
+``learning_curves.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.stats import aggregate
+
+__all__ = ["HEADLINE_SUITES", "pretrained_models", "run_compare"]
+
+#: The suites of the benchmark's headline question (issue acceptance: together).
+HEADLINE_SUITES = ("low-speed", "reversal", "thermal")
+TRACE_CASES = ("low-speed/100nm_s", "reversal/sine_1um_0p5hz", "micro-step/20nm")
+
+
+def pretrained_models() -> list[Path]:
+    """The model directories shipped in ``agents/pretrained`` (sorted)."""
+    root = Path(__file__).resolve().parent / "pretrained"
+    return sorted(p.parent for p in root.glob("*/metadata.json"))
+
+
+def _evaluate(job: tuple[str, str | None, list[str], list[int], str, Any]) -> dict[str, Any]:
+    """Worker: one controller on every (case, seed); returns metrics and the traces of TRACE_CASES."""
+    kind, path, cases, seeds, drive_mode, plant = job
+    from ddhls_gym.evaluate import evaluate_cases
+    from ddhls_gym.physics.config import plant_params_from
+
+    params = plant_params_from(plant)
+    env_id, env_kwargs, label, meta = "ddhls_gym/DDHLS-v0", None, kind, {}
+    if kind == "aaca":
+        from baselines.aaca import AACAController
+
+        def make() -> Any:
+            return AACAController(params, drive_mode=drive_mode)
+    elif kind == "pid":
+        from baselines.pid import PIDController
+
+        def make() -> Any:
+            return PIDController(params, drive_mode=drive_mode)
+    else:
+        from agents.policy import ResidualPolicy
+
+        policy = ResidualPolicy.load(path)
+        label, meta = policy.name, {"algo": policy.metadata["algo"], "seed": policy.metadata["seed"],
+                                    "path": str(path), "command": policy.metadata.get("command")}
+        env_id, env_kwargs = "ddhls_gym/DDHLSResidual-v0", {"residual_scale": policy.residual_scale}
+
+        def make() -> Any:
+            return policy
+    runs = evaluate_cases(make, cases, seeds, plant=plant, drive_mode=drive_mode, env_id=env_id,
+                          env_kwargs=env_kwargs)
+    traces = {r.case: (r.time_s, r.reference_m, r.error_m) for r in runs
+              if r.case in TRACE_CASES and r.seed == seeds[0]}
+    return {"label": label, "kind": kind, "meta": meta, "records": [r.record() for r in runs], "traces": traces}
+
+
+def _score_matrix(records: list[dict[str, Any]], cases: list[str]) -> np.ndarray:
+    """Per-case RMS averaged over evaluation seeds."""
+    by_case: dict[str, list[float]] = {}
+    for rec in records:
+        by_case.setdefault(rec["case"], []).append(rec["rms_error_nm"])
+    return np.array([np.mean(by_case[c]) for c in cases])
+
+
+def run_compare(suites: Sequence[str], models: Sequence[str | Path], out: str | Path, seeds: Sequence[int] = (0,),
+                drive_mode: str = "dual", plant: Any = None, workers: int | None = None,
+                progress: bool = True) -> dict[str, Any]:
+    """Evaluate and write the report; return the ``results.json`` content."""
+    from tqdm import tqdm
+
+    from agents.policy import ResidualPolicy
+    from ddhls_gym.suites import list_cases
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    suite_cases = {s: [c.name for c in list_cases(s)] for s in suites}
+    cases = [c for s in suites for c in suite_cases[s]]
+    for m in models:  # fail fast on a bad model, before any long evaluation
+        ResidualPolicy.load(m)
+    jobs = [("aaca", None, cases, list(seeds), drive_mode, plant), ("pid", None, cases, list(seeds), drive_mode, plant)]
+    jobs += [("residual", str(m), cases, list(seeds), drive_mode, plant) for m in models]
+    workers = workers or min(len(jobs), os.cpu_count() or 1, 2)
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            results = list(tqdm(pool.map(_evaluate, jobs), total=len(jobs), desc="compare", disable=not progress))
+    else:
+        results = [_evaluate(j) for j in tqdm(jobs, desc="compare", disable=not progress)]
+    aaca, pid = results[0], results[1]
+    residuals = results[2:]
+    algos: dict[str, list[dict[str, Any]]] = {}
+    for r in residuals:
+        algos.setdefault(r["meta"]["algo"], []).append(r)
+    groups = {**{s: suite_cases[s] for s in suites}}
+    headline = [s for s in HEADLINE_SUITES if s in suites]
+    if len(headline) > 1:
+        groups["+".join(headline)] = [c for s in headline for c in suite_cases[s]]
+    table: dict[str, dict[str, Any]] = {}
+    for group, gcases in groups.items():
+        a = _score_matrix(aaca["records"], gcases)
+        p = _score_matrix(pid["records"], gcases)
+        row: dict[str, Any] = {"aaca": aggregate(a[None, :], a), "pid": aggregate(p[None, :], a)}
+        for algo, members in algos.items():
+            row[algo] = aggregate(np.stack([_score_matrix(m["records"], gcases) for m in members]), a)
+        table[group] = row
+    per_case = {}
+    a_all = _score_matrix(aaca["records"], cases)
+    for r in residuals:
+        ratio = _score_matrix(r["records"], cases) / a_all
+        worst = int(np.argmax(ratio))
+        worse = [c for c, q in zip(cases, ratio, strict=True) if q > 1.05]
+        per_case[r["label"]] = {"worst_case": cases[worst], "worst_ratio_to_aaca": float(ratio[worst]),
+                                "cases_worse_than_aaca_by_5pct": worse}
+    result = {"suites": list(suites), "seeds": list(seeds), "drive_mode": drive_mode,
+              "plant": None if plant is None else str(plant),
+              "controllers": {r["label"]: {"kind": r["kind"], **r["meta"], "cases": r["records"]} for r in results},
+              "aggregates": table, "do_no_harm": per_case}
+    (out / "results.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    (out / "results.md").write_text(markdown_table(result), encoding="utf-8")
+    from agents.report_plots import plot_learning_curves, plot_traces
+
+    plot_traces({r["label"]: r["traces"] for r in [aaca, pid] + [m[0] for m in algos.values()]}, out / "traces.png")
+    plot_learning_curves(models, out / "learning_curves.png")
+    return result
+
+
+def _ci(stat: dict[str, float], key: str, low: str, high: str, fmt: str) -> str:
+    return f"{stat[key]:{fmt}} [{stat[low]:{fmt}}, {stat[high]:{fmt}}]"
+
+
+def markdown_table(result: dict[str, Any]) -> str:
+    """The report table: per suite and controller, mean, IQM [95 % CI], improvement, P(improvement)."""
+    lines = [f"Seeds {result['seeds']}, drive mode {result['drive_mode']}. RMS tracking error [nm] after the settling "
+             "window. IQM and 95 % stratified-bootstrap CIs over training seeds; improvement = 1 − IQM(RMS / AACA's "
+             "RMS); P(impr.) = probability that a run beats AACA on a case.", "",
+             "| suite | controller | runs | mean RMS | IQM RMS [95 % CI] | improvement over AACA [95 % CI] "
+             "| P(improvement) [95 % CI] | worst case / AACA |",
+             "|---|---|---|---|---|---|---|---|"]
+    for group, row in result["aggregates"].items():
+        for name, st in row.items():
+            runs, p2 = f"{st['n_seeds']}×{st['n_cases']}", ".2f"
+            if name == "aaca":
+                lines.append(f"| {group} | AACA | {runs} | {st['mean_rms_nm']:.2f} | {st['iqm_rms_nm']:.2f} "
+                             "| — | — | — |")
+                continue
+            lines.append(f"| {group} | {name.upper()} | {runs} | {st['mean_rms_nm']:.2f} "
+                         f"| {_ci(st, 'iqm_rms_nm', 'iqm_ci_low_nm', 'iqm_ci_high_nm', '.2f')} "
+                         f"| {_ci(st, 'improvement', 'improvement_ci_low', 'improvement_ci_high', '+.1%')} "
+                         f"| {_ci(st, 'probability_of_improvement', 'probability_ci_low', 'probability_ci_high', p2)} "
+                         f"| {st['worst_case_ratio']:.2f} |")
+    lines += ["", "Do no harm (each residual model's worst case relative to AACA):", "",
+              "| model | worst case | RMS / AACA | cases > 1.05 × AACA |", "|---|---|---|---|"]
+    for name, d in result["do_no_harm"].items():
+        lines.append(f"| {name} | {d['worst_case']} | {d['worst_ratio_to_aaca']:.3f} "
+                     f"| {len(d['cases_worse_than_aaca_by_5pct'])} |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,31 @@
+# TD3 residual on DDHLSResidual-v0 (rl-zoo3 style). No uniform random warm-up (see sac.yaml);
+# exploration is Gaussian action noise of 0.05 residual units.
+algo: td3
+env_id: ddhls_gym/DDHLSResidual-v0
+env_kwargs:
+  task: random
+  episode_s: 1.0
+  residual_scale: 0.01
+randomize: default        # DDHLS-v0 DEFAULT_SPEC: friction, mass, cogging amplitude and phase, ambient, load
+n_envs: 4                 # 4 transitions per gradient step: 4x the throughput of n_envs 1
+normalize:
+  norm_obs: true
+  norm_reward: true
+  clip_obs: 10.0
+policy: MlpPolicy
+policy_kwargs:
+  net_arch: [64, 64]
+action_noise_std: 0.05
+hyperparams:
+  learning_rate: 1.0e-3
+  buffer_size: 200000
+  learning_starts: 4000
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.98
+  train_freq: 1
+  gradient_steps: 1
+  policy_delay: 2
+eval:
+  freq: 10000
+  checkpoint_freq: 25000

@@ -1,0 +1,162 @@
+"""Train one residual policy on ``DDHLSResidual-v0`` (``ddhls-gym train``).
+
+Pipeline: ``n_envs`` training envs (``make_vec_env``: Monitor-wrapped, seeded ``seed + i``) of the
+random training distribution with the config's domain randomisation, under ``VecNormalize``; the
+sb3 model with the residual initialisation (:mod:`agents.algorithms`); sb3's ``EvalCallback`` on the
+validation set (:mod:`agents.validation`, disjoint from the suites) with frozen normalisation,
+keeping the best model and its normalisation statistics; ``CheckpointCallback``; TensorBoard logs
+when tensorboard is installed; a progress bar.
+
+Output directory::
+
+    OUT/best/      model.zip, normalization.npz, metadata.json   (best validation reward: the policy)
+    OUT/final/     the same at the end of training
+    OUT/checkpoints/, OUT/evaluations.npz (the learning curve), OUT/tb/ (TensorBoard)
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import platform
+import shlex
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from agents.config import TrainConfig, load_config
+from agents.policy import METADATA_FORMAT, observation_names, save_normalization
+from agents.validation import VALIDATION_CASES
+
+__all__ = ["make_training_env", "make_validation_env", "train"]
+
+
+def make_training_env(config: TrainConfig, seed: int) -> Any:
+    """``n_envs`` Monitor-wrapped training envs under ``VecNormalize``."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    import ddhls_gym  # noqa: F401  (registers the IDs)
+
+    venv = make_vec_env(config.env_id, n_envs=config.n_envs, seed=seed, env_kwargs=config.env_kwargs_resolved())
+    norm = dict(config.normalize)
+    return VecNormalize(venv, gamma=float(config.hyperparams.get("gamma", 0.99)), **norm)
+
+
+def make_validation_env(config: TrainConfig, seed: int = 12345) -> Any:
+    """One env per validation case, normalisation frozen (statistics synced from training)."""
+    import gymnasium as gym
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    import ddhls_gym  # noqa: F401
+
+    base = {k: v for k, v in config.env_kwargs.items() if k not in ("task", "episode_s", "randomize")}
+
+    def factory(reference: dict, plant: dict | None):
+        return lambda: Monitor(gym.make(config.env_id, reference=reference, plant=plant, **base))
+
+    venv = DummyVecEnv([factory(ref, plant) for _, ref, plant in VALIDATION_CASES])
+    venv.seed(seed)
+    return VecNormalize(venv, training=False, norm_reward=False, **{k: v for k, v in config.normalize.items()
+                                                                    if k in ("norm_obs", "clip_obs")})
+
+
+def _metadata(config: TrainConfig, seed: int, timesteps: int, command: str, extra: dict[str, Any]) -> dict[str, Any]:
+    import stable_baselines3
+    import torch
+
+    import ddhls_gym
+
+    return {"format": METADATA_FORMAT, "name": f"{config.algo}_seed{seed}", "env_id": config.env_id,
+            "env_version": config.env_id.rsplit("-", 1)[-1], "observation_names": observation_names(),
+            "action_dim": 2, "algo": config.algo, "seed": seed, "timesteps": timesteps,
+            "env_kwargs": config.env_kwargs, "config": config.to_mapping(), "command": command,
+            "versions": {"ddhls_gym": ddhls_gym.__version__, "stable_baselines3": stable_baselines3.__version__,
+                         "torch": torch.__version__, "python": platform.python_version()}, **extra}
+
+
+def _save(model: Any, venv: Any, directory: Path, meta: dict[str, Any]) -> None:
+    directory.mkdir(parents=True, exist_ok=True)
+    model.save(directory / "model.zip", exclude=["replay_buffer"])
+    save_normalization(venv, directory / "normalization.npz")
+    (directory / "metadata.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+
+
+def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: str | Path | None = None,
+          progress: bool = True, command: str | None = None) -> Path:
+    """Train one residual policy; return the directory of the best (validation) model.
+
+    Parameters
+    ----------
+    algo : {"ppo", "sac", "td3"}
+    timesteps : int
+        Environment steps of training.
+    seed : int
+        Seeds sb3 (torch, numpy inside sb3) and the training envs (``seed + i``).
+    out : path
+        Output directory (created; an existing ``best``/``final`` is replaced).
+    config_path : path, optional
+        A YAML config; default ``agents/configs/<algo>.yaml``.
+    """
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
+
+    from agents.algorithms import build_model
+
+    if not isinstance(timesteps, int) or timesteps < 1:
+        raise ValueError(f"timesteps = {timesteps!r}: must be a positive integer")
+    config = load_config(config_path, algo)
+    torch.set_num_threads(1)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    command = command or shlex.join(["ddhls-gym", "train", "--algo", algo, "--timesteps", str(timesteps),
+                                     "--seed", str(seed), "--out", str(out)]
+                                    + (["--config", str(config_path)] if config_path else []))
+    venv = make_training_env(config, seed)
+    eval_env = make_validation_env(config)
+    tb = str(out / "tb") if importlib.util.find_spec("tensorboard") else None
+    model = build_model(config, venv, seed, tensorboard_log=tb)
+    started = time.perf_counter()
+    best_dir = out / "best"
+    for d in (best_dir, out / "final"):
+        shutil.rmtree(d, ignore_errors=True)
+
+    class SaveBest(BaseCallback):
+        """On a new best validation reward: save model, normalisation statistics and metadata."""
+
+        def _on_step(self) -> bool:
+            parent = self.parent
+            _save(self.model, venv, best_dir, _metadata(config, seed, int(self.num_timesteps), command, {
+                "validation_mean_reward": float(parent.best_mean_reward)}))
+            return True
+
+    n = config.n_envs
+    freq = max(1, int(config.eval.get("freq", 20000)) // n)
+    evaluation = EvalCallback(eval_env, n_eval_episodes=len(VALIDATION_CASES), eval_freq=freq,
+                              log_path=str(out), best_model_save_path=None, deterministic=True,
+                              callback_on_new_best=SaveBest(), verbose=0)
+    checkpoints = CheckpointCallback(max(1, int(config.eval.get("checkpoint_freq", 50000)) // n),
+                                     str(out / "checkpoints"), name_prefix=f"{algo}_seed{seed}")
+    model.learn(total_timesteps=timesteps, callback=CallbackList([evaluation, checkpoints]),
+                progress_bar=progress and importlib.util.find_spec("rich") is not None,
+                tb_log_name=f"{algo}_seed{seed}")
+    elapsed = time.perf_counter() - started
+    final_meta = _metadata(config, seed, timesteps, command, {"train_seconds": elapsed,
+                                                              "train_steps_per_s": timesteps / elapsed})
+    _save(model, venv, out / "final", final_meta)
+    if not (best_dir / "metadata.json").exists():  # no validation run happened (very short training)
+        _save(model, venv, best_dir, final_meta)
+    else:
+        meta = json.loads((best_dir / "metadata.json").read_text(encoding="utf-8"))
+        meta.update({"train_seconds": elapsed, "train_steps_per_s": timesteps / elapsed,
+                     "timesteps_total": timesteps})
+        (best_dir / "metadata.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+    curve = out / "evaluations.npz"
+    if curve.exists():
+        shutil.copy(curve, best_dir / "evaluations.npz")
+    print(f"trained {algo} seed {seed}: {timesteps} steps in {elapsed:.0f} s "
+          f"({timesteps / elapsed:.0f} steps/s); best model in {best_dir}", file=sys.stderr)
+    return best_dir

@@ -1,0 +1,25 @@
+"""The validation set of residual training: references and plants that no benchmark suite holds.
+
+Model selection during training (sb3's ``EvalCallback``) runs on these four episodes, so the suites
+stay a held-out test set. ``tests/agents/test_validation.py`` checks that none of them equals a
+suite case.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["VALIDATION_CASES"]
+
+#: (name, reference mapping, plant overrides) of each validation episode (1.5 s each).
+VALIDATION_CASES: tuple[tuple[str, dict[str, Any], dict[str, Any] | None], ...] = (
+    ("constant_300nm_s", {"kind": "constant", "velocity_m_s": 300e-9, "duration_s": 1.5, "ramp_s": 0.3}, None),
+    ("sine_2um_0p7hz", {"kind": "sinusoid", "amplitude_m": 2e-6, "frequency_hz": 0.7, "duration_s": 1.5,
+                        "ramp_s": 0.3}, None),
+    ("staircase_30nm", {"kind": "staircase", "step_m": 30e-9, "dwell_s": 0.3, "duration_s": 1.5,
+                        "rise_s": 0.05}, None),
+    ("constant_3um_s_validation_plant", {"kind": "constant", "velocity_m_s": -3e-6, "duration_s": 1.5,
+                                         "ramp_s": 0.3},
+     {"screw_motor": {"cogging_amplitude_nm": 0.009}, "nut_motor": {"cogging_amplitude_nm": 0.009},
+      "guide": {"coulomb": 6.4, "static": 8.0}}),
+)

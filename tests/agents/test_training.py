@@ -1,0 +1,130 @@
+"""Residual training: zero-initialised policies start as AACA, no random warm-up, save/load/evaluate."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from agents.algorithms import ResidualSAC, build_model
+from agents.config import config_from_mapping, default_config_path, load_config
+from agents.policy import ModelMismatchError, ResidualPolicy
+from agents.train import make_training_env, train
+from baselines.aaca import AACAController
+from ddhls_gym.evaluate import run_case
+
+CASE = "micro-step/20nm"
+
+
+def _tiny(algo, **extra):
+    data = yaml.safe_load(default_config_path(algo).read_text(encoding="utf-8"))
+    data["env_kwargs"]["episode_s"] = 0.2
+    data["n_envs"] = 2
+    data["eval"] = {"freq": 400, "checkpoint_freq": 400}
+    if algo == "ppo":
+        data["hyperparams"].update({"n_steps": 64, "batch_size": 64, "n_epochs": 2})
+    else:
+        data["hyperparams"].update({"learning_starts": 100, "buffer_size": 2000, "batch_size": 32})
+    data.update(extra)
+    return data
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+def test_untrained_policy_outputs_exactly_zero(algo):
+    config = config_from_mapping(_tiny(algo))
+    env = make_training_env(config, seed=0)
+    model = build_model(config, env, seed=0)
+    obs = np.random.default_rng(0).normal(0, 3, (16, 25)).astype(np.float32)
+    actions, _ = model.predict(obs, deterministic=True)
+    assert np.array_equal(actions, np.zeros_like(actions))
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_no_full_scale_random_warmup(algo):
+    config = config_from_mapping(_tiny(algo, hyperparams={**_tiny(algo)["hyperparams"], "learning_starts": 10**6}))
+    env = make_training_env(config, seed=0)
+    model = build_model(config, env, seed=0)
+    model.learn(300)
+    acts = model.replay_buffer.actions[:model.replay_buffer.pos].reshape(-1, 2)
+    assert acts.shape[0] >= 250 and np.max(np.abs(acts)) < 0.7  # uniform warm-up: ~30 % of draws above 0.7
+    vanilla = ResidualSAC.__mro__[1]("MlpPolicy", make_training_env(config, seed=0), learning_starts=10**6,
+                                     seed=0, device="cpu")
+    vanilla.learn(300)
+    vact = vanilla.replay_buffer.actions[:vanilla.replay_buffer.pos].reshape(-1, 2)
+    assert np.max(np.abs(vact)) > 0.9  # what the override prevents
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ppo")
+    cfg = out / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(_tiny("ppo")), encoding="utf-8")
+    best = train("ppo", 1024, 3, out, cfg, progress=False)
+    return out, best
+
+
+def test_training_writes_models_curves_and_metadata(trained):
+    out, best = trained
+    for d in (best, out / "final"):
+        assert {"model.zip", "normalization.npz", "metadata.json"} <= {p.name for p in d.iterdir()}
+    meta = json.loads((out / "final" / "metadata.json").read_text())
+    assert meta["env_id"] == "ddhls_gym/DDHLSResidual-v0" and meta["seed"] == 3 and len(meta["observation_names"]) == 25
+    assert "--timesteps 1024" in meta["command"] and meta["train_steps_per_s"] > 0
+    curve = np.load(out / "evaluations.npz")
+    assert len(curve["timesteps"]) >= 1
+    assert any((out / "checkpoints").iterdir())
+
+
+def test_save_load_evaluate_is_identical(trained):
+    _, best = trained
+    runs = [run_case(ResidualPolicy.load(best), case=CASE, seed=1, env_id="ddhls_gym/DDHLSResidual-v0")
+            for _ in range(2)]
+    assert runs[0].metrics == runs[1].metrics
+    np.testing.assert_array_equal(runs[0].error_m, runs[1].error_m)
+
+
+def test_frozen_normalisation_matches_vecnormalize(trained):
+    out, _ = trained
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    policy = ResidualPolicy.load(out / "final")
+    env = make_training_env(load_config(out / "tiny.yaml"), seed=0)
+    assert isinstance(env, VecNormalize)
+    env.obs_rms.mean, env.obs_rms.var = policy.mean.copy(), (policy.std**2 - env.epsilon)
+    obs = np.random.default_rng(1).normal(0, 2, (4, 25)).astype(np.float32)
+    np.testing.assert_allclose(policy.normalize(obs), env.normalize_obs(obs), rtol=1e-6, atol=1e-6)
+
+
+def test_zero_policy_evaluates_exactly_as_aaca(tmp_path):
+    config = config_from_mapping(_tiny("td3"))
+    env = make_training_env(config, seed=0)
+    model = build_model(config, env, seed=0)
+    from agents.train import _metadata, _save
+
+    _save(model, env, tmp_path, _metadata(config, 0, 0, "test", {}))
+    res = run_case(ResidualPolicy.load(tmp_path), case=CASE, seed=2, env_id="ddhls_gym/DDHLSResidual-v0")
+    ref = run_case(AACAController(), case=CASE, seed=2)
+    assert res.metrics == ref.metrics
+
+
+@pytest.mark.parametrize(("field", "value", "match"), [
+    ("env_id", "ddhls_gym/DDHLS-v0", "trained for env 'ddhls_gym/DDHLS-v0'"),
+    ("observation_names", ["table_error"] * 25, "observation layout differs.*index 1"),
+    ("format", 99, "metadata format"),
+])
+def test_loading_a_mismatched_model_fails_clearly(trained, tmp_path, field, value, match):
+    import shutil
+
+    _, best = trained
+    bad = tmp_path / "bad"
+    shutil.copytree(best, bad)
+    meta = json.loads((bad / "metadata.json").read_text())
+    meta[field] = value
+    (bad / "metadata.json").write_text(json.dumps(meta))
+    with pytest.raises(ModelMismatchError, match=match):
+        ResidualPolicy.load(bad)
+
+
+def test_not_a_model_directory(tmp_path):
+    with pytest.raises(ModelMismatchError, match="no metadata.json"):
+        ResidualPolicy.load(tmp_path)

@@ -1,0 +1,12 @@
+"""The validation set is disjoint from every benchmark suite case."""
+
+from agents.validation import VALIDATION_CASES
+from ddhls_gym.suites import list_cases
+
+
+def test_no_validation_episode_is_a_suite_case():
+    suite = [(c.reference, c.plant or None) for c in list_cases()]
+    for name, reference, plant in VALIDATION_CASES:
+        for ref, p in suite:
+            assert not (ref == reference and (p or None) == plant), name
+        assert reference not in [ref for ref, _ in suite], name
