@@ -29,8 +29,9 @@ class ModelMismatchError(DDHLSError, ValueError):
 def observation_names() -> list[str]:
     """The installed ``DDHLSResidual-v0`` observation layout."""
     from ddhls_gym.envs.core import OBS_NAMES
+    from ddhls_gym.envs.residual_base import RESIDUAL_OBS_NAMES
 
-    return [*OBS_NAMES, "base_action_screw", "base_action_nut"]
+    return [*OBS_NAMES, *RESIDUAL_OBS_NAMES]
 
 
 def save_normalization(vecnormalize: Any, path: Path) -> None:

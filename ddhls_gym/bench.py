@@ -7,7 +7,8 @@ on ``low-speed/1um_s`` with the tracking-error termination disabled (``limits={"
 so episodes run their full 3 s and resets cost what they cost in training. ``cold_start_s`` is a
 fresh process importing, making, resetting and stepping once with numba's cache warm;
 ``cold_start_first_ever_s`` the same with an empty cache (every kernel compiled). Training figures
-(PPO) and the residual env join with their issues.
+(PPO on the residual env beside PPO on Pendulum-v1) live in ``agents.bench_training``, because
+only ``agents`` may use torch and sb3; the ``bench`` command merges both.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 __all__ = ["run_bench"]
 
 ID = "ddhls_gym/DDHLS-v0"
+RESIDUAL_ID = "ddhls_gym/DDHLSResidual-v0"
 BENCH_KWARGS = {"task": "low-speed/1um_s", "limits": {"max_error_m": 1.0}}
 
 
@@ -175,6 +177,14 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
             aaca.act(obs_one)
 
     result["aaca_steps_per_s"] = _median_rate(aaca_loop, 500 if quick else 5000, repeats)
+
+    # the residual env (AACA inside, zero residual) single and batched
+    renv = gym.make(RESIDUAL_ID, **kwargs)
+    renv.reset(seed=0)
+    result["residual_env_steps_per_s"] = _median_rate(_env_loop(renv, np.zeros(2, np.float32)), steps // 4, repeats)
+    rvenv = gym.make_vec(RESIDUAL_ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    result["residual_vector_env_steps_per_s"] = _median_rate(
+        _vector_loop(rvenv, np.zeros((n, 2), np.float32)), max(2, vsteps // 6), repeats) * n
 
     result["cold_start_s"] = cold_start(first_ever=False)
     result["cold_start_first_ever_s"] = cold_start(first_ever=True)

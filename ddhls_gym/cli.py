@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import sys
 from collections.abc import Sequence
@@ -80,6 +81,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     from ddhls_gym.bench import run_bench
 
     result = run_bench(quick=args.quick, substeps=args.substeps)
+    if args.no_training:
+        pass
+    elif importlib.util.find_spec("stable_baselines3") is None:
+        print("(PPO training figures skipped: stable-baselines3 is not installed; pip install -e '.[agents]')")
+    else:
+        from agents.bench_training import ppo_training_rates
+
+        result.update(ppo_training_rates(quick=args.quick))
     for key, value in result.items():
         print(f"{key:>34}: {value:.4g}" if isinstance(value, float) else f"{key:>34}: {value}")
     if args.json:
@@ -261,6 +270,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="speed of plant, env and vector env beside Pendulum-v1 and CartPole-v1")
     bench.add_argument("--json", help="write the figures as JSON")
     bench.add_argument("--quick", action="store_true", help="short measurement (CI)")
+    bench.add_argument("--no-training", action="store_true", help="skip the PPO training-throughput figures")
     bench.add_argument("--substeps", type=int, help="override the plant's sub-steps per control period (default 8)")
     bench.set_defaults(func=_cmd_bench)
     ver = sub.add_parser("verify", help="integrator accuracy against scipy Radau and its convergence order")

@@ -46,3 +46,12 @@ def test_nothing_imports_the_cli():
             continue
         text = path.read_text(encoding="utf-8")
         assert "ddhls_gym.cli" not in text and "from ddhls_gym import cli" not in text, path
+
+
+def test_only_agents_and_the_cli_touch_torch_sb3_or_agents():
+    for path in [*ROOT.glob("ddhls_gym/**/*.py"), *ROOT.glob("baselines/**/*.py")]:
+        if path.name == "cli.py":
+            continue
+        text = path.read_text(encoding="utf-8")
+        for name in ("torch", "stable_baselines3", "agents"):
+            assert f"import {name}" not in text and f"from {name}" not in text, (path, name)

@@ -25,7 +25,8 @@ def test_bench_quick_json_keys_positive_and_finite(tmp_path):
     for key in ("plant_steps_per_s", "single_plant_step_us", "plant_speedup_over_real_time_batch",
                 "single_env_steps_per_s", "pendulum_steps_per_s", "vector_env_steps_per_s",
                 "cartpole_vector_steps_per_s", "aaca_steps_per_s", "cold_start_s", "cold_start_first_ever_s",
-                "vector_env_1024_peak_rss_mb"):
+                "vector_env_1024_peak_rss_mb", "residual_env_steps_per_s", "residual_vector_env_steps_per_s",
+                "ppo_train_steps_per_s", "pendulum_ppo_train_steps_per_s", "ppo_train_vs_pendulum"):
         assert data[key] > 0 and math.isfinite(data[key])
     assert data["cpu_count"] >= 1 and data["cpu_model"]
 

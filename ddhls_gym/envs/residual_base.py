@@ -19,12 +19,30 @@ from ddhls_gym.errors import ConfigError, PlantInputError
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.params import PlantParams
 
-__all__ = ["DEFAULT_RESIDUAL_SCALE", "BaseControllers", "check_residual_scale", "residual_observation_bounds"]
+__all__ = ["DEFAULT_RESIDUAL_RATE_WEIGHT", "DEFAULT_RESIDUAL_SCALE", "RESIDUAL_OBS_NAMES", "BaseControllers",
+           "check_residual_scale", "check_weight", "residual_observation_bounds"]
 
 DEFAULT_RESIDUAL_SCALE = 0.01
 """Residual authority as a fraction of peak torque: 0.04 N·m, about 7× the motors' cogging amplitude
 and a tenth of the friction torques AACA compensates, small enough that a bad policy cannot throw the
 table out of the nanometre regime in one step."""
+
+
+DEFAULT_RESIDUAL_RATE_WEIGHT = 0.01
+"""Weight of the residual-smoothness term ``−w |r − r_prev|²`` (residual units). A smooth correction at
+the 36 Hz cogging frequency with amplitude 0.2 costs ~1e-5 per step; chattering between ±1 at the
+Nyquist frequency costs up to 0.08 per step, as much as a 28 nm tracking error: the rigid plant model
+has no structural modes that would make a real machine punish such chatter, so the reward does."""
+
+#: Names of the observation entries the residual envs append to ``DDHLS-v0``'s 23.
+RESIDUAL_OBS_NAMES = ("base_action_screw", "base_action_nut", "previous_residual_screw", "previous_residual_nut")
+
+
+def check_weight(value: Any, key: str) -> float:
+    """A reward weight: finite and >= 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise ConfigError(f"{key} = {value!r}: must be a finite weight >= 0")
+    return float(value)
 
 
 def check_residual_scale(value: Any) -> float:
@@ -36,9 +54,9 @@ def check_residual_scale(value: Any) -> float:
 
 
 def residual_observation_bounds(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The ``DDHLS-v0`` bounds with the two base-action entries (±1) appended."""
-    return (np.concatenate([low, [-1.0, -1.0]]).astype(np.float32),
-            np.concatenate([high, [1.0, 1.0]]).astype(np.float32))
+    """The ``DDHLS-v0`` bounds with the base-action and previous-residual entries (±1) appended."""
+    return (np.concatenate([low, -np.ones(4)]).astype(np.float32),
+            np.concatenate([high, np.ones(4)]).astype(np.float32))
 
 
 class BaseControllers:
@@ -71,6 +89,7 @@ class BaseControllers:
         self.dt = float(control_period_s)
         self.controllers: list[Any] = [None] * n
         self.base = np.zeros((n, 2), dtype=np.float32)
+        self.previous = np.zeros((n, 2))  # the previous residual of each env (clipped, float64)
 
     def start(self, i: int, bias_rad_s: float, observation: np.ndarray) -> None:
         """New episode of env ``i``: a fresh (or reset) controller and its first command."""
@@ -82,10 +101,15 @@ class BaseControllers:
         else:
             ctrl.reset()
         self.base[i] = ctrl.act(observation)
+        self.previous[i] = 0.0
 
     def advance(self, i: int, observation: np.ndarray) -> None:
         """Env ``i`` stepped: its controller's command for the new observation."""
         self.base[i] = self.controllers[i].act(observation)
+
+    def observation(self, obs: np.ndarray) -> np.ndarray:
+        """``DDHLS-v0`` observations (n, 23) with the base action and previous residual appended."""
+        return np.concatenate([obs, self.base, self.previous.astype(np.float32)], axis=1)
 
     @staticmethod
     def residual(action: Any, shape: tuple[int, ...]) -> np.ndarray:

@@ -9,12 +9,14 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from ddhls_gym.envs.core import OBS_HIGH, OBS_LOW
+from ddhls_gym.envs.core import OBS_HIGH, OBS_LOW, T_EPISODE, T_STEP
 from ddhls_gym.envs.ddhls_env import DDHLSEnv
 from ddhls_gym.envs.residual_base import (
+    DEFAULT_RESIDUAL_RATE_WEIGHT,
     DEFAULT_RESIDUAL_SCALE,
     BaseControllers,
     check_residual_scale,
+    check_weight,
     residual_observation_bounds,
 )
 from ddhls_gym.errors import ResetNeededError
@@ -43,17 +45,27 @@ class DDHLSResidualEnv(DDHLSEnv):
     does. NaN/inf or a shape other than (2,) raise ``PlantInputError`` before anything changes.
 
     ## Observation Space
-    ``Box(low, high, (25,), float32)``: the 23 entries of the ``DDHLS-v0`` observation (same scales;
+    ``Box(low, high, (27,), float32)``: the 23 entries of the ``DDHLS-v0`` observation (same scales;
     entries 21–22 are the previous *applied* command) followed by
 
     | index | observation | scale | bound |
     |---|---|---|---|
     | 23 | AACA's screw command for this step, a_base[0] | peak torque | ±1 |
     | 24 | AACA's nut command for this step, a_base[1] | peak torque | ±1 |
+    | 25 | previous (clipped) screw residual r_prev[0] | residual units | ±1 |
+    | 26 | previous (clipped) nut residual r_prev[1] | residual units | ±1 |
 
     ## Rewards
-    Those of ``DDHLS-v0``, computed on the applied command ``a``. ``info["base_action"]`` is AACA's
-    command of the step just taken, ``info["residual_action"]`` the clipped residual.
+    Those of ``DDHLS-v0``, computed on the applied command ``a``, plus a residual-smoothness term
+    ``−w |r − r_prev|²`` (``residual_rate_weight`` w, default 0.01; r_prev = 0 at reset), so
+    ``r ∈ [−100.121, 0]`` per step. Why: the plant model is rigid, with no structural modes; without
+    this term learned residuals chatter between ±1 at the 500 Hz Nyquist frequency (seen in a
+    300 k-step PPO run: 99 % of the residual's power above 250 Hz), which no real drive would be
+    allowed to do. A smooth 36 Hz correction of amplitude 0.2 costs about 10⁻⁵ per step. On
+    termination the step also gets ``(remaining steps) × (−8w)``, keeping "ending early never pays".
+    ``info["reward_terms"]["residual_rate"]`` holds the term (its termination part is in
+    ``"termination"``). ``info["base_action"]`` is AACA's command of the step just taken,
+    ``info["residual_action"]`` the clipped residual.
 
     ## Starting State, Episode End
     As ``DDHLS-v0``. AACA is reset (nominal or file parameters, observers at the steady offset) at
@@ -65,13 +77,14 @@ class DDHLSResidualEnv(DDHLSEnv):
     - ``residual_scale`` (0.01): the residual's authority as a fraction of peak torque, in (0, 1];
     - ``aaca_params`` (None): the parameters AACA starts from: a plant TOML path (e.g. ACRFIM's
       ``identify --params-out`` file) or mapping; ``None`` uses the env's ``plant`` as ``evaluate`` does;
-    - ``aaca_gains`` (None): a mapping of ``baselines.AACAGains`` fields.
+    - ``aaca_gains`` (None): a mapping of ``baselines.AACAGains`` fields;
+    - ``residual_rate_weight`` (0.01): w of the residual-smoothness reward term, ≥ 0.
 
     >>> import gymnasium as gym, ddhls_gym
     >>> env = gym.make("ddhls_gym/DDHLSResidual-v0", task="low-speed/1um_s")
     >>> obs, info = env.reset(seed=0)
     >>> obs.shape
-    (25,)
+    (27,)
 
     ## Version History
     - v0: initial version.
@@ -85,8 +98,10 @@ class DDHLSResidualEnv(DDHLSEnv):
                  reward: Mapping[str, float] | None = None, control_period_s: float | None = None,
                  residual_scale: float = DEFAULT_RESIDUAL_SCALE,
                  aaca_params: str | Path | Mapping[str, Any] | None = None,
-                 aaca_gains: Mapping[str, Any] | None = None) -> None:
+                 aaca_gains: Mapping[str, Any] | None = None,
+                 residual_rate_weight: float = DEFAULT_RESIDUAL_RATE_WEIGHT) -> None:
         self.residual_scale = check_residual_scale(residual_scale)
+        self.residual_rate_weight = check_weight(residual_rate_weight, "residual_rate_weight")
         super().__init__(task=task, reference=reference, plant=plant, drive_mode=drive_mode, randomize=randomize,
                          render_mode=render_mode, bias_rad_s=bias_rad_s, episode_s=episode_s, settle_s=settle_s,
                          oil_temperature_c=oil_temperature_c, limits=limits, reward=reward,
@@ -97,7 +112,7 @@ class DDHLSResidualEnv(DDHLSEnv):
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
 
     def _observation(self, obs: np.ndarray) -> np.ndarray:
-        return np.concatenate([obs, self.base.base[0]])
+        return self.base.observation(obs[None])[0]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -114,7 +129,15 @@ class DDHLSResidualEnv(DDHLSEnv):
         base = self.base.base[0].copy()
         command = base.astype(np.float64) + self.residual_scale * r
         obs, reward, terminated, truncated, info = super().step(command)
+        w = self.residual_rate_weight
+        d = r - self.base.previous[0]
+        rate = -w * float(d[0] * d[0] + d[1] * d[1])
+        extra = -8.0 * w * float(self.core.task[0, T_EPISODE] - self.core.task[0, T_STEP]) if terminated else 0.0
+        self.base.previous[0] = r
         self.base.advance(0, obs)
+        terms = info["reward_terms"]
+        terms["residual_rate"] = rate
+        terms["termination"] += extra
         info["base_action"] = base
         info["residual_action"] = r
-        return self._observation(obs), reward, terminated, truncated, info
+        return self._observation(obs), reward + rate + extra, terminated, truncated, info

@@ -16,11 +16,13 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
 
-from ddhls_gym.envs.core import OBS_HIGH, OBS_LOW
+from ddhls_gym.envs.core import OBS_HIGH, OBS_LOW, T_EPISODE, T_STEP
 from ddhls_gym.envs.residual_base import (
+    DEFAULT_RESIDUAL_RATE_WEIGHT,
     DEFAULT_RESIDUAL_SCALE,
     BaseControllers,
     check_residual_scale,
+    check_weight,
     residual_observation_bounds,
 )
 from ddhls_gym.envs.vector import DDHLSVectorEnv
@@ -39,8 +41,10 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
                  reward: Mapping[str, float] | None = None, control_period_s: float | None = None,
                  residual_scale: float = DEFAULT_RESIDUAL_SCALE,
                  aaca_params: str | Path | Mapping[str, Any] | None = None,
-                 aaca_gains: Mapping[str, Any] | None = None) -> None:
+                 aaca_gains: Mapping[str, Any] | None = None,
+                 residual_rate_weight: float = DEFAULT_RESIDUAL_RATE_WEIGHT) -> None:
         self.residual_scale = check_residual_scale(residual_scale)
+        self.residual_rate_weight = check_weight(residual_rate_weight, "residual_rate_weight")
         super().__init__(num_envs=num_envs, task=task, reference=reference, plant=plant, drive_mode=drive_mode,
                          randomize=randomize, render_mode=render_mode, bias_rad_s=bias_rad_s, episode_s=episode_s,
                          settle_s=settle_s, oil_temperature_c=oil_temperature_c, limits=limits, reward=reward,
@@ -56,7 +60,7 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         self.base.start(i, self.episodes[i].bias_rad_s, self.core.obs[i])
 
     def _observation(self, obs: np.ndarray) -> np.ndarray:
-        return np.concatenate([obs, self.base.base], axis=1)
+        return self.base.observation(obs)
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -71,9 +75,21 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         r = self.base.residual(actions, (self.num_envs, 2))
         base = self.base.base.copy()
         resetting = self._autoreset.copy()
+        previous = self.base.previous.copy()
         obs, rewards, terminated, truncated, infos = super().step(base.astype(np.float64) + self.residual_scale * r)
+        w = self.residual_rate_weight
+        d = r - previous
+        rate = -w * (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+        task = self.core.task
+        extra = np.where(terminated, -8.0 * w * (task[:, T_EPISODE] - task[:, T_STEP]), 0.0)
+        rate[resetting] = 0.0
+        extra[resetting] = 0.0
         for i in np.flatnonzero(~resetting):  # the resetting ones got their first command in _reset_one
+            self.base.previous[i] = r[i]
             self.base.advance(int(i), obs[i])
+        rewards = rewards + rate + extra
+        infos["reward_terms"]["residual_rate"] = rate
+        infos["reward_terms"]["termination"] = infos["reward_terms"]["termination"] + extra
         infos["base_action"] = base
         infos["residual_action"] = r
         return self._observation(obs), rewards, terminated, truncated, infos

@@ -16,7 +16,7 @@ def test_shipped_configs_load_and_make_the_residual_env(algo):
     assert config.algo == algo
     env = gym.make(config.env_id, **config.env_kwargs_resolved())
     obs, _ = env.reset(seed=0)
-    assert obs.shape == (25,)
+    assert obs.shape == (27,)
 
 
 @pytest.mark.parametrize(("text", "match"), [

@@ -34,7 +34,7 @@ def test_untrained_policy_outputs_exactly_zero(algo):
     config = config_from_mapping(_tiny(algo))
     env = make_training_env(config, seed=0)
     model = build_model(config, env, seed=0)
-    obs = np.random.default_rng(0).normal(0, 3, (16, 25)).astype(np.float32)
+    obs = np.random.default_rng(0).normal(0, 3, (16, 27)).astype(np.float32)
     actions, _ = model.predict(obs, deterministic=True)
     assert np.array_equal(actions, np.zeros_like(actions))
 
@@ -68,7 +68,7 @@ def test_training_writes_models_curves_and_metadata(trained):
     for d in (best, out / "final"):
         assert {"model.zip", "normalization.npz", "metadata.json"} <= {p.name for p in d.iterdir()}
     meta = json.loads((out / "final" / "metadata.json").read_text())
-    assert meta["env_id"] == "ddhls_gym/DDHLSResidual-v0" and meta["seed"] == 3 and len(meta["observation_names"]) == 25
+    assert meta["env_id"] == "ddhls_gym/DDHLSResidual-v0" and meta["seed"] == 3 and len(meta["observation_names"]) == 27
     assert "--timesteps 1024" in meta["command"] and meta["train_steps_per_s"] > 0
     curve = np.load(out / "evaluations.npz")
     assert len(curve["timesteps"]) >= 1
@@ -91,7 +91,7 @@ def test_frozen_normalisation_matches_vecnormalize(trained):
     env = make_training_env(load_config(out / "tiny.yaml"), seed=0)
     assert isinstance(env, VecNormalize)
     env.obs_rms.mean, env.obs_rms.var = policy.mean.copy(), (policy.std**2 - env.epsilon)
-    obs = np.random.default_rng(1).normal(0, 2, (4, 25)).astype(np.float32)
+    obs = np.random.default_rng(1).normal(0, 2, (4, 27)).astype(np.float32)
     np.testing.assert_allclose(policy.normalize(obs), env.normalize_obs(obs), rtol=1e-6, atol=1e-6)
 
 
@@ -109,7 +109,7 @@ def test_zero_policy_evaluates_exactly_as_aaca(tmp_path):
 
 @pytest.mark.parametrize(("field", "value", "match"), [
     ("env_id", "ddhls_gym/DDHLS-v0", "trained for env 'ddhls_gym/DDHLS-v0'"),
-    ("observation_names", ["table_error"] * 25, "observation layout differs.*index 1"),
+    ("observation_names", ["table_error"] * 27, "observation layout differs.*index 1"),
     ("format", 99, "metadata format"),
 ])
 def test_loading_a_mismatched_model_fails_clearly(trained, tmp_path, field, value, match):
@@ -126,5 +126,5 @@ def test_loading_a_mismatched_model_fails_clearly(trained, tmp_path, field, valu
 
 
 def test_not_a_model_directory(tmp_path):
-    with pytest.raises(ModelMismatchError, match="no metadata.json"):
+    with pytest.raises(ModelMismatchError, match=r"no metadata\.json"):
         ResidualPolicy.load(tmp_path)

@@ -49,14 +49,45 @@ def test_zero_residual_reproduces_aaca_evaluation_bit_for_bit(case, drive_mode):
 def test_observation_carries_the_base_action_and_residual_moves_the_command():
     env = gym.make(ID, task="low-speed/1um_s", residual_scale=0.05)
     obs, _ = env.reset(seed=0)
-    assert obs.shape == (25,) and env.observation_space.contains(obs)
+    assert obs.shape == (27,) and env.observation_space.contains(obs)
+    assert np.all(obs[25:27] == 0.0)
     base0 = obs[23:25].copy()
     obs, _, _, _, info = env.step(np.array([1.0, -1.0], np.float32))
     np.testing.assert_array_equal(info["base_action"], base0)
     peak = 4.0
     expected = np.clip(base0.astype(np.float64) + 0.05 * np.array([1.0, -1.0]), -1, 1)
     np.testing.assert_allclose(obs[21:23], expected, rtol=0, atol=1e-7)  # previous applied command (float32)
+    np.testing.assert_array_equal(obs[25:27], [1.0, -1.0])  # previous residual
     del info, peak
+
+
+def test_residual_rate_term_penalises_chatter_and_terms_sum_to_the_reward():
+    env = gym.make(ID, task="low-speed/1um_s", episode_s=0.2)
+    env.reset(seed=0)
+    total = {"smooth": 0.0, "chatter": 0.0}
+    for kind in total:
+        env.reset(seed=0)
+        for k in range(150):
+            r = np.full(2, 0.2 * np.sin(2 * np.pi * 36 * k * 1e-3)) if kind == "smooth" else np.full(2, (-1.0) ** k)
+            _, reward, _, _, info = env.step(r)
+            terms = info["reward_terms"]
+            assert reward == pytest.approx(sum(terms.values()), rel=1e-12, abs=1e-15)
+            total[kind] += terms["residual_rate"]
+    assert total["chatter"] < -0.08 * 140 * 0.99  # |Δr| = 2 on both shafts: 8w per step
+    assert -0.01 < total["smooth"] < 0.0
+
+
+def test_termination_adds_the_worst_residual_rate_for_the_remaining_steps():
+    env = gym.make(ID, task="low-speed/1um_s", limits={"max_error_m": 1e-9}).unwrapped
+    env.reset(seed=0)
+    while True:
+        _, _, term, trunc, info = env.step(np.array([1.0, -1.0]))
+        if term or trunc:
+            break
+    assert term
+    remaining = env.core.task[0, 1] - env.core.task[0, 0]
+    worst = -(100.0 + 0.5e-3 * 2 + 0.5e-2 * 4 + 0.08)
+    assert info["reward_terms"]["termination"] <= worst * remaining * (1 - 1e-9) or remaining == 0
 
 
 def test_residual_changes_the_tracking():
