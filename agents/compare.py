@@ -103,6 +103,11 @@ def run_compare(suites: Sequence[str], models: Sequence[str | Path], out: str | 
         results = [_evaluate(j) for j in tqdm(jobs, desc="compare", disable=not progress)]
     aaca, pid = results[0], results[1]
     residuals = results[2:]
+    seen: dict[str, int] = {}
+    for r in residuals:  # unique labels (two directories may hold models of the same algo and seed)
+        seen[r["label"]] = seen.get(r["label"], 0) + 1
+        if seen[r["label"]] > 1:
+            r["label"] = f"{r['label']}#{seen[r['label']]}"
     algos: dict[str, list[dict[str, Any]]] = {}
     for r in residuals:
         algos.setdefault(r["meta"]["algo"], []).append(r)

@@ -1,0 +1,84 @@
+"""compare: report files, statistics on the right numbers, a zero residual scores exactly AACA."""
+
+import json
+
+import numpy as np
+import pytest
+
+from agents.algorithms import build_model
+from agents.compare import markdown_table, pretrained_models, run_compare
+from agents.config import load_config
+from agents.stats import aggregate
+from agents.train import _metadata, _save, make_training_env
+from baselines.aaca import AACAController
+from ddhls_gym.evaluate import evaluate_cases, summarize
+from ddhls_gym.suites import list_cases
+
+
+@pytest.fixture(scope="module")
+def zero_models(tmp_path_factory):
+    root = tmp_path_factory.mktemp("models")
+    dirs = []
+    for algo, seed in (("ppo", 0), ("ppo", 1)):
+        config = load_config(algo=algo)
+        env = make_training_env(config, seed)
+        model = build_model(config, env, seed)
+        d = root / f"{algo}_seed{seed}"
+        _save(model, env, d, _metadata(config, seed, 0, "test", {}))
+        dirs.append(d)
+    return dirs
+
+
+def test_compare_writes_the_report_and_a_zero_residual_equals_aaca(zero_models, tmp_path):
+    result = run_compare(["micro-step"], zero_models, tmp_path, seeds=[0], workers=2, progress=False)
+    for name in ("results.json", "results.md", "traces.png", "learning_curves.png"):
+        assert (tmp_path / name).exists(), name
+    saved = json.loads((tmp_path / "results.json").read_text())
+    assert saved["aggregates"].keys() == result["aggregates"].keys()
+    row = result["aggregates"]["micro-step"]
+    assert row["ppo"]["n_seeds"] == 2 and row["ppo"]["n_cases"] == 4
+    assert row["ppo"]["improvement"] == 0.0 and row["ppo"]["probability_of_improvement"] == 0.5
+    cases = [c.name for c in list_cases("micro-step")]
+    ref = summarize(evaluate_cases(AACAController, cases, [0]))
+    assert row["aaca"]["mean_rms_nm"] == pytest.approx(ref["rms_error_nm"], rel=1e-12)
+    assert result["do_no_harm"]["ppo_seed0"]["cases_worse_than_aaca_by_5pct"] == []
+    assert "| micro-step | PPO | 2×4 |" in (tmp_path / "results.md").read_text()
+
+
+def test_aggregate_statistics_against_hand_computed_values():
+    aaca = np.array([10.0, 20.0, 40.0, 80.0])
+    scores = np.array([[5.0, 10.0, 20.0, 40.0], [10.0, 20.0, 40.0, 80.0], [2.5, 5.0, 10.0, 20.0]])
+    st = aggregate(scores, aaca)
+    assert st["mean_rms_nm"] == pytest.approx(scores.mean())
+    ratio = (scores / aaca).ravel()  # 0.5 ×4, 1 ×4, 0.25 ×4: IQM trims 3 from each end of 12
+    assert st["improvement"] == pytest.approx(1 - np.mean(np.sort(ratio)[3:9]))
+    assert st["probability_of_improvement"] == pytest.approx((4 * 1 + 4 * 0.5 + 4 * 1) / 12)
+    assert st["improvement_ci_low"] <= st["improvement"] <= st["improvement_ci_high"]
+    assert st["iqm_ci_low_nm"] <= st["iqm_rms_nm"] <= st["iqm_ci_high_nm"]
+    assert st["worst_case_ratio"] == 1.0
+
+
+def test_bootstrap_interval_narrows_with_more_seeds():
+    rng = np.random.default_rng(0)
+    aaca = np.full(6, 20.0)
+    wide = aggregate(rng.normal(10, 3, (3, 6)), aaca)
+    narrow = aggregate(rng.normal(10, 3, (30, 6)), aaca)
+    assert (narrow["iqm_ci_high_nm"] - narrow["iqm_ci_low_nm"]) < (wide["iqm_ci_high_nm"] - wide["iqm_ci_low_nm"])
+
+
+def test_markdown_table_renders_every_controller():
+    a = np.array([10.0, 20.0])
+    result = {"seeds": [0], "drive_mode": "dual",
+              "aggregates": {"s": {"aaca": aggregate(a[None], a), "sac": aggregate(a[None] / 2, a)}},
+              "do_no_harm": {"sac_seed0": {"worst_case": "s/x", "worst_ratio_to_aaca": 0.5,
+                                           "cases_worse_than_aaca_by_5pct": []}}}
+    text = markdown_table(result)
+    assert "| s | SAC | 1×2 | 7.50 |" in text and "+50.0%" in text
+
+
+def test_shipped_models_load_with_their_metadata():
+    from agents.policy import ResidualPolicy
+
+    for d in pretrained_models():
+        policy = ResidualPolicy.load(d)
+        assert policy.metadata["command"].startswith("ddhls-gym train")
