@@ -22,7 +22,7 @@ import numpy as np
 
 from agents.stats import aggregate
 
-__all__ = ["HEADLINE_SUITES", "pretrained_models", "run_compare"]
+__all__ = ["HEADLINE_SUITES", "evaluate_controller", "pretrained_models", "run_compare", "write_report"]
 
 #: The suites of the benchmark's headline question (issue acceptance: together).
 HEADLINE_SUITES = ("low-speed", "reversal", "thermal")
@@ -36,8 +36,15 @@ def pretrained_models() -> list[Path]:
 
 
 def _evaluate(job: tuple[str, str | None, list[str], list[int], str, Any]) -> dict[str, Any]:
-    """Worker: one controller on every (case, seed); returns metrics and the traces of TRACE_CASES."""
-    kind, path, cases, seeds, drive_mode, plant = job
+    return evaluate_controller(*job)
+
+
+def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: list[int], drive_mode: str = "dual",
+                        plant: Any = None) -> dict[str, Any]:
+    """One controller (``"aaca"``, ``"pid"`` or ``"residual"`` with a model ``path``) on every (case, seed).
+
+    Returns its label, metadata, JSON records and the traces of ``TRACE_CASES``.
+    """
     from ddhls_gym.evaluate import evaluate_cases
     from ddhls_gym.physics.config import plant_params_from
 
@@ -101,6 +108,22 @@ def run_compare(suites: Sequence[str], models: Sequence[str | Path], out: str | 
             results = list(tqdm(pool.map(_evaluate, jobs), total=len(jobs), desc="compare", disable=not progress))
     else:
         results = [_evaluate(j) for j in tqdm(jobs, desc="compare", disable=not progress)]
+    return write_report(results, list(suites), out, list(seeds), drive_mode, plant, [str(m) for m in models])
+
+
+def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, seeds: list[int], drive_mode: str,
+                 plant: Any, models: list[str]) -> dict[str, Any]:
+    """Statistics, ``results.json``, ``results.md`` and plots from evaluated controllers.
+
+    ``results[0]`` and ``results[1]`` are AACA's and PID's (:func:`evaluate_controller`), the rest
+    residual models; ``models`` are their directories (for learning curves and the cogging analysis).
+    """
+    from ddhls_gym.suites import list_cases
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    suite_cases = {s: [c.name for c in list_cases(s)] for s in suites}
+    cases = [c for s in suites for c in suite_cases[s]]
     aaca, pid = results[0], results[1]
     residuals = results[2:]
     seen: dict[str, int] = {}
@@ -131,10 +154,17 @@ def run_compare(suites: Sequence[str], models: Sequence[str | Path], out: str | 
         worse = [c for c, q in zip(cases, ratio, strict=True) if q > 1.05]
         per_case[r["label"]] = {"worst_case": cases[worst], "worst_ratio_to_aaca": float(ratio[worst]),
                                 "cases_worse_than_aaca_by_5pct": worse}
+    analysis = {}
+    if drive_mode == "dual" and plant is None:
+        from agents.analysis import cogging_analysis
+        from agents.policy import ResidualPolicy
+
+        for members in algos.values():  # the first model of each algorithm
+            analysis[members[0]["label"]] = cogging_analysis(ResidualPolicy.load(members[0]["meta"]["path"]))
     result = {"suites": list(suites), "seeds": list(seeds), "drive_mode": drive_mode,
               "plant": None if plant is None else str(plant),
               "controllers": {r["label"]: {"kind": r["kind"], **r["meta"], "cases": r["records"]} for r in results},
-              "aggregates": table, "do_no_harm": per_case}
+              "aggregates": table, "do_no_harm": per_case, "cogging_analysis": analysis}
     (out / "results.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     (out / "results.md").write_text(markdown_table(result), encoding="utf-8")
     from agents.report_plots import plot_learning_curves, plot_traces
@@ -173,4 +203,15 @@ def markdown_table(result: dict[str, Any]) -> str:
     for name, d in result["do_no_harm"].items():
         lines.append(f"| {name} | {d['worst_case']} | {d['worst_ratio_to_aaca']:.3f} "
                      f"| {len(d['cases_worse_than_aaca_by_5pct'])} |")
+    if result.get("cogging_analysis"):
+        lines += ["", "What the residual learned (`agents.analysis.cogging_analysis`; torques in N·m, error amplitude "
+                  "at the cogging frequency in nm):", "",
+                  "| model | case | ρ(τ_r, τ_cog) screw / nut | gain β screw / nut | residual RMS screw / nut "
+                  "| cogging RMS screw / nut | error at 36 Hz: AACA → residual |", "|---|---|---|---|---|---|---|"]
+        for name, a in result["cogging_analysis"].items():
+            lines.append(f"| {name} | {a['case']} | {a['screw_correlation']:+.2f} / {a['nut_correlation']:+.2f} "
+                         f"| {a['screw_gain']:+.2f} / {a['nut_gain']:+.2f} "
+                         f"| {a['screw_residual_rms_n_m']:.4f} / {a['nut_residual_rms_n_m']:.4f} "
+                         f"| {a['screw_cogging_rms_n_m']:.4f} / {a['nut_cogging_rms_n_m']:.4f} "
+                         f"| {a['aaca_error_at_cogging_nm']:.1f} → {a['residual_error_at_cogging_nm']:.1f} |")
     return "\n".join(lines) + "\n"

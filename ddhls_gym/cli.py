@@ -213,6 +213,21 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from agents.sweep import load_sweep, run_sweep
+
+    config = load_sweep(args.config)
+    report = run_sweep(config, args.out, backend=args.backend, address=args.address, resume=args.resume,
+                       progress=not args.quiet)
+    status = report["sweep"]
+    print((__import__("pathlib").Path(args.out) / "results.md").read_text(encoding="utf-8"))
+    print(f"sweep {status['name']} ({status['backend']}): {len(status['ran'])} trials run, "
+          f"{len(status['skipped_finished'])} finished ones kept, {len(status['errors'])} failed")
+    for name, err in status["errors"].items():
+        print(f"  FAILED {name}: {err}")
+    return 1 if status["errors"] else 0
+
+
 def _print_tuning(rows: list[dict], key: str, label: str, chosen: float, default: float) -> None:
     print(f"{label:>14} {'mean RMS [nm]':>14} {'terminated':>10} {'admissible':>10}")
     for r in rows:
@@ -313,6 +328,14 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--workers", type=int, help="processes (default: min(2, cores))")
     cmp_.add_argument("--quiet", action="store_true", help="no progress bar")
     cmp_.set_defaults(func=_cmd_compare)
+    sw = sub.add_parser("sweep", help="a grid of residual trainings, each evaluated, on a process pool or Ray Tune")
+    sw.add_argument("--config", required=True, help="sweep YAML (docs/sweeps.md)")
+    sw.add_argument("--backend", choices=["local", "ray"], default="local")
+    sw.add_argument("--address", help="Ray cluster address (ray backend; default: start a local Ray)")
+    sw.add_argument("--resume", action="store_true", help="keep finished trials, run only the missing ones")
+    sw.add_argument("--out", default="sweep-results", help="output directory")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    sw.set_defaults(func=_cmd_sweep)
     tp = sub.add_parser("tune-pid", help="the PID baseline's documented bandwidth-tuning procedure")
     tp.set_defaults(func=_cmd_tune_pid)
     ta = sub.add_parser("tune-aaca", help="AACA's documented adaptation-rate tuning procedure")

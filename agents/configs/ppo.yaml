@@ -1,5 +1,5 @@
 # PPO residual on DDHLSResidual-v0 (rl-zoo3 style: one file per algorithm).
-# Chosen by the search in docs/benchmark.md ("Hyperparameter search"); change it there first.
+# Chosen by `python -m agents.search --algo ppo --timesteps 300000` (docs/benchmark.md).
 algo: ppo
 env_id: ddhls_gym/DDHLSResidual-v0
 env_kwargs:

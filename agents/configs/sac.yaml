@@ -1,5 +1,6 @@
 # SAC residual on DDHLSResidual-v0 (rl-zoo3 style). No uniform random warm-up: until
 # learning_starts the zero-initialised policy acts (with its own small exploration noise).
+# Chosen by `python -m agents.search --algo sac --timesteps 60000` (docs/benchmark.md).
 algo: sac
 env_id: ddhls_gym/DDHLSResidual-v0
 env_kwargs:
@@ -22,7 +23,7 @@ hyperparams:
   learning_starts: 4000
   batch_size: 256
   tau: 0.01
-  gamma: 0.98
+  gamma: 0.9
   train_freq: 1
   gradient_steps: 1
   ent_coef: auto
