@@ -6,7 +6,8 @@ overridden and scores it by the best mean validation reward sb3's ``EvalCallback
 grid, not Optuna's sampler, because each trial costs minutes on two cores; the grids and results
 are in docs/benchmark.md.
 
-Run: ``python -m agents.search --algo ppo --timesteps 300000 --out search/ppo``.
+Run: ``python -m agents.search --algo ppo --timesteps 300000 --out search/ppo``;
+``python -m agents.search --aaca`` prints the zero residual's (AACA's) validation reward.
 """
 
 from __future__ import annotations
@@ -72,13 +73,35 @@ def run_search(algo: str, timesteps: int, out: str | Path) -> list[dict[str, Any
     return rows
 
 
+def aaca_validation_reward() -> float:
+    """Mean validation episode reward of the zero residual (AACA alone): the search's reference level."""
+    from agents.config import load_config
+    from agents.train import make_validation_env
+
+    env = make_validation_env(load_config(algo="ppo"))
+    env.reset()
+    n = env.num_envs
+    total, done = np.zeros(n), np.zeros(n, dtype=bool)
+    while not done.all():
+        _, reward, dones, _ = env.step(np.zeros((n, 2), dtype=np.float32))
+        total += np.where(done, 0.0, reward)
+        done |= dones
+    return float(total.mean())
+
+
 def main() -> None:
     """Command-line entry point (``python -m agents.search``)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--algo", choices=sorted(GRIDS), required=True)
-    parser.add_argument("--timesteps", type=int, required=True)
-    parser.add_argument("--out", required=True)
+    parser.add_argument("--algo", choices=sorted(GRIDS))
+    parser.add_argument("--timesteps", type=int)
+    parser.add_argument("--out")
+    parser.add_argument("--aaca", action="store_true", help="print AACA's (zero residual's) validation reward")
     args = parser.parse_args()
+    if args.aaca:
+        print(f"AACA (zero residual) mean validation episode reward: {aaca_validation_reward():.3f}")
+        return
+    if not (args.algo and args.timesteps and args.out):
+        parser.error("--algo, --timesteps and --out are required (or --aaca)")
     run_search(args.algo, args.timesteps, args.out)
 
 

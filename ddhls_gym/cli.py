@@ -228,6 +228,25 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 1 if status["errors"] else 0
 
 
+def _cmd_identify(args: argparse.Namespace) -> int:
+    from baselines.acrfim.identify import identify
+    from ddhls_gym.physics.config import dump_plant_params, plant_params_from
+
+    params = plant_params_from(args.plant)
+    result = identify(params, seed=args.seed, progress=not args.quiet, quick=args.quick)
+    print(result.markdown_table())
+    if args.json:
+        result.write_json(args.json)
+    if args.params_out:
+        dump_plant_params(result.to_plant_params(params), args.params_out)
+        print(f"identified parameters written to {args.params_out} (AACA reads them: "
+              f"gym.make('ddhls_gym/DDHLSResidual-v0', aaca_params=...) or AACAController(load_plant_params(...)))")
+    if args.plot:
+        result.plot(args.plot)
+        print(f"plot written to {args.plot}")
+    return 0
+
+
 def _print_tuning(rows: list[dict], key: str, label: str, chosen: float, default: float) -> None:
     print(f"{label:>14} {'mean RMS [nm]':>14} {'terminated':>10} {'admissible':>10}")
     for r in rows:
@@ -310,6 +329,15 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--plot", help="write a PNG of reference, position and error per case")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     ev.set_defaults(func=_cmd_evaluate)
+    idf = sub.add_parser("identify", help="ACRFIM: identify every friction component from simulated experiments")
+    idf.add_argument("--plant", help="plant TOML to run the experiments on (default: the default plant)")
+    idf.add_argument("--json", help="write parameters with true value, estimate, relative error, std")
+    idf.add_argument("--params-out", help="write the identified parameters as a plant TOML (AACA's input)")
+    idf.add_argument("--plot", help="write the measured-vs-fitted Stribeck curves (PNG)")
+    idf.add_argument("--quick", action="store_true", help="coarser experiment plan (about 4 s)")
+    idf.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
+    idf.add_argument("--quiet", action="store_true", help="no progress bar")
+    idf.set_defaults(func=_cmd_identify)
     tr = sub.add_parser("train", help="train a residual policy on DDHLSResidual-v0 (stable-baselines3)")
     tr.add_argument("--algo", choices=["ppo", "sac", "td3"], required=True)
     tr.add_argument("--timesteps", type=int, required=True, help="environment steps")

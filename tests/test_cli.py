@@ -38,3 +38,17 @@ def test_params_prints_toml_and_bad_plant_is_a_clean_error(tmp_path, capsys):
     bad.write_text("[guide]\nsigma_0 = 1\n")
     assert main(["params", "--plant", str(bad)]) == 2
     assert "sigma_0" in capsys.readouterr().err
+
+
+def test_identify_quick_writes_json_and_a_toml_aaca_reads(tmp_path, capsys):
+    from baselines.aaca import AACAController
+    from ddhls_gym.physics.config import load_plant_params
+
+    js, toml = tmp_path / "id.json", tmp_path / "id.toml"
+    assert main(["identify", "--quick", "--quiet", "--json", str(js), "--params-out", str(toml)]) == 0
+    rows = json.loads(js.read_text())["parameters"]
+    assert {"name", "true", "estimate", "relative_error"} <= set(rows[0])
+    guide = next(r for r in rows if r["name"] == "guide.coulomb")
+    assert abs(guide["relative_error"]) < 0.05
+    AACAController(load_plant_params(toml))
+    assert "guide.coulomb" in capsys.readouterr().out

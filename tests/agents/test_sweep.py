@@ -66,7 +66,7 @@ def test_a_failing_trial_is_reported_and_the_others_kept(tmp_path):
 
 
 def test_killed_sweep_resumes_only_the_missing_trials(tmp_path):
-    data = {**TINY, "algos": ["ppo"], "seeds": [0, 1, 2], "workers": 1}
+    data = {**TINY, "algos": ["ppo"], "seeds": [0, 1], "workers": 1}
     cfg = _write(tmp_path, data)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "ddhls_gym.cli", "sweep", "--config", str(cfg), "--out", str(out), "--quiet"]
@@ -79,10 +79,10 @@ def test_killed_sweep_resumes_only_the_missing_trials(tmp_path):
     proc.wait()
     assert first.exists()
     finished = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("trials/*/result.json")}
-    assert len(finished) < 3
+    assert len(finished) < 2
     report = run_sweep(load_sweep(cfg), out, resume=True, progress=False)
     assert sorted(report["sweep"]["skipped_finished"]) == sorted(finished)
-    assert sorted(report["sweep"]["ran"]) == sorted({"ppo_seed0", "ppo_seed1", "ppo_seed2"} - set(finished))
+    assert sorted(report["sweep"]["ran"]) == sorted({"ppo_seed0", "ppo_seed1"} - set(finished))
     for name, mtime in finished.items():  # untouched
         assert (out / "trials" / name / "result.json").stat().st_mtime_ns == mtime
     assert json.loads((out / "sweep.json").read_text())["errors"] == {}

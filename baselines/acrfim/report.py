@@ -1,0 +1,164 @@
+"""Figures and comparisons of ACRFIM: measured versus fitted Stribeck curves, perturbed plants, AACA runs."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ddhls_gym.physics.params import PlantParams
+
+if TYPE_CHECKING:
+    from baselines.acrfim.result import IdentificationResult
+
+__all__ = ["aaca_comparison", "perturbed_plants", "plot_stribeck", "scaled_params"]
+
+
+def perturbed_plants() -> dict[str, PlantParams]:
+    """The default plant and the two perturbed plants of the docs' accuracy table."""
+    base = PlantParams()
+    up = {
+        "screw_bearings.coulomb": 0.026, "screw_bearings.static": 0.036, "screw_bearings.stribeck_velocity": 0.065,
+        "screw_bearings.sigma2": 1.3e-3, "screw_bearings.sigma0": 390.0, "screw_bearings.sigma1": 0.65,
+        "screw_bearings.temperature_coefficient": 0.015, "screw_bearings.preload_n": 1300.0,
+        "guide.coulomb": 6.0, "guide.static": 8.5, "guide.stribeck_velocity": 7e-4, "guide.sigma2": 130.0,
+        "guide.sigma0": 7.5e6, "guide.sigma1": 3900.0, "guide.preload_n": 1500.0,
+        "nut_rolling.coulomb": 0.013, "nut_rolling.static": 0.018, "nut_rolling.stribeck_velocity": 0.035,
+        "nut_rolling.sigma2": 7e-4, "nut_rolling.sigma0": 240.0, "nut_rolling.sigma1": 0.39,
+        "thread_film.clearance_m": 12e-6, "nut_bearings.journal_clearance_m": 25e-6,
+        "oil.viscosity_temperature_coefficient": 0.045,
+    }
+    down = {
+        "screw_bearings.coulomb": 0.015, "screw_bearings.static": 0.024, "screw_bearings.stribeck_velocity": 0.035,
+        "screw_bearings.sigma2": 7.5e-4, "screw_bearings.sigma0": 220.0, "screw_bearings.sigma1": 0.35,
+        "screw_bearings.viscous_temperature_coefficient": 0.025,
+        "guide.coulomb": 10.0, "guide.static": 13.0, "guide.stribeck_velocity": 1.3e-3, "guide.sigma2": 75.0,
+        "guide.sigma0": 1.25e7, "guide.sigma1": 2200.0, "guide.temperature_coefficient": 0.006,
+        "nut_rolling.coulomb": 0.008, "nut_rolling.static": 0.0105, "nut_rolling.stribeck_velocity": 0.065,
+        "nut_rolling.sigma2": 1.3e-3, "nut_rolling.sigma0": 380.0, "nut_rolling.sigma1": 0.22,
+        "thread_film.clearance_m": 19e-6, "nut_bearings.thrust_clearance_m": 16e-6,
+        "oil.viscosity_temperature_coefficient": 0.028,
+    }
+    return {"default": base, "perturbed-up": base.replace(**up), "perturbed-down": base.replace(**down)}
+
+
+def scaled_params(params: PlantParams, factor: float) -> PlantParams:
+    """``params`` with every friction value AACA reads multiplied by ``factor``.
+
+    LuGre σ0, σ1, σ2, Fc, Fs, vs of the three rolling components and both film coefficients (the
+    "parameters 30 % off" start of the AACA comparison).
+    """
+    over: dict[str, Any] = {}
+    for comp in ("screw_bearings", "guide", "nut_rolling"):
+        lug = getattr(params, comp)
+        for key in ("sigma0", "sigma1", "sigma2", "coulomb", "static", "stribeck_velocity"):
+            over[f"{comp}.{key}"] = getattr(lug, key) * factor
+    over["thread_film.clearance_m"] = params.thread_film.clearance_m / factor
+    over["nut_bearings.journal_clearance_m"] = params.nut_bearings.journal_clearance_m / factor
+    over["nut_bearings.thrust_clearance_m"] = params.nut_bearings.thrust_clearance_m / factor
+    return params.replace(**over)
+
+
+def aaca_comparison(starts: dict[str, PlantParams], suite: str = "low-speed", seeds: Sequence[int] = (0,),
+                    progress: bool = False) -> dict[str, dict[str, float]]:
+    """AACA (dual drive) on ``suite`` started from each parameter set; ``summarize`` of each."""
+    from baselines.aaca import AACAController
+    from ddhls_gym.evaluate import evaluate_cases, summarize
+    from ddhls_gym.suites import list_cases
+
+    cases = [c.name for c in list_cases(suite)]
+    out = {}
+    for name, prm in starts.items():
+        runs = evaluate_cases(lambda prm=prm: AACAController(prm, drive_mode="dual"), cases, list(seeds),
+                              progress=progress)
+        out[name] = {**summarize(runs), "per_case_rms_nm": {r.case: r.metrics["rms_error_nm"] for r in runs}}
+    return out
+
+
+def plot_stribeck(result: IdentificationResult, path: str | Path) -> None:
+    """Measured versus fitted steady-state curves of every component at the reference condition.
+
+    Measured points are each run's cogging-free mean torque with the *other* components' fitted
+    models subtracted (screw bearings: screw torque, table held; nut rolling support: nut torque
+    minus the fitted nut-bearing film; guide: (screw torque − fitted bearings − fitted thread film)/p);
+    the hydrostatic panel shows the film coefficient of each high-speed run against its measured oil
+    temperature.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fit = result.static_fit
+    assert fit is not None
+    m = fit.machine
+    p = m.lead_ratio_m_rad
+    pts = fit.points
+    room = min(pt.run.condition.room_c for pt in pts)
+
+    def ref(pt: Any) -> bool:
+        c = pt.run.condition
+        return c.room_c == room and c.oil_c is None and c.payload_n == 0 and pt.run.table_force_n == 0
+
+    a = [pt for pt in pts if pt.run.omega_rel == 0.0 and ref(pt)]
+    b = [pt for pt in pts if pt.run.omega_rel != 0.0 and ref(pt)]
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+    ws = np.array([pt.omega_screw for pt in a])
+    grid = np.exp(np.linspace(np.log(np.abs(ws).min() * 0.7), np.log(np.abs(ws).max() * 1.3), 200))
+    ax = axes[0, 0]
+    for sgn, mk in ((1, "o"), (-1, "s")):
+        sel = [pt for pt in a if np.sign(pt.omega_screw) == sgn]
+        ax.plot([abs(pt.omega_screw) for pt in sel], [sgn * pt.torque_screw_nm for pt in sel], mk, mfc="none",
+                label=f"measured, {'+' if sgn > 0 else '−'} direction")
+    ax.plot(grid, fit.force("screw_bearings", grid, room, 0.0), "k-", label="fitted")
+    ax.set(xscale="log", xlabel="|ω_s| [rad/s]", ylabel="|T| [N·m]", title="screw support bearings")
+    ax.legend(fontsize=8)
+    ax = axes[0, 1]
+    for sgn, mk in ((1, "o"), (-1, "s")):
+        sel = [pt for pt in a if np.sign(pt.omega_nut) == sgn]
+        y = [sgn * (pt.torque_nut_nm - float(fit.hydro("nut_bearings", pt.temp_nut_bearings_c)) * pt.omega_nut)
+             for pt in sel]
+        ax.plot([abs(pt.omega_nut) for pt in sel], y, mk, mfc="none",
+                label=f"measured − fitted film, {'+' if sgn > 0 else '−'} direction")
+    ax.plot(grid, fit.force("nut_rolling", grid, room, 0.0), "k-", label="fitted")
+    ax.set(xscale="log", xlabel="|ω_n| [rad/s]", ylabel="|T| [N·m]", title="nut-side rolling support")
+    ax.legend(fontsize=8)
+    ax = axes[1, 0]
+    load = m.guide_normal_load_n
+    vv = np.array([pt.table_speed for pt in b])
+    vgrid = np.exp(np.linspace(np.log(np.abs(vv).min() * 0.7), np.log(np.abs(vv).max() * 1.3), 200))
+    for sgn, mk in ((1, "o"), (-1, "s")):
+        sel = [pt for pt in b if np.sign(pt.table_speed) == sgn]
+        y = [sgn * (pt.torque_screw_nm - float(fit.force("screw_bearings", np.array(pt.omega_screw), room, 0.0))
+                    - float(fit.hydro("thread_film", pt.temp_thread_film_c)) * pt.table_speed / p) / p for pt in sel]
+        ax.plot([abs(pt.table_speed) for pt in sel], y, mk, mfc="none",
+                label=f"(screw torque − bearings − film)/p, {'+' if sgn > 0 else '−'}")
+    ax.plot(vgrid, fit.force("guide", vgrid, room, load), "k-", label="fitted")
+    ax.set(xscale="log", xlabel="|v| [m/s]", ylabel="|F| [N]", title="LM guide")
+    ax.legend(fontsize=8)
+    ax = axes[1, 1]
+    hb = [pt for pt in pts if pt.run.omega_rel == 0.0 and pt.run.table_force_n == 0 and abs(pt.omega_nut) > 5.0]
+    t = np.array([pt.temp_nut_bearings_c for pt in hb])
+    c = [(pt.torque_nut_nm - float(fit.force("nut_rolling", np.array(pt.omega_nut), pt.run.condition.room_c, 0.0)))
+         / pt.omega_nut for pt in hb]
+    ax.plot(t, c, "o", mfc="none", label="nut bearings, measured")
+    tf = [pt for pt in pts if pt.run.omega_rel != 0.0 and pt.run.condition.payload_n == 0
+          and abs(pt.table_speed) > 5e-3]
+    ct = [(pt.torque_screw_nm - float(fit.force("screw_bearings", np.array(pt.omega_screw), pt.run.condition.room_c,
+                                                0.0))
+           - p * float(fit.force("guide", np.array(pt.table_speed), pt.run.condition.room_c, load)))
+          / (pt.table_speed / p) for pt in tf]
+    ax.plot([pt.temp_thread_film_c for pt in tf], np.array(ct) * 10, "s", mfc="none",
+            label="thread film ×10, measured")
+    tg = np.linspace(min(t.min(), 15.0), max(t.max(), 45.0), 100)
+    ax.plot(tg, fit.hydro("nut_bearings", tg), "k-", label="fitted c(T)")
+    ax.plot(tg, fit.hydro("thread_film", tg) * 10, "k--", label="fitted c(T) ×10")
+    ax.set(xlabel="measured oil temperature [°C]", ylabel="c [N·m·s/rad]", title="hydrostatic films")
+    ax.legend(fontsize=8)
+    fig.suptitle("ACRFIM: measured versus fitted steady-state friction (room "
+                 f"{room:g} °C, no load; hydrostatic panel: all temperatures)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
