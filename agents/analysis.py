@@ -5,8 +5,10 @@ AACA models every friction component but not the motors' cogging (a torque perio
 per shaft, the residual torque ``τ_r = residual_scale · τ_peak · r`` and the true cogging torque
 ``τ_cog`` of the plant (its state, which the policy never sees), and reports
 
-- the correlation ``ρ(τ_r, τ_cog)`` and the least-squares gain ``β`` of ``τ_r ≈ β τ_cog + c``
-  (β = −1: the residual cancels cogging exactly);
+- the correlation ``ρ(τ_r, τ_cog)`` of each shaft's residual with its own motor's cogging;
+- the residual's component at the cogging frequency (single-frequency DFT): its amplitude against
+  the cogging torque's, its phase relative to the cogging torque (180°: it opposes cogging), and the
+  share of the residual's variance it carries (the rest is broadband feedback);
 - the amplitude of the tracking error at the cogging frequency under AACA and under the residual
   (single-frequency DFT over the metrics window).
 """
@@ -45,9 +47,14 @@ def _rollout(policy: Any, case: str, seed: int, residual_scale: float) -> dict[s
             "dt": env.unwrapped.core.dt, "settle": env.unwrapped.core.settle_steps}
 
 
-def _amplitude_at(signal: np.ndarray, freq_hz: float, dt: float) -> float:
+def _component(signal: np.ndarray, freq_hz: float, dt: float) -> complex:
+    """Complex amplitude (half the peak) of ``signal`` at ``freq_hz``."""
     t = np.arange(signal.size) * dt
-    return float(2.0 * np.abs(np.mean((signal - signal.mean()) * np.exp(-2j * np.pi * freq_hz * t))))
+    return complex(np.mean((signal - signal.mean()) * np.exp(-2j * np.pi * freq_hz * t)))
+
+
+def _amplitude_at(signal: np.ndarray, freq_hz: float, dt: float) -> float:
+    return float(2.0 * abs(_component(signal, freq_hz, dt)))
 
 
 def cogging_analysis(policy: Any, case: str = "low-speed/1um_s", seed: int = 0) -> dict[str, Any]:
@@ -60,15 +67,16 @@ def cogging_analysis(policy: Any, case: str = "low-speed/1um_s", seed: int = 0) 
     base = _rollout(None, case, seed, policy.residual_scale)
     k = res["settle"] + 1
     out: dict[str, Any] = {"case": case, "seed": seed, "cogging_frequency_hz": freq}
+    dt = res["dt"]
     for j, shaft in enumerate(("screw", "nut")):
         tr, tc = res["residual_n_m"][k:, j], res["cogging_n_m"][k:, j]
-        if np.std(tr) == 0 or np.std(tc) == 0:
-            rho, beta = 0.0, 0.0
-        else:
-            rho = float(np.corrcoef(tr, tc)[0, 1])
-            beta = float(np.polyfit(tc, tr, 1)[0])
+        rho = 0.0 if np.std(tr) == 0 or np.std(tc) == 0 else float(np.corrcoef(tr, tc)[0, 1])
+        r_c, c_c = _component(tr, freq, dt), _component(tc, freq, dt)
         out[f"{shaft}_correlation"] = rho
-        out[f"{shaft}_gain"] = beta
+        out[f"{shaft}_residual_at_cogging_n_m"] = float(2 * abs(r_c))
+        out[f"{shaft}_cogging_at_cogging_n_m"] = float(2 * abs(c_c))
+        out[f"{shaft}_phase_to_cogging_deg"] = float(np.degrees(np.angle(r_c / c_c))) if abs(r_c) > 0 else 0.0
+        out[f"{shaft}_share_at_cogging"] = float(2 * abs(r_c) ** 2 / np.var(tr)) if np.var(tr) > 0 else 0.0
         out[f"{shaft}_residual_rms_n_m"] = float(np.sqrt(np.mean(tr**2)))
         out[f"{shaft}_cogging_rms_n_m"] = float(np.sqrt(np.mean(tc**2)))
     out["aaca_error_at_cogging_nm"] = _amplitude_at(base["error_m"][k:], freq, base["dt"]) * 1e9

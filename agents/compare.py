@@ -206,12 +206,17 @@ def markdown_table(result: dict[str, Any]) -> str:
     if result.get("cogging_analysis"):
         lines += ["", "What the residual learned (`agents.analysis.cogging_analysis`; torques in N·m, error amplitude "
                   "at the cogging frequency in nm):", "",
-                  "| model | case | ρ(τ_r, τ_cog) screw / nut | gain β screw / nut | residual RMS screw / nut "
-                  "| cogging RMS screw / nut | error at 36 Hz: AACA → residual |", "|---|---|---|---|---|---|---|"]
+                  "| model | case | ρ(τ_r, τ_cog) screw / nut | 36 Hz amplitude: residual / cogging, screw "
+                  "| 36 Hz amplitude: residual / cogging, nut | phase to cogging screw / nut "
+                  "| residual variance at 36 Hz screw / nut | residual RMS screw / nut "
+                  "| error at 36 Hz: AACA → residual |", "|---|---|---|---|---|---|---|---|---|"]
         for name, a in result["cogging_analysis"].items():
+            amp = {sh: f"{a[sh + '_residual_at_cogging_n_m']:.4f} / {a[sh + '_cogging_at_cogging_n_m']:.4f}"
+                   for sh in ("screw", "nut")}
             lines.append(f"| {name} | {a['case']} | {a['screw_correlation']:+.2f} / {a['nut_correlation']:+.2f} "
-                         f"| {a['screw_gain']:+.2f} / {a['nut_gain']:+.2f} "
+                         f"| {amp['screw']} | {amp['nut']} "
+                         f"| {a['screw_phase_to_cogging_deg']:+.0f}° / {a['nut_phase_to_cogging_deg']:+.0f}° "
+                         f"| {a['screw_share_at_cogging']:.2f} / {a['nut_share_at_cogging']:.2f} "
                          f"| {a['screw_residual_rms_n_m']:.4f} / {a['nut_residual_rms_n_m']:.4f} "
-                         f"| {a['screw_cogging_rms_n_m']:.4f} / {a['nut_cogging_rms_n_m']:.4f} "
                          f"| {a['aaca_error_at_cogging_nm']:.1f} → {a['residual_error_at_cogging_nm']:.1f} |")
     return "\n".join(lines) + "\n"

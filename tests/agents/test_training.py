@@ -128,3 +128,13 @@ def test_loading_a_mismatched_model_fails_clearly(trained, tmp_path, field, valu
 def test_not_a_model_directory(tmp_path):
     with pytest.raises(ModelMismatchError, match=r"no metadata\.json"):
         ResidualPolicy.load(tmp_path)
+
+
+def test_training_is_deterministic_for_a_seed(tmp_path, trained):
+    import torch
+
+    out, _ = trained
+    again = train("ppo", 1024, 3, tmp_path / "again", out / "tiny.yaml", progress=False)
+    a = ResidualPolicy.load(out / "final").model.policy.state_dict()
+    b = ResidualPolicy.load(again.parent / "final").model.policy.state_dict()
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
