@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from baselines import aaca_kernel as K
 from baselines.base import Controller
 from baselines.pid import DEFAULT_BANDWIDTH_HZ
 from ddhls_gym.physics.params import LuGreParams, PlantParams
@@ -65,6 +66,7 @@ class _LuGreEstimate:
         self.k0, self.k1 = gains.observer_k0, gains.observer_k1
         self.leak = gains.leakage_per_s
         self.dt = dt
+        self._nom = self.theta_nom.tolist()
         self._fc, self._fs = lug.coulomb, lug.static
         self._vs, self._delta = lug.stribeck_velocity, lug.stribeck_exponent
         self.reset()
@@ -89,18 +91,26 @@ class _LuGreEstimate:
         a = self.rate(v)
         self.z0 = self.z1 = v / a if a > 0 else 0.0
 
-    def force(self, v: float) -> float:
+    def force(self, v: float, a: float | None = None) -> float:
+        """The friction estimate at speed ``v`` (``a``: ``rate(v)`` if already computed)."""
         t0, t1, t2 = self._theta
-        return t0 * self.z0 + t1 * (v - self.rate(v) * self.z1) + t2 * v
+        if a is None:
+            a = self.rate(v)
+        return t0 * self.z0 + t1 * (v - a * self.z1) + t2 * v
 
-    def update(self, v: float, e2: float) -> None:
+    def update(self, v: float, e2: float, a: float | None = None) -> None:
         """Adaptive law (projected, σ-modified) and exact observer update over one control period."""
-        a = self.rate(v)
-        y = (self.z0, v - a * self.z1, v)
+        if a is None:
+            a = self.rate(v)
         dt, leak = self.dt, self.leak
-        self._theta = [min(hi, max(lo, th - (g * yk * e2 + leak * (th - nom)) * dt))
-                       for th, g, yk, nom, lo, hi in zip(self._theta, self.gamma, y, self.theta_nom.tolist(),
-                                                         self.low, self.high, strict=True)]
+        th0, th1, th2 = self._theta
+        g0, g1, g2 = self.gamma
+        n0, n1, n2 = self._nom
+        lo0, lo1, lo2 = self.low
+        hi0, hi1, hi2 = self.high
+        self._theta = [min(hi0, max(lo0, th0 - (g0 * self.z0 * e2 + leak * (th0 - n0)) * dt)),
+                       min(hi1, max(lo1, th1 - (g1 * (v - a * self.z1) * e2 + leak * (th1 - n1)) * dt)),
+                       min(hi2, max(lo2, th2 - (g2 * v * e2 + leak * (th2 - n2)) * dt))]
         x = a * dt
         phi = dt if x < 1e-12 else -math.expm1(-x) / a
         e = math.exp(-x)
@@ -158,6 +168,10 @@ class AACAController(Controller):
         self._j_nom = self.j_nom.tolist()
         self._j_low, self._j_high = (ilo * self.j_nom).tolist(), (ihi * self.j_nom).tolist()
         self._gamma_c, self._gamma_j = self.gamma_c.tolist(), self.gamma_j.tolist()
+        self._const = K.pack_constants(self)
+        self._state = np.zeros(K.N_STATE)
+        self._obs = np.zeros(23)
+        self._out = np.zeros(2, dtype=np.float32)
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
@@ -170,41 +184,60 @@ class AACAController(Controller):
         self._d_hat = [0.0, 0.0]
         self._chi = [0.0, 0.0]
         self._first = True
+        st = self._state
+        st[:] = 0.0
+        st[K.S_C:K.S_C + 2] = self._c_hat
+        st[K.S_J:K.S_J + 2] = self._j_hat
+        st[K.S_FIRST] = 1.0
+        for k, est in enumerate((self.bearings, self.guide, self.nut_rolling)):
+            st[K.S_EST + 5 * k:K.S_EST + 5 * k + 3] = est._nom
 
     @property
     def c_hat(self) -> np.ndarray:
         """Adapted viscous coefficients [thread film, nut bearings] at the reference temperature."""
-        return np.array(self._c_hat)
+        return self._state[K.S_C:K.S_C + 2].copy()
 
     @property
     def j_hat(self) -> np.ndarray:
         """Adapted inertias [screw, nut]."""
-        return np.array(self._j_hat)
+        return self._state[K.S_J:K.S_J + 2].copy()
 
     @property
     def d_hat(self) -> np.ndarray:
         """Adapted lumped disturbances [screw, nut] (N·m)."""
-        return np.array(self._d_hat)
+        return self._state[K.S_D:K.S_D + 2].copy()
 
     def adapted_parameters(self) -> dict[str, np.ndarray]:
-        """Current estimates (for inspection and tests)."""
-        return {"screw_bearings": self.bearings.theta, "guide": self.guide.theta,
-                "nut_rolling": self.nut_rolling.theta, "viscous": self.c_hat, "inertia": self.j_hat,
-                "disturbance": self.d_hat}
+        """Current estimates (for inspection and tests): LuGre (σ̂0, σ̂1, σ̂2) per component, viscous, inertia, d̂."""
+        st = self._state
+        lugre = {name: st[K.S_EST + 5 * k:K.S_EST + 5 * k + 3].copy()
+                 for k, name in enumerate(("screw_bearings", "guide", "nut_rolling"))}
+        return {**lugre, "viscous": self.c_hat, "inertia": self.j_hat, "disturbance": self.d_hat}
 
     def act(self, observation: np.ndarray) -> np.ndarray:
-        """Normalised torque commands ``[screw, nut]`` (float32) for one observation."""
-        o = observation
+        """Normalised torque commands ``[screw, nut]`` (float32) for one observation (compiled law)."""
+        obs = self._obs
+        obs[:] = observation[:23]  # float32 -> float64 is exact
+        K.aaca_step(obs, self._state, self._const, self._out)
+        return self._out.copy()
+
+    def act_reference(self, observation: np.ndarray) -> np.ndarray:
+        """The same law in plain Python: the reference the compiled ``act`` is tested against.
+
+        Keeps its own state (the estimator objects and lists); do not mix it with ``act`` in one
+        episode.
+        """
+        o = observation.tolist() if isinstance(observation, np.ndarray) else [float(x) for x in observation]
         p, dt = self.p, self.dt
-        v_d, a_d = float(o[4]) * _V, float(o[5]) * _A
-        e1 = (-float(o[0]) * _E / p, -float(o[1]) * _E / p)
-        de1 = (-float(o[2]) * _V / p, -float(o[3]) * _V / p)  # screw and nut speed errors
+        v_d, a_d = o[4] * _V, o[5] * _A
+        e1 = (-o[0] * _E / p, -o[1] * _E / p)
+        de1 = (-o[2] * _V / p, -o[3] * _V / p)  # screw and nut speed errors
         w_s = self.bias + v_d / p + de1[0]
         w_n = self.bias + de1[1]
         w_r = w_s - w_n
         v = p * w_r
-        f_nut = math.exp(-self.lam * (float(o[19]) * 10.0 + 20.0 - self.t_ref))
-        f_hb = math.exp(-self.lam * (float(o[20]) * 10.0 + 20.0 - self.t_ref))
+        f_nut = math.exp(-self.lam * (o[19] * 10.0 + 20.0 - self.t_ref))
+        f_hb = math.exp(-self.lam * (o[20] * 10.0 + 20.0 - self.t_ref))
         if self._first:
             self.bearings.start(w_s)
             self.guide.start(v)
@@ -215,22 +248,23 @@ class AACAController(Controller):
         chi[1] += dt * e1[1]
         e2 = (de1[0] + c1 * e1[0] + ki * chi[0], de1[1] + c1 * e1[1] + ki * chi[1])
         dalpha = (a_d / p - c1 * de1[0] - ki * e1[0], 0.0 - c1 * de1[1] - ki * e1[1])
-        f_g = self.guide.force(v)
+        a_bs, a_g, a_bn = self.bearings.rate(w_s), self.guide.rate(v), self.nut_rolling.rate(w_n)
+        f_g = self.guide.force(v, a_g)
         c_hat, j_hat, d_hat = self._c_hat, self._j_hat, self._d_hat
         film = c_hat[0] * f_nut * w_r
-        friction = (self.bearings.force(w_s) + p * f_g + film,
-                    self.nut_rolling.force(w_n) + c_hat[1] * f_hb * w_n - film - p * f_g)
+        friction = (self.bearings.force(w_s, a_bs) + p * f_g + film,
+                    self.nut_rolling.force(w_n, a_bn) + c_hat[1] * f_hb * w_n - film - p * f_g)
         bound = self.gains.disturbance_bound_nm
         if self._first:  # bumpless start: the lumped disturbance absorbs the model's start error
             for k in range(2):
-                d_hat[k] = min(bound, max(-bound, float(o[21 + k]) * self._peak[k] - friction[k]))
+                d_hat[k] = min(bound, max(-bound, o[21 + k] * self._peak[k] - friction[k]))
             self._first = False
         tau = [j_hat[k] * dalpha[k] + friction[k] + d_hat[k] - self._wc[k] * e1[k] - self._c2[k] * e2[k]
                for k in range(2)]
         # adaptation and observers (after the command: they use this period's errors)
-        self.bearings.update(w_s, e2[0])
-        self.guide.update(v, p * (e2[0] - e2[1]))
-        self.nut_rolling.update(w_n, e2[1])
+        self.bearings.update(w_s, e2[0], a_bs)
+        self.guide.update(v, p * (e2[0] - e2[1]), a_g)
+        self.nut_rolling.update(w_n, e2[1], a_bn)
         y_c = (f_nut * w_r * (e2[0] - e2[1]), f_hb * w_n * e2[1])
         leak = self.gains.leakage_per_s
         for k in range(2):

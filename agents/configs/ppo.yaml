@@ -6,6 +6,7 @@ env_kwargs:
   task: random              # the training distribution (ddhls_gym.envs.tasks)
   episode_s: 1.0
   residual_scale: 0.01      # fraction of peak torque (0.04 N·m)
+  info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
 randomize: default        # DDHLS-v0 DEFAULT_SPEC: friction, mass, cogging amplitude and phase, ambient, load
 n_envs: 8
 normalize:

@@ -6,6 +6,7 @@ env_kwargs:
   task: random
   episode_s: 1.0
   residual_scale: 0.01
+  info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
 randomize: default        # DDHLS-v0 DEFAULT_SPEC: friction, mass, cogging amplitude and phase, ambient, load
 n_envs: 4                 # 4 transitions per gradient step: 4x the throughput of n_envs 1
 normalize:

@@ -321,6 +321,10 @@ class TaskBatch:
             "reward_terms": {"tracking": r_track, "effort": r_eff, "rate": r_rate, "termination": r_term},
         }
 
+    def info_minimal(self, i: int) -> dict[str, Any]:
+        """``info_level="minimal"``: time and true tracking error only (cheap to copy in training)."""
+        return {"time_s": float(self.info[i, I_TIME]), "tracking_error_m": float(self.info[i, I_ERR])}
+
     def info_batch(self) -> dict[str, Any]:
         """The documented ``info`` of every env as arrays (for the vector env)."""
         f, tk = self.info, self.task

@@ -22,9 +22,12 @@ from ddhls_gym.envs.core import (
     TaskLimits,
 )
 from ddhls_gym.envs.episode import EpisodeConfig, draw_episode
-from ddhls_gym.errors import PlantInputError, ResetNeededError
+from ddhls_gym.errors import ConfigError, PlantInputError, ResetNeededError
 
-__all__ = ["DDHLSEnv"]
+__all__ = ["INFO_LEVELS", "DDHLSEnv"]
+
+#: ``info_level`` values: every documented key, or time and tracking error only (training).
+INFO_LEVELS = ("full", "minimal")
 
 
 class DDHLSEnv(gym.Env):
@@ -97,7 +100,7 @@ class DDHLSEnv(gym.Env):
     ## Arguments
     ``gym.make("ddhls_gym/DDHLS-v0", task="random", reference=None, plant=None, drive_mode="dual",
     randomize=False, render_mode=None, bias_rad_s=None, episode_s=2.0, settle_s=0.5,
-    oil_temperature_c=None, limits=None, reward=None, control_period_s=None)``
+    oil_temperature_c=None, limits=None, reward=None, control_period_s=None, info_level="full")``
 
     - ``task``: ``"random"`` (the training distribution, see ``ddhls_gym.envs.tasks``) or a case name
       such as ``"low-speed/1um_s"``.
@@ -106,6 +109,10 @@ class DDHLSEnv(gym.Env):
     - ``plant``: a plant TOML path or a mapping of sections (``docs/parameters.md``).
     - ``randomize``: ``False``, ``True`` (default spec) or a spec mapping (``docs/environment.md``).
     - ``limits`` / ``reward``: mappings overriding ``TaskLimits`` / ``RewardWeights`` fields.
+    - ``info_level``: ``"full"`` (every documented ``info`` key) or ``"minimal"`` (``time_s`` and
+      ``tracking_error_m`` only, plus ``episode_metrics`` at the end): stable-baselines3's
+      ``DummyVecEnv`` deep-copies every step's ``info``, which costs more than the physics; the
+      training configs use ``"minimal"``. Observations, rewards and dynamics do not depend on it.
     - ``control_period_s``: the control period (default 1 ms, the plant file's); the physics sub-steps
       scale with it so their length stays 125 µs.
     - ``reset(seed=..., options=...)``: options may carry ``reference``, ``plant``, ``task``,
@@ -128,7 +135,11 @@ class DDHLSEnv(gym.Env):
                  randomize: bool | Mapping[str, Any] = False, render_mode: str | None = None,
                  bias_rad_s: float | None = None, episode_s: float = 2.0, settle_s: float = 0.5,
                  oil_temperature_c: float | None = None, limits: Mapping[str, float] | None = None,
-                 reward: Mapping[str, float] | None = None, control_period_s: float | None = None) -> None:
+                 reward: Mapping[str, float] | None = None, control_period_s: float | None = None,
+                 info_level: str = "full") -> None:
+        if info_level not in INFO_LEVELS:
+            raise ConfigError(f"info_level = {info_level!r}: must be one of {list(INFO_LEVELS)}")
+        self.info_level = info_level
         self.config = EpisodeConfig.build(task=task, reference=reference, plant=plant, drive_mode=drive_mode,
                                           randomize=randomize, bias_rad_s=bias_rad_s, episode_s=episode_s,
                                           oil_temperature_c=oil_temperature_c, control_period_s=control_period_s)
@@ -151,7 +162,10 @@ class DDHLSEnv(gym.Env):
                             oil_temperature_c=episode.oil_temperature_c, table_force_n=episode.table_force_n,
                             noise_key=episode.noise_key)
         self._needs_reset = False
-        return self.core.obs[0].copy(), self.core.info_dict(0)
+        return self.core.obs[0].copy(), self._info()
+
+    def _info(self) -> dict[str, Any]:
+        return self.core.info_dict(0) if self.info_level == "full" else self.core.info_minimal(0)
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Advance one control period."""
@@ -167,7 +181,7 @@ class DDHLSEnv(gym.Env):
         core.step(a)  # raises PlantInputError for NaN/inf before anything moves
         task = core.task[0]
         terminated, truncated = task[T_TERMINATED] != 0.0, task[T_TRUNCATED] != 0.0
-        info = core.info_dict(0)
+        info = self._info()
         if terminated or truncated:
             self._needs_reset = True
             info["episode_metrics"] = core.episode_metrics(0)

@@ -114,6 +114,11 @@ class BaseControllers:
     @staticmethod
     def residual(action: Any, shape: tuple[int, ...]) -> np.ndarray:
         """Validated residual as float64: finite, of ``shape``, clipped to [-1, 1]."""
+        if shape == (2,) and type(action) is np.ndarray and action.shape == (2,) and action.dtype.kind == "f":
+            r0, r1 = float(action[0]), float(action[1])  # fast path of the single env (plain floats)
+            if not (math.isfinite(r0) and math.isfinite(r1)):
+                raise PlantInputError(f"residual action: non-finite value {[r0, r1]}; nothing was stepped")
+            return np.array([min(1.0, max(-1.0, r0)), min(1.0, max(-1.0, r1))])
         try:
             r = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError) as exc:

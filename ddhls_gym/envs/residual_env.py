@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from ddhls_gym.envs.core import OBS_HIGH, OBS_LOW, T_EPISODE, T_STEP
+from ddhls_gym.envs.core import OBS_HIGH, OBS_LOW, T_EPISODE, T_REWARD, T_STEP, T_TERMINATED, T_TRUNCATED
 from ddhls_gym.envs.ddhls_env import DDHLSEnv
 from ddhls_gym.envs.residual_base import (
     DEFAULT_RESIDUAL_RATE_WEIGHT,
@@ -78,7 +78,9 @@ class DDHLSResidualEnv(DDHLSEnv):
     - ``aaca_params`` (None): the parameters AACA starts from: a plant TOML path (e.g. ACRFIM's
       ``identify --params-out`` file) or mapping; ``None`` uses the env's ``plant`` as ``evaluate`` does;
     - ``aaca_gains`` (None): a mapping of ``baselines.AACAGains`` fields;
-    - ``residual_rate_weight`` (0.01): w of the residual-smoothness reward term, ≥ 0.
+    - ``residual_rate_weight`` (0.01): w of the residual-smoothness reward term, ≥ 0;
+    - ``info_level`` (``"full"``): as ``DDHLS-v0``; ``"minimal"`` drops ``base_action`` and the
+      reward terms too.
 
     >>> import gymnasium as gym, ddhls_gym
     >>> env = gym.make("ddhls_gym/DDHLSResidual-v0", task="low-speed/1um_s")
@@ -99,13 +101,13 @@ class DDHLSResidualEnv(DDHLSEnv):
                  residual_scale: float = DEFAULT_RESIDUAL_SCALE,
                  aaca_params: str | Path | Mapping[str, Any] | None = None,
                  aaca_gains: Mapping[str, Any] | None = None,
-                 residual_rate_weight: float = DEFAULT_RESIDUAL_RATE_WEIGHT) -> None:
+                 residual_rate_weight: float = DEFAULT_RESIDUAL_RATE_WEIGHT, info_level: str = "full") -> None:
         self.residual_scale = check_residual_scale(residual_scale)
         self.residual_rate_weight = check_weight(residual_rate_weight, "residual_rate_weight")
         super().__init__(task=task, reference=reference, plant=plant, drive_mode=drive_mode, randomize=randomize,
                          render_mode=render_mode, bias_rad_s=bias_rad_s, episode_s=episode_s, settle_s=settle_s,
                          oil_temperature_c=oil_temperature_c, limits=limits, reward=reward,
-                         control_period_s=control_period_s)
+                         control_period_s=control_period_s, info_level=info_level)
         self.base = BaseControllers(1, drive_mode, self.config.plant if aaca_params is None else aaca_params,
                                     aaca_gains, self.core.dt)
         low, high = residual_observation_bounds(OBS_LOW, OBS_HIGH)
@@ -127,17 +129,27 @@ class DDHLSResidualEnv(DDHLSEnv):
             raise ResetNeededError("step() called after the episode ended (or before reset()); call reset()")
         r = self.base.residual(action, (2,))
         base = self.base.base[0].copy()
-        command = base.astype(np.float64) + self.residual_scale * r
-        obs, reward, terminated, truncated, info = super().step(command)
+        core = self.core
+        core.step(base.astype(np.float64) + self.residual_scale * r)  # (the DDHLS-v0 step, inlined for speed)
+        task = core.task[0]
+        terminated, truncated = bool(task[T_TERMINATED] != 0.0), bool(task[T_TRUNCATED] != 0.0)
+        info = self._info()
+        if terminated or truncated:
+            self._needs_reset = True
+            info["episode_metrics"] = core.episode_metrics(0)
+        obs = core.obs[0]
+        reward = float(task[T_REWARD])
         w = self.residual_rate_weight
-        d = r - self.base.previous[0]
-        rate = -w * float(d[0] * d[0] + d[1] * d[1])
-        extra = -8.0 * w * float(self.core.task[0, T_EPISODE] - self.core.task[0, T_STEP]) if terminated else 0.0
-        self.base.previous[0] = r
+        prev = self.base.previous[0]
+        d0, d1 = float(r[0] - prev[0]), float(r[1] - prev[1])
+        rate = -w * (d0 * d0 + d1 * d1)
+        extra = -8.0 * w * float(task[T_EPISODE] - task[T_STEP]) if terminated else 0.0
+        prev[:] = r
         self.base.advance(0, obs)
-        terms = info["reward_terms"]
-        terms["residual_rate"] = rate
-        terms["termination"] += extra
-        info["base_action"] = base
-        info["residual_action"] = r
+        if self.info_level == "full":
+            terms = info["reward_terms"]
+            terms["residual_rate"] = rate
+            terms["termination"] += extra
+            info["base_action"] = base
+            info["residual_action"] = r
         return self._observation(obs), reward + rate + extra, terminated, truncated, info

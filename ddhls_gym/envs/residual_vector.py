@@ -42,13 +42,13 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
                  residual_scale: float = DEFAULT_RESIDUAL_SCALE,
                  aaca_params: str | Path | Mapping[str, Any] | None = None,
                  aaca_gains: Mapping[str, Any] | None = None,
-                 residual_rate_weight: float = DEFAULT_RESIDUAL_RATE_WEIGHT) -> None:
+                 residual_rate_weight: float = DEFAULT_RESIDUAL_RATE_WEIGHT, info_level: str = "full") -> None:
         self.residual_scale = check_residual_scale(residual_scale)
         self.residual_rate_weight = check_weight(residual_rate_weight, "residual_rate_weight")
         super().__init__(num_envs=num_envs, task=task, reference=reference, plant=plant, drive_mode=drive_mode,
                          randomize=randomize, render_mode=render_mode, bias_rad_s=bias_rad_s, episode_s=episode_s,
                          settle_s=settle_s, oil_temperature_c=oil_temperature_c, limits=limits, reward=reward,
-                         control_period_s=control_period_s)
+                         control_period_s=control_period_s, info_level=info_level)
         self.base = BaseControllers(num_envs, drive_mode, self.config.plant if aaca_params is None else aaca_params,
                                     aaca_gains, self.core.dt)
         low, high = residual_observation_bounds(OBS_LOW, OBS_HIGH)
@@ -88,8 +88,9 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
             self.base.previous[i] = r[i]
             self.base.advance(int(i), obs[i])
         rewards = rewards + rate + extra
-        infos["reward_terms"]["residual_rate"] = rate
-        infos["reward_terms"]["termination"] = infos["reward_terms"]["termination"] + extra
-        infos["base_action"] = base
-        infos["residual_action"] = r
+        if self.info_level == "full":
+            infos["reward_terms"]["residual_rate"] = rate
+            infos["reward_terms"]["termination"] = infos["reward_terms"]["termination"] + extra
+            infos["base_action"] = base
+            infos["residual_action"] = r
         return self._observation(obs), rewards, terminated, truncated, infos

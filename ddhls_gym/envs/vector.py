@@ -20,6 +20,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ddhls_gym.envs.core import (
+    I_ERR,
+    I_TIME,
     OBS_HIGH,
     OBS_LOW,
     T_ACTIVE,
@@ -31,7 +33,7 @@ from ddhls_gym.envs.core import (
     TaskLimits,
 )
 from ddhls_gym.envs.episode import EpisodeConfig, draw_episode
-from ddhls_gym.errors import PlantInputError
+from ddhls_gym.errors import ConfigError, PlantInputError
 
 __all__ = ["DDHLSVectorEnv"]
 
@@ -51,7 +53,13 @@ class DDHLSVectorEnv(VectorEnv):
                  randomize: bool | Mapping[str, Any] = False, render_mode: str | None = None,
                  bias_rad_s: float | None = None, episode_s: float = 2.0, settle_s: float = 0.5,
                  oil_temperature_c: float | None = None, limits: Mapping[str, float] | None = None,
-                 reward: Mapping[str, float] | None = None, control_period_s: float | None = None) -> None:
+                 reward: Mapping[str, float] | None = None, control_period_s: float | None = None,
+                 info_level: str = "full") -> None:
+        from ddhls_gym.envs.ddhls_env import INFO_LEVELS
+
+        if info_level not in INFO_LEVELS:
+            raise ConfigError(f"info_level = {info_level!r}: must be one of {list(INFO_LEVELS)}")
+        self.info_level = info_level
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r}: must be a positive integer")
         if render_mode is not None:
@@ -96,7 +104,12 @@ class DDHLSVectorEnv(VectorEnv):
             self._reset_one(i, options)
         self._autoreset[:] = False
         self._was_reset = True
-        return self.core.obs.copy(), self.core.info_batch()
+        return self.core.obs.copy(), self._infos()
+
+    def _infos(self) -> dict[str, Any]:
+        if self.info_level == "full":
+            return self.core.info_batch()
+        return {"time_s": self.core.info[:, I_TIME].copy(), "tracking_error_m": self.core.info[:, I_ERR].copy()}
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Step all sub-environments (those that ended last step are reset instead)."""
@@ -124,7 +137,7 @@ class DDHLSVectorEnv(VectorEnv):
         if resetting.size:
             terminated[resetting] = truncated[resetting] = False
             rewards[resetting] = 0.0
-        infos = core.info_batch()
+        infos = self._infos()
         done = terminated | truncated
         if done.any():
             metrics = [core.episode_metrics(int(i)) if done[i] else None for i in range(self.num_envs)]

@@ -1,6 +1,6 @@
 """AACA: its linear part equals the PID at the same bandwidth, projection bounds hold, deterministic."""
-
 import numpy as np
+import pytest
 
 from baselines.aaca import AACAController, AACAGains
 from baselines.pid import PIDController
@@ -24,8 +24,10 @@ def test_estimates_stay_within_their_projection_bounds_and_the_run_is_determinis
     ctrl = AACAController()
     run = run_case(ctrl, case="reversal/sine_1um_0p5hz")
     lo, hi = ctrl.gains.bounds
-    for est in (ctrl.bearings, ctrl.guide, ctrl.nut_rolling):
-        assert np.all(est.theta >= lo * est.theta_nom) and np.all(est.theta <= hi * est.theta_nom)
+    adapted = ctrl.adapted_parameters()
+    for name, est in (("screw_bearings", ctrl.bearings), ("guide", ctrl.guide), ("nut_rolling", ctrl.nut_rolling)):
+        theta = adapted[name]
+        assert np.all(theta >= lo * est.theta_nom) and np.all(theta <= hi * est.theta_nom)
     assert np.all(ctrl.c_hat >= lo * ctrl.c_nom) and np.all(ctrl.c_hat <= hi * ctrl.c_nom)
     assert np.all(np.abs(ctrl.d_hat) <= ctrl.gains.disturbance_bound_nm)
     again = run_case(AACAController(), case="reversal/sine_1um_0p5hz")
@@ -55,3 +57,28 @@ def test_robust_suite_stays_bounded():
         run = run_case(AACAController(), case=case.name)
         assert not run.metrics["terminated"], case.name
         assert run.metrics["rms_error_nm"] < 100.0, (case.name, run.metrics["rms_error_nm"])
+
+
+@pytest.mark.parametrize(("case", "drive_mode", "plant"), [
+    ("reversal/sine_5um_1hz", "dual", None), ("thermal/cold_start", "dual", None),
+    ("low-speed/1um_s", "single", None), ("micro-step/50nm", "dual", {"guide": {"coulomb": 11.0, "static": 14.0}})])
+def test_compiled_law_equals_the_python_reference_bit_for_bit(case, drive_mode, plant):
+    import gymnasium as gym
+
+    from ddhls_gym.physics.params import PlantParams
+
+    params = PlantParams.from_mapping(plant) if plant else None
+    fast, ref = AACAController(params, drive_mode=drive_mode), AACAController(params, drive_mode=drive_mode)
+    env = gym.make("ddhls_gym/DDHLS-v0", task=case, drive_mode=drive_mode, plant=plant, episode_s=2.0)
+    obs, _ = env.reset(seed=4)
+    rng = np.random.default_rng(0)
+    for k in range(1500):
+        a, b = fast.act(obs), ref.act_reference(obs)
+        np.testing.assert_array_equal(a, b)
+        obs, _, term, trunc, _ = env.step(a + rng.normal(0, 1e-4, 2) * (k % 7 == 0))
+        if term or trunc:
+            break
+    np.testing.assert_array_equal(fast.c_hat, ref._c_hat)
+    np.testing.assert_array_equal(fast.j_hat, ref._j_hat)
+    np.testing.assert_array_equal(fast.d_hat, ref._d_hat)
+    np.testing.assert_array_equal(fast.adapted_parameters()["guide"], ref.guide.theta)
