@@ -138,3 +138,17 @@ def test_training_is_deterministic_for_a_seed(tmp_path, trained):
     a = ResidualPolicy.load(out / "final").model.policy.state_dict()
     b = ResidualPolicy.load(again.parent / "final").model.policy.state_dict()
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_info_level_does_not_change_training(tmp_path):
+    import torch
+
+    models = []
+    for level in ("full", "minimal"):
+        data = _tiny("ppo")
+        data["env_kwargs"]["info_level"] = level
+        cfg = tmp_path / f"{level}.yaml"
+        cfg.write_text(yaml.safe_dump(data), encoding="utf-8")
+        train("ppo", 512, 1, tmp_path / level, cfg, progress=False)
+        models.append(ResidualPolicy.load(tmp_path / level / "final").model.policy.state_dict())
+    assert all(torch.equal(models[0][k], models[1][k]) for k in models[0])
