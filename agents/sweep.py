@@ -218,7 +218,8 @@ def _ray_backend(config: SweepConfig, trials: list[Trial], out: Path, address: s
 
     def trainable(space: dict[str, Any]) -> None:
         summary = run_trial(by_name[space["trial"]], str(out), config.suites, config.eval_seeds)
-        tune.report({"mean_rms_error_nm": summary["mean_rms_error_nm"]})
+        tune.report({"mean_rms_error_nm": summary["mean_rms_error_nm"]},
+                    checkpoint=tune.Checkpoint.from_directory(summary["model"]))  # Tune keeps a copy
 
     tuner = tune.Tuner(tune.with_resources(trainable, {"cpu": 1}),
                        param_space={"trial": tune.grid_search(sorted(by_name))},

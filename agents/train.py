@@ -11,7 +11,8 @@ Output directory::
 
     OUT/best/      model.zip, normalization.npz, metadata.json   (best validation reward: the policy)
     OUT/final/     the same at the end of training
-    OUT/checkpoints/, OUT/evaluations.npz (the learning curve), OUT/tb/ (TensorBoard)
+    OUT/checkpoints/<algo>_seed<k>_<steps>_steps/   the same format, every ``eval.checkpoint_freq`` steps
+    OUT/evaluations.npz (the learning curve), OUT/tb/ (TensorBoard)
 """
 
 from __future__ import annotations
@@ -138,8 +139,17 @@ def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: st
     evaluation = EvalCallback(eval_env, n_eval_episodes=len(VALIDATION_CASES), eval_freq=freq,
                               log_path=str(out), best_model_save_path=None, deterministic=True,
                               callback_on_new_best=SaveBest(), verbose=0)
-    checkpoints = CheckpointCallback(max(1, int(config.eval.get("checkpoint_freq", 50000)) // n),
-                                     str(out / "checkpoints"), name_prefix=f"{algo}_seed{seed}")
+    class Checkpoints(CheckpointCallback):
+        """sb3's checkpoint schedule, each saved as a model directory (metadata and normalisation included)."""
+
+        def _on_step(self) -> bool:
+            if self.n_calls % self.save_freq == 0:
+                _save(self.model, venv, Path(self.save_path) / f"{self.name_prefix}_{self.num_timesteps}_steps",
+                      _metadata(config, seed, int(self.num_timesteps), command, {}))
+            return True
+
+    checkpoints = Checkpoints(max(1, int(config.eval.get("checkpoint_freq", 50000)) // n),
+                              str(out / "checkpoints"), name_prefix=f"{algo}_seed{seed}")
     model.learn(total_timesteps=timesteps, callback=CallbackList([evaluation, checkpoints]),
                 progress_bar=progress and importlib.util.find_spec("rich") is not None,
                 tb_log_name=f"{algo}_seed{seed}")

@@ -53,6 +53,7 @@ def test_ray_backend_gives_identical_numbers(local_report, tmp_path):
     ray_report = run_sweep(load_sweep(_write(tmp_path, TINY)), tmp_path / "out", backend="ray", progress=False)
     assert _numbers(ray_report) == _numbers(local)
     assert (tmp_path / "out" / "ray" / "tiny").is_dir()  # Tune's own records
+    assert len(list((tmp_path / "out" / "ray" / "tiny").glob("*/checkpoint_*/metadata.json"))) == 4
 
 
 def test_a_failing_trial_is_reported_and_the_others_kept(tmp_path):

@@ -72,7 +72,9 @@ def test_training_writes_models_curves_and_metadata(trained):
     assert "--timesteps 1024" in meta["command"] and meta["train_steps_per_s"] > 0
     curve = np.load(out / "evaluations.npz")
     assert len(curve["timesteps"]) >= 1
-    assert any((out / "checkpoints").iterdir())
+    checkpoints = sorted((out / "checkpoints").iterdir())
+    assert checkpoints
+    assert ResidualPolicy.load(checkpoints[0]).metadata["seed"] == 3  # a checkpoint is a checked model directory
 
 
 def test_save_load_evaluate_is_identical(trained):
