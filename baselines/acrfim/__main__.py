@@ -33,6 +33,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--json", help="write every plant's JSON into one file")
     p = sub.add_parser("aaca", help="AACA from true / identified / 30 %%-off parameters")
     p.add_argument("--suite", default="low-speed")
+    p.add_argument("--plant", help="plant TOML to identify and run on (default: the default plant)")
     p.add_argument("--quick", action="store_true", help="identify with the quick plan")
     p.add_argument("--json", help="write the three summaries here")
     return ap
@@ -86,10 +87,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     # aaca
     from baselines.acrfim.report import aaca_comparison, scaled_params
 
-    true = PlantParams()
+    true = load_plant_params(args.plant) if args.plant else PlantParams()
     res = identify(true, progress=True, quick=args.quick)
     starts = {"true": true, "acrfim": res.to_plant_params(true), "30% off": scaled_params(true, 1.3)}
-    summary = aaca_comparison(starts, suite=args.suite, progress=True)
+    summary = aaca_comparison(starts, suite=args.suite, progress=True, plant=true if args.plant else None)
     print("| AACA started from | mean RMS [nm] | max abs [nm] | vs true |")
     print("|---|---|---|---|")
     for name, s in summary.items():

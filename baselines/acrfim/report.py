@@ -62,8 +62,11 @@ def scaled_params(params: PlantParams, factor: float) -> PlantParams:
 
 
 def aaca_comparison(starts: dict[str, PlantParams], suite: str = "low-speed", seeds: Sequence[int] = (0,),
-                    progress: bool = False) -> dict[str, dict[str, float]]:
-    """AACA (dual drive) on ``suite`` started from each parameter set; ``summarize`` of each."""
+                    progress: bool = False, plant: PlantParams | None = None) -> dict[str, dict[str, float]]:
+    """AACA (dual drive) on ``suite`` started from each parameter set; ``summarize`` of each.
+
+    ``plant``: the plant the cases run on (default: the default plant, under each case's condition).
+    """
     from baselines.aaca import AACAController
     from ddhls_gym.evaluate import evaluate_cases, summarize
     from ddhls_gym.suites import list_cases
@@ -72,7 +75,7 @@ def aaca_comparison(starts: dict[str, PlantParams], suite: str = "low-speed", se
     out = {}
     for name, prm in starts.items():
         runs = evaluate_cases(lambda prm=prm: AACAController(prm, drive_mode="dual"), cases, list(seeds),
-                              progress=progress)
+                              progress=progress, plant=plant)
         out[name] = {**summarize(runs), "per_case_rms_nm": {r.case: r.metrics["rms_error_nm"] for r in runs}}
     return out
 
