@@ -11,7 +11,7 @@ from typing import Any
 
 from ddhls_gym.errors import ConfigError
 
-__all__ = ["ALGOS", "TrainConfig", "default_config_path", "load_config"]
+__all__ = ["ALGOS", "TrainConfig", "default_config_path", "load_config", "read_yaml"]
 
 ALGOS = ("ppo", "sac", "td3")
 
@@ -113,6 +113,19 @@ def config_from_mapping(data: Any, source: str = "config") -> TrainConfig:
                        action_noise_std=float(noise))
 
 
+def read_yaml(path: str | Path) -> Any:
+    """Parse a YAML file; an unreadable file or a syntax error is a `ConfigError` naming the file."""
+    import yaml
+
+    path = Path(path)
+    try:
+        return yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: YAML syntax error: {exc}") from None
+
+
 def load_config(path: str | Path | None = None, algo: str | None = None) -> TrainConfig:
     """Read a YAML configuration (``path``) or the shipped one of ``algo``.
 
@@ -122,20 +135,12 @@ def load_config(path: str | Path | None = None, algo: str | None = None) -> Trai
         Unreadable file, YAML syntax error, unknown key, bad value, or an ``algo`` that contradicts
         the file's.
     """
-    import yaml
-
     if path is None:
         if algo is None:
             raise ConfigError("load_config: give a path or an algo")
         path = default_config_path(algo)
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: YAML syntax error: {exc}") from None
-    config = config_from_mapping(data, str(path))
+    config = config_from_mapping(read_yaml(path), str(path))
     if algo is not None and config.algo != algo:
         raise ConfigError(f"{path}: algo = {config.algo!r} but --algo {algo!r} was asked for")
     return config

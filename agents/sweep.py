@@ -44,7 +44,7 @@ from typing import Any
 
 import yaml
 
-from agents.config import ALGOS, default_config_path
+from agents.config import ALGOS, default_config_path, read_yaml
 from ddhls_gym.errors import ConfigError
 
 __all__ = ["SweepConfig", "Trial", "load_sweep", "run_sweep", "run_trial"]
@@ -105,12 +105,7 @@ def load_sweep(path: str | Path) -> SweepConfig:
     from ddhls_gym.suites import SUITES
 
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: YAML syntax error: {exc}") from None
+    data = read_yaml(path)
     src = str(path)
     if not isinstance(data, Mapping):
         raise ConfigError(f"{src}: expected a mapping at the top level")
@@ -169,7 +164,7 @@ def run_trial(trial: Trial, out: str | Path, suites: list[str], eval_seeds: list
     (directory / "error.json").unlink(missing_ok=True)
     try:
         source = Path(trial.config_path) if trial.config_path else default_config_path(trial.algo)
-        config = yaml.safe_load(source.read_text(encoding="utf-8"))
+        config = read_yaml(source)
         for key, value in trial.overrides.items():
             _set(config, key, copy.deepcopy(value))
         (directory / "config.yaml").write_text(yaml.safe_dump(config), encoding="utf-8")
