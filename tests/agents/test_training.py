@@ -154,3 +154,18 @@ def test_info_level_does_not_change_training(tmp_path):
         train("ppo", 512, 1, tmp_path / level, cfg, progress=False)
         models.append(ResidualPolicy.load(tmp_path / level / "final").model.policy.state_dict())
     assert all(torch.equal(models[0][k], models[1][k]) for k in models[0])
+
+
+def test_ppo_learns_to_beat_aaca_on_the_validation_set(tmp_path):
+    """End to end: 60 k steps of the shipped PPO config already beat AACA (−104 on this set) by far."""
+    from agents.search import aaca_validation_reward
+
+    data = yaml.safe_load(default_config_path("ppo").read_text(encoding="utf-8"))
+    data["eval"] = {"freq": 20000, "checkpoint_freq": 60000}
+    cfg = tmp_path / "ppo.yaml"
+    cfg.write_text(yaml.safe_dump(data), encoding="utf-8")
+    train("ppo", 60000, 0, tmp_path / "run", cfg, progress=False)
+    best = np.load(tmp_path / "run" / "evaluations.npz")["results"].mean(axis=1).max()
+    aaca = aaca_validation_reward()
+    assert aaca < -80.0
+    assert best > 0.3 * aaca  # at least a 70 % lower validation cost than AACA's
