@@ -177,8 +177,12 @@ class DDHLSEnv(gym.Env):
             raise PlantInputError(f"action: expected 2 numbers, got {action!r}") from exc
         if a.shape != (2,):
             raise PlantInputError(f"action: expected shape (2,), got {a.shape}")
+        return self._advance(a)
+
+    def _advance(self, command: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Step the core with a validated (2,) float64 command; the step's five return values."""
         core = self.core
-        core.step(a)  # raises PlantInputError for NaN/inf before anything moves
+        core.step(command)  # raises PlantInputError for NaN/inf before anything moves
         task = core.task[0]
         terminated, truncated = task[T_TERMINATED] != 0.0, task[T_TRUNCATED] != 0.0
         info = self._info()

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from ddhls_gym.envs.core import OBS_HIGH, OBS_LOW, T_EPISODE, T_REWARD, T_STEP, T_TERMINATED, T_TRUNCATED
+from ddhls_gym.envs.core import OBS_HIGH, OBS_LOW, T_EPISODE, T_STEP
 from ddhls_gym.envs.ddhls_env import DDHLSEnv
 from ddhls_gym.envs.residual_base import (
     DEFAULT_RESIDUAL_RATE_WEIGHT,
@@ -129,16 +129,8 @@ class DDHLSResidualEnv(DDHLSEnv):
             raise ResetNeededError("step() called after the episode ended (or before reset()); call reset()")
         r = self.base.residual(action, (2,))
         base = self.base.base[0].copy()
-        core = self.core
-        core.step(base.astype(np.float64) + self.residual_scale * r)  # (the DDHLS-v0 step, inlined for speed)
-        task = core.task[0]
-        terminated, truncated = bool(task[T_TERMINATED] != 0.0), bool(task[T_TRUNCATED] != 0.0)
-        info = self._info()
-        if terminated or truncated:
-            self._needs_reset = True
-            info["episode_metrics"] = core.episode_metrics(0)
-        obs = core.obs[0]
-        reward = float(task[T_REWARD])
+        obs, reward, terminated, truncated, info = self._advance(base.astype(np.float64) + self.residual_scale * r)
+        task = self.core.task[0]
         w = self.residual_rate_weight
         prev = self.base.previous[0]
         d0, d1 = float(r[0] - prev[0]), float(r[1] - prev[1])
