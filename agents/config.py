@@ -11,7 +11,7 @@ from typing import Any
 
 from ddhls_gym.errors import ConfigError
 
-__all__ = ["ALGOS", "TrainConfig", "default_config_path", "load_config", "read_yaml"]
+__all__ = ["ALGOS", "TrainConfig", "default_config_path", "load_config", "read_yaml", "set_dotted"]
 
 ALGOS = ("ppo", "sac", "td3")
 
@@ -111,6 +111,15 @@ def config_from_mapping(data: Any, source: str = "config") -> TrainConfig:
                        policy=str(data.get("policy", "MlpPolicy")), policy_kwargs=policy_kwargs,
                        hyperparams=_mapping(f"{source}: hyperparams", data.get("hyperparams")), eval=evals,
                        action_noise_std=float(noise))
+
+
+def set_dotted(config: dict[str, Any], dotted: str, value: Any) -> None:
+    """Set ``config["a"]["b"] = value`` for ``dotted = "a.b"`` (creating missing levels)."""
+    node = config
+    *parents, key = dotted.split(".")
+    for p in parents:
+        node = node.setdefault(p, {})
+    node[key] = value
 
 
 def read_yaml(path: str | Path) -> Any:

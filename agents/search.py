@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents.config import default_config_path
+from agents.config import default_config_path, set_dotted
 
 __all__ = ["GRIDS", "run_search"]
 
@@ -32,14 +32,6 @@ GRIDS: dict[str, dict[str, list[Any]]] = {
     "sac": {"hyperparams.learning_rate": [3e-4, 1e-3], "hyperparams.gamma": [0.98, 0.9]},
     "td3": {"hyperparams.learning_rate": [3e-4, 1e-3], "action_noise_std": [0.05, 0.15]},
 }
-
-
-def _override(config: dict[str, Any], dotted: str, value: Any) -> None:
-    node = config
-    *parents, key = dotted.split(".")
-    for p in parents:
-        node = node.setdefault(p, {})
-    node[key] = value
 
 
 def run_search(algo: str, timesteps: int, out: str | Path) -> list[dict[str, Any]]:
@@ -55,7 +47,7 @@ def run_search(algo: str, timesteps: int, out: str | Path) -> list[dict[str, Any
         point = dict(zip(grid, values, strict=True))
         config = copy.deepcopy(base)
         for k, v in point.items():
-            _override(config, k, v)
+            set_dotted(config, k, v)
         name = "_".join(f"{k.split('.')[-1]}={v:g}" for k, v in point.items())
         trial = out / name
         trial.mkdir(parents=True, exist_ok=True)

@@ -44,7 +44,7 @@ from typing import Any
 
 import yaml
 
-from agents.config import ALGOS, default_config_path, read_yaml
+from agents.config import ALGOS, default_config_path, read_yaml, set_dotted
 from ddhls_gym.errors import ConfigError
 
 __all__ = ["SweepConfig", "Trial", "load_sweep", "run_sweep", "run_trial"]
@@ -143,14 +143,6 @@ def load_sweep(path: str | Path) -> SweepConfig:
                        workers=workers)
 
 
-def _set(config: dict[str, Any], dotted: str, value: Any) -> None:
-    node = config
-    *parents, key = dotted.split(".")
-    for p in parents:
-        node = node.setdefault(p, {})
-    node[key] = value
-
-
 def run_trial(trial: Trial, out: str | Path, suites: list[str], eval_seeds: list[int]) -> dict[str, Any]:
     """Train and evaluate one trial; write ``result.json`` and ``evaluation.pkl`` (or ``error.json``).
 
@@ -166,7 +158,7 @@ def run_trial(trial: Trial, out: str | Path, suites: list[str], eval_seeds: list
         source = Path(trial.config_path) if trial.config_path else default_config_path(trial.algo)
         config = read_yaml(source)
         for key, value in trial.overrides.items():
-            _set(config, key, copy.deepcopy(value))
+            set_dotted(config, key, copy.deepcopy(value))
         (directory / "config.yaml").write_text(yaml.safe_dump(config), encoding="utf-8")
         best = train_trial(trial, directory)
         cases = [c.name for s in suites for c in list_cases(s)]

@@ -230,19 +230,16 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 def _cmd_identify(args: argparse.Namespace) -> int:
     from baselines.acrfim.identify import identify
-    from ddhls_gym.physics.config import dump_plant_params, plant_params_from
+    from ddhls_gym.physics.config import plant_params_from
 
     params = plant_params_from(args.plant)
     result = identify(params, seed=args.seed, progress=not args.quiet, quick=args.quick)
     print(result.markdown_table())
-    if args.json:
-        result.write_json(args.json)
+    result.write_outputs(params, args.json, args.params_out, args.plot)
     if args.params_out:
-        dump_plant_params(result.to_plant_params(params), args.params_out)
         print(f"identified parameters written to {args.params_out} (AACA reads them: "
               f"gym.make('ddhls_gym/DDHLSResidual-v0', aaca_params=...) or AACAController(load_plant_params(...)))")
     if args.plot:
-        result.plot(args.plot)
         print(f"plot written to {args.plot}")
     return 0
 

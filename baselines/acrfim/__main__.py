@@ -43,7 +43,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code."""
     args = _parser().parse_args(argv)
     from baselines.acrfim.identify import identify
-    from ddhls_gym.physics.config import dump_plant_params, load_plant_params
+    from ddhls_gym.physics.config import load_plant_params
     from ddhls_gym.physics.params import PlantParams
 
     if args.command == "identify":
@@ -52,12 +52,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         res = identify(params, seed=args.seed, progress=True, quick=args.quick)
         print(res.markdown_table())
         print(f"\nwall time {time.perf_counter() - t0:.1f} s; {res.info}")
-        if args.json:
-            res.write_json(args.json)
-        if args.params_out:
-            dump_plant_params(res.to_plant_params(params), args.params_out)
-        if args.plot:
-            res.plot(args.plot)
+        res.write_outputs(params, args.json, args.params_out, args.plot)
         return 0
     if args.command == "accuracy":
         from baselines.acrfim.report import perturbed_plants

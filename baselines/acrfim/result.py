@@ -136,6 +136,22 @@ class IdentificationResult:
                          "std": e.std, "unit": e.unit, "category": e.category})
         return {"parameters": rows, "info": dict(self.info)}
 
+    def write_outputs(self, params: PlantParams, json_path: str | Path | None = None,
+                      params_out: str | Path | None = None, plot_path: str | Path | None = None) -> None:
+        """Write the requested outputs of the ``identify`` commands.
+
+        The JSON report, the plant TOML AACA reads (identified values on ``params``) and the
+        Stribeck plot; each only when its path is given.
+        """
+        from ddhls_gym.physics.config import dump_plant_params
+
+        if json_path:
+            self.write_json(json_path)
+        if params_out:
+            dump_plant_params(self.to_plant_params(params), params_out)
+        if plot_path:
+            self.plot(plot_path)
+
     def write_json(self, path: str | Path) -> None:
         """Write :meth:`to_json_dict` to ``path``."""
         Path(path).write_text(json.dumps(self.to_json_dict(), indent=2) + "\n", encoding="utf-8")
