@@ -13,7 +13,8 @@ Agarwal et al. (2021, rliable):
 - **probability of improvement**: ``P(X < A)`` averaged over cases (ties count ½).
 
 rliable itself is not a dependency: its ``arch`` requirement fails to import with current pandas
-(seen here with arch 7), and the computations above are a few lines on top of scipy.
+(seen here with rliable 1.2.0 and the arch release pip resolved), and the computations above are
+a few lines on top of scipy.
 """
 
 from __future__ import annotations

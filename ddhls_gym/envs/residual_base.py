@@ -24,13 +24,13 @@ __all__ = ["DEFAULT_RESIDUAL_RATE_WEIGHT", "DEFAULT_RESIDUAL_SCALE", "RESIDUAL_O
 
 DEFAULT_RESIDUAL_SCALE = 0.01
 """Residual authority as a fraction of peak torque: 0.04 N·m, about 7× the motors' cogging amplitude
-and a tenth of the friction torques AACA compensates, small enough that a bad policy cannot throw the
+and twice the screw bearings' Coulomb torque (0.02 N·m), small enough that a bad policy cannot throw the
 table out of the nanometre regime in one step."""
 
 
 DEFAULT_RESIDUAL_RATE_WEIGHT = 0.01
 """Weight of the residual-smoothness term ``−w |r − r_prev|²`` (residual units). A smooth correction at
-the 36 Hz cogging frequency with amplitude 0.2 costs ~1e-5 per step; chattering between ±1 at the
+the 36 Hz cogging frequency with amplitude 0.2 costs about 2e-5 per step; chattering between ±1 at the
 Nyquist frequency costs up to 0.08 per step, as much as a 28 nm tracking error: the rigid plant model
 has no structural modes that would make a real machine punish such chatter, so the reward does."""
 

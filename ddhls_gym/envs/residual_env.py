@@ -61,7 +61,7 @@ class DDHLSResidualEnv(DDHLSEnv):
     ``r ∈ [−100.121, 0]`` per step. Why: the plant model is rigid, with no structural modes; without
     this term learned residuals chatter between ±1 at the 500 Hz Nyquist frequency (an exploratory
     300 k-step PPO run put 99 % of the residual's power above 250 Hz), which no real drive would be
-    allowed to do. A smooth 36 Hz correction of amplitude 0.2 costs about 10⁻⁵ per step. On
+    allowed to do. A smooth 36 Hz correction of amplitude 0.2 costs about 2·10⁻⁵ per step. On
     termination the step also gets ``(remaining steps) × (−8w)``, keeping "ending early never pays".
     ``info["reward_terms"]["residual_rate"]`` holds the term (its termination part is in
     ``"termination"``). ``info["base_action"]`` is AACA's command of the step just taken,

@@ -1,7 +1,7 @@
 """Batched vector environment of ``ddhls_gym/DDHLSResidual-v0`` (``vector_entry_point``).
 
 The plants of all sub-environments step in one numba call (:class:`~ddhls_gym.envs.vector.DDHLSVectorEnv`);
-each sub-environment's AACA controller (compiled, about 2 µs per call) is called from a Python
+each sub-environment's AACA controller (compiled, about 1 µs per call) is called from a Python
 loop, so this env reaches a few hundred thousand env-steps per second, not the million of
 ``DDHLS-v0`` (``ddhls-gym bench`` measures both). It reproduces N single ``DDHLSResidual-v0`` envs
 bit for bit, autoresets included.
