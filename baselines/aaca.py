@@ -73,7 +73,11 @@ class _LuGreEstimate:
 
     @property
     def theta(self) -> np.ndarray:
-        """Current estimates (σ0, σ1, σ2)."""
+        """Estimates (σ0, σ1, σ2) of the plain-Python reference law (``act_reference``).
+
+        The compiled ``AACAController.act`` keeps its own state: read it with
+        ``AACAController.adapted_parameters()``.
+        """
         return np.array(self._theta)
 
     def reset(self) -> None:
