@@ -49,6 +49,92 @@ class AACAGains:
     bounds: tuple[float, float] = (0.2, 5.0)  # projection of friction parameters, multiples of nominal
     inertia_bounds: tuple[float, float] = (0.7, 1.5)  # inertias are known from geometry to ±30 %
     disturbance_bound_nm: float = 0.5
+    identifier: bool = True  # screw-shaft identifier for J_s and the thread film (docs/aaca.md, "Identifier")
+    identifier_bandwidth_hz: float = 3.0  # its low-pass: 12× below the 36 Hz cogging at the bias speed
+    identifier_gate_nm: float = 1e-3  # learns only where inertia + film torque exceed this (25× its residual)
+    identifier_min_samples: int = 1000  # informative samples before its estimates replace the gradient law's
+    identifier_forgetting_s: float = 10.0  # memory of the recursive least squares (bounded-trace forgetting)
+    identifier_noise_nm: float = 2e-5  # residual of the filtered balance (unmodelled cogging and ripple)
+
+
+class _Identifier:
+    """Constants of the screw-shaft identifier (``aaca_kernel.identify``) and its initial state."""
+
+    def __init__(self, ctrl: AACAController, gains: AACAGains) -> None:
+        self.on = gains.identifier
+        self.lam = 2.0 * math.pi * gains.identifier_bandwidth_hz
+        self.a = math.exp(-self.lam * ctrl.dt)
+        self.gate = gains.identifier_gate_nm
+        self.min_samples = float(gains.identifier_min_samples)
+        self.settle = float(round(6.0 / (self.lam * ctrl.dt)))  # six filter time constants
+        self.r0 = gains.identifier_noise_nm ** 2
+        self.forget = 1.0 - ctrl.dt / gains.identifier_forgetting_s
+        lug = ctrl.params.screw_bearings
+        self.fc_bs, self.s2_bs = lug.coulomb, lug.sigma2
+        bound = gains.disturbance_bound_nm
+        self.theta0 = [ctrl._j_nom[0], ctrl._c_nom[0], 1.0, 0.0, 0.0, 0.0]
+        self.scale = [ctrl._j_nom[0], ctrl._c_nom[0], 1.0, 0.01, 0.01, 0.01]
+        self.low = [ctrl._j_low[0], ctrl._c_low[0], gains.bounds[0], -bound, -bound, -bound]
+        self.high = [ctrl._j_high[0], ctrl._c_high[0], gains.bounds[1], bound, bound, bound]
+        self.p0 = [self.scale[i] ** 2 if i == j else 0.0 for i in range(K.N_ID) for j in range(K.N_ID)]
+
+    def fresh_state(self) -> dict:
+        """The identifier's state at a reset (plain lists for ``act_reference``)."""
+        return {"steps": 0.0, "count": 0.0, "filt": [0.0] * (2 * K.N_ID_SIG), "theta": list(self.theta0),
+                "p": list(self.p0)}
+
+    def step(self, st: dict, first: bool, tau: float, w_s: float, yc: float, gf: float, sin_s: float,
+             cos_s: float) -> bool:
+        """Plain-Python twin of ``aaca_kernel.identify`` (same operations in the same order)."""
+        a, lam, filt = self.a, self.lam, st["filt"]
+
+        def lowpass(i: int, u: float) -> tuple[float, float]:
+            j = 2 * i
+            if first:
+                filt[j] = u
+                filt[j + 1] = u
+            y1 = a * filt[j] + (1.0 - a) * u
+            y2 = a * filt[j + 1] + (1.0 - a) * y1
+            filt[j] = y1
+            filt[j + 1] = y2
+            return y2, lam * (y1 - y2)
+
+        n = K.N_ID
+        known = self.fc_bs * (1.0 if w_s >= 0.0 else -1.0) + self.s2_bs * w_s
+        y, _ = lowpass(0, tau - known)
+        phi = [0.0] * n
+        _, phi[0] = lowpass(1, w_s)
+        phi[1], _ = lowpass(2, yc)
+        phi[2], _ = lowpass(3, gf)
+        phi[3] = 1.0
+        phi[4], _ = lowpass(4, sin_s)
+        phi[5], _ = lowpass(5, cos_s)
+        st["steps"] += 1.0
+        th, pm, scale = st["theta"], st["p"], self.scale
+        informative = abs(scale[0] * phi[0]) + abs(scale[1] * phi[1]) > self.gate
+        if st["steps"] > self.settle and informative:
+            e = y
+            for i in range(n):
+                e -= phi[i] * th[i]
+            pphi = [0.0] * n
+            den = self.r0
+            for i in range(n):
+                acc = 0.0
+                for j in range(n):
+                    acc += pm[n * i + j] * phi[j]
+                pphi[i] = acc
+                den += phi[i] * acc
+            trace = 0.0
+            for i in range(n):
+                th[i] = min(self.high[i], max(self.low[i], th[i] + pphi[i] * e / den))
+                for j in range(n):
+                    pm[n * i + j] -= pphi[i] * pphi[j] / den
+                trace += pm[n * i + i] / (scale[i] * scale[i])
+            if trace < n:
+                for i in range(n * n):
+                    pm[i] /= self.forget
+            st["count"] += 1.0
+        return st["count"] >= self.min_samples
 
 
 class _LuGreEstimate:
@@ -172,11 +258,23 @@ class AACAController(Controller):
         self._j_nom = self.j_nom.tolist()
         self._j_low, self._j_high = (ilo * self.j_nom).tolist(), (ihi * self.j_nom).tolist()
         self._gamma_c, self._gamma_j = self.gamma_c.tolist(), self.gamma_j.tolist()
+        self.identifier = _Identifier(self, gains)
         self._const = K.pack_constants(self)
         self._state = np.zeros(K.N_STATE)
         self._obs = np.zeros(23)
         self._out = np.zeros(2, dtype=np.float32)
         self.reset()
+
+    def match_bias(self, bias_rad_s: float) -> None:
+        """Take the episode's bias speed ω0 (``env.unwrapped.episode.bias_rad_s``); re-initialise if it differs.
+
+        The env raises ω0 above 2π rad/s for fast references (its rule ``max(2π, 10·max|v_d|/p)``), and
+        AACA's shaft speeds ``ω = ω0 + …`` must use the same ω0. ``ddhls_gym.evaluate.run_case`` calls this
+        after every ``env.reset``.
+        """
+        target = float(bias_rad_s) if self.dual else 0.0
+        if target != self.bias:
+            self.__init__(self.params, self.gains, "dual" if self.dual else "single", bias_rad_s, self.dt)
 
     def reset(self, seed: int | None = None) -> None:
         """Back to the nominal parameters; integrators and observers re-start from the next observation."""
@@ -195,6 +293,9 @@ class AACAController(Controller):
         st[K.S_FIRST] = 1.0
         for k, est in enumerate((self.bearings, self.guide, self.nut_rolling)):
             st[K.S_EST + 5 * k:K.S_EST + 5 * k + 3] = est._nom
+        self._id = self.identifier.fresh_state()
+        st[K.S_ID_THETA:K.S_ID_THETA + K.N_ID] = self._id["theta"]
+        st[K.S_ID_P:K.S_ID_P + K.N_ID * K.N_ID] = self._id["p"]
 
     @property
     def c_hat(self) -> np.ndarray:
@@ -210,6 +311,15 @@ class AACAController(Controller):
     def d_hat(self) -> np.ndarray:
         """Adapted lumped disturbances [screw, nut] (N·m)."""
         return self._state[K.S_D:K.S_D + 2].copy()
+
+    @property
+    def identified(self) -> dict[str, float]:
+        """The identifier's estimates and how many informative samples it has used (compiled ``act``)."""
+        st = self._state
+        th = st[K.S_ID_THETA:K.S_ID_THETA + K.N_ID]
+        names = ("screw_inertia", "thread_film", "guide_scale", "offset_nm", "cogging_sin_nm", "cogging_cos_nm")
+        return {**dict(zip(names, th.tolist(), strict=True)), "samples": float(st[K.S_ID_COUNT]),
+                "in_use": bool(self.identifier.on and st[K.S_ID_COUNT] >= self.identifier.min_samples)}
 
     def adapted_parameters(self) -> dict[str, np.ndarray]:
         """Current estimates (for inspection and tests): LuGre (σ̂0, σ̂1, σ̂2) per component, viscous, inertia, d̂."""
@@ -242,7 +352,8 @@ class AACAController(Controller):
         v = p * w_r
         f_nut = math.exp(-self.lam * (o[19] * 10.0 + 20.0 - self.t_ref))
         f_hb = math.exp(-self.lam * (o[20] * 10.0 + 20.0 - self.t_ref))
-        if self._first:
+        first = self._first
+        if first:
             self.bearings.start(w_s)
             self.guide.start(v)
             self.nut_rolling.start(w_n)
@@ -277,6 +388,10 @@ class AACAController(Controller):
             step_j = (self._gamma_j[k] * dalpha[k] * e2[k] + leak * (j_hat[k] - self._j_nom[k])) * dt
             j_hat[k] = min(self._j_high[k], max(self._j_low[k], j_hat[k] - step_j))
             d_hat[k] = min(bound, max(-bound, d_hat[k] - self.gamma_d * e2[k] * dt))  # d̂ is the integral: no leakage
+        idf = self.identifier
+        if idf.on and idf.step(self._id, first, o[21] * self._peak[0], w_s, f_nut * w_r, p * f_g, o[15], o[16]):
+            j_hat[0] = self._id["theta"][0]  # the identified values take over from the gradient law
+            c_hat[0] = self._id["theta"][1]
         if not self.dual:
             tau[1] = 0.0
         return np.array([min(1.0, max(-1.0, tau[0] / self._peak[0])), min(1.0, max(-1.0, tau[1] / self._peak[1]))],

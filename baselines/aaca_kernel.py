@@ -7,7 +7,9 @@ by expression (same operations, same order, no fast-math), and
 that both give the same commands and states bit for bit.
 
 State ``s`` (float64): ``S_CHI`` (2), ``S_C`` (2), ``S_J`` (2), ``S_D`` (2), ``S_FIRST``, then per
-rolling component (bearings, guide, nut rolling) ``σ̂0, σ̂1, σ̂2, ẑ0, ẑ1`` from ``S_EST + 5k``.
+rolling component (bearings, guide, nut rolling) ``σ̂0, σ̂1, σ̂2, ẑ0, ẑ1`` from ``S_EST + 5k``, then
+the screw-shaft identifier (:func:`identify`) from ``S_ID``: its steps, informative samples,
+filter states (``N_ID_SIG`` signals × 2 stages), estimates (``N_ID``) and covariance (``N_ID²``).
 Constants ``c``: see :func:`pack_constants`.
 """
 
@@ -18,10 +20,18 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["N_CONST", "N_STATE", "S_C", "S_CHI", "S_D", "S_EST", "S_FIRST", "S_J", "aaca_step"]
+__all__ = ["N_CONST", "N_ID", "N_STATE", "S_C", "S_CHI", "S_D", "S_EST", "S_FIRST", "S_ID_COUNT", "S_ID_THETA", "S_J",
+           "aaca_step", "identify"]
 
 S_CHI, S_C, S_J, S_D, S_FIRST, S_EST = 0, 2, 4, 6, 8, 9
-N_STATE = S_EST + 15
+# identifier: estimates (J_s, c_film, guide scale, offset, cogging sin, cogging cos) of the screw-shaft balance
+N_ID = 6
+N_ID_SIG = 6  # filtered signals: torque − bearing model, ω_s, f·ω_r, p·F̂_g, sin ψ_s, cos ψ_s
+S_ID = S_EST + 15
+S_ID_STEPS, S_ID_COUNT, S_ID_FILT = S_ID, S_ID + 1, S_ID + 2
+S_ID_THETA = S_ID_FILT + 2 * N_ID_SIG
+S_ID_P = S_ID_THETA + N_ID
+N_STATE = S_ID_P + N_ID * N_ID
 # constants
 (C_P, C_DT, C_BIAS, C_LAM, C_TREF, C_C1, C_KI, C_BOUND, C_LEAK, C_GD, C_DUAL) = range(11)
 C_PEAK, C_WC, C_C2, C_GC, C_CNOM, C_CLOW, C_CHIGH, C_GJ, C_JNOM, C_JLOW, C_JHIGH = range(11, 33, 2)
@@ -29,7 +39,13 @@ C_EST = 33
 # per estimator, from C_EST + 19 k
 E_S0, E_FC, E_FS, E_VS, E_DELTA, E_G, E_NOM, E_LOW, E_HIGH, E_K0, E_K1 = 0, 1, 2, 3, 4, 5, 8, 11, 14, 17, 18
 N_EST_CONST = 19
-N_CONST = C_EST + 3 * N_EST_CONST
+C_ID = C_EST + 3 * N_EST_CONST
+# identifier constants: on/off, filter pole e^{−λdt}, λ, gate [N·m], samples before use, settling steps,
+# noise variance [N·m²], forgetting factor, bearing Coulomb [N·m], bearing σ2; then scales, lows, highs
+(I_ON, I_A, I_LAMBDA, I_GATE, I_MIN, I_SETTLE, I_R0, I_FORGET, I_FC_BS, I_S2_BS) = range(10)
+I_SCALE, I_LOW, I_HIGH = 10, 10 + N_ID, 10 + 2 * N_ID
+N_ID_CONST = 10 + 3 * N_ID
+N_CONST = C_ID + N_ID_CONST
 _E, _V, _A = 100e-9, 10e-6, 1e-4  # observation scales (ddhls_gym.envs.core)
 
 
@@ -68,6 +84,69 @@ def _update(s, c, k, v, e2, a):  # pragma: no cover - compiled
     e = math.exp(-x)
     s[i + 3] = e * z0 + phi * (v - c[b + E_K0] * e2)
     s[i + 4] = e * z1 + phi * (v + c[b + E_K1] * a * e2)
+
+
+@njit(cache=True)
+def _lowpass(s, i, u, a, lam, first):  # pragma: no cover - compiled
+    """Two first-order stages (pole ``a`` = e^{−λdt}) of signal ``i``: returns (output, its derivative)."""
+    j = S_ID_FILT + 2 * i
+    if first:
+        s[j] = u
+        s[j + 1] = u
+    y1 = a * s[j] + (1.0 - a) * u
+    y2 = a * s[j + 1] + (1.0 - a) * y1
+    s[j] = y1
+    s[j + 1] = y2
+    return y2, lam * (y1 - y2)
+
+
+@njit(cache=True)
+def identify(s, c, first, tau, w_s, yc, gf, sin_s, cos_s):  # pragma: no cover - compiled
+    """One step of the screw-shaft identifier; returns True once its estimates are in use.
+
+    Filtered torque balance (second-order low-pass H at ``λ``, the same on both sides):
+    ``H[τ − F_bs⁰(ω_s)] = J_s H[ω̇_s] + c_film H[f ω_r] + k_g H[p F̂_g] + b + a_s H[sin ψ] + a_c H[cos ψ]``,
+    with the bearings' steady friction ``F_bs⁰`` of the starting parameters. Recursive least squares
+    with bounded-trace forgetting, updated only on samples whose modelled inertia and film torques
+    exceed the gate (the informative ones), and projected into the bounds.
+    """
+    b = C_ID
+    a, lam = c[b + I_A], c[b + I_LAMBDA]
+    known = c[b + I_FC_BS] * (1.0 if w_s >= 0.0 else -1.0) + c[b + I_S2_BS] * w_s
+    phi = np.empty(N_ID)
+    y, _ = _lowpass(s, 0, tau - known, a, lam, first)
+    _, phi[0] = _lowpass(s, 1, w_s, a, lam, first)
+    phi[1], _ = _lowpass(s, 2, yc, a, lam, first)
+    phi[2], _ = _lowpass(s, 3, gf, a, lam, first)
+    phi[3] = 1.0
+    phi[4], _ = _lowpass(s, 4, sin_s, a, lam, first)
+    phi[5], _ = _lowpass(s, 5, cos_s, a, lam, first)
+    s[S_ID_STEPS] += 1.0
+    th, pm = S_ID_THETA, S_ID_P
+    informative = abs(c[b + I_SCALE] * phi[0]) + abs(c[b + I_SCALE + 1] * phi[1]) > c[b + I_GATE]
+    if s[S_ID_STEPS] > c[b + I_SETTLE] and informative:
+        e = y
+        for i in range(N_ID):
+            e -= phi[i] * s[th + i]
+        pphi = np.empty(N_ID)
+        den = c[b + I_R0]
+        for i in range(N_ID):
+            acc = 0.0
+            for j in range(N_ID):
+                acc += s[pm + N_ID * i + j] * phi[j]
+            pphi[i] = acc
+            den += phi[i] * acc
+        trace = 0.0
+        for i in range(N_ID):
+            s[th + i] = min(c[b + I_HIGH + i], max(c[b + I_LOW + i], s[th + i] + pphi[i] * e / den))
+            for j in range(N_ID):
+                s[pm + N_ID * i + j] -= pphi[i] * pphi[j] / den
+            trace += s[pm + N_ID * i + i] / (c[b + I_SCALE + i] * c[b + I_SCALE + i])
+        if trace < N_ID:
+            for i in range(N_ID * N_ID):
+                s[pm + i] /= c[b + I_FORGET]
+        s[S_ID_COUNT] += 1.0
+    return s[S_ID_COUNT] >= c[b + I_MIN]
 
 
 @njit(cache=True)
@@ -126,6 +205,9 @@ def aaca_step(o, s, c, out):  # pragma: no cover - compiled
         step_j = (c[C_GJ + k] * dak * e2k + leak * (jh - c[C_JNOM + k])) * dt
         s[S_J + k] = min(c[C_JHIGH + k], max(c[C_JLOW + k], jh - step_j))
         s[S_D + k] = min(bound, max(-bound, s[S_D + k] - c[C_GD] * e2k * dt))
+    if c[C_ID + I_ON] != 0.0 and identify(s, c, first, o[21] * c[C_PEAK], w_s, f_nut * w_r, p * f_g, o[15], o[16]):
+        s[S_J] = s[S_ID_THETA]  # the identified values take over from the gradient law
+        s[S_C] = s[S_ID_THETA + 1]
     if c[C_DUAL] == 0.0:
         tau_1 = 0.0
     out[0] = min(1.0, max(-1.0, tau_0 / c[C_PEAK]))
@@ -153,4 +235,12 @@ def pack_constants(ctrl) -> np.ndarray:
         c[b + E_K0], c[b + E_K1] = est.k0, est.k1
         if est.leak != ctrl.gains.leakage_per_s or est.dt != ctrl.dt:  # pragma: no cover - by construction
             raise ValueError("estimator leakage/period differ from the controller's")
+    idf = ctrl.identifier
+    b = C_ID
+    c[[b + I_ON, b + I_A, b + I_LAMBDA, b + I_GATE, b + I_MIN, b + I_SETTLE, b + I_R0, b + I_FORGET, b + I_FC_BS,
+       b + I_S2_BS]] = [1.0 if idf.on else 0.0, idf.a, idf.lam, idf.gate, idf.min_samples, idf.settle, idf.r0,
+                        idf.forget, idf.fc_bs, idf.s2_bs]
+    c[b + I_SCALE:b + I_SCALE + N_ID] = idf.scale
+    c[b + I_LOW:b + I_LOW + N_ID] = idf.low
+    c[b + I_HIGH:b + I_HIGH + N_ID] = idf.high
     return c

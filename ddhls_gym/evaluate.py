@@ -54,6 +54,9 @@ def run_case(controller: Any, *, case: str | None = None, reference: Any = None,
         kwargs["task"] = case
     env = gym.make(env_id, **kwargs)
     obs, info = env.reset(seed=seed)
+    match_bias = getattr(controller, "match_bias", None)
+    if match_bias is not None:  # AACA's shaft speeds use the episode's bias speed
+        match_bias(env.unwrapped.episode.bias_rad_s)
     controller.reset(seed)
     while True:
         obs, _, terminated, truncated, info = env.step(controller.act(obs))
