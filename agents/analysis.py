@@ -22,13 +22,14 @@ import numpy as np
 __all__ = ["cogging_analysis"]
 
 
-def _rollout(policy: Any, case: str, seed: int, residual_scale: float) -> dict[str, np.ndarray]:
+def _rollout(policy: Any, case: str, seed: int, env_kwargs: dict[str, Any]) -> dict[str, np.ndarray]:
     import gymnasium as gym
 
     import ddhls_gym  # noqa: F401
     from ddhls_gym.physics import layout as L
 
-    env = gym.make("ddhls_gym/DDHLSResidual-v0", task=case, residual_scale=residual_scale)
+    env = gym.make("ddhls_gym/DDHLSResidual-v0", task=case, **env_kwargs)
+    residual_scale = env_kwargs["residual_scale"]
     obs, _ = env.reset(seed=seed)
     plant = env.unwrapped.core.plant
     peak = np.array([plant.params_list[0].screw_motor.peak_torque_nm, plant.params_list[0].nut_motor.peak_torque_nm])
@@ -63,8 +64,8 @@ def cogging_analysis(policy: Any, case: str = "low-speed/1um_s", seed: int = 0) 
 
     params = PlantParams()
     freq = params.screw_motor.cogging_periods_per_rev * 1.0  # bias 2π rad/s = 1 rev/s
-    res = _rollout(policy, case, seed, policy.residual_scale)
-    base = _rollout(None, case, seed, policy.residual_scale)
+    res = _rollout(policy, case, seed, policy.env_kwargs)
+    base = _rollout(None, case, seed, policy.env_kwargs)
     k = res["settle"] + 1
     out: dict[str, Any] = {"case": case, "seed": seed, "cogging_frequency_hz": freq}
     dt = res["dt"]

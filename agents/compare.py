@@ -41,7 +41,7 @@ def _evaluate(job: tuple[str, str | None, list[str], list[int], str, Any]) -> di
 
 def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: list[int], drive_mode: str = "dual",
                         plant: Any = None) -> dict[str, Any]:
-    """One controller (``"aaca"``, ``"pid"`` or ``"residual"`` with a model ``path``) on every (case, seed).
+    """One controller on every (case, seed): ``"aaca"``, ``"aaca-cc"``, ``"pid"``, or ``"residual"`` (``path``).
 
     Returns its label, metadata, JSON records and the traces of ``TRACE_CASES``.
     """
@@ -50,11 +50,13 @@ def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: li
 
     params = plant_params_from(plant)
     env_id, env_kwargs, label, meta = "ddhls_gym/DDHLS-v0", None, kind, {}
-    if kind == "aaca":
-        from baselines.aaca import AACAController
+    if kind in ("aaca", "aaca-cc"):
+        from baselines.aaca import AACAController, AACAGains
+
+        gains = AACAGains(cogging_compensation=kind == "aaca-cc")
 
         def make() -> Any:
-            return AACAController(params, drive_mode=drive_mode)
+            return AACAController(params, gains, drive_mode=drive_mode)
     elif kind == "pid":
         from baselines.pid import PIDController
 
@@ -66,7 +68,7 @@ def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: li
         policy = ResidualPolicy.load(path)
         label, meta = policy.name, {"algo": policy.metadata["algo"], "seed": policy.metadata["seed"],
                                     "path": str(path), "command": policy.metadata.get("command")}
-        env_id, env_kwargs = "ddhls_gym/DDHLSResidual-v0", {"residual_scale": policy.residual_scale}
+        env_id, env_kwargs = "ddhls_gym/DDHLSResidual-v0", policy.env_kwargs
 
         def make() -> Any:
             return policy
@@ -100,7 +102,7 @@ def run_compare(suites: Sequence[str], models: Sequence[str | Path], out: str | 
     cases = [c for s in suites for c in suite_cases[s]]
     for m in models:  # fail fast on a bad model, before any long evaluation
         ResidualPolicy.load(m)
-    jobs = [("aaca", None, cases, list(seeds), drive_mode, plant), ("pid", None, cases, list(seeds), drive_mode, plant)]
+    jobs = [(kind, None, cases, list(seeds), drive_mode, plant) for kind in ("aaca", "pid", "aaca-cc")]
     jobs += [("residual", str(m), cases, list(seeds), drive_mode, plant) for m in models]
     workers = workers or min(len(jobs), os.cpu_count() or 1, 2)
     if workers > 1:
@@ -115,8 +117,8 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
                  plant: Any, models: list[str]) -> dict[str, Any]:
     """Statistics, ``results.json``, ``results.md`` and plots from evaluated controllers.
 
-    ``results[0]`` and ``results[1]`` are AACA's and PID's (:func:`evaluate_controller`), the rest
-    residual models; ``models`` are their directories (for learning curves and the cogging analysis).
+    ``results`` hold AACA's and PID's (:func:`evaluate_controller`), optionally AACA+CC's, and residual
+    models; ``models`` are their directories (for learning curves and the cogging analysis).
     """
     from ddhls_gym.suites import list_cases
 
@@ -124,8 +126,9 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
     out.mkdir(parents=True, exist_ok=True)
     suite_cases = {s: [c.name for c in list_cases(s)] for s in suites}
     cases = [c for s in suites for c in suite_cases[s]]
-    aaca, pid = results[0], results[1]
-    residuals = results[2:]
+    baselines = {r["kind"]: r for r in results if r["kind"] != "residual"}
+    aaca, pid, cc = baselines["aaca"], baselines["pid"], baselines.get("aaca-cc")
+    residuals = [r for r in results if r["kind"] == "residual"]
     seen: dict[str, int] = {}
     for r in residuals:  # unique labels (two directories may hold models of the same algo and seed)
         seen[r["label"]] = seen.get(r["label"], 0) + 1
@@ -139,13 +142,22 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
     if len(headline) > 1:
         groups["+".join(headline)] = [c for s in headline for c in suite_cases[s]]
     table: dict[str, dict[str, Any]] = {}
+    against_cc: dict[str, dict[str, Any]] = {}
     for group, gcases in groups.items():
         a = _score_matrix(aaca["records"], gcases)
         p = _score_matrix(pid["records"], gcases)
         row: dict[str, Any] = {"aaca": aggregate(a[None, :], a), "pid": aggregate(p[None, :], a)}
+        if cc is not None:
+            row["aaca-cc"] = aggregate(_score_matrix(cc["records"], gcases)[None, :], a)
         for algo, members in algos.items():
             row[algo] = aggregate(np.stack([_score_matrix(m["records"], gcases) for m in members]), a)
         table[group] = row
+        if cc is not None:  # the residual policies against the stronger model-based baseline
+            c = _score_matrix(cc["records"], gcases)
+            against_cc.setdefault(group, {})
+            for algo, members in algos.items():
+                against_cc[group][algo] = aggregate(np.stack([_score_matrix(m["records"], gcases)
+                                                              for m in members]), c)
     per_case = {}
     a_all = _score_matrix(aaca["records"], cases)
     for r in residuals:
@@ -164,14 +176,19 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
     result = {"suites": list(suites), "seeds": list(seeds), "drive_mode": drive_mode,
               "plant": None if plant is None else str(plant),
               "controllers": {r["label"]: {"kind": r["kind"], **r["meta"], "cases": r["records"]} for r in results},
-              "aggregates": table, "do_no_harm": per_case, "cogging_analysis": analysis}
+              "aggregates": table, "against_aaca_cc": against_cc, "do_no_harm": per_case,
+              "cogging_analysis": analysis}
     (out / "results.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     (out / "results.md").write_text(markdown_table(result), encoding="utf-8")
     from agents.report_plots import plot_learning_curves, plot_traces
 
-    plot_traces({r["label"]: r["traces"] for r in [aaca, pid] + [m[0] for m in algos.values()]}, out / "traces.png")
+    shown = [aaca, pid] + ([cc] if cc is not None else []) + [m[0] for m in algos.values()]
+    plot_traces({r["label"]: r["traces"] for r in shown}, out / "traces.png")
     plot_learning_curves(models, out / "learning_curves.png")
     return result
+
+
+_LABELS = {"aaca-cc": "AACA+CC"}
 
 
 def _ci(stat: dict[str, float], key: str, low: str, high: str, fmt: str) -> str:
@@ -193,11 +210,22 @@ def markdown_table(result: dict[str, Any]) -> str:
                 lines.append(f"| {group} | AACA | {runs} | {st['mean_rms_nm']:.2f} | {st['iqm_rms_nm']:.2f} "
                              "| — | — | — |")
                 continue
-            lines.append(f"| {group} | {name.upper()} | {runs} | {st['mean_rms_nm']:.2f} "
+            lines.append(f"| {group} | {_LABELS.get(name, name.upper())} | {runs} | {st['mean_rms_nm']:.2f} "
                          f"| {_ci(st, 'iqm_rms_nm', 'iqm_ci_low_nm', 'iqm_ci_high_nm', '.2f')} "
                          f"| {_ci(st, 'improvement', 'improvement_ci_low', 'improvement_ci_high', '+.1%')} "
                          f"| {_ci(st, 'probability_of_improvement', 'probability_ci_low', 'probability_ci_high', p2)} "
                          f"| {st['worst_case_ratio']:.2f} |")
+    if result.get("against_aaca_cc"):
+        lines += ["", "The residual policies against AACA+CC (AACA with adaptive cogging compensation, not the "
+                  "paper's design; improvement = 1 − IQM(RMS / AACA+CC's RMS)):", "",
+                  "| suite | controller | improvement over AACA+CC [95 % CI] | P(beats AACA+CC) [95 % CI] |",
+                  "|---|---|---|---|"]
+        for group, row in result["against_aaca_cc"].items():
+            for name, st in row.items():
+                p_beat = _ci(st, 'probability_of_improvement', 'probability_ci_low', 'probability_ci_high', '.2f')
+                lines.append(f"| {group} | {name.upper()} "
+                             f"| {_ci(st, 'improvement', 'improvement_ci_low', 'improvement_ci_high', '+.1%')} "
+                             f"| {p_beat} |")
     lines += ["", "Do no harm (each residual model's worst case relative to AACA):", "",
               "| model | worst case | RMS / AACA | cases > 1.05 × AACA |", "|---|---|---|---|"]
     for name, d in result["do_no_harm"].items():

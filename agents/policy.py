@@ -62,6 +62,19 @@ class ResidualPolicy:
         return float(self.metadata["env_kwargs"].get("residual_scale", 0.01))
 
     @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """``DDHLSResidual-v0`` kwargs that define the policy's base controller and authority.
+
+        ``residual_scale``, and ``aaca_gains`` when it was trained on a non-default AACA (e.g. AACA+CC).
+        Evaluate it with these, as ``evaluate`` and ``compare`` do.
+        """
+        kw = self.metadata["env_kwargs"]
+        out: dict[str, Any] = {"residual_scale": self.residual_scale}
+        if kw.get("aaca_gains"):
+            out["aaca_gains"] = dict(kw["aaca_gains"])
+        return out
+
+    @property
     def name(self) -> str:
         """``<algo>_seed<k>`` (or the directory name)."""
         return str(self.metadata.get("name") or (self.path.name if self.path else "residual"))

@@ -256,7 +256,7 @@ def run_sweep(config: SweepConfig, out: str | Path, backend: str = "local", addr
             with open(pkl, "rb") as fh:
                 results.append(pickle.load(fh))
     cases = [c.name for s in config.suites for c in list_cases(s)]
-    baselines = [evaluate_controller(kind, None, cases, config.eval_seeds) for kind in ("aaca", "pid")]
+    baselines = [evaluate_controller(kind, None, cases, config.eval_seeds) for kind in ("aaca", "pid", "aaca-cc")]
     models = [r["meta"]["path"] for r in results]
     report = write_report(baselines + results, config.suites, out, config.eval_seeds, "dual", None, models)
     status = {"name": config.name, "backend": backend, "trials": [t.name for t in trials],

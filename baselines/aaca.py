@@ -55,6 +55,8 @@ class AACAGains:
     identifier_min_samples: int = 1000  # informative samples before its estimates replace the gradient law's
     identifier_forgetting_s: float = 10.0  # memory of the recursive least squares (bounded-trace forgetting)
     identifier_noise_nm: float = 2e-5  # residual of the filtered balance (unmodelled cogging and ripple)
+    cogging_compensation: bool = False  # not in the paper's AACA: the "AACA+CC" variant (docs/aaca.md)
+    cogging_rate: float = 3.0  # 1/s at the reference error, relative to the cogging amplitude; `tune-aaca --cogging`
 
 
 class _Identifier:
@@ -249,6 +251,8 @@ class AACAController(Controller):
         self.gamma_c = gains.adaptation_rate * self.c_nom / (max(self.bias, 1.0) * gains.reference_error_rad_s)
         self.gamma_j = gains.adaptation_rate * self.j_nom / (1.0 * gains.reference_error_rad_s)
         self.gamma_d = gains.adaptation_rate * 0.01 / gains.reference_error_rad_s
+        cog = (params.screw_motor.cogging_amplitude_nm, params.nut_motor.cogging_amplitude_nm)
+        self._gamma_cog = [gains.cogging_rate * max(a, 1e-3) / gains.reference_error_rad_s for a in cog]
         self.lam = params.oil.viscosity_temperature_coefficient
         self.t_ref = params.oil.reference_temperature_c
         # plain-float copies for the per-step law (numpy on 2-element arrays costs more than the arithmetic)
@@ -296,6 +300,7 @@ class AACAController(Controller):
         self._id = self.identifier.fresh_state()
         st[K.S_ID_THETA:K.S_ID_THETA + K.N_ID] = self._id["theta"]
         st[K.S_ID_P:K.S_ID_P + K.N_ID * K.N_ID] = self._id["p"]
+        self._cog = [0.0, 0.0, 0.0, 0.0]
 
     @property
     def c_hat(self) -> np.ndarray:
@@ -326,7 +331,8 @@ class AACAController(Controller):
         st = self._state
         lugre = {name: st[K.S_EST + 5 * k:K.S_EST + 5 * k + 3].copy()
                  for k, name in enumerate(("screw_bearings", "guide", "nut_rolling"))}
-        return {**lugre, "viscous": self.c_hat, "inertia": self.j_hat, "disturbance": self.d_hat}
+        return {**lugre, "viscous": self.c_hat, "inertia": self.j_hat, "disturbance": self.d_hat,
+                "cogging": st[K.S_CC:K.S_CC + 4].copy()}
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         """Normalised torque commands ``[screw, nut]`` (float32) for one observation (compiled law)."""
@@ -369,6 +375,10 @@ class AACAController(Controller):
         film = c_hat[0] * f_nut * w_r
         friction = (self.bearings.force(w_s, a_bs) + p * f_g + film,
                     self.nut_rolling.force(w_n, a_bn) + c_hat[1] * f_hb * w_n - film - p * f_g)
+        cog, dual = self._cog, self.dual
+        if self.gains.cogging_compensation:  # cogging as a negative friction linear in its (sin, cos) coefficients
+            friction = (friction[0] + (cog[0] * o[15] + cog[1] * o[16]),
+                        friction[1] + (cog[2] * o[17] + cog[3] * o[18]) if dual else friction[1])
         bound = self.gains.disturbance_bound_nm
         if self._first:  # bumpless start: the lumped disturbance absorbs the model's start error
             for k in range(2):
@@ -388,6 +398,13 @@ class AACAController(Controller):
             step_j = (self._gamma_j[k] * dalpha[k] * e2[k] + leak * (j_hat[k] - self._j_nom[k])) * dt
             j_hat[k] = min(self._j_high[k], max(self._j_low[k], j_hat[k] - step_j))
             d_hat[k] = min(bound, max(-bound, d_hat[k] - self.gamma_d * e2[k] * dt))  # d̂ is the integral: no leakage
+        if self.gains.cogging_compensation:
+            g0, g1 = self._gamma_cog[0] * e2[0] * dt, self._gamma_cog[1] * e2[1] * dt
+            cog[0] = min(bound, max(-bound, cog[0] - g0 * o[15]))
+            cog[1] = min(bound, max(-bound, cog[1] - g0 * o[16]))
+            if dual:
+                cog[2] = min(bound, max(-bound, cog[2] - g1 * o[17]))
+                cog[3] = min(bound, max(-bound, cog[3] - g1 * o[18]))
         idf = self.identifier
         if idf.on and idf.step(self._id, first, o[21] * self._peak[0], w_s, f_nut * w_r, p * f_g, o[15], o[16]):
             j_hat[0] = self._id["theta"][0]  # the identified values take over from the gradient law

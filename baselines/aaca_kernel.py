@@ -9,7 +9,8 @@ that both give the same commands and states bit for bit.
 State ``s`` (float64): ``S_CHI`` (2), ``S_C`` (2), ``S_J`` (2), ``S_D`` (2), ``S_FIRST``, then per
 rolling component (bearings, guide, nut rolling) ``σ̂0, σ̂1, σ̂2, ẑ0, ẑ1`` from ``S_EST + 5k``, then
 the screw-shaft identifier (:func:`identify`) from ``S_ID``: its steps, informative samples,
-filter states (``N_ID_SIG`` signals × 2 stages), estimates (``N_ID``) and covariance (``N_ID²``).
+filter states (``N_ID_SIG`` signals × 2 stages), estimates (``N_ID``) and covariance (``N_ID²``);
+then the optional cogging compensation's four coefficients from ``S_CC``.
 Constants ``c``: see :func:`pack_constants`.
 """
 
@@ -31,7 +32,9 @@ S_ID = S_EST + 15
 S_ID_STEPS, S_ID_COUNT, S_ID_FILT = S_ID, S_ID + 1, S_ID + 2
 S_ID_THETA = S_ID_FILT + 2 * N_ID_SIG
 S_ID_P = S_ID_THETA + N_ID
-N_STATE = S_ID_P + N_ID * N_ID
+# cogging compensation (optional): (sin, cos) coefficients of the screw's and the nut's cogging estimate
+S_CC = S_ID_P + N_ID * N_ID
+N_STATE = S_CC + 4
 # constants
 (C_P, C_DT, C_BIAS, C_LAM, C_TREF, C_C1, C_KI, C_BOUND, C_LEAK, C_GD, C_DUAL) = range(11)
 C_PEAK, C_WC, C_C2, C_GC, C_CNOM, C_CLOW, C_CHIGH, C_GJ, C_JNOM, C_JLOW, C_JHIGH = range(11, 33, 2)
@@ -45,7 +48,9 @@ C_ID = C_EST + 3 * N_EST_CONST
 (I_ON, I_A, I_LAMBDA, I_GATE, I_MIN, I_SETTLE, I_R0, I_FORGET, I_FC_BS, I_S2_BS) = range(10)
 I_SCALE, I_LOW, I_HIGH = 10, 10 + N_ID, 10 + 2 * N_ID
 N_ID_CONST = 10 + 3 * N_ID
-N_CONST = C_ID + N_ID_CONST
+C_CC_ON = C_ID + N_ID_CONST  # cogging compensation on/off, then its gain per shaft
+C_CC_GAIN = C_CC_ON + 1
+N_CONST = C_CC_GAIN + 2
 _E, _V, _A = 100e-9, 10e-6, 1e-4  # observation scales (ddhls_gym.envs.core)
 
 
@@ -181,6 +186,11 @@ def aaca_step(o, s, c, out):  # pragma: no cover - compiled
     film = s[S_C] * f_nut * w_r
     fr_0 = _force(s, 0, w_s, a_bs) + p * f_g + film
     fr_1 = _force(s, 2, w_n, a_bn) + s[S_C + 1] * f_hb * w_n - film - p * f_g
+    cogging = c[C_CC_ON] != 0.0
+    if cogging:  # cogging as a negative friction linear in its (sin, cos) coefficients
+        fr_0 += s[S_CC] * o[15] + s[S_CC + 1] * o[16]
+        if c[C_DUAL] != 0.0:
+            fr_1 += s[S_CC + 2] * o[17] + s[S_CC + 3] * o[18]
     bound = c[C_BOUND]
     if first:
         s[S_D] = min(bound, max(-bound, o[21] * c[C_PEAK] - fr_0))
@@ -205,6 +215,13 @@ def aaca_step(o, s, c, out):  # pragma: no cover - compiled
         step_j = (c[C_GJ + k] * dak * e2k + leak * (jh - c[C_JNOM + k])) * dt
         s[S_J + k] = min(c[C_JHIGH + k], max(c[C_JLOW + k], jh - step_j))
         s[S_D + k] = min(bound, max(-bound, s[S_D + k] - c[C_GD] * e2k * dt))
+    if cogging:
+        g0, g1 = c[C_CC_GAIN] * e2_0 * dt, c[C_CC_GAIN + 1] * e2_1 * dt
+        s[S_CC] = min(bound, max(-bound, s[S_CC] - g0 * o[15]))
+        s[S_CC + 1] = min(bound, max(-bound, s[S_CC + 1] - g0 * o[16]))
+        if c[C_DUAL] != 0.0:
+            s[S_CC + 2] = min(bound, max(-bound, s[S_CC + 2] - g1 * o[17]))
+            s[S_CC + 3] = min(bound, max(-bound, s[S_CC + 3] - g1 * o[18]))
     if c[C_ID + I_ON] != 0.0 and identify(s, c, first, o[21] * c[C_PEAK], w_s, f_nut * w_r, p * f_g, o[15], o[16]):
         s[S_J] = s[S_ID_THETA]  # the identified values take over from the gradient law
         s[S_C] = s[S_ID_THETA + 1]
@@ -243,4 +260,6 @@ def pack_constants(ctrl) -> np.ndarray:
     c[b + I_SCALE:b + I_SCALE + N_ID] = idf.scale
     c[b + I_LOW:b + I_LOW + N_ID] = idf.low
     c[b + I_HIGH:b + I_HIGH + N_ID] = idf.high
+    c[C_CC_ON] = 1.0 if ctrl.gains.cogging_compensation else 0.0
+    c[C_CC_GAIN:C_CC_GAIN + 2] = ctrl._gamma_cog
     return c

@@ -6,7 +6,7 @@ bandwidth is *admissible* when no run terminates and its mean RMS error is below
 cycle); the chosen bandwidth is the admissible one with the lowest mean RMS whose next grid value is
 also admissible (one grid step of margin against model error). ``ddhls-gym tune-pid`` prints the
 table. AACA's linear part takes the PID's bandwidth; its adaptation rate is chosen by the same rule
-(``ddhls-gym tune-aaca``).
+(``ddhls-gym tune-aaca``), and so is AACA+CC's cogging-compensation rate (``ddhls-gym tune-aaca --cogging``).
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ADAPTATION_RATES", "BANDWIDTHS_HZ", "VALIDATION_PLANT", "VALIDATION_REFERENCES", "tune_aaca",
-           "tune_pid"]
+__all__ = ["ADAPTATION_RATES", "BANDWIDTHS_HZ", "COGGING_RATES", "VALIDATION_PLANT", "VALIDATION_REFERENCES",
+           "tune_aaca", "tune_aaca_cogging", "tune_pid"]
 
 BANDWIDTHS_HZ = (10.0, 15.0, 20.0, 30.0, 40.0, 50.0, 60.0)
 VALIDATION_REFERENCES: tuple[dict[str, Any], ...] = (
@@ -65,6 +65,20 @@ def tune_aaca(rates: tuple[float, ...] = ADAPTATION_RATES) -> tuple[float, list[
     rows = [_row("adaptation_rate", rate, lambda rate=rate: AACAController(gains=AACAGains(adaptation_rate=rate)),
                  plants=(None, VALIDATION_PLANT)) for rate in rates]
     return _choose(rows, "adaptation_rate"), rows
+
+
+#: The cogging-compensation rate grid (AACA+CC; 1/s at the reference error, relative to the cogging amplitude).
+COGGING_RATES = (0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
+
+
+def tune_aaca_cogging(rates: tuple[float, ...] = COGGING_RATES) -> tuple[float, list[dict[str, Any]]]:
+    """The same rule for AACA+CC's cogging-compensation rate (AACA's other gains as chosen)."""
+    from baselines.aaca import AACAController, AACAGains
+
+    rows = [_row("cogging_rate", rate,
+                 lambda rate=rate: AACAController(gains=AACAGains(cogging_compensation=True, cogging_rate=rate)),
+                 plants=(None, VALIDATION_PLANT)) for rate in rates]
+    return _choose(rows, "cogging_rate"), rows
 
 
 def tune_pid(bandwidths: tuple[float, ...] = BANDWIDTHS_HZ) -> tuple[float, list[dict[str, Any]]]:

@@ -131,13 +131,15 @@ def _cmd_suites(args: argparse.Namespace) -> int:
 
 
 def _make_controller(name: str, drive_mode: str, plant) -> object:
-    from baselines.aaca import AACAController
+    from baselines.aaca import AACAController, AACAGains
     from baselines.pid import PIDController
 
     if name == "pid":
         return PIDController(plant, drive_mode=drive_mode)
     if name == "aaca":
         return AACAController(plant, drive_mode=drive_mode)
+    if name == "aaca-cc":
+        return AACAController(plant, AACAGains(cogging_compensation=True), drive_mode=drive_mode)
     raise DDHLSError(f"controller {name!r} is not available")  # pragma: no cover - argparse limits choices
 
 
@@ -161,7 +163,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         from agents.policy import ResidualPolicy
 
         policy = ResidualPolicy.load(args.model)
-        env_id, env_kwargs = "ddhls_gym/DDHLSResidual-v0", {"residual_scale": policy.residual_scale}
+        env_id, env_kwargs = "ddhls_gym/DDHLSResidual-v0", policy.env_kwargs
         if args.plant:
             env_kwargs["aaca_params"] = plant
 
@@ -262,8 +264,12 @@ def _cmd_tune_pid(args: argparse.Namespace) -> int:
 
 def _cmd_tune_aaca(args: argparse.Namespace) -> int:
     from baselines.aaca import AACAGains
-    from baselines.tuning import tune_aaca
+    from baselines.tuning import tune_aaca, tune_aaca_cogging
 
+    if args.cogging:
+        chosen, rows = tune_aaca_cogging()
+        _print_tuning(rows, "cogging_rate", "cogging rate [1/s]", chosen, AACAGains().cogging_rate)
+        return 0
     chosen, rows = tune_aaca()
     _print_tuning(rows, "adaptation_rate", "rate [1/s]", chosen, AACAGains().adaptation_rate)
     return 0
@@ -313,8 +319,9 @@ def build_parser() -> argparse.ArgumentParser:
     sts.add_argument("--suite", help="only this suite")
     sts.set_defaults(func=_cmd_suites)
     ev = sub.add_parser("evaluate", help="evaluate a controller on a suite or a reference CSV")
-    ev.add_argument("--controller", choices=["aaca", "pid", "residual"], required=True,
-                    help="a baseline, or a residual policy on top of AACA (with --model)")
+    ev.add_argument("--controller", choices=["aaca", "aaca-cc", "pid", "residual"], required=True,
+                    help="a baseline (aaca-cc: AACA with adaptive cogging compensation, not in the paper), "
+                         "or a residual policy on top of AACA (with --model)")
     ev.add_argument("--model", help="residual model directory (e.g. agents/pretrained/ppo_seed0)")
     src = ev.add_mutually_exclusive_group(required=True)
     src.add_argument("--suite", help="suite name (see `ddhls-gym suites`)")
@@ -364,6 +371,8 @@ def build_parser() -> argparse.ArgumentParser:
     tp = sub.add_parser("tune-pid", help="the PID baseline's documented bandwidth-tuning procedure")
     tp.set_defaults(func=_cmd_tune_pid)
     ta = sub.add_parser("tune-aaca", help="AACA's documented adaptation-rate tuning procedure")
+    ta.add_argument("--cogging", action="store_true",
+                    help="tune AACA+CC's cogging-compensation rate instead of the adaptation rate")
     ta.set_defaults(func=_cmd_tune_aaca)
     prm = sub.add_parser("params", help="print the plant parameters as TOML, or their reference as Markdown")
     prm.add_argument("--plant", help="plant TOML file to validate and show (default: built-in defaults)")

@@ -42,7 +42,8 @@ def test_local_sweep_writes_the_compare_report(local_report):
     out = tmp / "out"
     for name in ("results.json", "results.md", "traces.png", "sweep.json"):
         assert (out / name).exists()
-    assert sorted(report["controllers"]) == ["aaca", "pid", "ppo_seed0", "ppo_seed1", "sac_seed0", "sac_seed1"]
+    assert sorted(report["controllers"]) == ["aaca", "aaca-cc", "pid", "ppo_seed0", "ppo_seed1", "sac_seed0",
+                                             "sac_seed1"]
     assert report["aggregates"]["micro-step"]["ppo"]["n_seeds"] == 2
     assert report["sweep"]["errors"] == {}
 
