@@ -65,13 +65,15 @@ class ResidualPolicy:
     def env_kwargs(self) -> dict[str, Any]:
         """``DDHLSResidual-v0`` kwargs that define the policy's base controller and authority.
 
-        ``residual_scale``, and ``aaca_gains`` when it was trained on a non-default AACA (e.g. AACA+CC).
+        ``residual_scale``; ``aaca_gains`` and ``base_warmup_s`` when it was trained with them (e.g. on AACA+CC).
         Evaluate it with these, as ``evaluate`` and ``compare`` do.
         """
         kw = self.metadata["env_kwargs"]
         out: dict[str, Any] = {"residual_scale": self.residual_scale}
         if kw.get("aaca_gains"):
             out["aaca_gains"] = dict(kw["aaca_gains"])
+        if kw.get("base_warmup_s"):
+            out["base_warmup_s"] = float(kw["base_warmup_s"])
         return out
 
     @property

@@ -4,9 +4,10 @@ algo: ppo
 env_id: ddhls_gym/DDHLSResidual-v0
 env_kwargs:
   task: random              # the training distribution (ddhls_gym.envs.tasks)
-  episode_s: 1.0
+  episode_s: 1.5             # 0.5 s of AACA+CC alone (its cogging estimate converges), then 1 s with the residual
   residual_scale: 0.01      # fraction of peak torque (0.04 N·m)
   info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
+  base_warmup_s: 0.5
   aaca_gains:
     cogging_compensation: true   # the base controller is AACA+CC (docs/aaca.md)
 randomize: default        # DDHLS-v0 DEFAULT_SPEC: friction, mass, cogging amplitude and phase, ambient, load

@@ -45,6 +45,15 @@ def check_weight(value: Any, key: str) -> float:
     return float(value)
 
 
+def check_warmup(value: Any, episode_s: Any) -> float:
+    """``base_warmup_s``: finite, >= 0 and below the episode length."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise ConfigError(f"base_warmup_s = {value!r}: must be a finite time >= 0 [s]")
+    if isinstance(episode_s, (int, float)) and value >= episode_s:
+        raise ConfigError(f"base_warmup_s = {value!r}: must be below episode_s = {episode_s!r}")
+    return float(value)
+
+
 def check_residual_scale(value: Any) -> float:
     """``residual_scale`` must be a finite fraction of peak torque in (0, 1]."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or not (

@@ -16,10 +16,11 @@ from ddhls_gym.envs.residual_base import (
     DEFAULT_RESIDUAL_SCALE,
     BaseControllers,
     check_residual_scale,
+    check_warmup,
     check_weight,
     residual_observation_bounds,
 )
-from ddhls_gym.errors import ResetNeededError
+from ddhls_gym.errors import DDHLSError, ResetNeededError
 
 __all__ = ["DDHLSResidualEnv"]
 
@@ -80,7 +81,13 @@ class DDHLSResidualEnv(DDHLSEnv):
     - ``aaca_gains`` (None): a mapping of ``baselines.AACAGains`` fields;
     - ``residual_rate_weight`` (0.01): w of the residual-smoothness reward term, ≥ 0;
     - ``info_level`` (``"full"``): as ``DDHLS-v0``; ``"minimal"`` drops ``base_action`` and the
-      reward terms too.
+      reward terms too;
+    - ``base_warmup_s`` (0.0): AACA runs alone (zero residual) for this long inside ``reset``, and
+      the first observation is the one after it. The steps count towards ``episode_s``, so the
+      agent acts in ``episode_s − base_warmup_s``. Use it for an adaptive base that must converge
+      first, e.g. AACA+CC (``aaca_gains={"cogging_compensation": True}``). It must be below
+      ``episode_s``; 0 is exactly v0's behaviour. Single envs only: the vector entry point
+      rejects it.
 
     >>> import gymnasium as gym, ddhls_gym
     >>> env = gym.make("ddhls_gym/DDHLSResidual-v0", task="low-speed/1um_s")
@@ -89,7 +96,7 @@ class DDHLSResidualEnv(DDHLSEnv):
     (27,)
 
     ## Version History
-    - v0: initial version.
+    - v0: initial version (``base_warmup_s`` added later, default 0: dynamics unchanged).
     """
 
     def __init__(self, task: str = "random", reference: str | Path | Mapping[str, Any] | Any = None,
@@ -101,8 +108,10 @@ class DDHLSResidualEnv(DDHLSEnv):
                  residual_scale: float = DEFAULT_RESIDUAL_SCALE,
                  aaca_params: str | Path | Mapping[str, Any] | None = None,
                  aaca_gains: Mapping[str, Any] | None = None,
-                 residual_rate_weight: float = DEFAULT_RESIDUAL_RATE_WEIGHT, info_level: str = "full") -> None:
+                 residual_rate_weight: float = DEFAULT_RESIDUAL_RATE_WEIGHT, info_level: str = "full",
+                 base_warmup_s: float = 0.0) -> None:
         self.residual_scale = check_residual_scale(residual_scale)
+        self.base_warmup_s = check_warmup(base_warmup_s, episode_s)
         self.residual_rate_weight = check_weight(residual_rate_weight, "residual_rate_weight")
         super().__init__(task=task, reference=reference, plant=plant, drive_mode=drive_mode, randomize=randomize,
                          render_mode=render_mode, bias_rad_s=bias_rad_s, episode_s=episode_s, settle_s=settle_s,
@@ -121,6 +130,13 @@ class DDHLSResidualEnv(DDHLSEnv):
         """Start an episode (see ``DDHLS-v0``) and AACA's first command."""
         obs, info = super().reset(seed=seed, options=options)
         self.base.start(0, self.episode.bias_rad_s, obs)
+        zero = np.zeros(2, dtype=np.float32)
+        for k in range(round(self.base_warmup_s / self.core.dt)):  # the base controller alone
+            _, _, terminated, truncated, _ = self.step(zero)
+            if terminated or truncated:
+                raise DDHLSError(f"base_warmup_s = {self.base_warmup_s}: the episode ended during the warm-up "
+                                 f"(step {k + 1}, {'terminated' if terminated else 'truncated'})")
+            obs, info = self.core.obs[0], self._info()
         return self._observation(obs), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:

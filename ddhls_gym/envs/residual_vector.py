@@ -27,6 +27,7 @@ from ddhls_gym.envs.residual_base import (
     residual_observation_bounds,
 )
 from ddhls_gym.envs.vector import DDHLSVectorEnv
+from ddhls_gym.errors import ConfigError
 
 __all__ = ["DDHLSResidualVectorEnv"]
 
@@ -43,7 +44,11 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
                  residual_scale: float = DEFAULT_RESIDUAL_SCALE,
                  aaca_params: str | Path | Mapping[str, Any] | None = None,
                  aaca_gains: Mapping[str, Any] | None = None,
-                 residual_rate_weight: float = DEFAULT_RESIDUAL_RATE_WEIGHT, info_level: str = "full") -> None:
+                 residual_rate_weight: float = DEFAULT_RESIDUAL_RATE_WEIGHT, info_level: str = "full",
+                 base_warmup_s: float = 0.0) -> None:
+        if base_warmup_s != 0.0:
+            raise ConfigError(f"base_warmup_s = {base_warmup_s!r}: the vector entry point has no warm-up; "
+                              "use gymnasium.make (one env) or make_vec with vectorization_mode='sync'")
         self.residual_scale = check_residual_scale(residual_scale)
         self.residual_rate_weight = check_weight(residual_rate_weight, "residual_rate_weight")
         super().__init__(num_envs=num_envs, task=task, reference=reference, plant=plant, drive_mode=drive_mode,

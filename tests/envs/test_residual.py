@@ -184,3 +184,28 @@ def test_vector_bad_residual_raises():
         venv.step(np.array([[0.0, np.nan], [0.0, 0.0]]))
     with pytest.raises(PlantInputError):
         venv.step(np.zeros((3, 2)))
+
+
+def test_base_warmup_runs_the_base_alone_and_a_zero_residual_still_scores_its_evaluation():
+    """With a warm-up the agent's first observation comes after it; the scored window is unchanged."""
+    from baselines.aaca import AACAGains
+
+    gains = {"cogging_compensation": True}
+    env = gym.make(ID, task="reversal/sine_1um_0p5hz", aaca_gains=gains, base_warmup_s=0.5)
+    obs, info = env.reset(seed=1)
+    assert info["time_s"] == pytest.approx(0.5) and obs.shape == (27,)
+    errors, _, metrics = _rollout(env, lambda o: np.zeros(2, np.float32), seed=1)
+    ref = run_case(AACAController(gains=AACAGains(**gains)), case="reversal/sine_1um_0p5hz", seed=1)
+    assert metrics["rms_error_nm"] == ref.metrics["rms_error_nm"]
+    assert errors.size == ref.metrics["steps"] - 500
+
+
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), 5.0, "0.5"])
+def test_bad_base_warmup_is_a_config_error(bad):
+    with pytest.raises(ConfigError, match="base_warmup_s"):
+        gym.make(ID, base_warmup_s=bad)
+
+
+def test_vector_entry_point_rejects_a_warmup():
+    with pytest.raises(ConfigError, match="base_warmup_s"):
+        gym.make_vec(ID, num_envs=2, vectorization_mode="vector_entry_point", base_warmup_s=0.5)
