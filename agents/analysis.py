@@ -80,6 +80,7 @@ def cogging_analysis(policy: Any, case: str = "low-speed/1um_s", seed: int = 0) 
         out[f"{shaft}_share_at_cogging"] = float(2 * abs(r_c) ** 2 / np.var(tr)) if np.var(tr) > 0 else 0.0
         out[f"{shaft}_residual_rms_n_m"] = float(np.sqrt(np.mean(tr**2)))
         out[f"{shaft}_cogging_rms_n_m"] = float(np.sqrt(np.mean(tc**2)))
+    # the base controller's (AACA, or AACA+CC for a model trained on it)
     out["aaca_error_at_cogging_nm"] = _amplitude_at(base["error_m"][k:], freq, base["dt"]) * 1e9
     out["residual_error_at_cogging_nm"] = _amplitude_at(res["error_m"][k:], freq, res["dt"]) * 1e9
     return out

@@ -66,8 +66,10 @@ def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: li
         from agents.policy import ResidualPolicy
 
         policy = ResidualPolicy.load(path)
-        label, meta = policy.name, {"algo": policy.metadata["algo"], "seed": policy.metadata["seed"],
-                                    "path": str(path), "command": policy.metadata.get("command")}
+        base = "aaca-cc" if policy.env_kwargs.get("aaca_gains", {}).get("cogging_compensation") else "aaca"
+        label, meta = policy.name, {"algo": policy.metadata["algo"], "group": policy.group,
+                                    "base": base, "seed": policy.metadata["seed"], "path": str(path),
+                                    "command": policy.metadata.get("command")}
         env_id, env_kwargs = "ddhls_gym/DDHLSResidual-v0", policy.env_kwargs
 
         def make() -> Any:
@@ -135,8 +137,8 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
         if seen[r["label"]] > 1:
             r["label"] = f"{r['label']}#{seen[r['label']]}"
     algos: dict[str, list[dict[str, Any]]] = {}
-    for r in residuals:
-        algos.setdefault(r["meta"]["algo"], []).append(r)
+    for r in residuals:  # grouped by training configuration (``name``; the algorithm by default)
+        algos.setdefault(r["meta"].get("group", r["meta"]["algo"]), []).append(r)
     groups = {**{s: suite_cases[s] for s in suites}}
     headline = [s for s in HEADLINE_SUITES if s in suites]
     if len(headline) > 1:
@@ -159,12 +161,15 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
                 against_cc[group][algo] = aggregate(np.stack([_score_matrix(m["records"], gcases)
                                                               for m in members]), c)
     per_case = {}
-    a_all = _score_matrix(aaca["records"], cases)
-    for r in residuals:
-        ratio = _score_matrix(r["records"], cases) / a_all
+    base_scores = {"aaca": _score_matrix(aaca["records"], cases)}
+    if cc is not None:
+        base_scores["aaca-cc"] = _score_matrix(cc["records"], cases)
+    for r in residuals:  # each model against its own base controller
+        base = r["meta"].get("base", "aaca")
+        ratio = _score_matrix(r["records"], cases) / base_scores[base]
         worst = int(np.argmax(ratio))
         worse = [c for c, q in zip(cases, ratio, strict=True) if q > 1.05]
-        per_case[r["label"]] = {"worst_case": cases[worst], "worst_ratio_to_aaca": float(ratio[worst]),
+        per_case[r["label"]] = {"base": base, "worst_case": cases[worst], "worst_ratio_to_aaca": float(ratio[worst]),
                                 "cases_worse_than_aaca_by_5pct": worse}
     analysis = {}
     if drive_mode == "dual" and plant is None:
@@ -188,7 +193,7 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
     return result
 
 
-_LABELS = {"aaca-cc": "AACA+CC"}
+_LABELS = {"aaca": "AACA", "aaca-cc": "AACA+CC", "ppo_cc": "PPO on AACA+CC"}
 
 
 def _ci(stat: dict[str, float], key: str, low: str, high: str, fmt: str) -> str:
@@ -223,13 +228,14 @@ def markdown_table(result: dict[str, Any]) -> str:
         for group, row in result["against_aaca_cc"].items():
             for name, st in row.items():
                 p_beat = _ci(st, 'probability_of_improvement', 'probability_ci_low', 'probability_ci_high', '.2f')
-                lines.append(f"| {group} | {name.upper()} "
+                lines.append(f"| {group} | {_LABELS.get(name, name.upper())} "
                              f"| {_ci(st, 'improvement', 'improvement_ci_low', 'improvement_ci_high', '+.1%')} "
                              f"| {p_beat} |")
-    lines += ["", "Do no harm (each residual model's worst case relative to AACA):", "",
-              "| model | worst case | RMS / AACA | cases > 1.05 × AACA |", "|---|---|---|---|"]
+    lines += ["", "Do no harm (each residual model's worst case relative to its base controller):", "",
+              "| model | base | worst case | RMS / base's RMS | cases > 1.05 × base |", "|---|---|---|---|---|"]
     for name, d in result["do_no_harm"].items():
-        lines.append(f"| {name} | {d['worst_case']} | {d['worst_ratio_to_aaca']:.3f} "
+        base = _LABELS.get(d.get("base", "aaca"), "AACA")
+        lines.append(f"| {name} | {base} | {d['worst_case']} | {d['worst_ratio_to_aaca']:.3f} "
                      f"| {len(d['cases_worse_than_aaca_by_5pct'])} |")
     if result.get("cogging_analysis"):
         lines += ["", "What the residual learned (`agents.analysis.cogging_analysis`; torques in N·m, error amplitude "
@@ -237,7 +243,7 @@ def markdown_table(result: dict[str, Any]) -> str:
                   "| model | case | ρ(τ_r, τ_cog) screw / nut | 36 Hz amplitude: residual / cogging, screw "
                   "| 36 Hz amplitude: residual / cogging, nut | phase to cogging screw / nut "
                   "| residual variance at 36 Hz screw / nut | residual RMS screw / nut "
-                  "| error at 36 Hz: AACA → residual |", "|---|---|---|---|---|---|---|---|---|"]
+                  "| error at 36 Hz: base → residual |", "|---|---|---|---|---|---|---|---|---|"]
         for name, a in result["cogging_analysis"].items():
             amp = {sh: f"{a[sh + '_residual_at_cogging_n_m']:.4f} / {a[sh + '_cogging_at_cogging_n_m']:.4f}"
                    for sh in ("screw", "nut")}

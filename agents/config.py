@@ -15,7 +15,7 @@ __all__ = ["ALGOS", "TrainConfig", "default_config_path", "load_config", "read_y
 
 ALGOS = ("ppo", "sac", "td3")
 
-_KEYS = {"algo", "env_id", "env_kwargs", "randomize", "n_envs", "normalize", "policy", "policy_kwargs",
+_KEYS = {"algo", "name", "env_id", "env_kwargs", "randomize", "n_envs", "normalize", "policy", "policy_kwargs",
          "hyperparams", "eval", "action_noise_std"}
 _NORMALIZE_KEYS = {"norm_obs", "norm_reward", "clip_obs", "clip_reward"}
 _EVAL_KEYS = {"freq", "checkpoint_freq"}
@@ -27,6 +27,7 @@ class TrainConfig:
     """A validated training configuration (see ``agents/configs/*.yaml``)."""
 
     algo: str
+    name: str = ""  # the model group: models are named ``<name>_seed<k>`` (default: the algorithm)
     env_id: str = "ddhls_gym/DDHLSResidual-v0"
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     randomize: Any = "default"
@@ -38,6 +39,11 @@ class TrainConfig:
     eval: dict[str, Any] = field(default_factory=dict)
     action_noise_std: float = 0.1
 
+    @property
+    def group(self) -> str:
+        """The model group (``name``, or the algorithm when unnamed)."""
+        return self.name or self.algo
+
     def env_kwargs_resolved(self) -> dict[str, Any]:
         """The env's keyword arguments with the randomisation spec resolved."""
         kwargs = copy.deepcopy(self.env_kwargs)
@@ -46,7 +52,8 @@ class TrainConfig:
 
     def to_mapping(self) -> dict[str, Any]:
         """Plain data (stored in a model's metadata)."""
-        return {"algo": self.algo, "env_id": self.env_id, "env_kwargs": copy.deepcopy(self.env_kwargs),
+        return {"algo": self.algo, "name": self.group, "env_id": self.env_id,
+                "env_kwargs": copy.deepcopy(self.env_kwargs),
                 "randomize": copy.deepcopy(self.randomize), "n_envs": self.n_envs,
                 "normalize": dict(self.normalize), "policy": self.policy,
                 "policy_kwargs": copy.deepcopy(self.policy_kwargs), "hyperparams": dict(self.hyperparams),
@@ -103,10 +110,14 @@ def config_from_mapping(data: Any, source: str = "config") -> TrainConfig:
     if not (randomize in ("default", False) or isinstance(randomize, Mapping)):
         raise ConfigError(f"{source}: randomize = {randomize!r}: 'default' (the env's DEFAULT_SPEC), false or a "
                           "spec mapping (docs/environment.md)")
+    name = data.get("name", "")
+    if not isinstance(name, str) or (name and not name.replace("_", "").isalnum()):
+        raise ConfigError(f"{source}: name = {name!r}: must be letters, digits and underscores")
     noise = data.get("action_noise_std", 0.1)
     if isinstance(noise, bool) or not isinstance(noise, (int, float)) or not 0 <= noise <= 1:
         raise ConfigError(f"{source}: action_noise_std = {noise!r}: must be in [0, 1]")
-    return TrainConfig(algo=algo, env_id=env_id, env_kwargs=_mapping(f"{source}: env_kwargs", data.get("env_kwargs")),
+    return TrainConfig(algo=algo, name=name, env_id=env_id,
+                       env_kwargs=_mapping(f"{source}: env_kwargs", data.get("env_kwargs")),
                        randomize=randomize, n_envs=n_envs, normalize=normalize,
                        policy=str(data.get("policy", "MlpPolicy")), policy_kwargs=policy_kwargs,
                        hyperparams=_mapping(f"{source}: hyperparams", data.get("hyperparams")), eval=evals,

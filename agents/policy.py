@@ -77,6 +77,11 @@ class ResidualPolicy:
         return out
 
     @property
+    def group(self) -> str:
+        """The training configuration's ``name`` (``ppo_cc``, …), or the algorithm for unnamed ones."""
+        return str(self.metadata.get("config", {}).get("name") or self.metadata["algo"])
+
+    @property
     def name(self) -> str:
         """``<algo>_seed<k>`` (or the directory name)."""
         return str(self.metadata.get("name") or (self.path.name if self.path else "residual"))

@@ -71,7 +71,7 @@ def _metadata(config: TrainConfig, seed: int, timesteps: int, command: str, extr
 
     import ddhls_gym
 
-    return {"format": METADATA_FORMAT, "name": f"{config.algo}_seed{seed}", "env_id": config.env_id,
+    return {"format": METADATA_FORMAT, "name": f"{config.group}_seed{seed}", "env_id": config.env_id,
             "env_version": config.env_id.rsplit("-", 1)[-1], "observation_names": observation_names(),
             "action_dim": 2, "algo": config.algo, "seed": seed, "timesteps": timesteps,
             "env_kwargs": config.env_kwargs, "config": config.to_mapping(), "command": command,

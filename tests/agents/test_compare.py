@@ -1,6 +1,7 @@
 """compare: report files, statistics on the right numbers, a zero residual scores exactly AACA."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -82,3 +83,21 @@ def test_shipped_models_load_with_their_metadata():
     for d in pretrained_models():
         policy = ResidualPolicy.load(d)
         assert policy.metadata["command"].startswith("ddhls-gym train")
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_shipped_residuals_on_aaca_cc_beat_aaca_cc_on_the_validation_set(seed):
+    """The validation set (no suite case) chose their configuration; each beats its base there."""
+    from agents.policy import ResidualPolicy
+    from agents.validation import VALIDATION_CASES
+    from baselines.aaca import AACAController, AACAGains
+    from ddhls_gym.evaluate import run_case
+
+    policy = ResidualPolicy.load(Path(__file__).resolve().parents[2] / "agents" / "pretrained" / f"ppo_cc_seed{seed}")
+    assert policy.group == "ppo_cc" and policy.env_kwargs["aaca_gains"] == {"cogging_compensation": True}
+    for _, ref, plant in VALIDATION_CASES:
+        ref = {**ref, "duration_s": 3.0}
+        base = run_case(AACAController(gains=AACAGains(cogging_compensation=True)), reference=ref, plant=plant)
+        res = run_case(policy, reference=ref, plant=plant, env_id="ddhls_gym/DDHLSResidual-v0",
+                       env_kwargs=policy.env_kwargs)
+        assert res.metrics["rms_error_nm"] < 0.9 * base.metrics["rms_error_nm"], ref  # measured: 0.70-0.80x

@@ -28,6 +28,7 @@ def test_shipped_configs_load_and_make_the_residual_env(algo):
     ("algo: ppo\nenv_id: CartPole-v1\n", "env_id"),
     ("algo: ppo\npolicy_kwargs: {activation_fn: sigmoid}\n", "activation_fn"),
     ("algo: ppo\nrandomize: maybe\n", "randomize"),
+    ("algo: ppo\nname: ppo cc\n", "name = 'ppo cc'"),
     ("algo: [ppo\n", "YAML syntax error"),
     ("- just a list\n", "mapping at the top level"),
 ])
@@ -48,3 +49,18 @@ def test_algo_contradicting_the_file_is_an_error():
 def test_missing_file_is_a_config_error(tmp_path):
     with pytest.raises(ConfigError, match="cannot read"):
         load_config(tmp_path / "nope.yaml")
+
+
+def test_the_aaca_cc_config_names_its_group_and_builds_its_env():
+    """``ppo_cc.yaml``: models are grouped as ``ppo_cc``; the env has AACA+CC and the warm-up."""
+    import gymnasium as gym
+
+    import ddhls_gym  # noqa: F401
+    from agents.config import default_config_path
+
+    config = load_config(default_config_path("ppo").with_name("ppo_cc.yaml"))
+    assert config.group == "ppo_cc" and load_config(algo="ppo").group == "ppo"
+    env = gym.make(config.env_id, **config.env_kwargs_resolved())
+    _, info = env.reset(seed=0)
+    assert info["time_s"] == 0.5
+    assert env.unwrapped.base.gains.cogging_compensation
