@@ -51,3 +51,7 @@ for identifier in (True, False):
                   f"identifier samples {ident['samples']:.0f}  RMS error (last 2 s) {rms:.1f} nm")
         if terminated or truncated:
             break
+    adapted = ctrl.adapted_parameters()
+    estimators = (("screw_bearings", ctrl.bearings), ("guide", ctrl.guide), ("nut_rolling", ctrl.nut_rolling))
+    lugre = {name: (adapted[name] / est.theta_nom).round(4).tolist() for name, est in estimators}
+    print(f"  LuGre (sigma0, sigma1, sigma2) / true at the end: {lugre}")
