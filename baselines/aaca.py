@@ -51,7 +51,7 @@ class AACAGains:
     disturbance_bound_nm: float = 0.5
     identifier: bool = True  # screw-shaft identifier for J_s and the thread film (docs/aaca.md, "Identifier")
     identifier_bandwidth_hz: float = 3.0  # its low-pass: 12× below the 36 Hz cogging at the bias speed
-    identifier_gate_nm: float = 1e-3  # learns only where inertia + film torque exceed this (25× its residual)
+    identifier_gate_nm: float = 1e-3  # learns only where inertia + film torque exceed this [N·m]
     identifier_min_samples: int = 1000  # informative samples before its estimates replace the gradient law's
     identifier_forgetting_s: float = 10.0  # memory of the recursive least squares (bounded-trace forgetting)
     identifier_noise_nm: float = 2e-5  # residual of the filtered balance (unmodelled cogging and ripple)
