@@ -10,7 +10,7 @@ State ``s`` (float64): ``S_CHI`` (2), ``S_C`` (2), ``S_J`` (2), ``S_D`` (2), ``S
 rolling component (bearings, guide, nut rolling) ``σ̂0, σ̂1, σ̂2, ẑ0, ẑ1`` from ``S_EST + 5k``, then
 the screw-shaft identifier (:func:`identify`) from ``S_ID``: its steps, informative samples,
 filter states (``N_ID_SIG`` signals × 2 stages), estimates (``N_ID``) and covariance (``N_ID²``);
-then the optional cogging compensation's four coefficients from ``S_CC``.
+then the optional cogging compensation's four coefficients from ``S_CC``, then scratch space.
 Constants ``c``: see :func:`pack_constants`.
 """
 
@@ -34,7 +34,8 @@ S_ID_THETA = S_ID_FILT + 2 * N_ID_SIG
 S_ID_P = S_ID_THETA + N_ID
 # cogging compensation (optional): (sin, cos) coefficients of the screw's and the nut's cogging estimate
 S_CC = S_ID_P + N_ID * N_ID
-N_STATE = S_CC + 4
+S_SCRATCH = S_CC + 4  # the identifier's regressor and P·φ (work space, no allocation per step)
+N_STATE = S_SCRATCH + 2 * N_ID
 # constants
 (C_P, C_DT, C_BIAS, C_LAM, C_TREF, C_C1, C_KI, C_BOUND, C_LEAK, C_GD, C_DUAL) = range(11)
 C_PEAK, C_WC, C_C2, C_GC, C_CNOM, C_CLOW, C_CHIGH, C_GJ, C_JNOM, C_JLOW, C_JHIGH = range(11, 33, 2)
@@ -118,7 +119,7 @@ def identify(s, c, first, tau, w_s, yc, gf, sin_s, cos_s):  # pragma: no cover -
     b = C_ID
     a, lam = c[b + I_A], c[b + I_LAMBDA]
     known = c[b + I_FC_BS] * (1.0 if w_s >= 0.0 else -1.0) + c[b + I_S2_BS] * w_s
-    phi = np.empty(N_ID)
+    phi = s[S_SCRATCH:S_SCRATCH + N_ID]
     y, _ = _lowpass(s, 0, tau - known, a, lam, first)
     _, phi[0] = _lowpass(s, 1, w_s, a, lam, first)
     phi[1], _ = _lowpass(s, 2, yc, a, lam, first)
@@ -133,7 +134,7 @@ def identify(s, c, first, tau, w_s, yc, gf, sin_s, cos_s):  # pragma: no cover -
         e = y
         for i in range(N_ID):
             e -= phi[i] * s[th + i]
-        pphi = np.empty(N_ID)
+        pphi = s[S_SCRATCH + N_ID:S_SCRATCH + 2 * N_ID]
         den = c[b + I_R0]
         for i in range(N_ID):
             acc = 0.0
