@@ -11,10 +11,11 @@ Scheme (per sub-step of length h = dt / substeps, torque commands held):
    the bristle bound holds for any step. The friction over the sub-step is the
    exact mean ``σ0 z̄ + σ1 (z⁺ − z)/h + σ2 v``.
 3. *Motors*: the first-order current loop is integrated exactly (mean torque over
-   the sub-step); cogging and ripple at the mid-point shaft angle, whose sine is
-   carried through the sub-steps by rotation (libm sin/cos once per period).
+   the sub-step); cogging and ripple at the sub-step's mid-point shaft angle
+   (reached with the mid-point velocity), whose sine is carried through the
+   sub-steps by rotation (libm sin/cos once per period).
 4. *Mechanics*: velocities advance with the mean generalised forces; angles
-   (and the cogging phase, by exact rotation) advance with the mid-point
+   (and the cogging phase, by rotation) advance with the mid-point
    velocities, consistently with the bristles. Steps 1–4 are second-order
    accurate (tested against Radau and by self-convergence).
 5. *Thermal nodes* (time constants ≥ 100 control periods, enforced by the
@@ -26,6 +27,14 @@ a non-finite input returns the (1-based) index of the offending plant and the
 wrapper raises. Noise is counter-based (SplitMix64 of key, step and channel),
 so it is a pure function of the plant's key and time: no RNG state, identical
 in single and batched use.
+
+Speed (``ddhls-gym bench``; notes in ``docs/physics.md``): the kernel allocates
+nothing and runs without numba's reference counting (``_nrt=False``: each
+per-plant array view otherwise costs two atomic operations); one rotation per
+sub-step gives both the cogging phase and its mid-point sine; the temperature
+factors use an inline exponential; loop-invariant products are formed once per
+period. Every plant of a batch runs the same machine code, so single and
+batched use agree bit for bit.
 """
 
 from __future__ import annotations
@@ -204,7 +213,7 @@ def _inverse_normal_cdf(u: float) -> float:  # pragma: no cover - compiled
     return x if u < 0.5 else -x
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FM)
+@njit(cache=True, error_model="numpy", fastmath=_FM, _nrt=False)
 def counter_normal(key: np.uint64, counter: np.uint64, channel: np.uint64) -> float:  # pragma: no cover
     """Standard normal sample as a pure function of (key, counter, channel).
 
@@ -218,10 +227,43 @@ def counter_normal(key: np.uint64, counter: np.uint64, channel: np.uint64) -> fl
     return _inverse_normal_cdf(u)
 
 
+@njit(cache=True, error_model="numpy", fastmath=_FM, _nrt=False)
+def _sensor_normals(key: np.uint64, counter: np.uint64) -> tuple[float, float, float, float, float]:
+    # pragma: no cover - compiled
+    """``counter_normal`` of channels 0–4 in one call (the key hashed once): the noise of every step."""
+    base = _mix64(key ^ _KEY_SALT) + counter * _GOLDEN
+    scale = 1.0 / 9007199254740992.0
+    n0 = _inverse_normal_cdf((float(_mix64(base) >> _S11) + 0.5) * scale)
+    n1 = _inverse_normal_cdf((float(_mix64(base + _CHANNEL) >> _S11) + 0.5) * scale)
+    n2 = _inverse_normal_cdf((float(_mix64(base + np.uint64(2) * _CHANNEL) >> _S11) + 0.5) * scale)
+    n3 = _inverse_normal_cdf((float(_mix64(base + np.uint64(3) * _CHANNEL) >> _S11) + 0.5) * scale)
+    n4 = _inverse_normal_cdf((float(_mix64(base + np.uint64(4) * _CHANNEL) >> _S11) + 0.5) * scale)
+    return n0, n1, n2, n3, n4
+
+
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
-def stribeck_g(v: float, fc: float, fs: float, vs: float, delta: float) -> float:  # pragma: no cover
-    """Stribeck level g(v) = Fc + (Fs − Fc) exp(−(|v|/vs)^δ) (factors already applied)."""
-    r = abs(v) / vs
+def _exp_moderate(x: float) -> float:  # pragma: no cover - compiled
+    """exp(x) inline (no libm call) for |x| ≤ 8: Taylor series of exp(x/16), squared four times.
+
+    Relative error below 3e-14 (tested against ``math.exp``); libm beyond |x| = 8.
+    Used for the temperature factors, whose arguments are a few tenths at most.
+    """
+    if abs(x) > 8.0:
+        return math.exp(x)
+    y = x * 0.0625
+    e = 1.0 + y * (1.0 + y * (1.0 / 2.0 + y * (1.0 / 6.0 + y * (1.0 / 24.0 + y * (1.0 / 120.0 + y * (
+        1.0 / 720.0 + y * (1.0 / 5040.0 + y * (1.0 / 40320.0 + y * (1.0 / 362880.0 + y * (
+            1.0 / 3628800.0 + y * (1.0 / 39916800.0 + y * (1.0 / 479001600.0 + y * (1.0 / 6227020800.0)))))))))))))
+    e = e * e
+    e = e * e
+    e = e * e
+    return e * e
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
+def stribeck_g(v: float, fc: float, fs: float, inv_vs: float, delta: float) -> float:  # pragma: no cover
+    """Stribeck level g(v) = Fc + (Fs − Fc) exp(−(|v|/vs)^δ) (factors already applied; ``inv_vs`` = 1/vs)."""
+    r = abs(v) * inv_vs
     if delta == 1.0:
         s = r
     elif delta == 2.0:
@@ -237,7 +279,7 @@ def stribeck_g(v: float, fc: float, fs: float, vs: float, delta: float) -> float
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
 def lugre_substep(z0: float, v0: float, v: float, sig0: float, sig1: float, sig2: float, fc: float, fs: float,
-                  vs: float, delta: float, h: float, x_prev: float, e_prev: float
+                  inv_vs: float, delta: float, h: float, x_prev: float, e_prev: float
                   ) -> tuple[float, float, float, float]:  # pragma: no cover
     """Exact bristle update over h at frozen mid-point velocity ``v``.
 
@@ -249,13 +291,14 @@ def lugre_substep(z0: float, v0: float, v: float, sig0: float, sig1: float, sig2
     ``(x_prev, e_prev)`` of the previous sub-step (``x_prev < 0``: none) let
     ``exp(−x)`` be updated by a short series when x barely changed (steady sliding).
     """
-    g = stribeck_g(v, fc, fs, vs, delta)
+    g = stribeck_g(v, fc, fs, inv_vs, delta)
     v1 = 2.0 * v - v0
     if v0 * v1 < 0.0:
         abs_v = (v0 * v0 + v1 * v1) / (2.0 * abs(v0 - v1))
     else:
         abs_v = abs(v)
-    x = sig0 * abs_v / g * h
+    rate_h = sig0 * h * abs_v
+    x = rate_h / g
     if x < 1e-3:
         phi1 = 1.0 - x * (0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0)))
         phi2 = 0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0 - x * (1.0 / 120.0)))
@@ -263,42 +306,53 @@ def lugre_substep(z0: float, v0: float, v: float, sig0: float, sig1: float, sig2
     else:
         dx = x - x_prev
         if x_prev >= 1e-3 and abs(dx) < 1e-3:  # exp(−x) = e_prev exp(−dx); series error < dx^5/120
-            e = e_prev * (1.0 - dx * (1.0 - dx * (0.5 - dx * (1.0 / 6.0 - dx * (1.0 / 24.0)))))
+            dx2 = dx * dx  # Estrin's scheme: a shorter dependency chain than Horner's
+            e = e_prev * ((1.0 - dx) + dx2 * ((0.5 - dx * (1.0 / 6.0)) + dx2 * (1.0 / 24.0)))
         else:
             e = math.exp(-x)
-        inv_x = 1.0 / x
+        inv_x = g / rate_h  # not 1/x: side by side with x, off the dependency chain
         phi1 = (1.0 - e) * inv_x
         phi2 = (1.0 - phi1) * inv_x
     z1 = e * z0 + h * phi1 * v
     zbar = phi1 * z0 + h * phi2 * v
-    return z1, sig0 * zbar + sig1 * (z1 - z0) / h + sig2 * v, x, e
+    return z1, sig0 * zbar + (sig1 / h) * (z1 - z0) + sig2 * v, x, e
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
 def _viscosity(law: float, mu_ref: float, t_ref: float, lam: float, wa: float, wb: float, rho: float,
                temp: float) -> float:  # pragma: no cover
     if law == 0.0:
-        return mu_ref * math.exp(-lam * (temp - t_ref))
+        return mu_ref * _exp_moderate(-lam * (temp - t_ref))
     nu_cst = 10.0 ** (10.0 ** (wa - wb * math.log10(temp + 273.15))) - 0.7
     return rho * nu_cst * 1e-6
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
-def _rotate(s: float, c: float, d: float) -> tuple[float, float]:  # pragma: no cover - compiled
-    """(sin, cos) of an angle advanced by ``d``: Taylor series for |d| < 0.3 (error < 1e-13), libm beyond."""
+def _advance(s: float, c: float, d: float) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """Rotate (sin ψ, cos ψ) by ``d``; also return the sine at the mid-angle, sin(ψ + d/2).
+
+    The mid-angle sine is (sin ψ + sin(ψ + d)) / (2 cos(d/2)), so one rotation per
+    sub-step gives both. Taylor series for |d| < 0.3 (truncation errors < 5e-15),
+    libm beyond (a cogging harmonic advancing 0.3 rad per sub-step).
+    """
     ad = abs(d)
-    if ad < 0.03:  # truncation error < d^7/5040 < 5e-15
-        d2 = d * d
+    d2 = d * d
+    if ad < 0.03:  # truncation errors < d^7/5040 < 5e-15
         sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0))
         cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0))
-    elif ad < 0.3:
-        d2 = d * d
-        sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
-        cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))))
+        half_sec = 0.5 + d2 * (1.0 / 16.0 + d2 * (5.0 / 768.0 + d2 * (61.0 / 92160.0)))  # 1/(2 cos(d/2))
+    elif ad < 0.3:  # truncation errors < d^13/13! < 2e-16
+        sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0 * (1.0 - d2 / 110.0)))))
+        cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0 * (
+            1.0 - d2 / 132.0)))))
+        half_sec = 1.0 / math.sqrt(2.0 + 2.0 * cd)  # 2 cos²(d/2) = 1 + cos d
     else:
         sd = math.sin(d)
         cd = math.cos(d)
-    return s * cd + c * sd, c * cd - s * sd
+        s1 = s * cd + c * sd
+        return s1, c * cd - s * sd, s * math.cos(0.5 * d) + c * math.sin(0.5 * d)
+    s1 = s * cd + c * sd
+    return s1, c * cd - s * sd, (s + s1) * half_sec
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
@@ -306,7 +360,7 @@ def _quantize(value: float, q: float) -> float:  # pragma: no cover
     return q * math.floor(value / q + 0.5)
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FM)
+@njit(cache=True, error_model="numpy", fastmath=_FM, _nrt=False)
 def step_batch(state: np.ndarray, params: np.ndarray, inputs: np.ndarray, keys: np.ndarray,
                out: np.ndarray) -> int:  # pragma: no cover - compiled
     """Advance every plant one control period in place; return 0, or 1 + index of a plant with bad input."""
@@ -324,8 +378,9 @@ def step_batch(state: np.ndarray, params: np.ndarray, inputs: np.ndarray, keys: 
 def _lugre_factors(prm: np.ndarray, off: int, temp: float, load: float) -> tuple[float, float, float]:
     # pragma: no cover - compiled
     dtemp = temp - prm[off + L_T0]
-    scale = math.exp(-prm[off + L_KAPPA] * dtemp) * (load + prm[off + L_NPRE]) / (prm[off + L_N0] + prm[off + L_NPRE])
-    sig2 = prm[off + L_SIG2] * math.exp(-prm[off + L_LAMG] * dtemp)
+    load_factor = (load + prm[off + L_NPRE]) / (prm[off + L_N0] + prm[off + L_NPRE])
+    scale = _exp_moderate(-prm[off + L_KAPPA] * dtemp) * load_factor
+    sig2 = prm[off + L_SIG2] * _exp_moderate(-prm[off + L_LAMG] * dtemp)
     return prm[off + L_FC] * scale, prm[off + L_FS] * scale, sig2
 
 
@@ -355,10 +410,13 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
     b = P_LUGRE_BS
     g = P_LUGRE_G
     bn = P_LUGRE_BN
-    sig0_bs, sig1_bs, vs_bs, d_bs = prm[b + L_SIG0], prm[b + L_SIG1], prm[b + L_VS], prm[b + L_DELTA]
-    sig0_g, sig1_g, vs_g, d_g = prm[g + L_SIG0], prm[g + L_SIG1], prm[g + L_VS], prm[g + L_DELTA]
-    sig0_bn, sig1_bn, vs_bn, d_bn = prm[bn + L_SIG0], prm[bn + L_SIG1], prm[bn + L_VS], prm[bn + L_DELTA]
-    a_ns, a_nn, a_rs, a_rn, s_inv = prm[P_A_NS], prm[P_A_NN], prm[P_A_RS], prm[P_A_RN], prm[P_SINGLE_INV]
+    sig0_bs, sig1_bs, ivs_bs, d_bs = prm[b + L_SIG0], prm[b + L_SIG1], 1.0 / prm[b + L_VS], prm[b + L_DELTA]
+    sig0_g, sig1_g, ivs_g, d_g = prm[g + L_SIG0], prm[g + L_SIG1], 1.0 / prm[g + L_VS], prm[g + L_DELTA]
+    sig0_bn, sig1_bn, ivs_bn, d_bn = prm[bn + L_SIG0], prm[bn + L_SIG1], 1.0 / prm[bn + L_VS], prm[bn + L_DELTA]
+    # velocity change per unit generalised force over a sub-step (h·A), and over half of one
+    k_ns, k_nn, k_rs, k_rn, k_single = (h * prm[P_A_NS], h * prm[P_A_NN], h * prm[P_A_RS], h * prm[P_A_RN],
+                                        h * prm[P_SINGLE_INV])
+    m_ns, m_nn, m_rs, m_rn, m_single = 0.5 * k_ns, 0.5 * k_nn, 0.5 * k_rs, 0.5 * k_rn, 0.5 * k_single
     lag_e_s, lag_m_s = prm[P_MOTOR_S + M_LAG_E], prm[P_MOTOR_S + M_LAG_M]
     lag_e_n, lag_m_n = prm[P_MOTOR_N + M_LAG_E], prm[P_MOTOR_N + M_LAG_M]
     vib_a, vib_w, mass = prm[P_VIB_A], prm[P_VIB_W], prm[P_MASS]
@@ -387,67 +445,70 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
         f_table = f_ext
         if vib_a != 0.0:
             f_table -= mass * vib_a * math.sin(vib_w * (t0 + (k + 0.5) * h))
-        # 1. predictor from the previous sub-step's mean friction and cogging (first-order accurate)
+        # 1. predictor from the previous sub-step's mean friction and cogging (first-order accurate);
+        #    sums ordered so that the velocities, which come last in the dependency chain, enter last
         tmean_s = cmd_s + (tm_s - cmd_s) * lag_m_s
         w_s = w_n + w_r
-        q_s0 = tmean_s + cog_s - f_bs - c_nut * w_r - p * (f_g - f_table)
+        table = p * (f_g - f_table)
+        q_s0 = (tmean_s + cog_s - f_bs - table) - c_nut * w_r
         if dual:
             tmean_n = cmd_n + (tm_n - cmd_n) * lag_m_n
-            q_n0 = tmean_n + cog_n - c_hb * w_n - f_bn + c_nut * w_r + p * (f_g - f_table)
-            wn_mid = w_n + 0.5 * h * (a_ns * q_s0 + a_nn * q_n0)
-            wr_mid = w_r + 0.5 * h * (a_rs * q_s0 + a_rn * q_n0)
+            q_n0 = (tmean_n + cog_n - f_bn + table) + (c_nut * w_r - c_hb * w_n)
+            wn_mid = w_n + (m_ns * q_s0 + m_nn * q_n0)
+            wr_mid = w_r + (m_rs * q_s0 + m_rn * q_n0)
         else:
             tmean_n = 0.0
             wn_mid = 0.0
-            wr_mid = w_r + 0.5 * h * s_inv * q_s0
+            wr_mid = w_r + m_single * q_s0
         ws_mid = wn_mid + wr_mid
         # 2. bristles, exact at frozen mid-point velocity
-        z_bs, f_bs, x_bs, e_bs_ = lugre_substep(z_bs, w_s, ws_mid, sig0_bs, sig1_bs, s2_bs, fc_bs, fs_bs, vs_bs,
+        z_bs, f_bs, x_bs, e_bs_ = lugre_substep(z_bs, w_s, ws_mid, sig0_bs, sig1_bs, s2_bs, fc_bs, fs_bs, ivs_bs,
                                                  d_bs, h, x_bs, e_bs_)
-        z_g, f_g, x_g, e_g_ = lugre_substep(z_g, p * w_r, p * wr_mid, sig0_g, sig1_g, s2_g, fc_g, fs_g, vs_g, d_g, h,
-                                            x_g, e_g_)
-        # 3. motors: exact first-order lag, cogging at the mid-point angle
+        z_g, f_g, x_g, e_g_ = lugre_substep(z_g, p * w_r, p * wr_mid, sig0_g, sig1_g, s2_g, fc_g, fs_g, ivs_g, d_g,
+                                            h, x_g, e_g_)
+        # 3. motors: exact first-order lag; cogging at the mid-point angle, from the same rotation
+        #    that advances the phase
         tm_s = cmd_s + (tm_s - cmd_s) * lag_e_s
         if has_cog_s:
-            s_mid, _ = _rotate(sin_s, cos_s, 0.5 * h * kc_s * w_s)
+            sin_s, cos_s, s_mid = _advance(sin_s, cos_s, h * kc_s * ws_mid)
             cog_s = tmean_s * rip_s * s_mid + amp_s * s_mid
-            sin_s, cos_s = _rotate(sin_s, cos_s, h * kc_s * ws_mid)
         tau_s = tmean_s + cog_s
         f_nut = c_nut * wr_mid
-        q_s = tau_s - f_bs - f_nut - p * (f_g - f_table)
+        table = p * (f_g - f_table)
+        q_s = (tau_s - f_bs - table) - f_nut
         if dual:
             z_bn, f_bn, x_bn, e_bn_ = lugre_substep(z_bn, w_n, wn_mid, sig0_bn, sig1_bn, s2_bn, fc_bn, fs_bn,
-                                                     vs_bn, d_bn, h, x_bn, e_bn_)
+                                                     ivs_bn, d_bn, h, x_bn, e_bn_)
             tm_n = cmd_n + (tm_n - cmd_n) * lag_e_n
             if has_cog_n:
-                s_mid, _ = _rotate(sin_n, cos_n, 0.5 * h * kc_n * w_n)
+                sin_n, cos_n, s_mid = _advance(sin_n, cos_n, h * kc_n * wn_mid)
                 cog_n = tmean_n * rip_n * s_mid + amp_n * s_mid
-                sin_n, cos_n = _rotate(sin_n, cos_n, h * kc_n * wn_mid)
             tau_n = tmean_n + cog_n
             f_hb = c_hb * wn_mid
-            q_n = tau_n - f_hb - f_bn + f_nut + p * (f_g - f_table)
+            q_n = (tau_n - f_bn + table) + (f_nut - f_hb)
             # 4. mechanics
-            w_n1 = w_n + h * (a_ns * q_s + a_nn * q_n)
-            w_r1 = w_r + h * (a_rs * q_s + a_rn * q_n)
+            w_n1 = w_n + (k_ns * q_s + k_nn * q_n)
+            w_r1 = w_r + (k_rs * q_s + k_rn * q_n)
         else:
             tau_n = 0.0
             f_hb = 0.0
             w_n1 = 0.0
-            w_r1 = w_r + h * s_inv * q_s
+            w_r1 = w_r + k_single * q_s
         wn_bar = 0.5 * (w_n + w_n1)
         wr_bar = 0.5 * (w_r + w_r1)
         ws_bar = wn_bar + wr_bar
         th_n += h * wn_mid  # positions with the mid-point velocities, as the bristles and cogging phase
         phi += h * wr_mid
         w_n, w_r = w_n1, w_r1
-        # energy ledger with the trapezoid velocities (closes exactly with the kinetic energy)
-        e_bs += h * f_bs * ws_bar
-        e_g += h * f_g * p * wr_bar
-        e_bn += h * f_bn * wn_bar
-        e_nut += h * f_nut * wr_bar
-        e_hb += h * f_hb * wn_bar
-        w_motor += h * (tau_s * ws_bar + tau_n * wn_bar)
-        w_ext += h * f_table * p * wr_bar
+        # energy ledger: powers with the trapezoid velocities (closes exactly with the kinetic energy),
+        # summed here and scaled by h (and the lead ratio) once after the loop
+        e_bs += f_bs * ws_bar
+        e_g += f_g * wr_bar
+        e_bn += f_bn * wn_bar
+        e_nut += f_nut * wr_bar
+        e_hb += f_hb * wn_bar
+        w_motor += tau_s * ws_bar + tau_n * wn_bar
+        w_ext += f_table * wr_bar
         sum_tau_s += tau_s
         sum_tau_n += tau_n
         sum_f_nut += f_nut
@@ -455,6 +516,9 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
         sum_f_bs += f_bs
         sum_f_g += f_g
         sum_f_bn += f_bn
+    hp = h * p
+    e_bs, e_g, e_bn, e_nut, e_hb = h * e_bs, hp * e_g, h * e_bn, h * e_nut, h * e_hb
+    w_motor, w_ext = h * w_motor, hp * w_ext
 
     # 5. thermal nodes: explicit step at the control rate, driven by the period's dissipated energy
     rho_cp = rho * prm[P_CP]
@@ -486,11 +550,7 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
 
     # sensors: counter-based noise, one channel per noise source
     ctr = np.uint64(step)
-    n_grat = counter_normal(key, ctr, np.uint64(0))
-    n_tq_s = counter_normal(key, ctr, np.uint64(1))
-    n_tq_n = counter_normal(key, ctr, np.uint64(2))
-    n_t_nut = counter_normal(key, ctr, np.uint64(3))
-    n_t_hb = counter_normal(key, ctr, np.uint64(4))
+    n_grat, n_tq_s, n_tq_n, n_t_nut, n_t_hb = _sensor_normals(key, ctr)
     th_s = th_n + phi
     q_enc = prm[P_ENC_Q]
     enc_noise = prm[P_ENC_NOISE]

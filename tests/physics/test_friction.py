@@ -28,7 +28,8 @@ def _run_lugre(lug: LuGreParams, velocities, h, z0=0.0, temp=None, load=None, v_
     prev = velocities[0] if v_prev is None else v_prev
     for v in velocities:
         z, f, _, _ = lugre_substep(z, prev, v, lug.sigma0, lug.sigma1, sig2, lug.coulomb * scale,
-                                   lug.static * scale, lug.stribeck_velocity, lug.stribeck_exponent, h, -1.0, 1.0)
+                                   lug.static * scale, 1.0 / lug.stribeck_velocity, lug.stribeck_exponent, h, -1.0,
+                                   1.0)
         prev = v
         zs.append(z)
         fs.append(f)
@@ -84,7 +85,8 @@ def _mass_on_guide(lug: LuGreParams, force, mass, h):
     for k, f_app in enumerate(force):
         v_mid = v + 0.5 * h * (f_app - f_prev) / mass
         z, f_prev, _, _ = lugre_substep(z, v, v_mid, lug.sigma0, lug.sigma1, lug.sigma2, lug.coulomb,
-                                        lug.static, lug.stribeck_velocity, lug.stribeck_exponent, h, -1.0, 1.0)
+                                        lug.static, 1.0 / lug.stribeck_velocity, lug.stribeck_exponent, h, -1.0,
+                                        1.0)
         v += h * (f_app - f_prev) / mass
         x += h * v_mid
         xs[k] = x
@@ -146,7 +148,7 @@ def test_bristle_bound_holds_from_any_admissible_start(fc, ratio, sigma0, vs, de
     z = z_frac * bound
     prev = velocities[0]
     for v in velocities:
-        z, f, _, _ = lugre_substep(z, prev, v, sigma0, 1.0, 0.1, fc, fs, vs, delta, h, -1.0, 1.0)
+        z, f, _, _ = lugre_substep(z, prev, v, sigma0, 1.0, 0.1, fc, fs, 1.0 / vs, delta, h, -1.0, 1.0)
         prev = v
         assert abs(z) <= bound * (1 + 1e-12)
         assert np.isfinite(f)
@@ -168,7 +170,7 @@ def test_incremental_exponential_matches_fresh_update(x_prev, dx):
         return
     v = x * lug.coulomb / (lug.sigma0 * h)
     args = (1e-5, v, v, lug.sigma0, lug.sigma1, lug.sigma2, lug.coulomb, lug.static,
-            lug.stribeck_velocity, lug.stribeck_exponent, h)
+            1.0 / lug.stribeck_velocity, lug.stribeck_exponent, h)
     fresh = lugre_substep(*args, -1.0, 1.0)
     incremental = lugre_substep(*args, x_prev, float(np.exp(-x_prev)))
     assert incremental[2] == pytest.approx(x, rel=1e-12)
