@@ -28,7 +28,7 @@ def _rollout(policy: Any, case: str, seed: int, env_kwargs: dict[str, Any]) -> d
     import ddhls_gym  # noqa: F401
     from ddhls_gym.physics import layout as L
 
-    env = gym.make("ddhls_gym/DDHLSResidual-v0", task=case, **env_kwargs)
+    env = gym.make("ddhls_gym/DDHLSResidual-v1", task=case, **env_kwargs)
     residual_scale = env_kwargs["residual_scale"]
     obs, _ = env.reset(seed=seed)
     plant = env.unwrapped.core.plant

@@ -1,7 +1,7 @@
 """``ddhls-gym compare``: AACA, PID and residual policies on the benchmark suites, with statistics.
 
 Every controller runs every case of the chosen suites for every evaluation seed in the same
-environment configuration (``DDHLS-v0`` for the baselines, ``DDHLSResidual-v0`` with the model's
+environment configuration (``DDHLS-v1`` for the baselines, ``DDHLSResidual-v1`` with the model's
 ``residual_scale`` for residual policies; the residual env's AACA is the AACA baseline, so a zero
 residual scores exactly AACA). Residual models are grouped by algorithm; their training seeds are
 the runs of :func:`agents.stats.aggregate`. Outputs in ``OUT``: ``results.json``, ``results.md``,
@@ -49,7 +49,7 @@ def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: li
     from ddhls_gym.physics.config import plant_params_from
 
     params = plant_params_from(plant)
-    env_id, env_kwargs, label, meta = "ddhls_gym/DDHLS-v0", None, kind, {}
+    env_id, env_kwargs, label, meta = "ddhls_gym/DDHLS-v1", None, kind, {}
     if kind in ("aaca", "aaca-cc"):
         from baselines.aaca import AACAController, AACAGains
 
@@ -70,7 +70,7 @@ def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: li
         label, meta = policy.name, {"algo": policy.metadata["algo"], "group": policy.group,
                                     "base": base, "seed": policy.metadata["seed"], "path": str(path),
                                     "command": policy.metadata.get("command")}
-        env_id, env_kwargs = "ddhls_gym/DDHLSResidual-v0", policy.env_kwargs
+        env_id, env_kwargs = "ddhls_gym/DDHLSResidual-v1", policy.env_kwargs
 
         def make() -> Any:
             return policy

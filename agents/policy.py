@@ -17,9 +17,14 @@ import numpy as np
 
 from ddhls_gym.errors import DDHLSError
 
-__all__ = ["METADATA_FORMAT", "ModelMismatchError", "ResidualPolicy", "observation_names", "save_normalization"]
+__all__ = ["COMPATIBLE_ENVS", "METADATA_FORMAT", "ModelMismatchError", "ResidualPolicy", "observation_names", "save_normalization"]
 
 METADATA_FORMAT = 1
+#: Env versions whose models load on a newer one: same observation layout (checked separately), action and
+#: reward; only the plant kernel changed (``docs/environment.md``, version history).
+COMPATIBLE_ENVS: dict[str, tuple[str, ...]] = {
+    "ddhls_gym/DDHLSResidual-v1": ("ddhls_gym/DDHLSResidual-v0",),
+}
 
 
 class ModelMismatchError(DDHLSError, ValueError):
@@ -27,7 +32,7 @@ class ModelMismatchError(DDHLSError, ValueError):
 
 
 def observation_names() -> list[str]:
-    """The installed ``DDHLSResidual-v0`` observation layout."""
+    """The installed ``DDHLSResidual-v1`` observation layout."""
     from ddhls_gym.envs.core import OBS_NAMES
     from ddhls_gym.envs.residual_base import RESIDUAL_OBS_NAMES
 
@@ -63,7 +68,7 @@ class ResidualPolicy:
 
     @property
     def env_kwargs(self) -> dict[str, Any]:
-        """``DDHLSResidual-v0`` kwargs that define the policy's base controller and authority.
+        """``DDHLSResidual-v1`` kwargs that define the policy's base controller and authority.
 
         ``residual_scale``; ``aaca_gains`` and ``base_warmup_s`` when it was trained with them (e.g. on AACA+CC).
         Evaluate it with these, as ``evaluate`` and ``compare`` do.
@@ -87,7 +92,7 @@ class ResidualPolicy:
         return str(self.metadata.get("name") or (self.path.name if self.path else "residual"))
 
     @classmethod
-    def load(cls, path: str | Path, env_id: str = "ddhls_gym/DDHLSResidual-v0") -> ResidualPolicy:
+    def load(cls, path: str | Path, env_id: str = "ddhls_gym/DDHLSResidual-v1") -> ResidualPolicy:
         """Load a model directory; raise `ModelMismatchError` if it was saved for another env or layout."""
         import torch
 
@@ -103,7 +108,7 @@ class ResidualPolicy:
             raise ModelMismatchError(f"{meta_path}: malformed metadata ({exc})") from None
         if meta.get("format") != METADATA_FORMAT:
             raise ModelMismatchError(f"{meta_path}: metadata format {meta.get('format')!r}, expected {METADATA_FORMAT}")
-        if meta.get("env_id") != env_id:
+        if meta.get("env_id") != env_id and meta.get("env_id") not in COMPATIBLE_ENVS.get(env_id, ()):
             raise ModelMismatchError(f"{path}: trained for env {meta.get('env_id')!r}, not {env_id!r}; "
                                      "retrain it for this environment")
         names = observation_names()

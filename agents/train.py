@@ -1,4 +1,4 @@
-"""Train one residual policy on ``DDHLSResidual-v0`` (``ddhls-gym train``).
+"""Train one residual policy on ``DDHLSResidual-v1`` (``ddhls-gym train``).
 
 Pipeline: ``n_envs`` training envs (``make_vec_env``: Monitor-wrapped, seeded ``seed + i``) of the
 random training distribution with the config's domain randomisation, under ``VecNormalize``; the

@@ -1,6 +1,6 @@
 """Baseline controllers of ddhls-gym (numpy only; no gymnasium, torch or stable-baselines3).
 
-- :class:`~baselines.pid.PIDController`: cascaded PID per shaft on the ``DDHLS-v0`` observation,
+- :class:`~baselines.pid.PIDController`: cascaded PID per shaft on the ``DDHLS-v1`` observation,
   pole-placement gains at a bandwidth chosen by the documented procedure in :mod:`baselines.tuning`
   (the procedure itself runs episodes in the environment; the controller needs no gymnasium).
 - :class:`~baselines.cascade.FixedGainCascade`: a fixed-gain cascaded PID per shaft on raw plant

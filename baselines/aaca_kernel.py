@@ -55,14 +55,14 @@ N_CONST = C_CC_GAIN + 2
 _E, _V, _A = 100e-9, 10e-6, 1e-4  # observation scales (ddhls_gym.envs.core)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _rate(c, b, v):  # pragma: no cover - compiled
     s = (abs(v) / c[b + E_VS]) ** c[b + E_DELTA]
     g = c[b + E_FC] + (c[b + E_FS] - c[b + E_FC]) * math.exp(-s) if s < 700.0 else c[b + E_FC]
     return c[b + E_S0] * abs(v) / g
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _start(s, c, k, v):  # pragma: no cover - compiled
     a = _rate(c, C_EST + N_EST_CONST * k, v)
     z = v / a if a > 0 else 0.0
@@ -70,13 +70,13 @@ def _start(s, c, k, v):  # pragma: no cover - compiled
     s[S_EST + 5 * k + 4] = z
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _force(s, k, v, a):  # pragma: no cover - compiled
     i = S_EST + 5 * k
     return s[i] * s[i + 3] + s[i + 1] * (v - a * s[i + 4]) + s[i + 2] * v
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _update(s, c, k, v, e2, a):  # pragma: no cover - compiled
     i, b = S_EST + 5 * k, C_EST + N_EST_CONST * k
     dt, leak = c[C_DT], c[C_LEAK]
@@ -92,7 +92,7 @@ def _update(s, c, k, v, e2, a):  # pragma: no cover - compiled
     s[i + 4] = e * z1 + phi * (v + c[b + E_K1] * a * e2)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _lowpass(s, i, u, a, lam, first):  # pragma: no cover - compiled
     """Two first-order stages (pole ``a`` = e^{−λdt}) of signal ``i``: returns (output, its derivative)."""
     j = S_ID_FILT + 2 * i
@@ -106,7 +106,7 @@ def _lowpass(s, i, u, a, lam, first):  # pragma: no cover - compiled
     return y2, lam * (y1 - y2)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def identify(s, c, first, tau, w_s, yc, gf, sin_s, cos_s):  # pragma: no cover - compiled
     """One step of the screw-shaft identifier; returns True once its estimates are in use.
 
@@ -155,7 +155,7 @@ def identify(s, c, first, tau, w_s, yc, gf, sin_s, cos_s):  # pragma: no cover -
     return s[S_ID_COUNT] >= c[b + I_MIN]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def aaca_step(o, s, c, out):  # pragma: no cover - compiled
     """One control period of AACA: normalised commands into ``out`` (float32, 2); state ``s`` updated."""
     p, dt = c[C_P], c[C_DT]

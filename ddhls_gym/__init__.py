@@ -1,7 +1,7 @@
 """ddhls-gym: an RL benchmark for nanometre-scale, friction-dominated motion control.
 
-Importing the package registers the Gymnasium IDs (``ddhls_gym/DDHLS-v0``,
-``ddhls_gym/DDHLSResidual-v0``) with lazy string entry points; the environment modules themselves
+Importing the package registers the Gymnasium IDs (``ddhls_gym/DDHLS-v1``,
+``ddhls_gym/DDHLSResidual-v1``) with lazy string entry points; the environment modules themselves
 load only when an env is made. The physics core (``ddhls_gym.physics``) contains no gymnasium,
 torch or stable-baselines3 code.
 """
@@ -14,11 +14,11 @@ def _register() -> None:
         from gymnasium.envs.registration import register, registry
     except ImportError:  # pragma: no cover - gymnasium is a dependency; physics works without it
         return
-    if "ddhls_gym/DDHLS-v0" not in registry:
-        register(id="ddhls_gym/DDHLS-v0", entry_point="ddhls_gym.envs.ddhls_env:DDHLSEnv",
+    if "ddhls_gym/DDHLS-v1" not in registry:
+        register(id="ddhls_gym/DDHLS-v1", entry_point="ddhls_gym.envs.ddhls_env:DDHLSEnv",
                  vector_entry_point="ddhls_gym.envs.vector:DDHLSVectorEnv", nondeterministic=False)
-    if "ddhls_gym/DDHLSResidual-v0" not in registry:
-        register(id="ddhls_gym/DDHLSResidual-v0", entry_point="ddhls_gym.envs.residual_env:DDHLSResidualEnv",
+    if "ddhls_gym/DDHLSResidual-v1" not in registry:
+        register(id="ddhls_gym/DDHLSResidual-v1", entry_point="ddhls_gym.envs.residual_env:DDHLSResidualEnv",
                  vector_entry_point="ddhls_gym.envs.residual_vector:DDHLSResidualVectorEnv", nondeterministic=False)
 
 

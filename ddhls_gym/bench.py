@@ -22,8 +22,8 @@ import numpy as np
 
 __all__ = ["run_bench"]
 
-ID = "ddhls_gym/DDHLS-v0"
-RESIDUAL_ID = "ddhls_gym/DDHLSResidual-v0"
+ID = "ddhls_gym/DDHLS-v1"
+RESIDUAL_ID = "ddhls_gym/DDHLSResidual-v1"
 BENCH_KWARGS = {"task": "low-speed/1um_s", "limits": {"max_error_m": 1.0}}
 
 
@@ -74,7 +74,7 @@ _COLD = """
 import time
 t0 = time.perf_counter()
 import numpy as np, gymnasium as gym, ddhls_gym
-env = gym.make("ddhls_gym/DDHLS-v0", task="low-speed/1um_s")
+env = gym.make("ddhls_gym/DDHLS-v1", task="low-speed/1um_s")
 obs, _ = env.reset(seed=0)
 env.step(obs[21:23])
 print(time.perf_counter() - t0)
@@ -82,7 +82,7 @@ print(time.perf_counter() - t0)
 
 _MEMORY = """
 import resource, numpy as np, gymnasium as gym, ddhls_gym
-venv = gym.make_vec("ddhls_gym/DDHLS-v0", num_envs=1024, vectorization_mode="vector_entry_point")
+venv = gym.make_vec("ddhls_gym/DDHLS-v1", num_envs=1024, vectorization_mode="vector_entry_point")
 obs, _ = venv.reset(seed=0)
 for _ in range(50):
     venv.step(obs[:, 21:23])
@@ -148,7 +148,7 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
     result["plant_steps_per_s"] = _median_rate(plant_batch, 10 if quick else 60, repeats) * n
     result["single_plant_step_us"] = 1e6 / _median_rate(plant_single, 2000 if quick else 20000, repeats)
 
-    # single environments: DDHLS-v0 against Pendulum-v1, same loop and wrappers
+    # single environments: DDHLS-v1 against Pendulum-v1, same loop and wrappers
     env = gym.make(ID, **kwargs)
     obs, _ = env.reset(seed=0)
     hold = obs[21:23].copy()
@@ -157,7 +157,7 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
     pend = gym.make("Pendulum-v1")
     result["pendulum_steps_per_s"] = _median_rate(_env_loop(pend, np.zeros(1, np.float32)), steps, repeats)
 
-    # vector environments at the same N: DDHLS-v0 batched entry point against CartPole-v1's
+    # vector environments at the same N: DDHLS-v1 batched entry point against CartPole-v1's
     venv = gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     obs, _ = venv.reset(seed=0)
     vsteps = 10 if quick else 60

@@ -156,14 +156,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         reference = CsvReference(args.reference)  # validates the file up front
     else:
         cases = [c.name for c in list_cases(args.suite)]
-    env_id, env_kwargs = "ddhls_gym/DDHLS-v0", None
+    env_id, env_kwargs = "ddhls_gym/DDHLS-v1", None
     if args.controller == "residual":
         if not args.model:
             raise DDHLSError("--controller residual needs --model DIR (a trained or shipped model directory)")
         from agents.policy import ResidualPolicy
 
         policy = ResidualPolicy.load(args.model)
-        env_id, env_kwargs = "ddhls_gym/DDHLSResidual-v0", policy.env_kwargs
+        env_id, env_kwargs = "ddhls_gym/DDHLSResidual-v1", policy.env_kwargs
         if args.plant:
             env_kwargs["aaca_params"] = plant
 
@@ -240,7 +240,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     result.write_outputs(params, args.json, args.params_out, args.plot)
     if args.params_out:
         print(f"identified parameters written to {args.params_out} (AACA reads them: "
-              f"gym.make('ddhls_gym/DDHLSResidual-v0', aaca_params=...) or AACAController(load_plant_params(...)))")
+              f"gym.make('ddhls_gym/DDHLSResidual-v1', aaca_params=...) or AACAController(load_plant_params(...)))")
     if args.plot:
         print(f"plot written to {args.plot}")
     return 0
@@ -342,7 +342,7 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
     idf.add_argument("--quiet", action="store_true", help="no progress bar")
     idf.set_defaults(func=_cmd_identify)
-    tr = sub.add_parser("train", help="train a residual policy on DDHLSResidual-v0 (stable-baselines3)")
+    tr = sub.add_parser("train", help="train a residual policy on DDHLSResidual-v1 (stable-baselines3)")
     tr.add_argument("--algo", choices=["ppo", "sac", "td3"], required=True)
     tr.add_argument("--timesteps", type=int, required=True, help="environment steps")
     tr.add_argument("--seed", type=int, default=0)

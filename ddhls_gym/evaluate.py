@@ -1,7 +1,7 @@
 """Closed-loop evaluation of a controller on benchmark cases or a reference CSV (``ddhls-gym evaluate``).
 
 A controller is any object with ``reset(seed)`` and ``act(observation) -> action`` (the baselines'
-interface). Each case runs in ``DDHLS-v0`` with the case's reference and plant condition; the
+interface). Each case runs in ``DDHLS-v1`` with the case's reference and plant condition; the
 metrics are the env's ``episode_metrics`` (true error after the settling window).
 """
 
@@ -36,12 +36,12 @@ class CaseRun:
 
 
 def run_case(controller: Any, *, case: str | None = None, reference: Any = None, plant: Any = None,
-             drive_mode: str = "dual", seed: int = 0, env_id: str = "ddhls_gym/DDHLS-v0",
+             drive_mode: str = "dual", seed: int = 0, env_id: str = "ddhls_gym/DDHLS-v1",
              env_kwargs: dict[str, Any] | None = None) -> CaseRun:
     """Run ``controller`` on one case (by name) or one reference (CSV path or mapping).
 
-    ``env_id``/``env_kwargs`` select the environment: ``DDHLS-v0`` for the baselines, or
-    ``DDHLSResidual-v0`` (with its ``residual_scale``) for a residual policy.
+    ``env_id``/``env_kwargs`` select the environment: ``DDHLS-v1`` for the baselines, or
+    ``DDHLSResidual-v1`` (with its ``residual_scale``) for a residual policy.
     """
     import gymnasium as gym
 
@@ -72,7 +72,7 @@ def run_case(controller: Any, *, case: str | None = None, reference: Any = None,
 
 def evaluate_cases(make_controller: Callable[[], Any], cases: Iterable[str], seeds: Sequence[int],
                    plant: Any = None, drive_mode: str = "dual", progress: bool = False,
-                   reference: Any = None, env_id: str = "ddhls_gym/DDHLS-v0",
+                   reference: Any = None, env_id: str = "ddhls_gym/DDHLS-v1",
                    env_kwargs: dict[str, Any] | None = None, desc: str = "evaluate") -> list[CaseRun]:
     """Every (case, seed) pair, a fresh controller each; ``reference`` replaces the cases by one file."""
     from tqdm import tqdm

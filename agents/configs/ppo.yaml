@@ -1,13 +1,13 @@
-# PPO residual on DDHLSResidual-v0 (rl-zoo3 style: one file per algorithm).
+# PPO residual on DDHLSResidual-v1 (rl-zoo3 style: one file per algorithm).
 # Chosen by `python -m agents.search --algo ppo --timesteps 300000` (docs/benchmark.md).
 algo: ppo
-env_id: ddhls_gym/DDHLSResidual-v0
+env_id: ddhls_gym/DDHLSResidual-v1
 env_kwargs:
   task: random              # the training distribution (ddhls_gym.envs.tasks)
   episode_s: 1.0
   residual_scale: 0.01      # fraction of peak torque (0.04 N·m)
   info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
-randomize: default        # DDHLS-v0 DEFAULT_SPEC: friction, mass, cogging amplitude and phase, ambient, load
+randomize: default        # DDHLS-v1 DEFAULT_SPEC: friction, mass, cogging amplitude and phase, ambient, load
 n_envs: 8
 normalize:
   norm_obs: true

@@ -1,24 +1,24 @@
-# PPO residual on DDHLSResidual-v0 on top of AACA+CC (AACA with adaptive cogging compensation).
+# PPO residual on DDHLSResidual-v1 on top of AACA+CC (AACA with adaptive cogging compensation).
 # AACA+CC tracks at about 1 nm, so this config is set for that regime (docs/benchmark.md, "Against
 # AACA+CC"): a smaller residual authority and exploration, reward weights scaled so that the tracking
 # term (e/100 nm)^2 ~ 1e-4 per step dominates, and a 0.5 s warm-up of AACA+CC alone per episode.
 # Chosen over two attempts with ppo.yaml's settings by the validation set's RMS (docs/benchmark.md).
 algo: ppo
 name: ppo_cc                # models are named ppo_cc_seed<k>; compare groups them apart from ppo
-env_id: ddhls_gym/DDHLSResidual-v0
+env_id: ddhls_gym/DDHLSResidual-v1
 env_kwargs:
   task: random              # the training distribution (ddhls_gym.envs.tasks)
   episode_s: 1.5            # 0.5 s of AACA+CC alone (its cogging estimate converges), then 1 s with the residual
   base_warmup_s: 0.5
   residual_scale: 0.002     # fraction of peak torque (0.008 N·m, 1.3x the cogging amplitude)
   residual_rate_weight: 1.0e-4
-  reward:                   # DDHLS-v0's effort and rate weights / 100
+  reward:                   # DDHLS-v1's effort and rate weights / 100
     effort: 1.0e-5
     rate: 1.0e-4
   info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
   aaca_gains:
     cogging_compensation: true
-randomize: default        # DDHLS-v0 DEFAULT_SPEC: friction, mass, cogging amplitude and phase, ambient, load
+randomize: default        # DDHLS-v1 DEFAULT_SPEC: friction, mass, cogging amplitude and phase, ambient, load
 n_envs: 8
 normalize:
   norm_obs: true

@@ -1,14 +1,14 @@
-# SAC residual on DDHLSResidual-v0 (rl-zoo3 style). No uniform random warm-up: until
+# SAC residual on DDHLSResidual-v1 (rl-zoo3 style). No uniform random warm-up: until
 # learning_starts the zero-initialised policy acts (with its own small exploration noise).
 # Chosen by `python -m agents.search --algo sac --timesteps 60000` (docs/benchmark.md).
 algo: sac
-env_id: ddhls_gym/DDHLSResidual-v0
+env_id: ddhls_gym/DDHLSResidual-v1
 env_kwargs:
   task: random
   episode_s: 1.0
   residual_scale: 0.01
   info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
-randomize: default        # DDHLS-v0 DEFAULT_SPEC: friction, mass, cogging amplitude and phase, ambient, load
+randomize: default        # DDHLS-v1 DEFAULT_SPEC: friction, mass, cogging amplitude and phase, ambient, load
 n_envs: 4                 # 4 transitions per gradient step: 4x the throughput of n_envs 1
 normalize:
   norm_obs: true

@@ -99,7 +99,7 @@ N_INFO = 18
 (C_TRAVEL, C_SPEED, C_ERROR, C_TEMP, C_CAP, C_EFFORT, C_RATE, C_MIN_STEP) = range(8)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def env_step(state, packed, inputs, keys, outputs, task, refs, obs, info, consts) -> int:
     # pragma: no cover - compiled
     """Step every active env: plant kernel, then reward, termination, observation and info rows.
@@ -166,7 +166,7 @@ def _harmonic(s: float, c: float, k: int) -> tuple[float, float]:  # pragma: no 
     return rs, rc
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def observe(i, state, packed, outputs, task, refs, obs, info) -> None:  # pragma: no cover - compiled
     """Fill env ``i``'s observation and info rows from its plant row and reference (encoder memory updated)."""
     k = int(task[i, T_STEP])

@@ -1,4 +1,4 @@
-"""``ddhls_gym/DDHLS-v0``: nanometre tracking with the dual-drive hydrostatic lead screw."""
+"""``ddhls_gym/DDHLS-v1``: nanometre tracking with the dual-drive hydrostatic lead screw."""
 
 from __future__ import annotations
 
@@ -98,7 +98,7 @@ class DDHLSEnv(gym.Env):
     settling window (``settle_s``, default 0.5 s) and ``terminated``.
 
     ## Arguments
-    ``gym.make("ddhls_gym/DDHLS-v0", task="random", reference=None, plant=None, drive_mode="dual",
+    ``gym.make("ddhls_gym/DDHLS-v1", task="random", reference=None, plant=None, drive_mode="dual",
     randomize=False, render_mode=None, bias_rad_s=None, episode_s=2.0, settle_s=0.5,
     oil_temperature_c=None, limits=None, reward=None, control_period_s=None, info_level="full")``
 
@@ -119,12 +119,14 @@ class DDHLSEnv(gym.Env):
       ``oil_temperature_c`` for that episode; unknown keys raise ``ConfigError``.
 
     >>> import gymnasium as gym, ddhls_gym
-    >>> env = gym.make("ddhls_gym/DDHLS-v0", task="low-speed/1um_s")
+    >>> env = gym.make("ddhls_gym/DDHLS-v1", task="low-speed/1um_s")
     >>> obs, info = env.reset(seed=0)
     >>> obs.shape
     (23,)
 
     ## Version History
+    - v1: faster plant kernel; cogging evaluated at the mid-point angle of the mid-point velocity, and
+      evaluation reordered (trajectories differ from v0; see ``docs/environment.md``).
     - v0: initial version.
     """
 

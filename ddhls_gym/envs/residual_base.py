@@ -34,7 +34,7 @@ the 36 Hz cogging frequency with amplitude 0.2 costs about 2e-5 per step; chatte
 Nyquist frequency costs up to 0.08 per step, as much as a 28 nm tracking error: the rigid plant model
 has no structural modes that would make a real machine punish such chatter, so the reward does."""
 
-#: Names of the observation entries the residual envs append to ``DDHLS-v0``'s 23.
+#: Names of the observation entries the residual envs append to ``DDHLS-v1``'s 23.
 RESIDUAL_OBS_NAMES = ("base_action_screw", "base_action_nut", "previous_residual_screw", "previous_residual_nut")
 
 
@@ -63,7 +63,7 @@ def check_residual_scale(value: Any) -> float:
 
 
 def residual_observation_bounds(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The ``DDHLS-v0`` bounds with the base-action and previous-residual entries (±1) appended."""
+    """The ``DDHLS-v1`` bounds with the base-action and previous-residual entries (±1) appended."""
     return (np.concatenate([low, -np.ones(4)]).astype(np.float32),
             np.concatenate([high, np.ones(4)]).astype(np.float32))
 
@@ -117,7 +117,7 @@ class BaseControllers:
         self.base[i] = self.controllers[i].act(observation)
 
     def observation(self, obs: np.ndarray) -> np.ndarray:
-        """``DDHLS-v0`` observations (n, 23) with the base action and previous residual appended."""
+        """``DDHLS-v1`` observations (n, 23) with the base action and previous residual appended."""
         return np.concatenate([obs, self.base, self.previous.astype(np.float32)], axis=1)
 
     @staticmethod

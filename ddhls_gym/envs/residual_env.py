@@ -1,4 +1,4 @@
-"""``ddhls_gym/DDHLSResidual-v0``: a learned residual on top of the AACA baseline."""
+"""``ddhls_gym/DDHLSResidual-v1``: a learned residual on top of the AACA baseline."""
 
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ class DDHLSResidualEnv(DDHLSEnv):
     r"""Residual policy learning on the DDHLS: the agent corrects the AACA baseline's torque commands.
 
     ## Description
-    The plant, tasks, reward and episode end are those of ``ddhls_gym/DDHLS-v0`` (see its
+    The plant, tasks, reward and episode end are those of ``ddhls_gym/DDHLS-v1`` (see its
     documentation). Inside the environment the AACA controller (``baselines.AACAController``, built
     per episode exactly as ``ddhls-gym evaluate --controller aaca`` builds it) computes its command
     ``a_base`` from each observation; the agent's action ``r`` is added to it:
@@ -46,7 +46,7 @@ class DDHLSResidualEnv(DDHLSEnv):
     does. NaN/inf or a shape other than (2,) raise ``PlantInputError`` before anything changes.
 
     ## Observation Space
-    ``Box(low, high, (27,), float32)``: the 23 entries of the ``DDHLS-v0`` observation (same scales;
+    ``Box(low, high, (27,), float32)``: the 23 entries of the ``DDHLS-v1`` observation (same scales;
     entries 21–22 are the previous *applied* command) followed by
 
     | index | observation | scale | bound |
@@ -57,7 +57,7 @@ class DDHLSResidualEnv(DDHLSEnv):
     | 26 | previous (clipped) nut residual r_prev[1] | residual units | ±1 |
 
     ## Rewards
-    Those of ``DDHLS-v0``, computed on the applied command ``a``, plus a residual-smoothness term
+    Those of ``DDHLS-v1``, computed on the applied command ``a``, plus a residual-smoothness term
     ``−w |r − r_prev|²`` (``residual_rate_weight`` w, default 0.01; r_prev = 0 at reset), so
     ``r ∈ [−100.121, 0]`` per step. Why: the plant model is rigid, with no structural modes; without
     this term learned residuals chatter between ±1 at the 500 Hz Nyquist frequency (an exploratory
@@ -69,33 +69,34 @@ class DDHLSResidualEnv(DDHLSEnv):
     ``info["residual_action"]`` the clipped residual.
 
     ## Starting State, Episode End
-    As ``DDHLS-v0``. AACA is reset (nominal or file parameters, observers at the steady offset) at
+    As ``DDHLS-v1``. AACA is reset (nominal or file parameters, observers at the steady offset) at
     every reset; it is rebuilt when the episode's bias speed differs from the previous one.
 
     ## Arguments
-    Every ``DDHLS-v0`` argument, plus
+    Every ``DDHLS-v1`` argument, plus
 
     - ``residual_scale`` (0.01): the residual's authority as a fraction of peak torque, in (0, 1];
     - ``aaca_params`` (None): the parameters AACA starts from: a plant TOML path (e.g. ACRFIM's
       ``identify --params-out`` file) or mapping; ``None`` uses the env's ``plant`` as ``evaluate`` does;
     - ``aaca_gains`` (None): a mapping of ``baselines.AACAGains`` fields;
     - ``residual_rate_weight`` (0.01): w of the residual-smoothness reward term, ≥ 0;
-    - ``info_level`` (``"full"``): as ``DDHLS-v0``; ``"minimal"`` drops ``base_action`` and the
+    - ``info_level`` (``"full"``): as ``DDHLS-v1``; ``"minimal"`` drops ``base_action`` and the
       reward terms too;
     - ``base_warmup_s`` (0.0): AACA runs alone (zero residual) for this long inside ``reset``, and
       the first observation is the one after it. The steps count towards ``episode_s``, so the
       agent acts in ``episode_s − base_warmup_s``. Use it for an adaptive base that must converge
       first, e.g. AACA+CC (``aaca_gains={"cogging_compensation": True}``). It must be below
-      ``episode_s``; 0 is exactly v0's behaviour. Single envs only: the vector entry point
+      ``episode_s``; 0 (default): no warm-up. Single envs only: the vector entry point
       rejects it.
 
     >>> import gymnasium as gym, ddhls_gym
-    >>> env = gym.make("ddhls_gym/DDHLSResidual-v0", task="low-speed/1um_s")
+    >>> env = gym.make("ddhls_gym/DDHLSResidual-v1", task="low-speed/1um_s")
     >>> obs, info = env.reset(seed=0)
     >>> obs.shape
     (27,)
 
     ## Version History
+    - v1: the plant of ``DDHLS-v1``; models trained on v0 load on v1 (same observation and action).
     - v0: initial version (``base_warmup_s`` added later, default 0: dynamics unchanged).
     """
 
@@ -127,7 +128,7 @@ class DDHLSResidualEnv(DDHLSEnv):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Start an episode (see ``DDHLS-v0``) and AACA's first command."""
+        """Start an episode (see ``DDHLS-v1``) and AACA's first command."""
         obs, info = super().reset(seed=seed, options=options)
         self.base.start(0, self.episode.bias_rad_s, obs)
         zero = np.zeros(2, dtype=np.float32)

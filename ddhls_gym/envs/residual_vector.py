@@ -1,9 +1,9 @@
-"""Batched vector environment of ``ddhls_gym/DDHLSResidual-v0`` (``vector_entry_point``).
+"""Batched vector environment of ``ddhls_gym/DDHLSResidual-v1`` (``vector_entry_point``).
 
 The plants of all sub-environments step in one numba call (:class:`~ddhls_gym.envs.vector.DDHLSVectorEnv`);
 each sub-environment's AACA controller (compiled, about 1 µs per call) is called from a Python
 loop, so this env reaches a few hundred thousand env-steps per second, not the million of
-``DDHLS-v0`` (``ddhls-gym bench`` measures both). It reproduces N single ``DDHLSResidual-v0`` envs
+``DDHLS-v1`` (``ddhls-gym bench`` measures both). It reproduces N single ``DDHLSResidual-v1`` envs
 bit for bit, autoresets included.
 """
 
@@ -33,7 +33,7 @@ __all__ = ["DDHLSResidualVectorEnv"]
 
 
 class DDHLSResidualVectorEnv(DDHLSVectorEnv):
-    """N ``DDHLSResidual-v0`` environments; arguments as ``DDHLSResidualEnv`` plus ``num_envs``."""
+    """N ``DDHLSResidual-v1`` environments; arguments as ``DDHLSResidualEnv`` plus ``num_envs``."""
 
     def __init__(self, num_envs: int = 1, task: str = "random", reference: str | Path | Mapping[str, Any] | Any = None,
                  plant: str | Path | Mapping[str, Any] | None = None, drive_mode: str = "dual",

@@ -32,7 +32,7 @@ c_true = np.array([true.viscous_coefficients()["thread_film"], true.viscous_coef
 reference = {"kind": "sinusoid", "amplitude_m": args.amplitude_um * 1e-6, "frequency_hz": 1.0,
              "duration_s": args.duration_s, "ramp_s": 0.3}
 for identifier in (True, False):
-    env = gym.make("ddhls_gym/DDHLS-v0", reference=reference, limits={"max_error_m": 1.0})
+    env = gym.make("ddhls_gym/DDHLS-v1", reference=reference, limits={"max_error_m": 1.0})
     obs, _ = env.reset(seed=0)
     print(f"identifier {'on' if identifier else 'off'}: {args.amplitude_um:g} µm, 1 Hz, bias "
           f"{env.unwrapped.episode.bias_rad_s:.2f} rad/s; J_s ×1.3 and viscosity ×0.7 at the start")

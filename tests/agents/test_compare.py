@@ -98,6 +98,6 @@ def test_shipped_residuals_on_aaca_cc_beat_aaca_cc_on_the_validation_set(seed):
     for _, ref, plant in VALIDATION_CASES:
         ref = {**ref, "duration_s": 3.0}
         base = run_case(AACAController(gains=AACAGains(cogging_compensation=True)), reference=ref, plant=plant)
-        res = run_case(policy, reference=ref, plant=plant, env_id="ddhls_gym/DDHLSResidual-v0",
+        res = run_case(policy, reference=ref, plant=plant, env_id="ddhls_gym/DDHLSResidual-v1",
                        env_kwargs=policy.env_kwargs)
         assert res.metrics["rms_error_nm"] < 0.9 * base.metrics["rms_error_nm"], ref  # measured: 0.70-0.80x

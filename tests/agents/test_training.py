@@ -68,7 +68,7 @@ def test_training_writes_models_curves_and_metadata(trained):
     for d in (best, out / "final"):
         assert {"model.zip", "normalization.npz", "metadata.json"} <= {p.name for p in d.iterdir()}
     meta = json.loads((out / "final" / "metadata.json").read_text())
-    assert meta["env_id"] == "ddhls_gym/DDHLSResidual-v0" and meta["seed"] == 3 and len(meta["observation_names"]) == 27
+    assert meta["env_id"] == "ddhls_gym/DDHLSResidual-v1" and meta["seed"] == 3 and len(meta["observation_names"]) == 27
     assert "--timesteps 1024" in meta["command"] and meta["train_steps_per_s"] > 0
     curve = np.load(out / "evaluations.npz")
     assert len(curve["timesteps"]) >= 1
@@ -79,7 +79,7 @@ def test_training_writes_models_curves_and_metadata(trained):
 
 def test_save_load_evaluate_is_identical(trained):
     _, best = trained
-    runs = [run_case(ResidualPolicy.load(best), case=CASE, seed=1, env_id="ddhls_gym/DDHLSResidual-v0")
+    runs = [run_case(ResidualPolicy.load(best), case=CASE, seed=1, env_id="ddhls_gym/DDHLSResidual-v1")
             for _ in range(2)]
     assert runs[0].metrics == runs[1].metrics
     np.testing.assert_array_equal(runs[0].error_m, runs[1].error_m)
@@ -104,13 +104,13 @@ def test_zero_policy_evaluates_exactly_as_aaca(tmp_path):
     from agents.train import _metadata, _save
 
     _save(model, env, tmp_path, _metadata(config, 0, 0, "test", {}))
-    res = run_case(ResidualPolicy.load(tmp_path), case=CASE, seed=2, env_id="ddhls_gym/DDHLSResidual-v0")
+    res = run_case(ResidualPolicy.load(tmp_path), case=CASE, seed=2, env_id="ddhls_gym/DDHLSResidual-v1")
     ref = run_case(AACAController(), case=CASE, seed=2)
     assert res.metrics == ref.metrics
 
 
 @pytest.mark.parametrize(("field", "value", "match"), [
-    ("env_id", "ddhls_gym/DDHLS-v0", "trained for env 'ddhls_gym/DDHLS-v0'"),
+    ("env_id", "ddhls_gym/DDHLS-v1", "trained for env 'ddhls_gym/DDHLS-v1'"),
     ("observation_names", ["table_error"] * 27, "observation layout differs.*index 1"),
     ("format", 99, "metadata format"),
 ])
@@ -125,6 +125,19 @@ def test_loading_a_mismatched_model_fails_clearly(trained, tmp_path, field, valu
     (bad / "metadata.json").write_text(json.dumps(meta))
     with pytest.raises(ModelMismatchError, match=match):
         ResidualPolicy.load(bad)
+
+
+def test_a_model_of_a_compatible_earlier_version_loads(trained, tmp_path):
+    """v1 changed only the plant kernel: a model saved for DDHLSResidual-v0 loads (the shipped ones were)."""
+    import shutil
+
+    _, best = trained
+    old = tmp_path / "old"
+    shutil.copytree(best, old)
+    meta = json.loads((old / "metadata.json").read_text())
+    meta["env_id"] = "ddhls_gym/DDHLSResidual-v0"
+    (old / "metadata.json").write_text(json.dumps(meta))
+    assert ResidualPolicy.load(old).metadata["env_id"] == "ddhls_gym/DDHLSResidual-v0"
 
 
 def test_not_a_model_directory(tmp_path):

@@ -69,7 +69,7 @@ def test_compiled_law_equals_the_python_reference_bit_for_bit(case, drive_mode, 
 
     params = PlantParams.from_mapping(plant) if plant else None
     fast, ref = AACAController(params, drive_mode=drive_mode), AACAController(params, drive_mode=drive_mode)
-    env = gym.make("ddhls_gym/DDHLS-v0", task=case, drive_mode=drive_mode, plant=plant, episode_s=2.0)
+    env = gym.make("ddhls_gym/DDHLS-v1", task=case, drive_mode=drive_mode, plant=plant, episode_s=2.0)
     obs, _ = env.reset(seed=4)
     rng = np.random.default_rng(0)
     for k in range(1500):

@@ -14,7 +14,7 @@ CC = AACAGains(cogging_compensation=True)
 @pytest.mark.parametrize("drive_mode", ["dual", "single"])
 def test_compiled_cogging_law_equals_the_python_reference_bit_for_bit(drive_mode):
     fast, ref = AACAController(gains=CC, drive_mode=drive_mode), AACAController(gains=CC, drive_mode=drive_mode)
-    env = gym.make("ddhls_gym/DDHLS-v0", task="reversal/sine_5um_1hz", drive_mode=drive_mode, episode_s=1.5)
+    env = gym.make("ddhls_gym/DDHLS-v1", task="reversal/sine_5um_1hz", drive_mode=drive_mode, episode_s=1.5)
     obs, _ = env.reset(seed=2)
     for _ in range(1200):
         a, b = fast.act(obs), ref.act_reference(obs)

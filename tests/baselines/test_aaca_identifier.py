@@ -23,7 +23,7 @@ def _truth() -> tuple[float, float]:
 
 def _run(ctrl: AACAController, reference=None, task=None, steps=None):
     kwargs = {"reference": reference, "limits": {"max_error_m": 1.0}} if reference else {"task": task}
-    env = gym.make("ddhls_gym/DDHLS-v0", **kwargs)
+    env = gym.make("ddhls_gym/DDHLS-v1", **kwargs)
     obs, _ = env.reset(seed=0)
     ctrl.match_bias(env.unwrapped.episode.bias_rad_s)
     actions, k = [], 0
@@ -74,7 +74,7 @@ def test_idle_on_the_suites_nanometre_references(case):
 
 def test_compiled_identifier_equals_the_python_reference_bit_for_bit():
     fast, ref = AACAController(START), AACAController(START)
-    env = gym.make("ddhls_gym/DDHLS-v0", reference=PE, limits={"max_error_m": 1.0})
+    env = gym.make("ddhls_gym/DDHLS-v1", reference=PE, limits={"max_error_m": 1.0})
     obs, _ = env.reset(seed=1)
     fast.match_bias(env.unwrapped.episode.bias_rad_s)
     ref.match_bias(env.unwrapped.episode.bias_rad_s)
@@ -93,7 +93,7 @@ def test_run_case_gives_aaca_the_episodes_bias_speed():
     from ddhls_gym.evaluate import run_case
 
     short = {**PE, "duration_s": 1.0}
-    env = gym.make("ddhls_gym/DDHLS-v0", reference=short, limits={"max_error_m": 1.0})
+    env = gym.make("ddhls_gym/DDHLS-v1", reference=short, limits={"max_error_m": 1.0})
     env.reset(seed=0)
     bias = env.unwrapped.episode.bias_rad_s
     assert bias > 2 * np.pi
@@ -104,10 +104,10 @@ def test_run_case_gives_aaca_the_episodes_bias_speed():
 
 def test_idle_on_the_most_exciting_training_reference():
     """The random training task's largest sinusoid (5 µm at 2 Hz) with 1.5× cogging stays below the gate,
-    so the identifier leaves DDHLSResidual-v0's base controller exactly the gradient design."""
+    so the identifier leaves DDHLSResidual-v1's base controller exactly the gradient design."""
     plant = {"screw_motor": {"cogging_amplitude_nm": 0.009}, "nut_motor": {"cogging_amplitude_nm": 0.009}}
     ref = {"kind": "sinusoid", "amplitude_m": 5e-6, "frequency_hz": 2.0, "duration_s": 3.0, "ramp_s": 0.2}
-    env = gym.make("ddhls_gym/DDHLS-v0", reference=ref, plant=plant)
+    env = gym.make("ddhls_gym/DDHLS-v1", reference=ref, plant=plant)
     obs, _ = env.reset(seed=0)
     ctrl = AACAController(PlantParams.from_mapping(plant))
     ctrl.match_bias(env.unwrapped.episode.bias_rad_s)

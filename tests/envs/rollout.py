@@ -9,7 +9,7 @@ import numpy as np
 
 import ddhls_gym  # noqa: F401
 
-ID = "ddhls_gym/DDHLS-v0"
+ID = "ddhls_gym/DDHLS-v1"
 
 
 def rollout(seed: int, steps: int = 600, **kwargs) -> dict[str, np.ndarray]:

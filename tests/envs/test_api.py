@@ -12,7 +12,7 @@ import ddhls_gym  # noqa: F401  (registers the IDs)
 from ddhls_gym.envs import DDHLSEnv
 from ddhls_gym.errors import ConfigError
 
-ID = "ddhls_gym/DDHLS-v0"
+ID = "ddhls_gym/DDHLS-v1"
 
 
 @pytest.mark.parametrize("drive_mode", ["dual", "single"])

@@ -10,7 +10,7 @@ import ddhls_gym  # noqa: F401
 from ddhls_gym.envs import DDHLSEnv
 from ddhls_gym.errors import PlantInputError, ResetNeededError
 
-ID = "ddhls_gym/DDHLS-v0"
+ID = "ddhls_gym/DDHLS-v1"
 
 
 def _hold(obs):

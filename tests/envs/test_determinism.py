@@ -9,7 +9,7 @@ import numpy as np
 
 from .rollout import digest, rollout
 
-GOLDEN = Path(__file__).resolve().parents[1] / "data" / "golden_DDHLS-v0.json"
+GOLDEN = Path(__file__).resolve().parents[1] / "data" / "golden_DDHLS-v1.json"
 
 
 def test_same_seed_is_bit_identical_and_another_seed_differs():
@@ -35,6 +35,27 @@ def test_global_numpy_rng_is_not_used():
     np.testing.assert_array_equal(a["obs"], b["obs"])
 
 
+def test_env_steps_with_the_installed_plant_kernel():
+    """The env's compiled step embeds the plant kernel, and numba's cache does not notice when a called
+    function changes: a stale ``env_step`` would keep an old kernel. The env must move exactly as
+    ``Plant.step`` (which calls the kernel itself) moves a copy of its plant."""
+    import copy
+
+    import gymnasium as gym
+
+    env = gym.make("ddhls_gym/DDHLS-v1", task="low-speed/1um_s")
+    obs, _ = env.reset(seed=5)
+    hold = obs[21:23].copy()  # the steady commands
+    core = env.unwrapped.core
+    twin = copy.deepcopy(core.plant)
+    for k in range(50):
+        env.step(hold + np.float32(0.002 * np.sin(0.3 * k)))
+        twin.step(core.plant.inputs[:, :2].copy())  # the action as the env applied it
+        np.testing.assert_array_equal(core.plant.state, twin.state)
+        np.testing.assert_array_equal(core.plant.outputs, twin.outputs)
+    env.close()
+
+
 def test_matches_the_golden_trajectory_of_this_env_version():
     """Regenerate with ``python -m tests.envs.test_determinism`` only when bumping the env version."""
     golden = json.loads(GOLDEN.read_text())
@@ -47,7 +68,7 @@ def test_matches_the_golden_trajectory_of_this_env_version():
 def _write_golden() -> None:
     seed, steps, stride = 11, 600, 25
     data = rollout(seed, steps=steps)
-    GOLDEN.write_text(json.dumps({"env": "ddhls_gym/DDHLS-v0", "seed": seed, "steps": steps, "stride": stride,
+    GOLDEN.write_text(json.dumps({"env": "ddhls_gym/DDHLS-v1", "seed": seed, "steps": steps, "stride": stride,
                                   "obs": data["obs"][::stride].tolist(),
                                   "reward": data["reward"][::stride].tolist(), "sha256": digest(data)}, indent=1))
 

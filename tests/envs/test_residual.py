@@ -1,4 +1,4 @@
-"""``DDHLSResidual-v0``: API, zero residual == AACA's evaluation, vector == single envs, bad input."""
+"""``DDHLSResidual-v1``: API, zero residual == AACA's evaluation, vector == single envs, bad input."""
 
 import pickle
 
@@ -12,7 +12,7 @@ from baselines.aaca import AACAController
 from ddhls_gym.errors import ConfigError, PlantInputError, ResetNeededError
 from ddhls_gym.evaluate import run_case
 
-ID = "ddhls_gym/DDHLSResidual-v0"
+ID = "ddhls_gym/DDHLSResidual-v1"
 
 
 def _rollout(env, residual, seed=0):

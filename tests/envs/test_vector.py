@@ -7,7 +7,7 @@ import pytest
 import ddhls_gym  # noqa: F401
 from ddhls_gym.errors import PlantInputError
 
-ID = "ddhls_gym/DDHLS-v0"
+ID = "ddhls_gym/DDHLS-v1"
 
 
 @pytest.mark.parametrize("drive_mode", ["dual", "single"])
