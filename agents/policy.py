@@ -17,7 +17,8 @@ import numpy as np
 
 from ddhls_gym.errors import DDHLSError
 
-__all__ = ["COMPATIBLE_ENVS", "METADATA_FORMAT", "ModelMismatchError", "ResidualPolicy", "observation_names", "save_normalization"]
+__all__ = ["COMPATIBLE_ENVS", "METADATA_FORMAT", "ModelMismatchError", "ResidualPolicy", "observation_names",
+           "save_normalization"]
 
 METADATA_FORMAT = 1
 #: Env versions whose models load on a newer one: same observation layout (checked separately), action and
