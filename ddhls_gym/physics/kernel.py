@@ -213,6 +213,12 @@ def _inverse_normal_cdf(u: float) -> float:  # pragma: no cover - compiled
     return x if u < 0.5 else -x
 
 
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
+def _normal_at(base: np.uint64) -> float:  # pragma: no cover - compiled
+    """Normal sample of a combined counter: SplitMix64 finaliser, uniform in (0, 1), inverse CDF."""
+    return _inverse_normal_cdf((float(_mix64(base) >> _S11) + 0.5) * (1.0 / 9007199254740992.0))
+
+
 @njit(cache=True, error_model="numpy", fastmath=_FM, _nrt=False)
 def counter_normal(key: np.uint64, counter: np.uint64, channel: np.uint64) -> float:  # pragma: no cover
     """Standard normal sample as a pure function of (key, counter, channel).
@@ -222,9 +228,7 @@ def counter_normal(key: np.uint64, counter: np.uint64, channel: np.uint64) -> fl
     by Acklam's inverse-CDF approximation (relative error < 1.2e-9; no rejection,
     no trigonometric calls).
     """
-    base = _mix64(key ^ _KEY_SALT) + counter * _GOLDEN + channel * _CHANNEL
-    u = (float(_mix64(base) >> _S11) + 0.5) * (1.0 / 9007199254740992.0)
-    return _inverse_normal_cdf(u)
+    return _normal_at(_mix64(key ^ _KEY_SALT) + counter * _GOLDEN + channel * _CHANNEL)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM, _nrt=False)
@@ -232,13 +236,8 @@ def _sensor_normals(key: np.uint64, counter: np.uint64) -> tuple[float, float, f
     # pragma: no cover - compiled
     """``counter_normal`` of channels 0–4 in one call (the key hashed once): the noise of every step."""
     base = _mix64(key ^ _KEY_SALT) + counter * _GOLDEN
-    scale = 1.0 / 9007199254740992.0
-    n0 = _inverse_normal_cdf((float(_mix64(base) >> _S11) + 0.5) * scale)
-    n1 = _inverse_normal_cdf((float(_mix64(base + _CHANNEL) >> _S11) + 0.5) * scale)
-    n2 = _inverse_normal_cdf((float(_mix64(base + np.uint64(2) * _CHANNEL) >> _S11) + 0.5) * scale)
-    n3 = _inverse_normal_cdf((float(_mix64(base + np.uint64(3) * _CHANNEL) >> _S11) + 0.5) * scale)
-    n4 = _inverse_normal_cdf((float(_mix64(base + np.uint64(4) * _CHANNEL) >> _S11) + 0.5) * scale)
-    return n0, n1, n2, n3, n4
+    return (_normal_at(base), _normal_at(base + _CHANNEL), _normal_at(base + np.uint64(2) * _CHANNEL),
+            _normal_at(base + np.uint64(3) * _CHANNEL), _normal_at(base + np.uint64(4) * _CHANNEL))
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
