@@ -1,6 +1,7 @@
 """Speed measurements (``ddhls-gym bench``), side by side with Gymnasium's own environments in one run.
 
-Every figure is the median over repeats after a warm-up; the machine is shared and noisy, so quote
+Every figure is the median over repeats after a warm-up, each repeat lasting at least
+``MIN_REPEAT_S`` (0.25 s; 0.02 s with ``--quick``); the machine is shared and noisy, so quote
 medians and ratios. Both environments of a pair run the same loop (``gym.make`` with its default
 wrappers, a constant action, reset on episode end). The DDHLS loops hold the start's steady torques
 on ``low-speed/1um_s`` with the tracking-error termination disabled (``limits={"max_error_m": 1}``),
@@ -13,6 +14,7 @@ only ``agents`` may use torch and sb3; the ``bench`` command merges both.
 
 from __future__ import annotations
 
+import math
 import os
 import platform
 import time
@@ -38,8 +40,25 @@ def _cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
-def _median_rate(fn: Callable[[int], None], steps: int, repeats: int) -> float:
-    fn(max(1, steps // 10))  # warm-up
+#: Shortest repeat [s]: a shared machine steals time in bursts of tens of milliseconds, which a
+#: median over a few short repeats does not outvote.
+MIN_REPEAT_S = 0.25
+MIN_REPEAT_QUICK_S = 0.02
+
+
+def _median_rate(fn: Callable[[int], None], steps: int, repeats: int, min_seconds: float = 0.0) -> float:
+    """Median rate [calls of ``fn``'s unit per s] over ``repeats`` timed runs of ``steps`` units.
+
+    A warm-up run comes first; when ``min_seconds`` is given, the warm-up (of ``steps`` units) also
+    calibrates ``steps`` upwards so that each repeat lasts at least ``min_seconds``.
+    """
+    fn(max(1, steps // 10))  # warm-up (JIT, caches)
+    if min_seconds > 0.0:
+        t0 = time.perf_counter()
+        fn(steps)
+        elapsed = time.perf_counter() - t0
+        if elapsed < min_seconds:
+            steps = math.ceil(steps * min_seconds / max(elapsed, 1e-9))
     rates = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -121,6 +140,7 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
     from ddhls_gym.physics import layout as L
 
     repeats = 3 if quick else 7
+    min_s = MIN_REPEAT_QUICK_S if quick else MIN_REPEAT_S
     params = PlantParams()
     kwargs: dict = dict(BENCH_KWARGS)
     if substeps is not None:
@@ -145,26 +165,27 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
         for _ in range(steps):
             single.step(one)
 
-    result["plant_steps_per_s"] = _median_rate(plant_batch, 10 if quick else 60, repeats) * n
-    result["single_plant_step_us"] = 1e6 / _median_rate(plant_single, 2000 if quick else 20000, repeats)
+    result["plant_steps_per_s"] = _median_rate(plant_batch, 10 if quick else 60, repeats, min_s) * n
+    result["single_plant_step_us"] = 1e6 / _median_rate(plant_single, 2000 if quick else 20000, repeats, min_s)
 
     # single environments: DDHLS-v1 against Pendulum-v1, same loop and wrappers
     env = gym.make(ID, **kwargs)
     obs, _ = env.reset(seed=0)
     hold = obs[21:23].copy()
     steps = 2000 if quick else 20000
-    result["single_env_steps_per_s"] = _median_rate(_env_loop(env, hold), steps, repeats)
+    result["single_env_steps_per_s"] = _median_rate(_env_loop(env, hold), steps, repeats, min_s)
     pend = gym.make("Pendulum-v1")
-    result["pendulum_steps_per_s"] = _median_rate(_env_loop(pend, np.zeros(1, np.float32)), steps, repeats)
+    result["pendulum_steps_per_s"] = _median_rate(_env_loop(pend, np.zeros(1, np.float32)), steps, repeats, min_s)
 
     # vector environments at the same N: DDHLS-v1 batched entry point against CartPole-v1's
     venv = gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     obs, _ = venv.reset(seed=0)
     vsteps = 10 if quick else 60
-    result["vector_env_steps_per_s"] = _median_rate(_vector_loop(venv, obs[:, 21:23].copy()), vsteps, repeats) * n
+    result["vector_env_steps_per_s"] = _median_rate(_vector_loop(venv, obs[:, 21:23].copy()), vsteps, repeats,
+                                                    min_s) * n
     cart = gym.make_vec("CartPole-v1", num_envs=n, vectorization_mode="vector_entry_point")
     result["cartpole_vector_steps_per_s"] = _median_rate(
-        _vector_loop(cart, np.zeros(n, dtype=np.int64)), vsteps, repeats) * n
+        _vector_loop(cart, np.zeros(n, dtype=np.int64)), vsteps, repeats, min_s) * n
 
     # the AACA baseline's control law alone (one observation per call)
     from baselines.aaca import AACAController
@@ -176,15 +197,16 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
         for _ in range(steps):
             aaca.act(obs_one)
 
-    result["aaca_steps_per_s"] = _median_rate(aaca_loop, 500 if quick else 5000, repeats)
+    result["aaca_steps_per_s"] = _median_rate(aaca_loop, 500 if quick else 5000, repeats, min_s)
 
     # the residual env (AACA inside, zero residual) single and batched
     renv = gym.make(RESIDUAL_ID, **kwargs)
     renv.reset(seed=0)
-    result["residual_env_steps_per_s"] = _median_rate(_env_loop(renv, np.zeros(2, np.float32)), steps // 4, repeats)
+    result["residual_env_steps_per_s"] = _median_rate(_env_loop(renv, np.zeros(2, np.float32)), steps // 4, repeats,
+                                                      min_s)
     rvenv = gym.make_vec(RESIDUAL_ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     result["residual_vector_env_steps_per_s"] = _median_rate(
-        _vector_loop(rvenv, np.zeros((n, 2), np.float32)), max(2, vsteps // 6), repeats) * n
+        _vector_loop(rvenv, np.zeros((n, 2), np.float32)), max(2, vsteps // 6), repeats, min_s) * n
 
     result["cold_start_s"] = cold_start(first_ever=False)
     result["cold_start_first_ever_s"] = cold_start(first_ever=True)

@@ -12,8 +12,9 @@ Scheme (per sub-step of length h = dt / substeps, torque commands held):
    exact mean ``σ0 z̄ + σ1 (z⁺ − z)/h + σ2 v``.
 3. *Motors*: the first-order current loop is integrated exactly (mean torque over
    the sub-step); cogging and ripple at the sub-step's mid-point shaft angle
-   (reached with the mid-point velocity), whose sine is carried through the
-   sub-steps by rotation (libm sin/cos once per period).
+   (reached with the mid-point velocity), whose sine and cosine are carried
+   through the sub-steps, and from step to step in the state, by exact rotation
+   (renormalised each period; set from the angles at reset).
 4. *Mechanics*: velocities advance with the mean generalised forces; angles
    (and the cogging phase, by rotation) advance with the mid-point
    velocities, consistently with the bristles. Steps 1–4 are second-order
@@ -30,11 +31,18 @@ in single and batched use.
 
 Speed (``ddhls-gym bench``; notes in ``docs/physics.md``): the kernel allocates
 nothing and runs without numba's reference counting (``_nrt=False``: each
-per-plant array view otherwise costs two atomic operations); one rotation per
+per-plant array view otherwise costs two atomic operations). A sub-step is
+bound by the latency of its dependency chain (mid-point velocity → bristles →
+friction → next mid-point velocity), so the arithmetic is arranged to keep that
+chain short: the velocity updates and the next predictor are linear in the
+bearing and guide forces, whose coefficients are formed once per period, so the
+forces enter last; the mean friction's coefficients are formed before the φ's;
+the Stribeck plateau and small bristle relaxations use short series instead of
+libm calls (whose calls would also spill every live register). One rotation per
 sub-step gives both the cogging phase and its mid-point sine; the temperature
-factors use an inline exponential; loop-invariant products are formed once per
-period. Every plant of a batch runs the same machine code, so single and
-batched use agree bit for bit.
+factors use an inline exponential; reciprocals are packed with the parameters.
+Every plant of a batch runs the same machine code, so single and batched use
+agree bit for bit.
 """
 
 from __future__ import annotations
@@ -45,23 +53,23 @@ import numpy as np
 from numba import njit
 
 from ddhls_gym.physics.layout import (
-    L_CAP,
     L_COND,
     L_DELTA,
+    L_DT_CAP,
     L_FC,
     L_FS,
+    L_INV_CAP,
+    L_INV_LOAD,
+    L_INV_VS,
     L_KAPPA,
     L_LAMG,
-    L_N0,
     L_NPRE,
     L_SIG0,
     L_SIG1,
     L_SIG2,
     L_T0,
-    L_VS,
     M_COG_A,
     M_COG_K,
-    M_COG_PH,
     M_LAG_E,
     M_LAG_M,
     M_RIP,
@@ -95,14 +103,14 @@ from ddhls_gym.physics.layout import (
     P_A_NS,
     P_A_RN,
     P_A_RS,
-    P_CAP_HB,
-    P_CAP_NUT,
-    P_CAP_RES,
     P_COND_HB,
     P_COND_NUT,
     P_COND_RES,
     P_CP,
     P_DT,
+    P_DT_CAP_HB,
+    P_DT_CAP_NUT,
+    P_DT_CAP_RES,
     P_DUAL,
     P_ENC_NOISE,
     P_ENC_Q,
@@ -113,6 +121,13 @@ from ddhls_gym.physics.layout import (
     P_GRAT_NOISE,
     P_GRAT_Q,
     P_H,
+    P_INV_CAP_HB,
+    P_INV_CAP_NUT,
+    P_INV_DT,
+    P_INV_ENC_Q,
+    P_INV_GRAT_Q,
+    P_INV_NSUB,
+    P_INV_TEMP_Q,
     P_LAMBDA,
     P_LAW,
     P_LEAD,
@@ -143,12 +158,16 @@ from ddhls_gym.physics.layout import (
     P_WB,
     S_COG_N,
     S_COG_S,
+    S_COS_N,
+    S_COS_S,
     S_F_BN,
     S_F_BS,
     S_F_G,
     S_OMEGA_N,
     S_OMEGA_R,
     S_PHI,
+    S_SIN_N,
+    S_SIN_S,
     S_STEP,
     S_T_BN,
     S_T_BS,
@@ -271,8 +290,11 @@ def stribeck_g(v: float, fc: float, fs: float, inv_vs: float, delta: float) -> f
         s = r**delta
     if s > 40.0:  # exp(-40) < 5e-18: the Stribeck bump has vanished (fast sliding)
         return fc
-    if s < 1e-2:  # deep in the Stribeck plateau: 5-term series, relative error < s^5/120 < 1e-12
-        return fc + (fs - fc) * (1.0 - s * (1.0 - s * (0.5 - s * (1.0 / 6.0 - s * (1.0 / 24.0)))))
+    if s < 0.0625:  # in the Stribeck plateau: Taylor series to s^8 (Estrin), relative error < s^9/9! < 5e-17
+        s2 = s * s
+        s4 = s2 * s2
+        return fc + (fs - fc) * (((1.0 - s) + s2 * (0.5 - s * (1.0 / 6.0))) + s4 * (
+            ((1.0 / 24.0) - s * (1.0 / 120.0)) + s2 * ((1.0 / 720.0) - s * (1.0 / 5040.0)) + s4 * (1.0 / 40320.0)))
     return fc + (fs - fc) * math.exp(-s)
 
 
@@ -289,6 +311,13 @@ def lugre_substep(z0: float, v0: float, v: float, sig0: float, sig1: float, sig2
     ramp instead of |v_mid|, which keeps the step second-order across reversals.
     ``(x_prev, e_prev)`` of the previous sub-step (``x_prev < 0``: none) let
     ``exp(−x)`` be updated by a short series when x barely changed (steady sliding).
+
+    With ``φ₁ = (1 − e)/x`` and ``φ₂ = (x − 1 + e)/x²``: ``z⁺ = e z + φ₁ h v``, the
+    mean bristle state is ``z̄ = φ₁ z + φ₂ h v`` and the mean friction
+    ``σ0 z̄ + σ1 (z⁺ − z)/h + σ2 v`` is evaluated as
+    ``σ2 v + φ₁ (σ0 z + σ1 v − x σ1 z/h) + φ₂ σ0 h v``: the same number, but its
+    coefficients are ready before the φ's, which keeps the sub-step's dependency
+    chain (and so the integrator's cost) short.
     """
     g = stribeck_g(v, fc, fs, inv_vs, delta)
     v1 = 2.0 * v - v0
@@ -298,23 +327,31 @@ def lugre_substep(z0: float, v0: float, v: float, sig0: float, sig1: float, sig2
         abs_v = abs(v)
     rate_h = sig0 * h * abs_v
     x = rate_h / g
-    if x < 1e-3:
-        phi1 = 1.0 - x * (0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0)))
-        phi2 = 0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0 - x * (1.0 / 120.0)))
+    hv = h * v
+    c1z = (sig1 / h) * z0
+    k1 = (sig0 * z0 + sig1 * v) - x * c1z  # φ₁'s coefficient in the mean friction
+    if x < 0.125:  # φ₂(x) = Σ (−x)^k/(k+2)! to x^9 (Estrin), relative error < x^10/12! < 2e-18
+        x2 = x * x
+        x4 = x2 * x2
+        phi2 = (((0.5 - x * (1.0 / 6.0)) + x2 * ((1.0 / 24.0) - x * (1.0 / 120.0)))
+                + x4 * (((1.0 / 720.0) - x * (1.0 / 5040.0)) + x2 * ((1.0 / 40320.0) - x * (1.0 / 362880.0)))
+                + (x4 * x4) * ((1.0 / 3628800.0) - x * (1.0 / 39916800.0)))
+        phi1 = 1.0 - x * phi2
         e = 1.0 - x * phi1
     else:
         dx = x - x_prev
-        if x_prev >= 1e-3 and abs(dx) < 1e-3:  # exp(−x) = e_prev exp(−dx); series error < dx^5/120
+        if x_prev >= 1e-3 and (abs(dx) < 1e-3 or (abs(dx) < 1e-2 and e_prev < 1e-4)):
+            # exp(−x) = e_prev exp(−dx): series error per sub-step < dx^5/120 relative, i.e. < 1e-17 (|dx| < 1e-3),
+            # or < 1e-16 absolute where exp(−x) < 1e-4 (fast sliding, |dx| < 1e-2); the chain restarts each period
             dx2 = dx * dx  # Estrin's scheme: a shorter dependency chain than Horner's
             e = e_prev * ((1.0 - dx) + dx2 * ((0.5 - dx * (1.0 / 6.0)) + dx2 * (1.0 / 24.0)))
         else:
             e = math.exp(-x)
         inv_x = g / rate_h  # not 1/x: side by side with x, off the dependency chain
         phi1 = (1.0 - e) * inv_x
-        phi2 = (1.0 - phi1) * inv_x
-    z1 = e * z0 + h * phi1 * v
-    zbar = phi1 * z0 + h * phi2 * v
-    return z1, sig0 * zbar + (sig1 / h) * (z1 - z0) + sig2 * v, x, e
+        phi2 = ((x - 1.0) + e) * (inv_x * inv_x)
+    z1 = e * z0 + phi1 * hv
+    return z1, (sig2 * v + phi2 * (sig0 * hv)) + phi1 * k1, x, e
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
@@ -355,8 +392,8 @@ def _advance(s: float, c: float, d: float) -> tuple[float, float, float]:  # pra
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
-def _quantize(value: float, q: float) -> float:  # pragma: no cover
-    return q * math.floor(value / q + 0.5)
+def _quantize(value: float, q: float, inv_q: float) -> float:  # pragma: no cover
+    return q * math.floor(value * inv_q + 0.5)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM, _nrt=False)
@@ -377,7 +414,7 @@ def step_batch(state: np.ndarray, params: np.ndarray, inputs: np.ndarray, keys: 
 def _lugre_factors(prm: np.ndarray, off: int, temp: float, load: float) -> tuple[float, float, float]:
     # pragma: no cover - compiled
     dtemp = temp - prm[off + L_T0]
-    load_factor = (load + prm[off + L_NPRE]) / (prm[off + L_N0] + prm[off + L_NPRE])
+    load_factor = (load + prm[off + L_NPRE]) * prm[off + L_INV_LOAD]
     scale = _exp_moderate(-prm[off + L_KAPPA] * dtemp) * load_factor
     sig2 = prm[off + L_SIG2] * _exp_moderate(-prm[off + L_LAMG] * dtemp)
     return prm[off + L_FC] * scale, prm[off + L_FS] * scale, sig2
@@ -409,9 +446,9 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
     b = P_LUGRE_BS
     g = P_LUGRE_G
     bn = P_LUGRE_BN
-    sig0_bs, sig1_bs, ivs_bs, d_bs = prm[b + L_SIG0], prm[b + L_SIG1], 1.0 / prm[b + L_VS], prm[b + L_DELTA]
-    sig0_g, sig1_g, ivs_g, d_g = prm[g + L_SIG0], prm[g + L_SIG1], 1.0 / prm[g + L_VS], prm[g + L_DELTA]
-    sig0_bn, sig1_bn, ivs_bn, d_bn = prm[bn + L_SIG0], prm[bn + L_SIG1], 1.0 / prm[bn + L_VS], prm[bn + L_DELTA]
+    sig0_bs, sig1_bs, ivs_bs, d_bs = prm[b + L_SIG0], prm[b + L_SIG1], prm[b + L_INV_VS], prm[b + L_DELTA]
+    sig0_g, sig1_g, ivs_g, d_g = prm[g + L_SIG0], prm[g + L_SIG1], prm[g + L_INV_VS], prm[g + L_DELTA]
+    sig0_bn, sig1_bn, ivs_bn, d_bn = prm[bn + L_SIG0], prm[bn + L_SIG1], prm[bn + L_INV_VS], prm[bn + L_DELTA]
     # velocity change per unit generalised force over a sub-step (h·A), and over half of one
     k_ns, k_nn, k_rs, k_rn, k_single = (h * prm[P_A_NS], h * prm[P_A_NN], h * prm[P_A_RS], h * prm[P_A_RN],
                                         h * prm[P_SINGLE_INV])
@@ -430,39 +467,56 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
     amp_n, rip_n, kc_n = prm[P_MOTOR_N + M_COG_A], prm[P_MOTOR_N + M_RIP], prm[P_MOTOR_N + M_COG_K]
     has_cog_s = amp_s != 0.0 or rip_s != 0.0
     has_cog_n = dual and (amp_n != 0.0 or rip_n != 0.0)
-    psi = kc_s * (th_n + phi) + prm[P_MOTOR_S + M_COG_PH]
-    sin_s, cos_s = math.sin(psi), math.cos(psi)
-    psi = kc_n * th_n + prm[P_MOTOR_N + M_COG_PH]
-    sin_n, cos_n = math.sin(psi), math.cos(psi)
+    sin_s, cos_s, sin_n, cos_n = st[S_SIN_S], st[S_COS_S], st[S_SIN_N], st[S_COS_N]
     e_bs = e_g = e_bn = e_nut = e_hb = 0.0
-    x_bs = x_g = x_bn = -1.0  # no previous sub-step: exp(−x) computed afresh
+    x_bs = x_g = x_bn = -1.0  # no previous sub-step: exp(−x) afresh (the series chain stays ≤ one period long)
     e_bs_ = e_g_ = e_bn_ = 1.0
     w_motor = w_ext = 0.0
     sum_tau_s = sum_tau_n = sum_f_nut = sum_f_hb = 0.0
     sum_f_bs = sum_f_g = sum_f_bn = 0.0
+    # The velocity updates and the next sub-step's predicted mid-point velocities are linear in the
+    # bearing and guide forces u = (f_bs − cog_s, f_g, f_bn − cog_n); with their coefficients formed
+    # here, once per period, those forces (the end of each sub-step's dependency chain through the
+    # bristles) enter last and once, which keeps the sub-step's critical path short.
+    if dual:
+        cn_s, cn_g, cn_n = -k_ns, p * (k_nn - k_ns), -k_nn  # w_n⁺ = w_n⁰ + cn·u
+        cr_s, cr_g, cr_n = -k_rs, p * (k_rn - k_rs), -k_rn  # w_r⁺ = w_r⁰ + cr·u
+    else:
+        cn_s = cn_g = cn_n = 0.0
+        cr_s, cr_g, cr_n = -k_single, -p * k_single, 0.0
+    qs_s, qs_g, qs_n = -1.0 - c_nut * cr_s, -p - c_nut * cr_g, -c_nut * cr_n  # next predictor torques
+    qn_s, qn_g, qn_n = c_nut * cr_s - c_hb * cn_s, p + c_nut * cr_g - c_hb * cn_g, -1.0 + c_nut * cr_n - c_hb * cn_n
+    if dual:
+        dn_s, dn_g, dn_n = cn_s + (m_ns * qs_s + m_nn * qn_s), cn_g + (m_ns * qs_g + m_nn * qn_g), \
+            cn_n + (m_ns * qs_n + m_nn * qn_n)
+        dr_s, dr_g, dr_n = cr_s + (m_rs * qs_s + m_rn * qn_s), cr_g + (m_rs * qs_g + m_rn * qn_g), \
+            cr_n + (m_rs * qs_n + m_rn * qn_n)
+    else:
+        dn_s = dn_g = dn_n = 0.0
+        dr_s, dr_g, dr_n = cr_s + m_single * qs_s, cr_g + m_single * qs_g, cr_n + m_single * qs_n
+
+    # 1. predictor of the first sub-step from the previous sub-step's mean friction and cogging
+    #    (first-order accurate); later sub-steps get theirs from the step before
+    f_table = f_ext
+    if vib_a != 0.0:
+        f_table -= mass * vib_a * math.sin(vib_w * (t0 + 0.5 * h))
+    tmean_s = cmd_s + (tm_s - cmd_s) * lag_m_s
+    table = p * (f_g - f_table)
+    q_s0 = (tmean_s + cog_s - f_bs - table) - c_nut * w_r
+    if dual:
+        tmean_n = cmd_n + (tm_n - cmd_n) * lag_m_n
+        q_n0 = (tmean_n + cog_n - f_bn + table) + (c_nut * w_r - c_hb * w_n)
+        wn_mid = w_n + (m_ns * q_s0 + m_nn * q_n0)
+        wr_mid = w_r + (m_rs * q_s0 + m_rn * q_n0)
+    else:
+        tmean_n = 0.0
+        wn_mid = 0.0
+        wr_mid = w_r + m_single * q_s0
     for k in range(nsub):
-        f_table = f_ext
-        if vib_a != 0.0:
-            f_table -= mass * vib_a * math.sin(vib_w * (t0 + (k + 0.5) * h))
-        # 1. predictor from the previous sub-step's mean friction and cogging (first-order accurate);
-        #    sums ordered so that the velocities, which come last in the dependency chain, enter last
-        tmean_s = cmd_s + (tm_s - cmd_s) * lag_m_s
-        w_s = w_n + w_r
-        table = p * (f_g - f_table)
-        q_s0 = (tmean_s + cog_s - f_bs - table) - c_nut * w_r
-        if dual:
-            tmean_n = cmd_n + (tm_n - cmd_n) * lag_m_n
-            q_n0 = (tmean_n + cog_n - f_bn + table) + (c_nut * w_r - c_hb * w_n)
-            wn_mid = w_n + (m_ns * q_s0 + m_nn * q_n0)
-            wr_mid = w_r + (m_rs * q_s0 + m_rn * q_n0)
-        else:
-            tmean_n = 0.0
-            wn_mid = 0.0
-            wr_mid = w_r + m_single * q_s0
         ws_mid = wn_mid + wr_mid
         # 2. bristles, exact at frozen mid-point velocity
-        z_bs, f_bs, x_bs, e_bs_ = lugre_substep(z_bs, w_s, ws_mid, sig0_bs, sig1_bs, s2_bs, fc_bs, fs_bs, ivs_bs,
-                                                 d_bs, h, x_bs, e_bs_)
+        z_bs, f_bs, x_bs, e_bs_ = lugre_substep(z_bs, w_n + w_r, ws_mid, sig0_bs, sig1_bs, s2_bs, fc_bs, fs_bs,
+                                                 ivs_bs, d_bs, h, x_bs, e_bs_)
         z_g, f_g, x_g, e_g_ = lugre_substep(z_g, p * w_r, p * wr_mid, sig0_g, sig1_g, s2_g, fc_g, fs_g, ivs_g, d_g,
                                             h, x_g, e_g_)
         # 3. motors: exact first-order lag; cogging at the mid-point angle, from the same rotation
@@ -473,8 +527,15 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
             cog_s = tmean_s * rip_s * s_mid + amp_s * s_mid
         tau_s = tmean_s + cog_s
         f_nut = c_nut * wr_mid
-        table = p * (f_g - f_table)
-        q_s = (tau_s - f_bs - table) - f_nut
+        # next sub-step's forcing
+        f_table1 = f_ext
+        if vib_a != 0.0:
+            f_table1 -= mass * vib_a * math.sin(vib_w * (t0 + (k + 1.5) * h))
+        tmean_s1 = cmd_s + (tm_s - cmd_s) * lag_m_s
+        # 4. mechanics: the friction-free parts of the velocity update and of the next predictor,
+        #    then the forces u
+        a_s = (tmean_s + p * f_table) - f_nut
+        b_s = tmean_s1 + p * f_table1
         if dual:
             z_bn, f_bn, x_bn, e_bn_ = lugre_substep(z_bn, w_n, wn_mid, sig0_bn, sig1_bn, s2_bn, fc_bn, fs_bn,
                                                      ivs_bn, d_bn, h, x_bn, e_bn_)
@@ -484,21 +545,34 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
                 cog_n = tmean_n * rip_n * s_mid + amp_n * s_mid
             tau_n = tmean_n + cog_n
             f_hb = c_hb * wn_mid
-            q_n = (tau_n - f_bn + table) + (f_nut - f_hb)
-            # 4. mechanics
-            w_n1 = w_n + (k_ns * q_s + k_nn * q_n)
-            w_r1 = w_r + (k_rs * q_s + k_rn * q_n)
+            tmean_n1 = cmd_n + (tm_n - cmd_n) * lag_m_n
+            a_n = (tmean_n - p * f_table) + (f_nut - f_hb)
+            w_n0 = w_n + (k_ns * a_s + k_nn * a_n)
+            w_r0 = w_r + (k_rs * a_s + k_rn * a_n)
+            b_n = (tmean_n1 - p * f_table1) + (c_nut * w_r0 - c_hb * w_n0)
+            b_s -= c_nut * w_r0
+            wn_p = w_n0 + (m_ns * b_s + m_nn * b_n)
+            wr_p = w_r0 + (m_rs * b_s + m_rn * b_n)
         else:
             tau_n = 0.0
             f_hb = 0.0
-            w_n1 = 0.0
-            w_r1 = w_r + k_single * q_s
+            tmean_n1 = 0.0
+            w_n0 = 0.0
+            w_r0 = w_r + k_single * a_s
+            b_s -= c_nut * w_r0
+            wn_p = 0.0
+            wr_p = w_r0 + m_single * b_s
+        u_s, u_n = f_bs - cog_s, f_bn - cog_n
+        w_n1 = w_n0 + ((cn_s * u_s + cn_n * u_n) + cn_g * f_g)
+        w_r1 = w_r0 + ((cr_s * u_s + cr_n * u_n) + cr_g * f_g)
         wn_bar = 0.5 * (w_n + w_n1)
         wr_bar = 0.5 * (w_r + w_r1)
         ws_bar = wn_bar + wr_bar
         th_n += h * wn_mid  # positions with the mid-point velocities, as the bristles and cogging phase
         phi += h * wr_mid
         w_n, w_r = w_n1, w_r1
+        wn_mid = wn_p + ((dn_s * u_s + dn_n * u_n) + dn_g * f_g)
+        wr_mid = wr_p + ((dr_s * u_s + dr_n * u_n) + dr_g * f_g)
         # energy ledger: powers with the trapezoid velocities (closes exactly with the kinetic energy),
         # summed here and scaled by h (and the lead ratio) once after the loop
         e_bs += f_bs * ws_bar
@@ -515,6 +589,7 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
         sum_f_bs += f_bs
         sum_f_g += f_g
         sum_f_bn += f_bn
+        tmean_s, tmean_n, f_table = tmean_s1, tmean_n1, f_table1
     hp = h * p
     e_bs, e_g, e_bn, e_nut, e_hb = h * e_bs, hp * e_g, h * e_bn, h * e_nut, h * e_hb
     w_motor, w_ext = h * w_motor, hp * w_ext
@@ -526,24 +601,29 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
     q_nut, q_hb = prm[P_Q_NUT], prm[P_Q_HB]
     t_in = st[S_T_IN]
     t_nut, t_hb = st[S_T_NUT], st[S_T_HB]
-    heat_nut = e_nut / dt + prm[P_ETA_NUT] * ps * q_nut - rho_cp * q_nut * (t_nut - t_in) \
-        - prm[P_COND_NUT] * (t_nut - t_amb)
-    heat_hb = e_hb / dt + prm[P_ETA_HB] * ps * q_hb - rho_cp * q_hb * (t_hb - t_in) \
-        - prm[P_COND_HB] * (t_hb - t_amb)
+    # (heat flows other than the period's dissipated energy, in W; each node: T += E/C + Q dt/C)
+    flow_nut = prm[P_ETA_NUT] * ps * q_nut - rho_cp * q_nut * (t_nut - t_in) - prm[P_COND_NUT] * (t_nut - t_amb)
+    flow_hb = prm[P_ETA_HB] * ps * q_hb - rho_cp * q_hb * (t_hb - t_in) - prm[P_COND_HB] * (t_hb - t_amb)
     heat_in = prm[P_PUMP] + (1.0 - prm[P_ETA_NUT]) * ps * q_nut + (1.0 - prm[P_ETA_HB]) * ps * q_hb \
         + rho_cp * (q_nut * (t_nut - t_in) + q_hb * (t_hb - t_in)) - prm[P_COND_RES] * (t_in - t_amb)
-    st[S_T_NUT] = t_nut + dt * heat_nut / prm[P_CAP_NUT]
-    st[S_T_HB] = t_hb + dt * heat_hb / prm[P_CAP_HB]
-    st[S_T_IN] = t_in + dt * heat_in / prm[P_CAP_RES]
-    st[S_T_BS] += dt * (e_bs / dt - prm[b + L_COND] * (st[S_T_BS] - t_amb)) / prm[b + L_CAP]
-    st[S_T_G] += dt * (e_g / dt - prm[g + L_COND] * (st[S_T_G] - t_amb)) / prm[g + L_CAP]
-    st[S_T_BN] += dt * (e_bn / dt - prm[bn + L_COND] * (st[S_T_BN] - t_amb)) / prm[bn + L_CAP]
+    st[S_T_NUT] = t_nut + (e_nut * prm[P_INV_CAP_NUT] + flow_nut * prm[P_DT_CAP_NUT])
+    st[S_T_HB] = t_hb + (e_hb * prm[P_INV_CAP_HB] + flow_hb * prm[P_DT_CAP_HB])
+    st[S_T_IN] = t_in + heat_in * prm[P_DT_CAP_RES]
+    t_bs, t_g, t_bn = st[S_T_BS], st[S_T_G], st[S_T_BN]
+    st[S_T_BS] = t_bs + (e_bs * prm[b + L_INV_CAP] - prm[b + L_COND] * (t_bs - t_amb) * prm[b + L_DT_CAP])
+    st[S_T_G] = t_g + (e_g * prm[g + L_INV_CAP] - prm[g + L_COND] * (t_g - t_amb) * prm[g + L_DT_CAP])
+    st[S_T_BN] = t_bn + (e_bn * prm[bn + L_INV_CAP] - prm[bn + L_COND] * (t_bn - t_amb) * prm[bn + L_DT_CAP])
 
     st[S_THETA_N], st[S_PHI], st[S_OMEGA_N], st[S_OMEGA_R] = th_n, phi, w_n, w_r
     st[S_Z_BS], st[S_Z_G], st[S_Z_BN] = z_bs, z_g, z_bn
     st[S_TM_S], st[S_TM_N] = tm_s, tm_n
     st[S_F_BS], st[S_F_G], st[S_F_BN] = f_bs, f_g, f_bn
     st[S_COG_S], st[S_COG_N] = cog_s, cog_n
+    # the phase's (sin, cos) back onto the unit circle: one Newton step on 1/|.| (rotation rounding is ~1e-16)
+    r = 1.5 - 0.5 * (sin_s * sin_s + cos_s * cos_s)
+    st[S_SIN_S], st[S_COS_S] = sin_s * r, cos_s * r
+    r = 1.5 - 0.5 * (sin_n * sin_n + cos_n * cos_n)
+    st[S_SIN_N], st[S_COS_N] = sin_n * r, cos_n * r
     step = st[S_STEP] + 1.0
     st[S_STEP] = step
 
@@ -551,26 +631,26 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
     ctr = np.uint64(step)
     n_grat, n_tq_s, n_tq_n, n_t_nut, n_t_hb = _sensor_normals(key, ctr)
     th_s = th_n + phi
-    q_enc = prm[P_ENC_Q]
+    q_enc, iq_enc = prm[P_ENC_Q], prm[P_INV_ENC_Q]
     enc_noise = prm[P_ENC_NOISE]
     if enc_noise > 0.0:
         n_enc_s = counter_normal(key, ctr, np.uint64(5))
         n_enc_n = counter_normal(key, ctr, np.uint64(6))
-        out[O_ENC_S] = _quantize(th_s + enc_noise * n_enc_s, q_enc)
-        out[O_ENC_N] = _quantize(th_n + enc_noise * n_enc_n, q_enc)
+        out[O_ENC_S] = _quantize(th_s + enc_noise * n_enc_s, q_enc, iq_enc)
+        out[O_ENC_N] = _quantize(th_n + enc_noise * n_enc_n, q_enc, iq_enc)
     else:
-        out[O_ENC_S] = _quantize(th_s, q_enc)
-        out[O_ENC_N] = _quantize(th_n, q_enc)
-    out[O_GRATING] = _quantize(p * phi + prm[P_GRAT_NOISE] * n_grat, prm[P_GRAT_Q])
+        out[O_ENC_S] = _quantize(th_s, q_enc, iq_enc)
+        out[O_ENC_N] = _quantize(th_n, q_enc, iq_enc)
+    out[O_GRATING] = _quantize(p * phi + prm[P_GRAT_NOISE] * n_grat, prm[P_GRAT_Q], prm[P_INV_GRAT_Q])
     tn = prm[P_TEMP_NOISE]
-    tq = prm[P_TEMP_Q]
-    out[O_TEMP_NUT] = _quantize(st[S_T_NUT] + tn * n_t_nut, tq)
-    out[O_TEMP_HB] = _quantize(st[S_T_HB] + tn * n_t_hb, tq)
+    tq, iq = prm[P_TEMP_Q], prm[P_INV_TEMP_Q]
+    out[O_TEMP_NUT] = _quantize(st[S_T_NUT] + tn * n_t_nut, tq, iq)
+    out[O_TEMP_HB] = _quantize(st[S_T_HB] + tn * n_t_hb, tq, iq)
     qn = prm[P_TORQUE_NOISE]
     out[O_TORQUE_S] = tm_s + qn * n_tq_s
     out[O_TORQUE_N] = tm_n + qn * n_tq_n
     # diagnostics: means over the control period
-    inv_n = 1.0 / nsub
+    inv_n = prm[P_INV_NSUB]
     out[O_TAU_S] = sum_tau_s * inv_n
     out[O_TAU_N] = sum_tau_n * inv_n
     out[O_F_BS] = sum_f_bs * inv_n
@@ -578,11 +658,12 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
     out[O_F_BN] = sum_f_bn * inv_n
     out[O_F_NUT] = sum_f_nut * inv_n
     out[O_F_HB] = sum_f_hb * inv_n
-    out[O_P_BS] = e_bs / dt
-    out[O_P_G] = e_g / dt
-    out[O_P_BN] = e_bn / dt
-    out[O_P_NUT] = e_nut / dt
-    out[O_P_HB] = e_hb / dt
+    inv_dt = prm[P_INV_DT]
+    out[O_P_BS] = e_bs * inv_dt
+    out[O_P_G] = e_g * inv_dt
+    out[O_P_BN] = e_bn * inv_dt
+    out[O_P_NUT] = e_nut * inv_dt
+    out[O_P_HB] = e_hb * inv_dt
     out[O_MU_NUT] = mu_nut
     out[O_MU_HB] = mu_hb
     out[O_W_MOTOR] = w_motor

@@ -12,7 +12,9 @@ State row (``S_*``)
     components; lagged motor torques [N·m]; six lumped temperatures [°C]; the
     mean friction of each LuGre component over the last sub-step (integrator
     memory, also reported); the cogging/ripple torque of each motor over the last
-    sub-step (integrator memory); and the step counter (time = steps × dt).
+    sub-step (integrator memory); the step counter (time = steps × dt); and the
+    sine and cosine of each motor's cogging phase ``k θ + φ₀``, carried by exact
+    rotation from step to step (set from the angles at reset).
 """
 
 from __future__ import annotations
@@ -25,12 +27,14 @@ from ddhls_gym.physics.params import LuGreParams, MotorParams, PlantParams
 
 # ----------------------------------------------------------------------------- state
 (S_THETA_N, S_PHI, S_OMEGA_N, S_OMEGA_R, S_Z_BS, S_Z_G, S_Z_BN, S_TM_S, S_TM_N,
- S_T_NUT, S_T_HB, S_T_IN, S_T_BS, S_T_G, S_T_BN, S_F_BS, S_F_G, S_F_BN, S_COG_S, S_COG_N, S_STEP) = range(21)
-N_STATE = 21
+ S_T_NUT, S_T_HB, S_T_IN, S_T_BS, S_T_G, S_T_BN, S_F_BS, S_F_G, S_F_BN, S_COG_S, S_COG_N, S_STEP,
+ S_SIN_S, S_COS_S, S_SIN_N, S_COS_N) = range(25)
+N_STATE = 25
 STATE_NAMES = ("theta_n", "phi", "omega_n", "omega_r", "z_screw_bearings", "z_guide", "z_nut_rolling",
                "torque_screw", "torque_nut", "temp_thread_film", "temp_nut_bearings", "temp_supply",
                "temp_screw_bearings", "temp_guide", "temp_nut_rolling", "friction_screw_bearings",
-               "friction_guide", "friction_nut_rolling", "cogging_screw", "cogging_nut", "step")
+               "friction_guide", "friction_nut_rolling", "cogging_screw", "cogging_nut", "step",
+               "cogging_phase_sin_screw", "cogging_phase_cos_screw", "cogging_phase_sin_nut", "cogging_phase_cos_nut")
 
 # ----------------------------------------------------------------------------- inputs
 (U_SCREW, U_NUT, U_FORCE) = range(3)
@@ -58,8 +62,9 @@ N_MOTOR = 7
 P_MOTOR_S = 11
 P_MOTOR_N = P_MOTOR_S + N_MOTOR
 # LuGre blocks: offset + L_*
-(L_SIG0, L_SIG1, L_SIG2, L_FC, L_FS, L_VS, L_DELTA, L_KAPPA, L_LAMG, L_T0, L_NPRE, L_N0, L_CAP, L_COND) = range(14)
-N_LUGRE = 14
+(L_SIG0, L_SIG1, L_SIG2, L_FC, L_FS, L_VS, L_DELTA, L_KAPPA, L_LAMG, L_T0, L_NPRE, L_N0, L_CAP, L_COND,
+ L_INV_VS, L_INV_LOAD, L_INV_CAP, L_DT_CAP) = range(18)
+N_LUGRE = 18
 P_LUGRE_BS = P_MOTOR_N + N_MOTOR
 P_LUGRE_G = P_LUGRE_BS + N_LUGRE
 P_LUGRE_BN = P_LUGRE_G + N_LUGRE
@@ -68,8 +73,11 @@ _B = P_LUGRE_BN + N_LUGRE
  P_LAW, P_MU_REF, P_T_REF, P_LAMBDA, P_WA, P_WB, P_RHO, P_CP,
  P_PS, P_CAP_RES, P_COND_RES, P_PUMP,
  P_ENC_Q, P_ENC_NOISE, P_GRAT_Q, P_GRAT_NOISE, P_TEMP_Q, P_TEMP_NOISE, P_TORQUE_NOISE,
- P_TAMB0, P_TAMB_DRIFT, P_VIB_A, P_VIB_W, P_NORMAL_LOAD) = range(_B, _B + 34)
-N_PARAM = _B + 34
+ P_TAMB0, P_TAMB_DRIFT, P_VIB_A, P_VIB_W, P_NORMAL_LOAD,
+ # reciprocals, so that the kernel multiplies where it would divide
+ P_INV_DT, P_INV_NSUB, P_INV_CAP_NUT, P_DT_CAP_NUT, P_INV_CAP_HB, P_DT_CAP_HB, P_DT_CAP_RES,
+ P_INV_ENC_Q, P_INV_GRAT_Q, P_INV_TEMP_Q) = range(_B, _B + 44)
+N_PARAM = _B + 44
 
 DRIVE_MODES = ("dual", "single")
 GRAVITY = 9.80665
@@ -87,7 +95,7 @@ def _pack_motor(row: np.ndarray, off: int, m: MotorParams, h: float) -> None:
     row[off + M_RIP] = m.ripple_fraction
 
 
-def _pack_lugre(row: np.ndarray, off: int, lg: LuGreParams) -> None:
+def _pack_lugre(row: np.ndarray, off: int, lg: LuGreParams, dt: float) -> None:
     row[off + L_SIG0] = lg.sigma0
     row[off + L_SIG1] = lg.sigma1
     row[off + L_SIG2] = lg.sigma2
@@ -102,6 +110,10 @@ def _pack_lugre(row: np.ndarray, off: int, lg: LuGreParams) -> None:
     row[off + L_N0] = lg.nominal_load_n
     row[off + L_CAP] = lg.heat_capacity_j_k
     row[off + L_COND] = lg.conductance_w_k
+    row[off + L_INV_VS] = 1.0 / lg.stribeck_velocity
+    row[off + L_INV_LOAD] = 1.0 / (lg.nominal_load_n + lg.preload_n)
+    row[off + L_INV_CAP] = 1.0 / lg.heat_capacity_j_k
+    row[off + L_DT_CAP] = dt / lg.heat_capacity_j_k
 
 
 def pack_params(params: PlantParams, drive_mode: str = "dual") -> np.ndarray:
@@ -129,9 +141,9 @@ def pack_params(params: PlantParams, drive_mode: str = "dual") -> np.ndarray:
     row[P_H], row[P_NSUB], row[P_DT], row[P_MASS] = h, float(nsub), dt, m
     _pack_motor(row, P_MOTOR_S, params.screw_motor, h)
     _pack_motor(row, P_MOTOR_N, params.nut_motor, h)
-    _pack_lugre(row, P_LUGRE_BS, params.screw_bearings)
-    _pack_lugre(row, P_LUGRE_G, params.guide)
-    _pack_lugre(row, P_LUGRE_BN, params.nut_rolling)
+    _pack_lugre(row, P_LUGRE_BS, params.screw_bearings, dt)
+    _pack_lugre(row, P_LUGRE_G, params.guide, dt)
+    _pack_lugre(row, P_LUGRE_BN, params.nut_rolling, dt)
     tf, hb, oil, sup = params.thread_film, params.nut_bearings, params.oil, params.supply
     row[P_G_NUT] = tf.torque_coefficient_geometry()
     row[P_G_HB] = hb.torque_coefficient_geometry()
@@ -157,4 +169,10 @@ def pack_params(params: PlantParams, drive_mode: str = "dual") -> np.ndarray:
     row[P_TAMB0], row[P_TAMB_DRIFT] = di.ambient_temperature_c, di.ambient_drift_k_s
     row[P_VIB_A], row[P_VIB_W] = di.vibration_acceleration_m_s2, 2.0 * math.pi * di.vibration_frequency_hz
     row[P_NORMAL_LOAD] = m * GRAVITY + di.extra_normal_load_n
+    row[P_INV_DT], row[P_INV_NSUB] = 1.0 / dt, 1.0 / nsub
+    row[P_INV_CAP_NUT], row[P_DT_CAP_NUT] = 1.0 / tf.heat_capacity_j_k, dt / tf.heat_capacity_j_k
+    row[P_INV_CAP_HB], row[P_DT_CAP_HB] = 1.0 / hb.heat_capacity_j_k, dt / hb.heat_capacity_j_k
+    row[P_DT_CAP_RES] = dt / sup.reservoir_heat_capacity_j_k
+    row[P_INV_ENC_Q], row[P_INV_GRAT_Q], row[P_INV_TEMP_Q] = 1.0 / row[P_ENC_Q], 1.0 / row[P_GRAT_Q], \
+        1.0 / row[P_TEMP_Q]
     return row

@@ -185,11 +185,14 @@ class Plant:
                                   f"{motor.peak_torque_nm} N·m")
 
     def _set_cogging_memory(self, k: int) -> None:
-        """Cogging + ripple torque at the initial angles (the integrator's predictor memory)."""
+        """Cogging phase and cogging + ripple torque at the initial angles (the integrator's memory)."""
         st, pk = self.state[k], self.packed[k]
-        for off, idx_tm, idx_cog, theta in ((L.P_MOTOR_S, L.S_TM_S, L.S_COG_S, st[L.S_THETA_N] + st[L.S_PHI]),
-                                            (L.P_MOTOR_N, L.S_TM_N, L.S_COG_N, st[L.S_THETA_N])):
-            s = math.sin(pk[off + L.M_COG_K] * theta + pk[off + L.M_COG_PH])
+        for off, idx_tm, idx_cog, idx_sin, idx_cos, theta in (
+                (L.P_MOTOR_S, L.S_TM_S, L.S_COG_S, L.S_SIN_S, L.S_COS_S, st[L.S_THETA_N] + st[L.S_PHI]),
+                (L.P_MOTOR_N, L.S_TM_N, L.S_COG_N, L.S_SIN_N, L.S_COS_N, st[L.S_THETA_N])):
+            psi = pk[off + L.M_COG_K] * theta + pk[off + L.M_COG_PH]
+            s = math.sin(psi)
+            st[idx_sin], st[idx_cos] = s, math.cos(psi)
             st[idx_cog] = st[idx_tm] * pk[off + L.M_RIP] * s + pk[off + L.M_COG_A] * s
         if self.drive_mode == "single":
             st[L.S_COG_N] = 0.0
@@ -197,15 +200,17 @@ class Plant:
     def _measure_initial(self, k: int) -> None:
         st, out, pk = self.state[k], self.outputs[k], self.packed[k]
 
-        def quantize(value: float, q: float) -> float:
-            return q * math.floor(value / q + 0.5)
+        def quantize(value: float, q: float, inv_q: float) -> float:  # as the kernel
+            return q * math.floor(value * inv_q + 0.5)
 
         th_n = st[L.S_THETA_N]
-        out[L.O_ENC_S] = quantize(th_n + st[L.S_PHI], pk[L.P_ENC_Q])
-        out[L.O_ENC_N] = quantize(th_n, pk[L.P_ENC_Q])
-        out[L.O_GRATING] = quantize(pk[L.P_LEAD] * st[L.S_PHI], pk[L.P_GRAT_Q])
-        out[L.O_TEMP_NUT] = quantize(st[L.S_T_NUT], pk[L.P_TEMP_Q])
-        out[L.O_TEMP_HB] = quantize(st[L.S_T_HB], pk[L.P_TEMP_Q])
+        enc, grat, temp = (pk[L.P_ENC_Q], pk[L.P_INV_ENC_Q]), (pk[L.P_GRAT_Q], pk[L.P_INV_GRAT_Q]), \
+            (pk[L.P_TEMP_Q], pk[L.P_INV_TEMP_Q])
+        out[L.O_ENC_S] = quantize(th_n + st[L.S_PHI], *enc)
+        out[L.O_ENC_N] = quantize(th_n, *enc)
+        out[L.O_GRATING] = quantize(pk[L.P_LEAD] * st[L.S_PHI], *grat)
+        out[L.O_TEMP_NUT] = quantize(st[L.S_T_NUT], *temp)
+        out[L.O_TEMP_HB] = quantize(st[L.S_T_HB], *temp)
         out[L.O_TORQUE_S] = st[L.S_TM_S]
         out[L.O_TORQUE_N] = st[L.S_TM_N]
         out[L.O_T_AMB] = pk[L.P_TAMB0]

@@ -48,3 +48,73 @@ def test_sensor_normals_are_the_counter_normals_of_channels_0_to_4(key, counter)
     batch = _sensor_normals(k, c)
     single = tuple(counter_normal(k, c, np.uint64(ch)) for ch in range(5))
     assert batch == single
+
+
+def _lugre_reference(z0, v, sig0, sig1, sig2, fc, fs, vs, h):
+    """One exact bristle sub-step at constant velocity in plain Python (expm1, no series, no shortcuts)."""
+    g = fc + (fs - fc) * math.exp(-abs(v) / vs)
+    x = sig0 * abs(v) * h / g
+    em1 = math.expm1(-x)  # e − 1, accurate for small x
+    phi1 = -em1 / x
+    phi2 = (x + em1) / (x * x)
+    z1 = z0 + phi1 * (h * v - x * z0)
+    zbar = phi1 * z0 + phi2 * h * v
+    return z1, sig0 * zbar + sig1 * phi1 * (v - x * z0 / h) + sig2 * v
+
+
+@given(x_target=st.floats(1e-6, 30.0), z_frac=st.floats(-1.0, 1.0), s=st.floats(0.0, 3.0))
+def test_bristle_step_matches_a_plain_reference_in_every_branch(x_target, z_frac, s):
+    """Series branches (x < 0.125, Stribeck plateau s < 1/16) and exponential branches agree with expm1 forms."""
+    from ddhls_gym.physics.kernel import lugre_substep
+
+    sig0, sig1, sig2, fc, fs, vs = 1e5, 30.0, 0.5, 8.0, 10.0, 1e-3
+    v = s * vs
+    if v == 0.0:
+        return
+    g = fc + (fs - fc) * math.exp(-s)
+    h = x_target * g / (sig0 * v)  # the sub-step that gives this relaxation x = a h
+    z0 = z_frac * fs / sig0
+    z1, f, _, _ = lugre_substep(z0, v, v, sig0, sig1, sig2, fc, fs, 1.0 / vs, 1.0, h, -1.0, 1.0)
+    z1_ref, f_ref = _lugre_reference(z0, v, sig0, sig1, sig2, fc, fs, vs, h)
+    assert z1 == pytest.approx(z1_ref, rel=1e-11, abs=1e-12 * fs / sig0)
+    scale = sig0 * fs / sig0 + (sig1 / h) * fs / sig0 + sig1 * abs(v) + sig2 * abs(v)
+    assert f == pytest.approx(f_ref, abs=1e-11 * scale)
+
+
+@given(x_prev=st.floats(9.3, 40.0), dx=st.floats(-9.9e-3, 9.9e-3))
+def test_wide_incremental_exponential_window_in_fast_sliding(x_prev, dx):
+    """Where exp(−x) < 1e-4 the shortcut's window widens to |dx| < 1e-2; z and friction still match a fresh step."""
+    from ddhls_gym.physics import PlantParams
+    from ddhls_gym.physics.kernel import lugre_substep
+
+    lug = PlantParams().screw_bearings
+    h = 1e-8  # fast sliding: g = Fc, so x = σ0 |v| h / Fc
+    x = x_prev + dx
+    v = x * lug.coulomb / (lug.sigma0 * h)
+    args = (1e-5, v, v, lug.sigma0, lug.sigma1, lug.sigma2, lug.coulomb, lug.static,
+            1.0 / lug.stribeck_velocity, lug.stribeck_exponent, h)
+    fresh = lugre_substep(*args, -1.0, 1.0)
+    incremental = lugre_substep(*args, x_prev, math.exp(-x_prev))
+    assert abs(incremental[3] - fresh[3]) < 1e-16
+    assert incremental[0] == pytest.approx(fresh[0], rel=1e-12)
+    assert incremental[1] == pytest.approx(fresh[1], rel=1e-9)
+
+
+def test_cogging_phase_stays_on_the_unit_circle_and_follows_the_angle():
+    """The carried (sin, cos) of k θ + φ₀ tracks the shaft angle over a long run (no drift off the circle)."""
+    from ddhls_gym.physics import Plant, PlantParams
+    from ddhls_gym.physics import layout as L
+
+    params = PlantParams()
+    plant = Plant(params, n=1)
+    plant.reset(omega_screw=2 * np.pi, omega_nut=1.5 * np.pi)
+    cmd = plant.state[0, [L.S_TM_S, L.S_TM_N]] / params.screw_motor.peak_torque_nm
+    for _ in range(20000):
+        plant.step(cmd)
+    st_ = plant.state[0]
+    for motor, theta, i_sin, i_cos in ((params.screw_motor, st_[L.S_THETA_N] + st_[L.S_PHI], L.S_SIN_S, L.S_COS_S),
+                                       (params.nut_motor, st_[L.S_THETA_N], L.S_SIN_N, L.S_COS_N)):
+        psi = motor.cogging_periods_per_rev * theta + motor.cogging_phase_rad
+        assert st_[i_sin] ** 2 + st_[i_cos] ** 2 == pytest.approx(1.0, abs=1e-14)
+        assert st_[i_sin] == pytest.approx(math.sin(psi), abs=1e-9)
+        assert st_[i_cos] == pytest.approx(math.cos(psi), abs=1e-9)
