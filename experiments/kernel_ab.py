@@ -2,11 +2,12 @@
 
     python experiments/kernel_ab.py [REV] [--rounds 40]
 
-``REV`` defaults to ``5bc9106`` (the ``DDHLS-v0`` kernel, before the session-4 rewrite). Both
+``REV`` defaults to ``c79b759`` (package 0.2's ``DDHLS-v1`` kernel; ``5bc9106`` is the ``DDHLS-v0`` one). Both
 kernels step their own batch of 1024 default plants from the bench's start (60 rpm bias, steady
 commands); bursts of 10 control steps alternate between them, so slow drifts of a shared machine
 hit both alike. Prints the median, 90th percentile and best burst rate of each, and the median of
-the per-round ratios. Needs git and the revision's ``layout.py`` to match the working tree's.
+the per-round ratios. Needs git; the revision's kernel imports the working tree's ``layout.py``, so every
+layout name it uses must still exist there (the layout only grows; 0.3 appended slots and reciprocals).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ def _load(path: Path, name: str):
 def main() -> None:
     """Measure both kernels in alternating bursts and print the rates and their ratio."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("rev", nargs="?", default="5bc9106")
+    parser.add_argument("rev", nargs="?", default="c79b759")
     parser.add_argument("--rounds", type=int, default=40)
     args = parser.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="kernel_ab_"))

@@ -126,7 +126,9 @@ class DDHLSEnv(gym.Env):
 
     ## Version History
     - v1: faster plant kernel; cogging evaluated at the mid-point angle of the mid-point velocity, and
-      evaluation reordered (trajectories differ from v0; see ``docs/environment.md``).
+      evaluation reordered (trajectories differ from v0; see ``docs/environment.md``). Package 0.3
+      rearranged the kernel's arithmetic again, same dynamics: trajectories agree with 0.2's to
+      rounding, not bit for bit.
     - v0: initial version.
     """
 
