@@ -62,23 +62,29 @@ def _lugre_reference(z0, v, sig0, sig1, sig2, fc, fs, vs, h):
     return z1, sig0 * zbar + sig1 * phi1 * (v - x * z0 / h) + sig2 * v
 
 
-@given(x_target=st.floats(1e-6, 30.0), z_frac=st.floats(-1.0, 1.0), s=st.floats(0.0, 3.0))
-def test_bristle_step_matches_a_plain_reference_in_every_branch(x_target, z_frac, s):
-    """Series branches (x < 0.125, Stribeck plateau s < 1/16) and exponential branches agree with expm1 forms."""
+@pytest.mark.parametrize("s", [1e-6, 1e-3, 0.03, 0.0624, 0.0626, 0.5, 3.0, 39.0, 41.0])
+def test_bristle_step_matches_a_plain_reference_in_every_branch(s):
+    """Series branches (x < 1/8, Stribeck plateau s < 1/16) and exponential branches agree with expm1 forms.
+
+    A log-spaced grid of relaxations x = a h from 1e-6 to 30 (both sides of the x = 1/8 switch), bristle
+    starts across the admissible range and both directions, at Stribeck arguments on both sides of the
+    plateau switch (s = 1/16) and of the fast-sliding cut (s = 40).
+    """
     from ddhls_gym.physics.kernel import lugre_substep
 
-    sig0, sig1, sig2, fc, fs, vs = 1e5, 30.0, 0.5, 8.0, 10.0, 1e-3
-    v = s * vs
-    if v == 0.0:
-        return
+    sig1, sig2, fc, fs, vs, h = 30.0, 0.5, 8.0, 10.0, 1e-3, 1.25e-4  # the default sub-step
     g = fc + (fs - fc) * math.exp(-s)
-    h = x_target * g / (sig0 * v)  # the sub-step that gives this relaxation x = a h
-    z0 = z_frac * fs / sig0
-    z1, f, _, _ = lugre_substep(z0, v, v, sig0, sig1, sig2, fc, fs, 1.0 / vs, 1.0, h, -1.0, 1.0)
-    z1_ref, f_ref = _lugre_reference(z0, v, sig0, sig1, sig2, fc, fs, vs, h)
-    assert z1 == pytest.approx(z1_ref, rel=1e-11, abs=1e-12 * fs / sig0)
-    scale = sig0 * fs / sig0 + (sig1 / h) * fs / sig0 + sig1 * abs(v) + sig2 * abs(v)
-    assert f == pytest.approx(f_ref, abs=1e-11 * scale)
+    for x in [*np.logspace(-6.0, 1.5, 61), 0.1249999, 0.1250001]:
+        for sign in (-1.0, 1.0):
+            v = sign * s * vs
+            sig0 = x * g / (h * abs(v))  # the stiffness that gives this relaxation
+            for z_frac in (-1.0, 0.0, 0.3, 1.0):
+                z0 = z_frac * fs / sig0
+                z1, f, _, _ = lugre_substep(z0, v, v, sig0, sig1, sig2, fc, fs, 1.0 / vs, 1.0, h, -1.0, 1.0)
+                z1_ref, f_ref = _lugre_reference(z0, v, sig0, sig1, sig2, fc, fs, vs, h)
+                assert z1 == pytest.approx(z1_ref, rel=1e-11, abs=1e-13 * fs / sig0), (x, v, z_frac)
+                scale = fs + (sig1 / h) * fs / sig0 + (sig1 + sig2) * abs(v)
+                assert f == pytest.approx(f_ref, abs=1e-11 * scale), (x, v, z_frac)
 
 
 @given(x_prev=st.floats(9.3, 40.0), dx=st.floats(-9.9e-3, 9.9e-3))
