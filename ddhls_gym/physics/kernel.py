@@ -392,6 +392,14 @@ def _advance(s: float, c: float, d: float) -> tuple[float, float, float]:  # pra
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
+def _table_force(f_ext: float, vib_ma: float, vib_w: float, t: float) -> float:  # pragma: no cover - compiled
+    """Axial force on the table at time ``t``: the input force less the vibration's pseudo-force m a sin(ω t)."""
+    if vib_ma == 0.0:
+        return f_ext
+    return f_ext - vib_ma * math.sin(vib_w * t)
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
 def _quantize(value: float, q: float, inv_q: float) -> float:  # pragma: no cover
     return q * math.floor(value * inv_q + 0.5)
 
@@ -455,7 +463,7 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
     m_ns, m_nn, m_rs, m_rn, m_single = 0.5 * k_ns, 0.5 * k_nn, 0.5 * k_rs, 0.5 * k_rn, 0.5 * k_single
     lag_e_s, lag_m_s = prm[P_MOTOR_S + M_LAG_E], prm[P_MOTOR_S + M_LAG_M]
     lag_e_n, lag_m_n = prm[P_MOTOR_N + M_LAG_E], prm[P_MOTOR_N + M_LAG_M]
-    vib_a, vib_w, mass = prm[P_VIB_A], prm[P_VIB_W], prm[P_MASS]
+    vib_ma, vib_w = prm[P_MASS] * prm[P_VIB_A], prm[P_VIB_W]
 
     th_n, phi, w_n, w_r = st[S_THETA_N], st[S_PHI], st[S_OMEGA_N], st[S_OMEGA_R]
     z_bs, z_g, z_bn = st[S_Z_BS], st[S_Z_G], st[S_Z_BN]
@@ -497,9 +505,7 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
 
     # 1. predictor of the first sub-step from the previous sub-step's mean friction and cogging
     #    (first-order accurate); later sub-steps get theirs from the step before
-    f_table = f_ext
-    if vib_a != 0.0:
-        f_table -= mass * vib_a * math.sin(vib_w * (t0 + 0.5 * h))
+    f_table = _table_force(f_ext, vib_ma, vib_w, t0 + 0.5 * h)
     tmean_s = cmd_s + (tm_s - cmd_s) * lag_m_s
     table = p * (f_g - f_table)
     q_s0 = (tmean_s + cog_s - f_bs - table) - c_nut * w_r
@@ -527,10 +533,8 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
             cog_s = tmean_s * rip_s * s_mid + amp_s * s_mid
         tau_s = tmean_s + cog_s
         f_nut = c_nut * wr_mid
-        # next sub-step's forcing
-        f_table1 = f_ext
-        if vib_a != 0.0:
-            f_table1 -= mass * vib_a * math.sin(vib_w * (t0 + (k + 1.5) * h))
+        # next sub-step's forcing (after the last sub-step the next predictor is not used)
+        f_table1 = f_ext if k + 1 == nsub else _table_force(f_ext, vib_ma, vib_w, t0 + (k + 1.5) * h)
         tmean_s1 = cmd_s + (tm_s - cmd_s) * lag_m_s
         # 4. mechanics: the friction-free parts of the velocity update and of the next predictor,
         #    then the forces u

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from ddhls_gym.errors import ConfigError, PlantInputError
 from ddhls_gym.physics import layout as L
 from ddhls_gym.physics.friction import lugre_steady_state_z, stribeck_level
-from ddhls_gym.physics.kernel import step_batch
+from ddhls_gym.physics.kernel import _quantize, step_batch
 from ddhls_gym.physics.params import LuGreParams, PlantParams
 
 __all__ = ["Plant"]
@@ -200,17 +200,14 @@ class Plant:
     def _measure_initial(self, k: int) -> None:
         st, out, pk = self.state[k], self.outputs[k], self.packed[k]
 
-        def quantize(value: float, q: float, inv_q: float) -> float:  # as the kernel
-            return q * math.floor(value * inv_q + 0.5)
-
         th_n = st[L.S_THETA_N]
         enc, grat, temp = (pk[L.P_ENC_Q], pk[L.P_INV_ENC_Q]), (pk[L.P_GRAT_Q], pk[L.P_INV_GRAT_Q]), \
             (pk[L.P_TEMP_Q], pk[L.P_INV_TEMP_Q])
-        out[L.O_ENC_S] = quantize(th_n + st[L.S_PHI], *enc)
-        out[L.O_ENC_N] = quantize(th_n, *enc)
-        out[L.O_GRATING] = quantize(pk[L.P_LEAD] * st[L.S_PHI], *grat)
-        out[L.O_TEMP_NUT] = quantize(st[L.S_T_NUT], *temp)
-        out[L.O_TEMP_HB] = quantize(st[L.S_T_HB], *temp)
+        out[L.O_ENC_S] = _quantize(th_n + st[L.S_PHI], *enc)
+        out[L.O_ENC_N] = _quantize(th_n, *enc)
+        out[L.O_GRATING] = _quantize(pk[L.P_LEAD] * st[L.S_PHI], *grat)
+        out[L.O_TEMP_NUT] = _quantize(st[L.S_T_NUT], *temp)
+        out[L.O_TEMP_HB] = _quantize(st[L.S_T_HB], *temp)
         out[L.O_TORQUE_S] = st[L.S_TM_S]
         out[L.O_TORQUE_N] = st[L.S_TM_N]
         out[L.O_T_AMB] = pk[L.P_TAMB0]
