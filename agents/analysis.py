@@ -22,13 +22,13 @@ import numpy as np
 __all__ = ["cogging_analysis"]
 
 
-def _rollout(policy: Any, case: str, seed: int, env_kwargs: dict[str, Any]) -> dict[str, np.ndarray]:
+def _rollout(policy: Any, case: str, seed: int, env_kwargs: dict[str, Any], env_id: str) -> dict[str, np.ndarray]:
     import gymnasium as gym
 
     import ddhls_gym  # noqa: F401
     from ddhls_gym.physics import layout as L
 
-    env = gym.make("ddhls_gym/DDHLSResidual-v1", task=case, **env_kwargs)
+    env = gym.make(env_id, task=case, **env_kwargs)
     residual_scale = env_kwargs["residual_scale"]
     obs, _ = env.reset(seed=seed)
     plant = env.unwrapped.core.plant
@@ -64,8 +64,8 @@ def cogging_analysis(policy: Any, case: str = "low-speed/1um_s", seed: int = 0) 
 
     params = PlantParams()
     freq = params.screw_motor.cogging_periods_per_rev * 1.0  # bias 2π rad/s = 1 rev/s
-    res = _rollout(policy, case, seed, policy.env_kwargs)
-    base = _rollout(None, case, seed, policy.env_kwargs)
+    res = _rollout(policy, case, seed, policy.env_kwargs, policy.env_id)
+    base = _rollout(None, case, seed, policy.env_kwargs, policy.env_id)
     k = res["settle"] + 1
     out: dict[str, Any] = {"case": case, "seed": seed, "cogging_frequency_hz": freq}
     dt = res["dt"]

@@ -1,4 +1,4 @@
-"""Training throughput for ``ddhls-gym bench``: PPO on ``DDHLSResidual-v1`` beside PPO on Pendulum-v1.
+"""Training throughput for ``ddhls-gym bench``: PPO on ``DDHLSResidual-v2`` beside PPO on Pendulum-v1.
 
 Both runs use the shipped PPO configuration (``agents/configs/ppo.yaml``: the same number of envs,
 rollout length, batch, epochs, network and ``VecNormalize``) with torch on one thread; the residual
@@ -44,7 +44,7 @@ def _time_learn(model: Any, steps: int) -> float:
 
 
 def ppo_training_rates(quick: bool = False) -> dict[str, float]:
-    """``ppo_train_steps_per_s`` (DDHLSResidual-v1), ``pendulum_ppo_train_steps_per_s`` and their ratio.
+    """``ppo_train_steps_per_s`` (DDHLSResidual-v2), ``pendulum_ppo_train_steps_per_s`` and their ratio.
 
     The two are measured in alternation (residual, Pendulum, residual, ...), so a load spike on a
     shared machine hits both; the ratio is the median of the paired ratios.
@@ -53,7 +53,7 @@ def ppo_training_rates(quick: bool = False) -> dict[str, float]:
 
     config = load_config(algo="ppo")
     steps, repeats = (4000, 1) if quick else (16000, 5)
-    residual, r_venv, rollout = _model("ddhls_gym/DDHLSResidual-v1", config.env_kwargs_resolved())
+    residual, r_venv, rollout = _model("ddhls_gym/DDHLSResidual-v2", config.env_kwargs_resolved())
     pendulum, p_venv, _ = _model("Pendulum-v1", {})
     steps = max(rollout, steps // rollout * rollout)
     pairs = [(_time_learn(residual, steps), _time_learn(pendulum, steps)) for _ in range(repeats)]

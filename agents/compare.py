@@ -1,12 +1,13 @@
 """``ddhls-gym compare``: AACA, PID and residual policies on the benchmark suites, with statistics.
 
 Every controller runs every case of the chosen suites for every evaluation seed in the same
-environment configuration (``DDHLS-v1`` for the baselines, ``DDHLSResidual-v1`` with the model's
-``residual_scale`` for residual policies; the residual env's AACA is the AACA baseline, so a zero
-residual scores exactly AACA). Residual models are grouped by algorithm; their training seeds are
-the runs of :func:`ddhls_gym.agents.stats.aggregate`. Outputs in ``OUT``: ``results.json``, ``results.md``,
-``traces.png`` (error of AACA, PID and each algorithm's first model on representative cases) and
-``learning_curves.png``.
+environment configuration (``DDHLS-vN`` for the baselines, designed for its plant, and
+``DDHLSResidual-vN`` with the model's ``residual_scale`` for residual policies; the residual env's
+AACA is the AACA baseline, so a zero residual scores exactly AACA). The version N is the one the
+models were trained for (all must agree), the newest when there are none. Residual models are
+grouped by algorithm; their training seeds are the runs of :func:`ddhls_gym.agents.stats.aggregate`.
+Outputs in ``OUT``: ``results.json``, ``results.md``, ``traces.png`` (error of AACA, PID and each
+algorithm's first model on representative cases) and ``learning_curves.png``.
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ import numpy as np
 
 from ddhls_gym.agents.stats import aggregate
 
-__all__ = ["HEADLINE_SUITES", "evaluate_controller", "pretrained_models", "run_compare", "write_report"]
+__all__ = ["HEADLINE_SUITES", "compare_version", "evaluate_controller", "pretrained_models", "run_compare",
+           "write_report"]
 
 #: The suites of the benchmark's headline question (reported together).
 HEADLINE_SUITES = ("low-speed", "reversal", "thermal")
@@ -35,22 +37,44 @@ def pretrained_models() -> list[Path]:
     return sorted(p.parent for p in root.glob("*/metadata.json"))
 
 
-def _evaluate(job: tuple[str, str | None, list[str], list[int], str, Any]) -> dict[str, Any]:
+def _evaluate(job: tuple[Any, ...]) -> dict[str, Any]:
     return evaluate_controller(*job)
 
 
+def compare_version(models: Sequence[str | Path], version: int | None = None) -> int:
+    """The environment version of a comparison: ``version``, else the models' (all must agree), else the newest.
+
+    Raises
+    ------
+    ModelMismatchError
+        Models trained for different versions, or for another version than ``version``.
+    """
+    from ddhls_gym.agents.policy import ModelMismatchError, model_env_version
+    from ddhls_gym.evaluate import NEWEST_VERSION
+
+    versions = {str(m): model_env_version(m) for m in models}
+    found = sorted(set(versions.values()))
+    if len(found) > 1:
+        raise ModelMismatchError(f"models trained for different environment versions: {versions}")
+    if version is None:
+        return found[0] if found else NEWEST_VERSION
+    if found and found[0] != version:
+        raise ModelMismatchError(f"models trained for DDHLSResidual-v{found[0]}, not v{version}: retrain them")
+    return version
+
+
 def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: list[int], drive_mode: str = "dual",
-                        plant: Any = None) -> dict[str, Any]:
-    """One registered controller (:mod:`ddhls_gym.controllers`) on every (case, seed).
+                        plant: Any = None, version: int = 2) -> dict[str, Any]:
+    """One registered controller (:mod:`ddhls_gym.controllers`) on every (case, seed) of version ``version``.
 
     ``kind`` is ``"aaca"``, ``"aaca-cc"``, ``"pid"``, or ``"residual"`` with the model directory ``path``.
     Returns its label, metadata, JSON records and the traces of ``TRACE_CASES``.
     """
     from ddhls_gym.controllers import controller_factory
-    from ddhls_gym.evaluate import evaluate_cases
-    from ddhls_gym.physics.config import plant_params_from
+    from ddhls_gym.evaluate import design_plant, env_id_of, evaluate_cases
 
-    make = controller_factory(kind, plant_params_from(plant), drive_mode=drive_mode, model=path)
+    extra = {"env_id": env_id_of(version, residual=True)} if kind == "residual" else {}
+    make = controller_factory(kind, design_plant(plant, version), drive_mode=drive_mode, model=path, **extra)
     label, meta = kind, {}
     if kind == "residual":
         policy = make()
@@ -58,7 +82,7 @@ def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: li
         label, meta = policy.name, {"algo": policy.metadata["algo"], "group": policy.group,
                                     "base": base, "seed": policy.metadata["seed"], "path": str(path),
                                     "command": policy.metadata.get("command")}
-    runs = evaluate_cases(make, cases, seeds, plant=plant, drive_mode=drive_mode)
+    runs = evaluate_cases(make, cases, seeds, plant=plant, drive_mode=drive_mode, version=version)
     traces = {r.case: (r.time_s, r.reference_m, r.error_m) for r in runs
               if r.case in TRACE_CASES and r.seed == seeds[0]}
     return {"label": label, "kind": kind, "meta": meta, "records": [r.record() for r in runs], "traces": traces}
@@ -72,34 +96,41 @@ def _score_matrix(records: list[dict[str, Any]], cases: list[str]) -> np.ndarray
     return np.array([np.mean(by_case[c]) for c in cases])
 
 
-def run_compare(suites: Sequence[str], models: Sequence[str | Path], out: str | Path, seeds: Sequence[int] = (0,),
-                drive_mode: str = "dual", plant: Any = None, workers: int | None = None,
-                progress: bool = True) -> dict[str, Any]:
-    """Evaluate and write the report; return the ``results.json`` content."""
+def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out: str | Path,
+                seeds: Sequence[int] = (0,), drive_mode: str = "dual", plant: Any = None, workers: int | None = None,
+                progress: bool = True, version: int | None = None) -> dict[str, Any]:
+    """Evaluate and write the report; return the ``results.json`` content.
+
+    ``version``: the environment version (:func:`compare_version`: by default the models').
+    """
     from tqdm import tqdm
 
     from ddhls_gym.agents.policy import ResidualPolicy
-    from ddhls_gym.suites import list_cases
+    from ddhls_gym.evaluate import env_id_of
+    from ddhls_gym.suites import list_cases, suites_for
 
+    version = compare_version(models, version)
+    suites = list(suites_for(version)) if suites is None else list(suites)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    suite_cases = {s: [c.name for c in list_cases(s)] for s in suites}
+    suite_cases = {s: [c.name for c in list_cases(s, version)] for s in suites}
     cases = [c for s in suites for c in suite_cases[s]]
     for m in models:  # fail fast on a bad model, before any long evaluation
-        ResidualPolicy.load(m)
-    jobs = [(kind, None, cases, list(seeds), drive_mode, plant) for kind in ("aaca", "pid", "aaca-cc")]
-    jobs += [("residual", str(m), cases, list(seeds), drive_mode, plant) for m in models]
+        ResidualPolicy.load(m, env_id=env_id_of(version, residual=True))
+    jobs = [(kind, None, cases, list(seeds), drive_mode, plant, version) for kind in ("aaca", "pid", "aaca-cc")]
+    jobs += [("residual", str(m), cases, list(seeds), drive_mode, plant, version) for m in models]
     workers = workers or min(len(jobs), os.cpu_count() or 1, 2)
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
             results = list(tqdm(pool.map(_evaluate, jobs), total=len(jobs), desc="compare", disable=not progress))
     else:
         results = [_evaluate(j) for j in tqdm(jobs, desc="compare", disable=not progress)]
-    return write_report(results, list(suites), out, list(seeds), drive_mode, plant, [str(m) for m in models])
+    return write_report(results, list(suites), out, list(seeds), drive_mode, plant, [str(m) for m in models],
+                        version=version)
 
 
 def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, seeds: list[int], drive_mode: str,
-                 plant: Any, models: list[str]) -> dict[str, Any]:
+                 plant: Any, models: list[str], version: int = 2) -> dict[str, Any]:
     """Statistics, ``results.json``, ``results.md`` and plots from evaluated controllers.
 
     ``results`` hold AACA's and PID's (:func:`evaluate_controller`), optionally AACA+CC's, and residual
@@ -109,7 +140,7 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    suite_cases = {s: [c.name for c in list_cases(s)] for s in suites}
+    suite_cases = {s: [c.name for c in list_cases(s, version)] for s in suites}
     cases = [c for s in suites for c in suite_cases[s]]
     baselines = {r["kind"]: r for r in results if r["kind"] != "residual"}
     aaca, pid, cc = baselines["aaca"], baselines["pid"], baselines.get("aaca-cc")
@@ -158,10 +189,12 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
     if drive_mode == "dual" and plant is None:
         from ddhls_gym.agents.analysis import cogging_analysis
         from ddhls_gym.agents.policy import ResidualPolicy
+        from ddhls_gym.evaluate import env_id_of
 
         for members in algos.values():  # the first model of each algorithm
-            analysis[members[0]["label"]] = cogging_analysis(ResidualPolicy.load(members[0]["meta"]["path"]))
-    result = {"suites": list(suites), "seeds": list(seeds), "drive_mode": drive_mode,
+            policy = ResidualPolicy.load(members[0]["meta"]["path"], env_id=env_id_of(version, residual=True))
+            analysis[members[0]["label"]] = cogging_analysis(policy)
+    result = {"env_version": version, "suites": list(suites), "seeds": list(seeds), "drive_mode": drive_mode,
               "plant": None if plant is None else str(plant),
               "controllers": {r["label"]: {"kind": r["kind"], **r["meta"], "cases": r["records"]} for r in results},
               "aggregates": table, "against_aaca_cc": against_cc, "do_no_harm": per_case,

@@ -203,7 +203,7 @@ class TrainConfig:
 
     algo: str
     name: str = ""  # the model group: models are named ``<name>_seed<k>`` (default: the algorithm)
-    env_id: str = "ddhls_gym/DDHLSResidual-v1"
+    env_id: str = "ddhls_gym/DDHLSResidual-v2"
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     randomize: Any = "default"
     n_envs: int = 1
@@ -264,9 +264,9 @@ def config_from_mapping(data: Any, source: str = "config") -> TrainConfig:
     algo = data.get("algo")
     if algo not in ALGOS:
         raise ConfigError(f"{source}: algo = {algo!r}: must be one of {list(ALGOS)}")
-    env_id = data.get("env_id", "ddhls_gym/DDHLSResidual-v1")
-    if env_id != "ddhls_gym/DDHLSResidual-v1":
-        raise ConfigError(f"{source}: env_id = {env_id!r}: residual training runs on ddhls_gym/DDHLSResidual-v1")
+    env_id = data.get("env_id", "ddhls_gym/DDHLSResidual-v2")
+    if env_id != "ddhls_gym/DDHLSResidual-v2":
+        raise ConfigError(f"{source}: env_id = {env_id!r}: residual training runs on ddhls_gym/DDHLSResidual-v2")
     n_envs = data.get("n_envs", 1)
     if isinstance(n_envs, bool) or not isinstance(n_envs, int) or not 1 <= n_envs <= 256:
         raise ConfigError(f"{source}: n_envs = {n_envs!r}: must be an integer in [1, 256]")

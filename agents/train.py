@@ -1,4 +1,4 @@
-"""Train one residual policy on ``DDHLSResidual-v1`` (``ddhls-gym train``).
+"""Train one residual policy on ``DDHLSResidual-v2`` (``ddhls-gym train``).
 
 Pipeline: ``n_envs`` training envs (``make_vec_env``: Monitor-wrapped, seeded ``seed + i``) of the
 random training distribution with the config's domain randomisation, under ``VecNormalize``; the
@@ -57,10 +57,11 @@ def make_validation_env(config: TrainConfig, seed: int = 12345) -> Any:
 
     base = {k: v for k, v in config.env_kwargs.items() if k not in ("task", "episode_s", "randomize")}
 
-    def factory(reference: dict, plant: dict | None):
-        return lambda: Monitor(gym.make(config.env_id, reference=reference, plant=plant, **base))
+    def factory(reference: dict, plant: dict | None, bias: float | None):
+        extra = {} if bias is None else {"bias_rad_s": bias}
+        return lambda: Monitor(gym.make(config.env_id, reference=reference, plant=plant, **base, **extra))
 
-    venv = DummyVecEnv([factory(ref, plant) for _, ref, plant in VALIDATION_CASES])
+    venv = DummyVecEnv([factory(ref, plant, bias) for _, ref, plant, bias in VALIDATION_CASES])
     venv.seed(seed)
     return VecNormalize(venv, training=False, norm_reward=False, **{k: v for k, v in config.normalize.items()
                                                                     if k in ("norm_obs", "clip_obs")})

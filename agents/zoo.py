@@ -194,7 +194,7 @@ def _notes(config: TrainConfig) -> list[str]:
         "ddhls_gym.agents.validation (fixed references and plants, 1.5 s each); the zoo's EvalCallback "
         "plays --eval-episodes episodes of these env_kwargs (or of --eval-env-kwargs, one setting for "
         "all), so its best_model.zip is chosen on other episodes.",
-        "Output: the zoo's run folder (<log-folder>/<algo>/ddhls_gym-DDHLSResidual-v1_<k>/: the model zip, "
+        "Output: the zoo's run folder (<log-folder>/<algo>/ddhls_gym-DDHLSResidual-v2_<k>/: the model zip, "
         "best_model.zip, rl_model_<steps>_steps.zip, vecnormalize.pkl, config.yml), not the model "
         "directory (model.zip, normalization.npz, metadata.json) that ddhls-gym evaluate/compare load.",
         "n_timesteps: ddhls-gym train takes --timesteps; this is the budget of the shipped policies "

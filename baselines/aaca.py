@@ -31,6 +31,7 @@ import numpy as np
 from ddhls_gym.baselines import aaca_kernel as K
 from ddhls_gym.baselines.base import Controller
 from ddhls_gym.baselines.pid import DEFAULT_BANDWIDTH_HZ
+from ddhls_gym.baselines.tuned import plant_generation, tuned_constants
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.observation import (
     ACCEL_SCALE_M_S2,
@@ -41,10 +42,42 @@ from ddhls_gym.observation import (
     oil_temperature_c,
 )
 from ddhls_gym.physics.config import plant_params_from
+from ddhls_gym.physics.drivetrain import axial_mode
 from ddhls_gym.physics.params import LuGreParams, PlantParams
+from ddhls_gym.physics.presets import plant_preset
 
-__all__ = ["AACAController", "AACAGains", "make_aaca"]
+__all__ = ["AACAController", "AACAGains", "make_aaca", "tuned_gains"]
 
+
+
+#: AACA+CC (phase-compensated) adapts its cogging estimate only below this fraction of the axial mode.
+COGGING_MODE_FRACTION = 0.7
+
+
+def _loop_phase(w: float, j: float, c1: float, ki: float, c2: float, wc: float, tau: float) -> tuple[float, float]:
+    """(cos, sin) of the phase of e2 / torque at ``w`` [rad/s] in AACA's linear loop with a lag ``tau`` [s].
+
+    ``E2/T = (s + c1 + ki/s) / (J s² + e^{−sτ} (c2 (s + c1 + ki/s) + wc))`` at ``s = jw`` (rigid shaft of
+    inertia J); (1, 0) at ``w = 0``.
+    """
+    if w == 0.0:
+        return 1.0, 0.0
+    nr, ni = c1, w - ki / w  # s + c1 + ki/s
+    cr, sr = math.cos(w * tau), -math.sin(w * tau)  # e^{-j w tau}
+    fr, fi = c2 * nr + wc, c2 * ni  # c2 (s + c1 + ki/s) + wc
+    dr = -j * w * w + (cr * fr - sr * fi)
+    di = cr * fi + sr * fr
+    qr, qi = nr * dr + ni * di, ni * dr - nr * di  # num × conj(den)
+    m = math.sqrt(qr * qr + qi * qi)
+    return qr / m, qi / m
+
+
+def _ahead(s: float, c: float, phi: float) -> tuple[float, float]:
+    """(sin, cos) of the angle ``phi`` ahead of the one whose (sin, cos) is (s, c); (s, c) itself when ``phi`` is 0."""
+    if phi == 0.0:
+        return s, c
+    cp, sp = math.cos(phi), math.sin(phi)
+    return s * cp + c * sp, c * cp - s * sp
 
 
 @dataclass(frozen=True)
@@ -68,6 +101,10 @@ class AACAGains:
     identifier_noise_n_m: float = 2e-5  # residual of the filtered balance (unmodelled cogging and ripple)
     cogging_compensation: bool = False  # not in the paper's AACA: the "AACA+CC" variant (docs/aaca.md)
     cogging_rate: float = 3.0  # 1/s at the reference error, relative to the cogging amplitude; `tune-aaca --cogging`
+    # AACA+CC with the loop's phase: the feedforward at the angle the shaft has when the torque acts, the update
+    # rotated by the closed loop's phase at the cogging frequency (docs/aaca.md, "Cogging compensation");
+    # None: on, except on the v1 plant (its published design)
+    cogging_phase_compensation: bool | None = None
 
 
 class _Identifier:
@@ -230,16 +267,17 @@ class AACAController(Controller):
         The friction and plant parameters the controller starts from (nominal values, or ACRFIM's
         identified ones loaded with ``load_plant_params``).
     gains : AACAGains, optional
+        By default :func:`tuned_gains` of ``params`` (the tuned constants of its plant generation).
     drive_mode : {"dual", "single"}
     bias_rad_s : float
-        The env's bias speed ω0 (the env's rule gives 2π rad/s for every suite case).
+        The episode's bias speed ω0 (the env's rule gives 2π rad/s unless the case sets it).
     control_period_s : float
     """
 
     def __init__(self, params: PlantParams | None = None, gains: AACAGains | None = None, drive_mode: str = "dual",
                  bias_rad_s: float = 2 * math.pi, control_period_s: float = 1e-3) -> None:
         self.params = params = params or PlantParams()
-        self.gains = gains = gains or AACAGains()
+        self.gains = gains = gains or tuned_gains(params)
         self.dual = drive_mode == "dual"
         self.bias = bias_rad_s if self.dual else 0.0
         self.dt = control_period_s
@@ -264,6 +302,23 @@ class AACAController(Controller):
         self.gamma_d = gains.adaptation_rate * 0.01 / gains.reference_error_rad_s
         cog = (params.screw_motor.cogging_amplitude_n_m, params.nut_motor.cogging_amplitude_n_m)
         self._gamma_cog = [gains.cogging_rate * max(a, 1e-3) / gains.reference_error_rad_s for a in cog]
+        phased = gains.cogging_phase_compensation
+        if phased is None:
+            phased = plant_generation(params) != "v1"
+        delay = params.integrator.computation_delay_periods
+        self._cog_n = [float(params.screw_motor.cogging_periods_per_rev),
+                       float(params.nut_motor.cogging_periods_per_rev)]
+        # the torque acts (d + 1/2) periods after the measurement (delay, then the hold); the loop's lag adds the
+        # encoder speed's backward difference (1/2 period)
+        lead = delay + 0.5 if phased else 0.0
+        self._cog_lead = [n * lead * self.dt for n in self._cog_n]  # regressor rotation per rad/s of shaft speed
+        self._cog_tau = (delay + 1.0) * self.dt if phased else -1.0  # < 0: no phase in the update
+        # the phase is the rigid model's: near the drive train's axial mode it is wrong by up to 180°, so the
+        # cogging law adapts only below COGGING_MODE_FRACTION of that mode (above it the loop filters the cogging)
+        self._cog_wmax = math.inf
+        if phased and params.drivetrain.model == "compliant":
+            mode_hz, _ = axial_mode(params, drive_mode)
+            self._cog_wmax = 2.0 * math.pi * COGGING_MODE_FRACTION * mode_hz
         self.lam = params.oil.viscosity_temperature_coefficient
         self.t_ref = params.oil.reference_temperature_c
         # plain-float copies for the per-step law (numpy on 2-element arrays costs more than the arithmetic)
@@ -389,8 +444,11 @@ class AACAController(Controller):
                     self.nut_rolling.force(w_n, a_bn) + c_hat[1] * f_hb * w_n - film - p * f_g)
         cog, dual = self._cog, self.dual
         if self.gains.cogging_compensation:  # cogging as a negative friction linear in its (sin, cos) coefficients
-            cog_s = cog[0] * o[Obs.SIN_SCREW_COGGING] + cog[1] * o[Obs.COS_SCREW_COGGING]
-            cog_n = cog[2] * o[Obs.SIN_NUT_COGGING] + cog[3] * o[Obs.COS_NUT_COGGING]
+            lead_s = self._cog_lead[0] * (self.bias + v_d / p)
+            rs, rc = _ahead(o[Obs.SIN_SCREW_COGGING], o[Obs.COS_SCREW_COGGING], lead_s)
+            rns, rnc = _ahead(o[Obs.SIN_NUT_COGGING], o[Obs.COS_NUT_COGGING], self._cog_lead[1] * self.bias)
+            cog_s = cog[0] * rs + cog[1] * rc
+            cog_n = cog[2] * rns + cog[3] * rnc
             friction = (friction[0] + cog_s, friction[1] + cog_n if dual else friction[1])
         bound = self.gains.disturbance_bound_n_m
         if self._first:  # bumpless start: the lumped disturbance absorbs the model's start error
@@ -413,11 +471,24 @@ class AACAController(Controller):
             d_hat[k] = min(bound, max(-bound, d_hat[k] - self.gamma_d * e2[k] * dt))  # d̂ is the integral: no leakage
         if self.gains.cogging_compensation:
             g0, g1 = self._gamma_cog[0] * e2[0] * dt, self._gamma_cog[1] * e2[1] * dt
-            cog[0] = min(bound, max(-bound, cog[0] - g0 * o[Obs.SIN_SCREW_COGGING]))
-            cog[1] = min(bound, max(-bound, cog[1] - g0 * o[Obs.COS_SCREW_COGGING]))
+            w_cog = (self._cog_n[0] * (self.bias + v_d / p), self._cog_n[1] * self.bias)
+            if abs(w_cog[0]) > self._cog_wmax:
+                g0 = 0.0
+            if abs(w_cog[1]) > self._cog_wmax:
+                g1 = 0.0
+            us, uc = o[Obs.SIN_SCREW_COGGING], o[Obs.COS_SCREW_COGGING]
+            if self._cog_tau >= 0.0:  # the regressor advanced by the loop's phase at the cogging frequency
+                cp, sp = _loop_phase(w_cog[0], self._j_nom[0], c1, ki, self._c2[0], self._wc[0], self._cog_tau)
+                us, uc = us * cp + uc * sp, uc * cp - us * sp
+            cog[0] = min(bound, max(-bound, cog[0] - g0 * us))
+            cog[1] = min(bound, max(-bound, cog[1] - g0 * uc))
             if dual:
-                cog[2] = min(bound, max(-bound, cog[2] - g1 * o[Obs.SIN_NUT_COGGING]))
-                cog[3] = min(bound, max(-bound, cog[3] - g1 * o[Obs.COS_NUT_COGGING]))
+                us, uc = o[Obs.SIN_NUT_COGGING], o[Obs.COS_NUT_COGGING]
+                if self._cog_tau >= 0.0:
+                    cp, sp = _loop_phase(w_cog[1], self._j_nom[1], c1, ki, self._c2[1], self._wc[1], self._cog_tau)
+                    us, uc = us * cp + uc * sp, uc * cp - us * sp
+                cog[2] = min(bound, max(-bound, cog[2] - g1 * us))
+                cog[3] = min(bound, max(-bound, cog[3] - g1 * uc))
         idf = self.identifier
         if idf.on and idf.step(self._id, first, o[Obs.PREVIOUS_ACTION_SCREW] * self._peak[0], w_s, f_nut * w_r,
                                p * f_g, o[Obs.SIN_SCREW_COGGING], o[Obs.COS_SCREW_COGGING]):
@@ -429,18 +500,33 @@ class AACAController(Controller):
                         dtype=np.float32)
 
 
+def tuned_gains(params: PlantParams, **overrides: Any) -> AACAGains:
+    """AACA's gains for a controller designed on ``params``: its plant generation's tuned bandwidth and rates.
+
+    ``overrides`` are :class:`AACAGains` fields (an unknown one raises ``ConfigError`` naming it).
+    """
+    tuned = tuned_constants(params)
+    base = {"bandwidth_hz": tuned.bandwidth_hz, "adaptation_rate": tuned.adaptation_rate,
+            "cogging_rate": tuned.cogging_rate}
+    try:
+        return AACAGains(**{**base, **overrides})
+    except TypeError as exc:
+        raise ConfigError(f"aaca_gains: {exc}") from None
+
+
 def make_aaca(params: PlantParams | Any = None, *, drive_mode: str = "dual",
               gains: AACAGains | Mapping[str, Any] | None = None, bias_rad_s: float = 2 * math.pi,
               control_period_s: float = 1e-3) -> AACAController:
     """The registry's factory (``"aaca"``, ``"aaca-cc"`` in :mod:`ddhls_gym.controllers`).
 
-    ``params`` may be a TOML path or mapping; ``gains`` an :class:`AACAGains` or a mapping of its
-    fields (an unknown field raises ``ConfigError`` naming it).
+    ``params`` may be a TOML path or mapping (read onto the newest plant, ``DDHLS-v2``'s), or None
+    (that plant); ``gains`` an :class:`AACAGains` (used as it is) or a mapping of its fields over
+    :func:`tuned_gains` (an unknown field raises ``ConfigError`` naming it).
     """
+    params = plant_params_from(params, base=plant_preset("v2"))
     if not isinstance(gains, AACAGains):
-        try:
-            gains = AACAGains(**dict(gains or {}))
-        except TypeError as exc:
-            raise ConfigError(f"aaca_gains: {exc}") from None
-    return AACAController(plant_params_from(params), gains, drive_mode=drive_mode, bias_rad_s=bias_rad_s,
+        if gains is not None and not isinstance(gains, Mapping):
+            raise ConfigError(f"aaca_gains: expected a mapping of AACAGains fields, got {type(gains).__name__}")
+        gains = tuned_gains(params, **dict(gains or {}))
+    return AACAController(params, gains, drive_mode=drive_mode, bias_rad_s=bias_rad_s,
                           control_period_s=control_period_s)

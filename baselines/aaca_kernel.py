@@ -31,7 +31,7 @@ from ddhls_gym.observation import (
 )
 
 __all__ = ["N_CONST", "N_ID", "N_STATE", "S_C", "S_CHI", "S_D", "S_EST", "S_FIRST", "S_ID_COUNT", "S_ID_THETA", "S_J",
-           "aaca_step", "identify"]
+           "aaca_step", "aaca_step_rows", "identify"]
 
 S_CHI, S_C, S_J, S_D, S_FIRST, S_EST = 0, 2, 4, 6, 8, 9
 # identifier: estimates (J_s, c_film, guide scale, offset, cogging sin, cogging cos) of the screw-shaft balance
@@ -60,7 +60,33 @@ I_SCALE, I_LOW, I_HIGH = 10, 10 + N_ID, 10 + 2 * N_ID
 N_ID_CONST = 10 + 3 * N_ID
 C_CC_ON = C_ID + N_ID_CONST  # cogging compensation on/off, then its gain per shaft
 C_CC_GAIN = C_CC_ON + 1
-N_CONST = C_CC_GAIN + 2
+C_CC_LEAD = C_CC_GAIN + 2  # rotation of the feedforward's regressor per rad/s of shaft speed, per shaft
+C_CC_N = C_CC_LEAD + 2  # cogging periods per revolution, per shaft
+C_CC_TAU = C_CC_N + 2  # the loop's lag [s] in the update's phase (< 0: no phase)
+C_CC_WMAX = C_CC_TAU + 1  # the cogging law adapts only below this cogging frequency [rad/s]
+N_CONST = C_CC_WMAX + 1
+
+
+@njit(cache=True, _nrt=False)
+def _loop_phase(w, j, c1, ki, c2, wc, tau):  # pragma: no cover - compiled
+    if w == 0.0:
+        return 1.0, 0.0
+    nr, ni = c1, w - ki / w
+    cr, sr = math.cos(w * tau), -math.sin(w * tau)
+    fr, fi = c2 * nr + wc, c2 * ni
+    dr = -j * w * w + (cr * fr - sr * fi)
+    di = cr * fi + sr * fr
+    qr, qi = nr * dr + ni * di, ni * dr - nr * di
+    m = math.sqrt(qr * qr + qi * qi)
+    return qr / m, qi / m
+
+
+@njit(cache=True, _nrt=False)
+def _ahead(s, c, phi):  # pragma: no cover - compiled
+    if phi == 0.0:
+        return s, c
+    cp, sp = math.cos(phi), math.sin(phi)
+    return s * cp + c * sp, c * cp - s * sp
 
 
 @njit(cache=True, _nrt=False)
@@ -196,10 +222,12 @@ def aaca_step(o, s, c, out):  # pragma: no cover - compiled
     fr_0 = _force(s, 0, w_s, a_bs) + p * f_g + film
     fr_1 = _force(s, 2, w_n, a_bn) + s[S_C + 1] * f_hb * w_n - film - p * f_g
     cogging = c[C_CC_ON] != 0.0
-    if cogging:  # cogging as a negative friction linear in its (sin, cos) coefficients
-        fr_0 += s[S_CC] * o[Obs.SIN_SCREW_COGGING] + s[S_CC + 1] * o[Obs.COS_SCREW_COGGING]
+    if cogging:  # cogging as a negative friction linear in its (sin, cos) coefficients, at the angle ahead
+        rs, rc = _ahead(o[Obs.SIN_SCREW_COGGING], o[Obs.COS_SCREW_COGGING], c[C_CC_LEAD] * (c[C_BIAS] + v_d / p))
+        fr_0 += s[S_CC] * rs + s[S_CC + 1] * rc
         if c[C_DUAL] != 0.0:
-            fr_1 += s[S_CC + 2] * o[Obs.SIN_NUT_COGGING] + s[S_CC + 3] * o[Obs.COS_NUT_COGGING]
+            rs, rc = _ahead(o[Obs.SIN_NUT_COGGING], o[Obs.COS_NUT_COGGING], c[C_CC_LEAD + 1] * c[C_BIAS])
+            fr_1 += s[S_CC + 2] * rs + s[S_CC + 3] * rc
     bound = c[C_BOUND]
     if first:
         s[S_D] = min(bound, max(-bound, o[Obs.PREVIOUS_ACTION_SCREW] * c[C_PEAK] - fr_0))
@@ -226,11 +254,25 @@ def aaca_step(o, s, c, out):  # pragma: no cover - compiled
         s[S_D + k] = min(bound, max(-bound, s[S_D + k] - c[C_GD] * e2k * dt))
     if cogging:
         g0, g1 = c[C_CC_GAIN] * e2_0 * dt, c[C_CC_GAIN + 1] * e2_1 * dt
-        s[S_CC] = min(bound, max(-bound, s[S_CC] - g0 * o[Obs.SIN_SCREW_COGGING]))
-        s[S_CC + 1] = min(bound, max(-bound, s[S_CC + 1] - g0 * o[Obs.COS_SCREW_COGGING]))
+        tau = c[C_CC_TAU]
+        wc0, wc1 = c[C_CC_N] * (c[C_BIAS] + v_d / p), c[C_CC_N + 1] * c[C_BIAS]
+        if abs(wc0) > c[C_CC_WMAX]:
+            g0 = 0.0
+        if abs(wc1) > c[C_CC_WMAX]:
+            g1 = 0.0
+        us, uc = o[Obs.SIN_SCREW_COGGING], o[Obs.COS_SCREW_COGGING]
+        if tau >= 0.0:  # the regressor advanced by the loop's phase at the cogging frequency
+            cp, sp = _loop_phase(wc0, c[C_JNOM], c1, ki, c[C_C2], c[C_WC], tau)
+            us, uc = us * cp + uc * sp, uc * cp - us * sp
+        s[S_CC] = min(bound, max(-bound, s[S_CC] - g0 * us))
+        s[S_CC + 1] = min(bound, max(-bound, s[S_CC + 1] - g0 * uc))
         if c[C_DUAL] != 0.0:
-            s[S_CC + 2] = min(bound, max(-bound, s[S_CC + 2] - g1 * o[Obs.SIN_NUT_COGGING]))
-            s[S_CC + 3] = min(bound, max(-bound, s[S_CC + 3] - g1 * o[Obs.COS_NUT_COGGING]))
+            us, uc = o[Obs.SIN_NUT_COGGING], o[Obs.COS_NUT_COGGING]
+            if tau >= 0.0:
+                cp, sp = _loop_phase(wc1, c[C_JNOM + 1], c1, ki, c[C_C2 + 1], c[C_WC + 1], tau)
+                us, uc = us * cp + uc * sp, uc * cp - us * sp
+            s[S_CC + 2] = min(bound, max(-bound, s[S_CC + 2] - g1 * us))
+            s[S_CC + 3] = min(bound, max(-bound, s[S_CC + 3] - g1 * uc))
     if c[C_ID + I_ON] != 0.0 and identify(s, c, first, o[Obs.PREVIOUS_ACTION_SCREW] * c[C_PEAK], w_s, f_nut * w_r,
                                           p * f_g, o[Obs.SIN_SCREW_COGGING], o[Obs.COS_SCREW_COGGING]):
         s[S_J] = s[S_ID_THETA]  # the identified values take over from the gradient law
@@ -272,4 +314,19 @@ def pack_constants(ctrl) -> np.ndarray:
     c[b + I_HIGH:b + I_HIGH + N_ID] = idf.high
     c[C_CC_ON] = 1.0 if ctrl.gains.cogging_compensation else 0.0
     c[C_CC_GAIN:C_CC_GAIN + 2] = ctrl._gamma_cog
+    c[C_CC_LEAD:C_CC_LEAD + 2] = ctrl._cog_lead
+    c[C_CC_N:C_CC_N + 2] = ctrl._cog_n
+    c[C_CC_TAU] = ctrl._cog_tau
+    c[C_CC_WMAX] = ctrl._cog_wmax
     return c
+
+
+@njit(cache=True, _nrt=False)
+def aaca_step_rows(obs, states, consts, rows, out):  # pragma: no cover - compiled
+    """:func:`aaca_step` of controller i for each row index i in ``rows``.
+
+    ``obs`` (n, ≥N_OBS) float64, ``states`` and ``consts`` (n, ·) float64, ``out`` (n, 2) float32.
+    """
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        aaca_step(obs[i], states[i], consts[i], out[i])

@@ -18,14 +18,17 @@ from typing import Any
 import numpy as np
 
 from ddhls_gym.baselines.base import Controller
+from ddhls_gym.baselines.tuned import TUNED, tuned_constants
 from ddhls_gym.observation import ACCEL_SCALE_M_S2, ERROR_SCALE_M, SPEED_SCALE_M_S, Obs
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.params import PlantParams
+from ddhls_gym.physics.presets import plant_preset
 
 __all__ = ["DEFAULT_BANDWIDTH_HZ", "PIDController", "make_pid", "pole_placement_gains"]
 
-#: Chosen by ``ddhls-gym tune-pid`` on the validation references (see docs/baselines.md).
-DEFAULT_BANDWIDTH_HZ = 40.0
+#: Chosen by ``ddhls-gym tune-pid`` on the validation references of the v1 plant (docs/baselines.md);
+#: a controller designed for another plant takes its generation's (:mod:`ddhls_gym.baselines.tuned`).
+DEFAULT_BANDWIDTH_HZ = TUNED["v1"].bandwidth_hz
 
 
 
@@ -42,16 +45,19 @@ class PIDController(Controller):
     ----------
     params : PlantParams, optional
         Nominal plant (lead, inertias, peak torques); no friction model is used.
-    bandwidth_hz : float
-        Closed-loop bandwidth ω_c / 2π of both shafts.
+    bandwidth_hz : float, optional
+        Closed-loop bandwidth ω_c / 2π of both shafts; by default the tuned one of the plant's
+        generation (:func:`~ddhls_gym.baselines.tuned.tuned_constants`).
     drive_mode : {"dual", "single"}
     control_period_s : float
         Integration step of the integrators (the env's control period).
     """
 
-    def __init__(self, params: PlantParams | None = None, bandwidth_hz: float = DEFAULT_BANDWIDTH_HZ,
+    def __init__(self, params: PlantParams | None = None, bandwidth_hz: float | None = None,
                  drive_mode: str = "dual", control_period_s: float = 1e-3) -> None:
         params = params or PlantParams()
+        if bandwidth_hz is None:
+            bandwidth_hz = tuned_constants(params).bandwidth_hz
         tr = params.transmission
         self.p = params.lead_ratio
         mp2 = tr.table_mass_kg * self.p**2
@@ -90,8 +96,12 @@ class PIDController(Controller):
         return np.clip(tau / self.peak, -1.0, 1.0).astype(np.float32)
 
 
-def make_pid(params: PlantParams | Any = None, *, drive_mode: str = "dual", bandwidth_hz: float = DEFAULT_BANDWIDTH_HZ,
+def make_pid(params: PlantParams | Any = None, *, drive_mode: str = "dual", bandwidth_hz: float | None = None,
              control_period_s: float = 1e-3) -> PIDController:
-    """The registry's factory (``"pid"`` in :mod:`ddhls_gym.controllers`): ``params`` may be a TOML path or mapping."""
-    return PIDController(plant_params_from(params), bandwidth_hz=bandwidth_hz, drive_mode=drive_mode,
-                         control_period_s=control_period_s)
+    """The registry's factory (``"pid"`` in :mod:`ddhls_gym.controllers`).
+
+    ``params`` may be a TOML path or mapping (read onto the newest plant, ``DDHLS-v2``'s), or None
+    (that plant); ``bandwidth_hz`` None takes the tuned one of the plant's generation.
+    """
+    return PIDController(plant_params_from(params, base=plant_preset("v2")), bandwidth_hz=bandwidth_hz,
+                         drive_mode=drive_mode, control_period_s=control_period_s)

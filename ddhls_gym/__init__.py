@@ -1,12 +1,12 @@
 """ddhls-gym: an RL benchmark for nanometre-scale, friction-dominated motion control.
 
-Importing the package registers the Gymnasium IDs (``ddhls_gym/DDHLS-v1``,
-``ddhls_gym/DDHLSResidual-v1``) with lazy string entry points; the environment modules themselves
-load only when an env is made. The physics core (``ddhls_gym.physics``) contains no gymnasium,
-torch or stable-baselines3 code.
+Importing the package registers the Gymnasium IDs (``ddhls_gym/DDHLS-v2``,
+``ddhls_gym/DDHLSResidual-v2``, and the deprecated ``-v1`` of both) with lazy string entry points;
+the environment modules themselves load only when an env is made. The physics core
+(``ddhls_gym.physics``) contains no gymnasium, torch or stable-baselines3 code.
 """
 
-__version__ = "0.4.0"
+__version__ = "0.5.0"
 
 
 def _register() -> None:
@@ -14,12 +14,18 @@ def _register() -> None:
         from gymnasium.envs.registration import register, registry
     except ImportError:  # pragma: no cover - gymnasium is a dependency; physics works without it
         return
-    if "ddhls_gym/DDHLS-v1" not in registry:
-        register(id="ddhls_gym/DDHLS-v1", entry_point="ddhls_gym.envs.ddhls_env:DDHLSEnv",
-                 vector_entry_point="ddhls_gym.envs.vector:DDHLSVectorEnv", nondeterministic=False)
-    if "ddhls_gym/DDHLSResidual-v1" not in registry:
-        register(id="ddhls_gym/DDHLSResidual-v1", entry_point="ddhls_gym.envs.residual_env:DDHLSResidualEnv",
-                 vector_entry_point="ddhls_gym.envs.residual_vector:DDHLSResidualVectorEnv", nondeterministic=False)
+    envs = {  # id: (module, class, vector module, vector class)
+        "ddhls_gym/DDHLS-v2": ("ddhls_env", "DDHLSEnv", "vector", "DDHLSVectorEnv"),
+        "ddhls_gym/DDHLSResidual-v2": ("residual_env", "DDHLSResidualEnv", "residual_vector",
+                                       "DDHLSResidualVectorEnv"),
+        "ddhls_gym/DDHLS-v1": ("ddhls_env", "DDHLSEnvV1", "vector", "DDHLSVectorEnvV1"),
+        "ddhls_gym/DDHLSResidual-v1": ("residual_env", "DDHLSResidualEnvV1", "residual_vector",
+                                       "DDHLSResidualVectorEnvV1"),
+    }
+    for env_id, (module, cls, vector_module, vector_cls) in envs.items():
+        if env_id not in registry:
+            register(id=env_id, entry_point=f"ddhls_gym.envs.{module}:{cls}",
+                     vector_entry_point=f"ddhls_gym.envs.{vector_module}:{vector_cls}", nondeterministic=False)
 
 
 _register()

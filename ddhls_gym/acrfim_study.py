@@ -48,20 +48,23 @@ def accuracy_markdown(results: dict[str, Any]) -> str:
 
 
 def aaca_comparison(starts: dict[str, PlantParams], suite: str = "low-speed", seeds: Sequence[int] = (0,),
-                    progress: bool = False, plant: PlantParams | None = None) -> dict[str, dict[str, float]]:
+                    progress: bool = False, plant: PlantParams | None = None,
+                    version: int = 1) -> dict[str, dict[str, float]]:
     """AACA (dual drive) on ``suite`` started from each parameter set; ``summarize`` of each.
 
     ``plant``: the plant the cases run on (default: the default plant, under each case's condition).
+    The study runs on ``DDHLS-v1`` by default: ACRFIM identifies the rigid plant's friction components
+    (its experiments drive ``ddhls_gym.physics.Plant`` directly).
     """
     from ddhls_gym.baselines.aaca import AACAController
     from ddhls_gym.evaluate import evaluate_cases, summarize
     from ddhls_gym.suites import list_cases
 
-    cases = [c.name for c in list_cases(suite)]
+    cases = [c.name for c in list_cases(suite, version)]
     out = {}
     for name, prm in starts.items():
         runs = evaluate_cases(lambda prm=prm: AACAController(prm, drive_mode="dual"), cases, list(seeds),
-                              progress=progress, plant=plant)
+                              progress=progress, plant=plant, version=version)
         out[name] = {**summarize(runs), "per_case_rms_nm": {r.case: r.metrics["rms_error_nm"] for r in runs}}
     return out
 

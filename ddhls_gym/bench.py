@@ -30,8 +30,8 @@ from ddhls_gym.physics.params import PlantParams
 
 __all__ = ["run_bench"]
 
-ID = "ddhls_gym/DDHLS-v1"
-RESIDUAL_ID = "ddhls_gym/DDHLSResidual-v1"
+ID = "ddhls_gym/DDHLS-v2"
+RESIDUAL_ID = "ddhls_gym/DDHLSResidual-v2"
 BENCH_KWARGS = {"task": "low-speed/1um_s", "limits": {"max_error_m": 1.0}}
 
 
@@ -100,7 +100,7 @@ import time
 t0 = time.perf_counter()
 import numpy as np, gymnasium as gym, ddhls_gym
 from ddhls_gym.observation import PREVIOUS_ACTION
-env = gym.make("ddhls_gym/DDHLS-v1", task="low-speed/1um_s")
+env = gym.make("ddhls_gym/DDHLS-v2", task="low-speed/1um_s")
 obs, _ = env.reset(seed=0)
 env.step(obs[PREVIOUS_ACTION])
 print(time.perf_counter() - t0)
@@ -109,7 +109,7 @@ print(time.perf_counter() - t0)
 _MEMORY = """
 import resource, numpy as np, gymnasium as gym, ddhls_gym
 from ddhls_gym.observation import PREVIOUS_ACTION
-venv = gym.make_vec("ddhls_gym/DDHLS-v1", num_envs=1024, vectorization_mode="vector_entry_point")
+venv = gym.make_vec("ddhls_gym/DDHLS-v2", num_envs=1024, vectorization_mode="vector_entry_point")
 obs, _ = venv.reset(seed=0)
 for _ in range(50):
     venv.step(obs[:, PREVIOUS_ACTION])
@@ -212,7 +212,7 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
     # the batched plant alone, and a single plant
     result.update(plant_rates(params, n=n, quick=quick))
 
-    # single environments: DDHLS-v1 against Pendulum-v1, same loop and wrappers
+    # single environments: DDHLS-v2 against Pendulum-v1, same loop and wrappers
     env = gym.make(ID, **kwargs)
     obs, _ = env.reset(seed=0)
     hold = obs[PREVIOUS_ACTION].copy()
@@ -221,7 +221,7 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
     pend = gym.make("Pendulum-v1")
     result["pendulum_steps_per_s"] = _median_rate(_env_loop(pend, np.zeros(1, np.float32)), steps, repeats, min_s)
 
-    # vector environments at the same N: DDHLS-v1 batched entry point against CartPole-v1's
+    # vector environments at the same N: DDHLS-v2 batched entry point against CartPole-v1's
     venv = gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     obs, _ = venv.reset(seed=0)
     vsteps = 10 if quick else 60

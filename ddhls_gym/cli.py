@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
+import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -172,37 +173,90 @@ def _cmd_mechanisms(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_suites(args: argparse.Namespace) -> int:
-    from ddhls_gym.suites import SUITES, SUITES_VERSION
+def _cmd_regime_map(args: argparse.Namespace) -> int:
+    from ddhls_gym.regime_map import (
+        BIAS_SPEEDS_RPM,
+        CONTROLLERS,
+        FEEDS_M_S,
+        MOTOR_CLASS_NAMES,
+        plot_regime_map,
+        regime_rows,
+        summarize_regimes,
+    )
 
-    print(f"benchmark suites ({SUITES_VERSION})")
-    for suite, cases in SUITES.items():
+    feeds = FEEDS_M_S if not args.quick else FEEDS_M_S[::3]
+    classes = MOTOR_CLASS_NAMES
+    biases = BIAS_SPEEDS_RPM if not args.quick else BIAS_SPEEDS_RPM[::2]
+    controllers = CONTROLLERS if not args.quick else ("pid", "aaca")
+    rows = regime_rows(feeds, classes, biases, controllers, progress=not args.quiet)
+    summary = summarize_regimes(rows)
+    print("dual vs single drive on DDHLS-v2 (seed 0): RMS error [nm] after the settling window")
+    print(f"{'controller':>10} {'motors':>12} {'feed':>9} {'bias':>8} {'dual':>9} {'single':>9} {'dual/single':>11} "
+          f"{'wins':>6}")
+    for r in summary:
+        rpm = r["bias_rad_s"] * 30.0 / math.pi
+        print(f"{r['controller']:>10} {r['motor_class']:>12} {r['feed_m_s'] * 1e9:>6.0f}nm/s {rpm:>5.0f}rpm "
+              f"{r['dual_rms_error_nm']:>9.2f} {r['single_rms_error_nm']:>9.2f} {r['dual_over_single']:>11.3f} "
+              f"{r['winner']:>6}")
+    wins = sum(r["winner"] == "dual" for r in summary)
+    print(f"dual drive wins {wins} of {len(summary)} conditions")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump({"env_id": "ddhls_gym/DDHLS-v2", "rows": rows, "summary": summary}, fh, indent=2)
+    if args.plot:
+        plot_regime_map(rows, args.plot)
+        print(f"heat map written to {args.plot}")
+    return 0
+
+
+def _cmd_suites(args: argparse.Namespace) -> int:
+    from ddhls_gym.suites import SUITES_VERSION, list_cases, suites_for
+
+    sets = suites_for(args.env_version)
+    if args.suite:
+        list_cases(args.suite, args.env_version)  # an unknown suite raises ConfigError naming it
+    label = SUITES_VERSION if args.env_version == 2 else "v0"
+    print(f"benchmark suites ({label}, run by DDHLS-v{args.env_version})")
+    for suite, cases in sets.items():
         if args.suite and suite != args.suite:
             continue
         print(f"\n{suite} ({len(cases)} cases)")
         for case in cases:
             print(f"  {case.name:<48} {case.description}")
+    if args.json:
+        data = {"suites_version": label, "env_version": args.env_version,
+                "suites": {suite: [c.name for c in cases] for suite, cases in sets.items()
+                           if not args.suite or suite == args.suite}}
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(data, fh, indent=2)
     return 0
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from ddhls_gym.controllers import controller_factory
-    from ddhls_gym.evaluate import evaluate_cases, summarize
-    from ddhls_gym.physics.config import plant_params_from
+    from ddhls_gym.evaluate import NEWEST_VERSION, design_plant, env_id_of, evaluate_cases, summarize
     from ddhls_gym.references import CsvReference
     from ddhls_gym.suites import list_cases
 
-    plant = plant_params_from(args.plant)
+    version = args.env_version
+    extra = {}
+    if args.controller == "residual" and args.model:
+        from ddhls_gym.agents.policy import model_env_version
+
+        version = model_env_version(args.model) if version is None else version
+        extra["env_id"] = env_id_of(version, residual=True)
+    version = NEWEST_VERSION if version is None else version
+    plant = design_plant(args.plant, version)
     reference = None
     cases: list[str] = []
     if args.reference:
         reference = CsvReference(args.reference)  # validates the file up front
     else:
-        cases = [c.name for c in list_cases(args.suite)]
-    make = controller_factory(args.controller, plant, drive_mode=args.drive_mode, model=args.model)
+        cases = [c.name for c in list_cases(args.suite, version)]
+    make = controller_factory(args.controller, plant, drive_mode=args.drive_mode, model=args.model, **extra)
     runs = evaluate_cases(make, cases, args.seeds, plant=plant if args.plant else None, drive_mode=args.drive_mode,
-                          progress=not args.quiet, reference=reference)
-    result = {"controller": args.controller, "drive_mode": args.drive_mode,
+                          progress=not args.quiet, reference=reference, version=version)
+    result = {"controller": args.controller, "env_version": version, "drive_mode": args.drive_mode,
               "cases": [r.record() for r in runs], "summary": summarize(runs)}
     print(f"{'case':<48} {'seed':>4} {'RMS [nm]':>10} {'max [nm]':>10} {'p95 [nm]':>10} term")
     for rec in result["cases"]:
@@ -232,8 +286,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from ddhls_gym.agents.compare import pretrained_models, run_compare
 
     models = args.models if args.models else pretrained_models()
-    result = run_compare(args.suite, models, args.out, seeds=args.seeds, drive_mode=args.drive_mode,
-                         plant=args.plant, workers=args.workers, progress=not args.quiet)
+    result = run_compare(args.suite or None, models, args.out, seeds=args.seeds, drive_mode=args.drive_mode,
+                         plant=args.plant, workers=args.workers, progress=not args.quiet, version=args.env_version)
     print((__import__("pathlib").Path(args.out) / "results.md").read_text(encoding="utf-8"))
     print(f"results in {args.out}/results.json, results.md, traces.png, learning_curves.png")
     del result
@@ -298,38 +352,39 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     result.write_outputs(params, args.json, args.params_out, args.plot)
     if args.params_out:
         print(f"identified parameters written to {args.params_out} (AACA reads them: "
-              f"gym.make('ddhls_gym/DDHLSResidual-v1', aaca_params=...) or AACAController(load_plant_params(...)))")
+              f"gym.make('ddhls_gym/DDHLSResidual-v2', aaca_params=...) or AACAController(load_plant_params(...)))")
     if args.plot:
         print(f"plot written to {args.plot}")
     return 0
 
 
-def _print_tuning(rows: list[dict], key: str, label: str, chosen: float, default: float) -> None:
+def _print_tuning(rows: list[dict], key: str, label: str, chosen: float, version: int) -> None:
+    from ddhls_gym.baselines.tuned import TUNED
+
+    default = getattr(TUNED[f"v{version}"], key)
     print(f"{label:>14} {'mean RMS [nm]':>14} {'terminated':>10} {'admissible':>10}")
     for r in rows:
         print(f"{r[key]:>14g} {r['mean_rms_error_nm']:>14.2f} {r['terminated']!s:>10} {r['admissible']!s:>10}")
-    print(f"chosen: {chosen:g} (the controller's default: {default:g})")
+    print(f"chosen: {chosen:g} (the v{version} plant's tuned value in ddhls_gym.baselines.tuned: {default:g})")
 
 
 def _cmd_tune_pid(args: argparse.Namespace) -> int:
-    from ddhls_gym.baselines.pid import DEFAULT_BANDWIDTH_HZ
     from ddhls_gym.tuning import tune_pid
 
-    chosen, rows = tune_pid()
-    _print_tuning(rows, "bandwidth_hz", "bandwidth [Hz]", chosen, DEFAULT_BANDWIDTH_HZ)
+    chosen, rows = tune_pid(version=args.env_version)
+    _print_tuning(rows, "bandwidth_hz", "bandwidth [Hz]", chosen, args.env_version)
     return 0
 
 
 def _cmd_tune_aaca(args: argparse.Namespace) -> int:
-    from ddhls_gym.baselines.aaca import AACAGains
     from ddhls_gym.tuning import tune_aaca, tune_aaca_cogging
 
     if args.cogging:
-        chosen, rows = tune_aaca_cogging()
-        _print_tuning(rows, "cogging_rate", "cogging rate [1/s]", chosen, AACAGains().cogging_rate)
+        chosen, rows = tune_aaca_cogging(version=args.env_version)
+        _print_tuning(rows, "cogging_rate", "cogging rate [1/s]", chosen, args.env_version)
         return 0
-    chosen, rows = tune_aaca()
-    _print_tuning(rows, "adaptation_rate", "rate [1/s]", chosen, AACAGains().adaptation_rate)
+    chosen, rows = tune_aaca(version=args.env_version)
+    _print_tuning(rows, "adaptation_rate", "rate [1/s]", chosen, args.env_version)
     return 0
 
 
@@ -497,8 +552,18 @@ def build_parser() -> argparse.ArgumentParser:
     mech.add_argument("--json", type=_output_file, help="write every run's figures as JSON")
     mech.add_argument("--quick", action="store_true", help="fewer bandwidths and feeds, shorter runs")
     mech.set_defaults(func=_cmd_mechanisms)
+    rm = sub.add_parser("regime-map", help="single vs dual drive across motor class, feed, bias speed and "
+                        "controller on DDHLS-v2 (JSON and a heat map)")
+    rm.add_argument("--json", type=_output_file, help="write the rows and the dual/single summary as JSON")
+    rm.add_argument("--plot", type=_output_file, help="write the heat map (PNG)")
+    rm.add_argument("--quick", action="store_true", help="two feeds, two bias speeds, PID and AACA only")
+    rm.add_argument("--quiet", action="store_true", help="no progress bar")
+    rm.set_defaults(func=_cmd_regime_map)
     sts = sub.add_parser("suites", help="list the benchmark suites and their cases")
     sts.add_argument("--suite", help="only this suite")
+    sts.add_argument("--env-version", type=int, choices=(1, 2), default=2,
+                     help="the suites of DDHLS-v2 (default) or of the deprecated DDHLS-v1")
+    sts.add_argument("--json", type=_output_file, help='write {"suites": {suite: [case, ...]}} as JSON')
     sts.set_defaults(func=_cmd_suites)
     ev = sub.add_parser("evaluate", help="evaluate a controller on a suite or a reference CSV")
     ev.add_argument("--controller", choices=controller_names(), required=True,
@@ -510,6 +575,9 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument("--reference", help="reference CSV with header time_s,position_m")
     ev.add_argument("--plant", type=_plant_toml, help="plant TOML file (applied under each case's plant condition)")
     ev.add_argument("--drive-mode", choices=["dual", "single"], default="dual")
+    ev.add_argument("--env-version", type=int, choices=(1, 2),
+                    help="environment version (default: 2; a residual model's own version); "
+                         "1 runs the deprecated DDHLS-v1 and its suites")
     ev.add_argument("--seeds", nargs="+", type=_seed, default=[0], help="seeds, >= 0 (default: 0)")
     ev.add_argument("--json", type=_output_file, help="write results as JSON")
     ev.add_argument("--plot", type=_output_file, help="write a PNG of reference, position and error per case")
@@ -530,7 +598,7 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--suite", default="low-speed", help="suite of --aaca (default: low-speed)")
     idf.add_argument("--quiet", action="store_true", help="no progress bar")
     idf.set_defaults(func=_cmd_identify)
-    tr = sub.add_parser("train", help="train a residual policy on DDHLSResidual-v1 (stable-baselines3)")
+    tr = sub.add_parser("train", help="train a residual policy on DDHLSResidual-v2 (stable-baselines3)")
     tr.add_argument("--algo", choices=["ppo", "sac", "td3"], required=True)
     tr.add_argument("--timesteps", type=_positive_int, required=True, help="environment steps, > 0")
     tr.add_argument("--seed", type=_seed, default=0, help="training seed, >= 0 (default: 0)")
@@ -539,13 +607,15 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--quiet", action="store_true", help="no progress bar")
     tr.set_defaults(func=_cmd_train)
     cmp_ = sub.add_parser("compare", help="AACA, PID and residual models on the suites: JSON, Markdown, plots")
-    cmp_.add_argument("--suite", nargs="+", default=["low-speed", "reversal", "micro-step", "thermal", "robust"])
+    cmp_.add_argument("--suite", nargs="+", help="suites (default: every suite of the environment version)")
     cmp_.add_argument("--models", nargs="+", help="model directories (default: the shipped agents/pretrained/*)")
     cmp_.add_argument("--out", default="compare-results", help="output directory")
     cmp_.add_argument("--seeds", nargs="+", type=_seed, default=[0], help="evaluation seeds, >= 0 (default: 0)")
     cmp_.add_argument("--drive-mode", choices=["dual", "single"], default="dual")
     cmp_.add_argument("--plant", type=_plant_toml, help="plant TOML file")
     cmp_.add_argument("--workers", type=_positive_int, help="processes (default: min(2, cores))")
+    cmp_.add_argument("--env-version", type=int, choices=(1, 2),
+                      help="environment version (default: the models'; 2 without models)")
     cmp_.add_argument("--quiet", action="store_true", help="no progress bar")
     cmp_.set_defaults(func=_cmd_compare)
     se = sub.add_parser("search", help="Optuna hyperparameter search on the validation set (docs/search.md)")
@@ -572,8 +642,12 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.set_defaults(func=_cmd_sweep)
     tp = sub.add_parser("tune-pid", help="the PID baseline's documented bandwidth-tuning procedure")
+    tp.add_argument("--env-version", type=int, choices=(1, 2), default=2,
+                    help="tune on the plant of DDHLS-v2 (default) or DDHLS-v1")
     tp.set_defaults(func=_cmd_tune_pid)
     ta = sub.add_parser("tune-aaca", help="AACA's documented adaptation-rate tuning procedure")
+    ta.add_argument("--env-version", type=int, choices=(1, 2), default=2,
+                    help="tune on the plant of DDHLS-v2 (default) or DDHLS-v1")
     ta.add_argument("--cogging", action="store_true",
                     help="tune AACA+CC's cogging-compensation rate instead of the adaptation rate")
     ta.set_defaults(func=_cmd_tune_aaca)

@@ -7,7 +7,7 @@ sweeps and the command line share one list of controllers instead of each dispat
 
 A factory is called as ``factory(params, drive_mode=..., **kwargs)`` and returns an object with
 ``reset(seed=None)`` and ``act(observation) -> action``. A controller that runs in an environment other
-than ``DDHLS-v1`` (a residual policy) says so with the attributes ``env_id`` and ``env_kwargs``.
+than ``DDHLS-v2`` (a residual policy) says so with the attributes ``env_id`` and ``env_kwargs``.
 
 >>> from ddhls_gym.controllers import controller_names, make_controller
 >>> controller_names()

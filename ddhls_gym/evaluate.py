@@ -1,11 +1,12 @@
 """Closed-loop evaluation of a controller on benchmark cases or a reference CSV (``ddhls-gym evaluate``).
 
 A controller is any object with ``reset(seed)`` and ``act(observation) -> action`` (the baselines'
-interface; :mod:`ddhls_gym.controllers` makes them by name). Each case runs in ``DDHLS-v1`` with the
-case's reference and plant condition, or in the environment the controller names with its
-``env_id``/``env_kwargs`` attributes (a residual policy: ``DDHLSResidual-v1`` with its residual scale
-and base-controller gains); the metrics are the env's ``episode_metrics`` (true error after the
-settling window).
+interface; :mod:`ddhls_gym.controllers` makes them by name). Each case runs in ``DDHLS-v2`` (or the
+version asked for) with the case's reference and plant condition, or in the environment the
+controller names with its ``env_id``/``env_kwargs`` attributes (a residual policy: the
+``DDHLSResidual`` version it was trained for, with its residual scale and base-controller gains);
+the metrics are the env's ``episode_metrics`` (true error after the settling window). A baseline is
+designed for the environment's plant (:func:`design_plant`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DEFAULT_ENV_ID", "CaseRun", "evaluate_cases", "run_case", "summarize"]
+__all__ = ["BATCH_MIN_S", "DEFAULT_ENV_ID", "NEWEST_VERSION", "CaseRun", "design_plant", "env_id_of",
+           "evaluate_cases", "run_case", "run_cases_batched", "summarize"]
 
 METRIC_KEYS = ("rms_error_nm", "max_abs_error_nm", "mean_abs_error_nm", "p95_abs_error_nm")
 
@@ -38,23 +40,41 @@ class CaseRun:
                 "terminated": bool(self.metrics["terminated"])}
 
 
-DEFAULT_ENV_ID = "ddhls_gym/DDHLS-v1"
+DEFAULT_ENV_ID = "ddhls_gym/DDHLS-v2"
+#: The newest environment version (``DEFAULT_ENV_ID``'s).
+NEWEST_VERSION = 2
+
+
+def env_id_of(version: int, residual: bool = False) -> str:
+    """The Gymnasium ID of environment version ``version`` (the residual env's with ``residual``)."""
+    return f"ddhls_gym/DDHLS{'Residual' if residual else ''}-v{version}"
+
+
+def design_plant(plant: Any, version: int = NEWEST_VERSION) -> Any:
+    """The plant a baseline is designed for when evaluated on version ``version``: the env's plant.
+
+    ``plant`` (TOML path, mapping or None) is read onto the version's plant preset, as the environment
+    reads its ``plant`` argument.
+    """
+    from ddhls_gym.envs.episode import env_plant
+
+    return env_plant(plant, version)
 
 
 def run_case(controller: Any, *, case: str | None = None, reference: Any = None, plant: Any = None,
              drive_mode: str = "dual", seed: int = 0, env_id: str | None = None,
-             env_kwargs: dict[str, Any] | None = None) -> CaseRun:
+             env_kwargs: dict[str, Any] | None = None, version: int = NEWEST_VERSION) -> CaseRun:
     """Run ``controller`` on one case (by name) or one reference (CSV path or mapping).
 
     ``env_id``/``env_kwargs`` select the environment; by default the controller's own ``env_id`` and
-    ``env_kwargs`` attributes, else ``DDHLS-v1``.
+    ``env_kwargs`` attributes, else ``DDHLS-v<version>`` (the newest by default).
     """
     import gymnasium as gym
 
     import ddhls_gym  # noqa: F401
 
     if env_id is None:
-        env_id = getattr(controller, "env_id", DEFAULT_ENV_ID)
+        env_id = getattr(controller, "env_id", env_id_of(version))
         env_kwargs = getattr(controller, "env_kwargs", None) if env_kwargs is None else env_kwargs
     kwargs: dict[str, Any] = {"drive_mode": drive_mode, "plant": plant, **(env_kwargs or {})}
     if reference is not None:
@@ -79,19 +99,104 @@ def run_case(controller: Any, *, case: str | None = None, reference: Any = None,
                    refs[:, 0].copy(), refs[:, 3].copy())
 
 
+#: Cases at least this long [s] run together, one batched vector env per controller and seed
+#: (:func:`run_cases_batched`); each gives exactly the numbers of its own :func:`run_case`.
+BATCH_MIN_S = 60.0
+
+
+def _duration_s(case: str, version: int) -> float:
+    from ddhls_gym.suites import get_case
+
+    return float(get_case(case, version).reference.get("duration_s", 0.0))
+
+
+def run_cases_batched(make_controller: Callable[[], Any], cases: Sequence[str], seed: int, *, plant: Any = None,
+                      drive_mode: str = "dual", env_id: str | None = None, env_kwargs: dict[str, Any] | None = None,
+                      version: int = NEWEST_VERSION) -> list[CaseRun]:
+    """Run several cases at once in one batched vector env: case i in sub-env i with a controller of its own.
+
+    Sub-env i starts as ``run_case``'s single env does (``reset_each`` with seed ``seed`` and the case)
+    and the vector env steps each sub-env exactly as the single env would, so every case gives
+    ``run_case``'s numbers bit for bit (``tests/test_evaluate.py``), in a fraction of the time for long
+    cases: the plants step in one compiled call. A residual policy's warm-up (``base_warmup_s``) is run
+    as zero residuals for its steps, which is what the single env's warm-up does.
+    """
+    import gymnasium as gym
+
+    import ddhls_gym  # noqa: F401
+
+    controllers = [make_controller() for _ in cases]
+    first = controllers[0]
+    if env_id is None:
+        env_id = getattr(first, "env_id", env_id_of(version))
+        env_kwargs = getattr(first, "env_kwargs", None) if env_kwargs is None else env_kwargs
+    kwargs: dict[str, Any] = {"drive_mode": drive_mode, "plant": plant, "info_level": "minimal",
+                              **(env_kwargs or {})}  # the metrics come from the core; info changes no number
+    warmup_s = float(kwargs.pop("base_warmup_s", 0.0))
+    venv = gym.make_vec(env_id, num_envs=len(cases), vectorization_mode="vector_entry_point", **kwargs)
+    inner = venv.unwrapped
+    obs, _ = inner.reset_each([seed] * len(cases), [{"task": c} for c in cases])
+    core = inner.core
+    for i, ctrl in enumerate(controllers):
+        match_bias = getattr(ctrl, "match_bias", None)
+        if match_bias is not None:
+            match_bias(inner.episodes[i].bias_rad_s)
+        ctrl.reset(seed)
+    warmup = round(warmup_s / core.dt)
+    zero = np.zeros(2, dtype=np.float32)
+    runs: list[CaseRun | None] = [None] * len(cases)
+    step = 0
+    shared = all(c is first for c in controllers) and hasattr(first, "act_batch")  # one stateless policy
+    while any(r is None for r in runs):
+        if step < warmup:
+            actions = np.zeros((len(cases), 2), dtype=np.float32)
+        elif shared:  # row i equals first.act(obs[i]) bit for bit
+            actions = first.act_batch(obs).astype(np.float32)
+        else:
+            actions = np.stack([zero if runs[i] is not None else ctrl.act(obs[i])
+                                for i, ctrl in enumerate(controllers)])
+        obs, _, terminated, truncated, _ = venv.step(actions)
+        step += 1
+        for i in np.flatnonzero(terminated | truncated):
+            if runs[i] is None:
+                metrics = core.episode_metrics(int(i))
+                k = int(metrics["steps"])
+                refs = core.refs[i, :k + 1]
+                runs[i] = CaseRun(cases[i], seed, metrics, np.arange(k + 1) * core.dt, refs[:, 0].copy(),
+                                  refs[:, 3].copy())
+    venv.close()
+    return [r for r in runs if r is not None]
+
+
 def evaluate_cases(make_controller: Callable[[], Any], cases: Iterable[str], seeds: Sequence[int],
                    plant: Any = None, drive_mode: str = "dual", progress: bool = False,
                    reference: Any = None, env_id: str | None = None,
-                   env_kwargs: dict[str, Any] | None = None, desc: str = "evaluate") -> list[CaseRun]:
-    """Every (case, seed) pair, a fresh controller each; ``reference`` replaces the cases by one file."""
+                   env_kwargs: dict[str, Any] | None = None, desc: str = "evaluate",
+                   version: int = NEWEST_VERSION) -> list[CaseRun]:
+    """Every (case, seed) pair, a fresh controller each; ``reference`` replaces the cases by one file.
+
+    The cases are those of environment version ``version``, which runs them (unless the controller
+    names its own environment, as a residual policy does, or ``env_id`` is given).
+    """
     from tqdm import tqdm
 
+    cases = list(cases)
     jobs = [(None, s) for s in seeds] if reference is not None else [(c, s) for c in cases for s in seeds]
-    runs = []
-    for case, seed in tqdm(jobs, desc=desc, disable=not progress):
-        runs.append(run_case(make_controller(), case=case, reference=reference, plant=plant,
-                             drive_mode=drive_mode, seed=seed, env_id=env_id, env_kwargs=env_kwargs))
-    return runs
+    long = [] if reference is not None else [c for c in cases if _duration_s(c, version) >= BATCH_MIN_S]
+    done: dict[tuple[str | None, int], CaseRun] = {}
+    with tqdm(total=len(jobs), desc=desc, disable=not progress) as bar:
+        for seed in seeds if long else ():  # the long cases of each seed in one batch
+            for run in run_cases_batched(make_controller, long, seed, plant=plant, drive_mode=drive_mode,
+                                         env_id=env_id, env_kwargs=env_kwargs, version=version):
+                done[(run.case, seed)] = run
+            bar.update(len(long))
+        for case, seed in jobs:
+            if (case, seed) not in done:
+                done[(case, seed)] = run_case(make_controller(), case=case, reference=reference, plant=plant,
+                                              drive_mode=drive_mode, seed=seed, env_id=env_id,
+                                              env_kwargs=env_kwargs, version=version)
+                bar.update(1)
+    return [done[job] for job in jobs]
 
 
 def summarize(runs: Sequence[CaseRun]) -> dict[str, float]:

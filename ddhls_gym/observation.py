@@ -1,6 +1,6 @@
 """The observation schema of the tracking environments: every index, scale and bound, named once.
 
-``DDHLS-v1`` observes 23 float32 entries (:class:`Obs`); the residual environments append four
+``DDHLS-v2`` (like ``DDHLS-v1``) observes 23 float32 entries (:class:`Obs`); the residual environments append four
 (:class:`ResidualObs`). The environments, the baseline controllers (PID, AACA and its compiled law),
 saved-model metadata and the tests read indices and scales from here and nowhere else, so a change of
 layout or scale is a change of this module (and of the environment's version).
@@ -55,7 +55,7 @@ PREVIEW = 5
 
 
 class Obs(IntEnum):
-    """Indices of the ``DDHLS-v1`` observation (the environment docstring has the table)."""
+    """Indices of the ``DDHLS-v2`` (and ``-v1``) observation (the environment docstring has the table)."""
 
     TABLE_ERROR = 0          #: x_d − x_grating [ERROR_SCALE_M]
     NUT_ERROR = 1            #: p(ω0 t − θ_n,enc) [ERROR_SCALE_M]
@@ -88,7 +88,7 @@ PREVIOUS_ACTION = slice(Obs.PREVIOUS_ACTION_SCREW, Obs.PREVIOUS_ACTION_NUT + 1)
 
 
 class ResidualObs(IntEnum):
-    """Indices the residual environments append to the ``DDHLS-v1`` observation."""
+    """Indices the residual environments append to the ``DDHLS`` observation."""
 
     BASE_ACTION_SCREW = N_OBS      #: the base controller's screw command (normalised)
     BASE_ACTION_NUT = N_OBS + 1
@@ -123,7 +123,7 @@ OBS_LOW = -OBS_HIGH
 
 
 def residual_bounds() -> tuple[np.ndarray, np.ndarray]:
-    """Bounds of the residual observation: ``DDHLS-v1``'s, then ±1 for the four appended entries."""
+    """Bounds of the residual observation: ``DDHLS``'s, then ±1 for the four appended entries."""
     extra = np.ones(len(ResidualObs), dtype=np.float32)
     return np.concatenate([OBS_LOW, -extra]), np.concatenate([OBS_HIGH, extra])
 

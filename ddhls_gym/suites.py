@@ -1,24 +1,32 @@
-"""Benchmark suites: named, versioned sets of cases (reference + plant condition + seed).
+"""Benchmark suites: named, versioned sets of cases (reference + plant condition + bias + seed).
 
 A case is named ``<suite>/<case>``. Every case is fixed data below; changing any of it is a new
-suite version (``SUITES_VERSION``). ``ddhls-gym suites`` lists them. The ``low-speed`` cases keep
-the names fixed by the interfaces note (``low-speed/100nm_s`` ... ``low-speed/10um_s``).
+suite version. Each environment version runs its own suite set: ``DDHLS-v2`` the v2 suites
+(:data:`SUITES`, version :data:`SUITES_VERSION`), ``DDHLS-v1`` the v0 suites it was published with
+(:data:`SUITES_V0`). ``ddhls-gym suites`` lists the newest. The ``low-speed``, ``reversal`` and
+``micro-step`` cases keep their names and references in both; the ``low-speed`` names are fixed by
+the interfaces note (``low-speed/100nm_s`` ... ``low-speed/10um_s``).
 
-Each case runs from the env's steady start; metrics are taken after the settling window
-(0.5 s, the smooth start of the references).
+A case's plant condition is read onto the environment's plant (for ``DDHLS-v2`` the v2 plant), so
+``robust/...__slotted_motors`` is the v2 plant with slotted motors. Each case runs from the env's
+steady start; metrics are taken after the settling window (0.5 s, the smooth start of the references).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from ddhls_gym.errors import ConfigError
+from ddhls_gym.physics.motors import motor_class_overrides
 
-__all__ = ["SUITES", "SUITES_VERSION", "Case", "get_case", "list_cases"]
+__all__ = ["MACRO_SPEEDS_RPM", "SUITES", "SUITES_V0", "SUITES_VERSION", "Case", "get_case", "list_cases",
+           "suites_for"]
 
-SUITES_VERSION = "v0"
+#: The newest suite set's version (the suites of ``DDHLS-v2``).
+SUITES_VERSION = "v2"
 
 
 @dataclass(frozen=True)
@@ -32,6 +40,7 @@ class Case:
     table_force_n: float = 0.0
     seed: int = 0
     description: str = ""
+    bias_rad_s: float | None = None  #: the case's bias (macro) speed; None: the env's rule
 
 
 _FEEDS = {"100nm_s": 100e-9, "200nm_s": 200e-9, "500nm_s": 500e-9, "1um_s": 1e-6, "2um_s": 2e-6,
@@ -86,23 +95,98 @@ _ROBUST = [
     for (tag, plant), force in zip(_PERTURBED.items(), (0.0, -30.0, 0.0, 0.0), strict=True)
 ]
 
+#: The v0 suites, run by ``DDHLS-v1`` (and published with it).
+SUITES_V0: dict[str, list[Case]] = {"low-speed": _LOW_SPEED, "reversal": _REVERSAL, "micro-step": _MICRO_STEP,
+                                    "thermal": _THERMAL, "robust": _ROBUST}
+
+
+# ---------------------------------------------------------------------------------------------- v2 suites
+def _nested(dotted: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
+    for key, value in dotted.items():
+        section, _, name = key.partition(".")
+        out.setdefault(section, {})[name] = value
+    return out
+
+
+def _rpm(rpm: float) -> float:
+    return rpm * 2.0 * math.pi / 60.0
+
+
+#: Bias (macro) speeds of the ``macro-speed`` suite [rpm]: the paper's range of macro speeds, from the
+#: speed at which shear heating is negligible (60 rpm, 1 W) to the one at which it dominates (600 rpm, 110 W).
+MACRO_SPEEDS_RPM = (60, 120, 300, 600)
+_MACRO_FEEDS = {"100nm_s": 100e-9, "1um_s": 1e-6, "10um_s": 10e-6}
+_MACRO_SPEED = [
+    Case(f"macro-speed/{name}_{rpm}rpm", {"kind": "constant", "velocity_m_s": v, "duration_s": 3.0, "ramp_s": 0.5},
+         bias_rad_s=_rpm(rpm), description=f"constant feed {v * 1e9:g} nm/s at a {rpm} rpm bias speed")
+    for name, v in _MACRO_FEEDS.items() for rpm in MACRO_SPEEDS_RPM
+]
+
+#: Length of the v2 thermal runs [s]: ten minutes, several time constants of the oil film nodes (50 s, 92 s).
+THERMAL_RUN_S = 600.0
+_THERMAL_FEED = {"kind": "constant", "velocity_m_s": 1e-6, "duration_s": THERMAL_RUN_S, "ramp_s": 0.5}
+_NO_CHILLER = {"supply": {"chiller": False}}
+_THERMAL_V2 = [
+    Case("thermal/cold_start", _THERMAL_FEED, oil_temperature_c=15.0,
+         description="1 µm/s for 10 min at 60 rpm, oil starting 5 K below the chiller's setpoint"),
+    Case("thermal/hot_start", _THERMAL_FEED, oil_temperature_c=30.0,
+         description="1 µm/s for 10 min at 60 rpm, oil starting 10 K above the setpoint, the chiller pulling it down"),
+    Case("thermal/ambient_drift", _THERMAL_FEED, plant={"disturbances": {"ambient_drift_k_s": 0.5 / 60.0}},
+         description="1 µm/s for 10 min at 60 rpm while the room warms by 0.5 K/min"),
+    Case("thermal/fast_bias", _THERMAL_FEED, bias_rad_s=_rpm(600),
+         description="1 µm/s for 10 min at a 600 rpm bias: shear heats the films, the chiller holds the supply"),
+    Case("thermal/fast_bias_no_chiller", _THERMAL_FEED, bias_rad_s=_rpm(600), plant=_NO_CHILLER,
+         description="1 µm/s for 10 min at a 600 rpm bias without the chiller"),
+    Case("thermal/no_chiller", _THERMAL_FEED, plant=_NO_CHILLER,
+         description="1 µm/s for 10 min at 60 rpm without the chiller (pump and throttling heat the oil)"),
+]
+
+_PERTURBED_V2 = {  # strong_cogging is the slotted class now
+    **{tag: plant for tag, plant in _PERTURBED.items() if tag != "strong_cogging"},
+    "slotted_motors": _nested(motor_class_overrides("slotted")),
+    "slotless_motors": _nested(motor_class_overrides("slotless")),
+    # a screw shaft 22 % lighter than AACA's model (v1 finding: the inertia law then takes up cogging)
+    "light_screw": {"transmission": {"screw_inertia_kg_m2": 1.35e-3 * 0.78}},
+}
+_ROBUST_V2 = [
+    Case(f"robust/{base.name.split('/')[1]}__{tag}", base.reference, plant=plant,
+         table_force_n=-30.0 if tag == "bearings_minus20_heavy" else 0.0,
+         description=f"{base.description}; plant: {tag}" + ("; -30 N axial load" if tag == "bearings_minus20_heavy"
+                                                              else ""))
+    for base in (_LOW_SPEED[3], _REVERSAL[1], _MICRO_STEP[2])
+    for tag, plant in _PERTURBED_V2.items()
+]
+
+#: The v2 suites, run by ``DDHLS-v2`` (the newest).
 SUITES: dict[str, list[Case]] = {"low-speed": _LOW_SPEED, "reversal": _REVERSAL, "micro-step": _MICRO_STEP,
-                                 "thermal": _THERMAL, "robust": _ROBUST}
-_BY_NAME = {case.name: case for cases in SUITES.values() for case in cases}
+                                 "thermal": _THERMAL_V2, "robust": _ROBUST_V2, "macro-speed": _MACRO_SPEED}
+_SETS = {1: SUITES_V0, 2: SUITES}
+_BY_NAME = {version: {case.name: case for cases in sets.values() for case in cases} for version, sets in _SETS.items()}
 
 
-def get_case(name: str) -> Case:
-    """The case called ``name`` (``<suite>/<case>``)."""
+def suites_for(version: int = 2) -> dict[str, list[Case]]:
+    """The suite set of environment version ``version`` (1: the v0 suites; 2: the v2 suites)."""
     try:
-        return _BY_NAME[name]
+        return _SETS[version]
     except KeyError:
-        raise ConfigError(f"unknown case {name!r}; see `ddhls-gym suites`") from None
+        raise ConfigError(f"environment version {version!r}: suites exist for {sorted(_SETS)}") from None
 
 
-def list_cases(suite: str | None = None) -> list[Case]:
-    """Every case of ``suite`` (all suites when None)."""
+def get_case(name: str, version: int = 2) -> Case:
+    """The case called ``name`` (``<suite>/<case>``) in the suites of environment version ``version``."""
+    suites_for(version)
+    try:
+        return _BY_NAME[version][name]
+    except KeyError:
+        raise ConfigError(f"unknown case {name!r} (suites of DDHLS-v{version}); see `ddhls-gym suites`") from None
+
+
+def list_cases(suite: str | None = None, version: int = 2) -> list[Case]:
+    """Every case of ``suite`` (all suites when None) in the suites of environment version ``version``."""
+    sets = suites_for(version)
     if suite is None:
-        return list(_BY_NAME.values())
-    if suite not in SUITES:
-        raise ConfigError(f"unknown suite {suite!r}: one of {sorted(SUITES)}")
-    return list(SUITES[suite])
+        return list(_BY_NAME[version].values())
+    if suite not in sets:
+        raise ConfigError(f"unknown suite {suite!r}: one of {sorted(sets)} (DDHLS-v{version})")
+    return list(sets[suite])

@@ -1,12 +1,16 @@
 """The documented tuning procedure of the PID baseline, on validation references outside every suite.
 
 Procedure: sweep the closed-loop bandwidth over ``BANDWIDTHS_HZ``; on each validation reference
-(below; none is a benchmark case) run the PID on the nominal dual-drive plant with seed 0; a
+(below; none is a benchmark case) run the PID on the nominal dual-drive plant of the environment
+version being tuned (``DDHLS-v2``'s by default, ``--env-version 1`` for ``DDHLS-v1``'s) with seed 0, on
+v2 also at the bias speeds of ``VALIDATION_BIASES_RAD_S``; a
 bandwidth is *admissible* when no run terminates and its mean RMS error is below 1 µm (no limit
 cycle); the chosen bandwidth is the admissible one with the lowest mean RMS whose next grid value is
 also admissible (one grid step of margin against model error). ``ddhls-gym tune-pid`` prints the
 table. AACA's linear part takes the PID's bandwidth; its adaptation rate is chosen by the same rule
 (``ddhls-gym tune-aaca``), and so is AACA+CC's cogging-compensation rate (``ddhls-gym tune-aaca --cogging``).
+The chosen values are kept per plant generation in :mod:`ddhls_gym.baselines.tuned`; each procedure
+runs with the other constants of that generation as they stand there.
 """
 
 from __future__ import annotations
@@ -15,10 +19,11 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ADAPTATION_RATES", "BANDWIDTHS_HZ", "COGGING_RATES", "VALIDATION_PLANT", "VALIDATION_REFERENCES",
+__all__ = ["ADAPTATION_RATES", "BANDWIDTHS_HZ", "COGGING_RATES", "VALIDATION_BIASES_RAD_S", "VALIDATION_PLANT",
+           "VALIDATION_REFERENCES",
            "tune_aaca", "tune_aaca_cogging", "tune_pid"]
 
-BANDWIDTHS_HZ = (10.0, 15.0, 20.0, 30.0, 40.0, 50.0, 60.0)
+BANDWIDTHS_HZ = (10.0, 15.0, 20.0, 25.0, 30.0, 40.0, 50.0, 60.0)
 VALIDATION_REFERENCES: tuple[dict[str, Any], ...] = (
     {"kind": "constant", "velocity_m_s": 300e-9, "duration_s": 3.0, "ramp_s": 0.4},
     {"kind": "sinusoid", "amplitude_m": 2e-6, "frequency_hz": 0.7, "duration_s": 3.0, "ramp_s": 0.4},
@@ -39,11 +44,25 @@ VALIDATION_PLANT = {"screw_motor": {"cogging_amplitude_n_m": 0.009}, "nut_motor"
                     "guide": {"coulomb": 6.4, "static": 8.0}}
 
 
-def _row(key: str, value: float, make_controller: Any, plants: tuple[Any, ...] = (None,)) -> dict[str, Any]:
-    from ddhls_gym.evaluate import run_case
+def _plants(plants: tuple[Any, ...], version: int) -> list[Any]:
+    from ddhls_gym.envs.episode import env_plant
 
-    runs = [run_case(make_controller(), reference=ref, plant=plant, seed=0)
-            for plant in plants for ref in VALIDATION_REFERENCES]
+    return [env_plant(plant, version) for plant in plants]
+
+
+#: Bias speeds of the validation runs per environment version [rad/s] (None: the env's rule, 2π rad/s here).
+#: On v2 the bias is a task dimension (the ``macro-speed`` suite), so the procedures also run at 200 and
+#: 480 rpm, speeds no suite uses.
+VALIDATION_BIASES_RAD_S: dict[int, tuple[float | None, ...]] = {1: (None,), 2: (None, 21.0, 50.0)}
+
+
+def _row(key: str, value: float, make_controller: Any, plants: list[Any], version: int) -> dict[str, Any]:
+    """One grid value: ``make_controller(plant)`` on every validation reference, plant and bias speed."""
+    from ddhls_gym.evaluate import env_id_of, run_case
+
+    runs = [run_case(make_controller(plant), reference=ref, plant=plant, seed=0, env_id=env_id_of(version),
+                     env_kwargs=None if bias is None else {"bias_rad_s": bias})
+            for plant in plants for ref in VALIDATION_REFERENCES for bias in VALIDATION_BIASES_RAD_S[version]]
     rms = float(np.mean([r.metrics["rms_error_nm"] for r in runs]))
     terminated = any(r.metrics["terminated"] for r in runs)
     return {key: value, "mean_rms_error_nm": rms, "terminated": terminated,
@@ -54,16 +73,21 @@ def _row(key: str, value: float, make_controller: Any, plants: tuple[Any, ...] =
 ADAPTATION_RATES = (0.0, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
 
 
-def tune_aaca(rates: tuple[float, ...] = ADAPTATION_RATES) -> tuple[float, list[dict[str, Any]]]:
+def _aaca(model: Any, **gains: Any) -> Any:
+    """AACA designed on the nominal plant ``model`` (the first of the tuning plants), ``gains`` over its tuned ones."""
+    from ddhls_gym.baselines.aaca import make_aaca
+
+    return lambda plant: make_aaca(model, gains=gains)
+
+
+def tune_aaca(rates: tuple[float, ...] = ADAPTATION_RATES, version: int = 2) -> tuple[float, list[dict[str, Any]]]:
     """The same rule for AACA's adaptation rate, on the nominal and the validation plant.
 
     Its linear part already has the PID's bandwidth; an adaptive loop must also survive a plant unlike
-    its model, so every rate runs the validation references on both plants.
+    its model, so every rate runs the validation references on both plants (AACA's model: the nominal one).
     """
-    from ddhls_gym.baselines.aaca import AACAController, AACAGains
-
-    rows = [_row("adaptation_rate", rate, lambda rate=rate: AACAController(gains=AACAGains(adaptation_rate=rate)),
-                 plants=(None, VALIDATION_PLANT)) for rate in rates]
+    plants = _plants((None, VALIDATION_PLANT), version)
+    rows = [_row("adaptation_rate", rate, _aaca(plants[0], adaptation_rate=rate), plants, version) for rate in rates]
     return _choose(rows, "adaptation_rate"), rows
 
 
@@ -71,19 +95,20 @@ def tune_aaca(rates: tuple[float, ...] = ADAPTATION_RATES) -> tuple[float, list[
 COGGING_RATES = (0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
 
 
-def tune_aaca_cogging(rates: tuple[float, ...] = COGGING_RATES) -> tuple[float, list[dict[str, Any]]]:
+def tune_aaca_cogging(rates: tuple[float, ...] = COGGING_RATES,
+                      version: int = 2) -> tuple[float, list[dict[str, Any]]]:
     """The same rule for AACA+CC's cogging-compensation rate (AACA's other gains as chosen)."""
-    from ddhls_gym.baselines.aaca import AACAController, AACAGains
-
-    rows = [_row("cogging_rate", rate,
-                 lambda rate=rate: AACAController(gains=AACAGains(cogging_compensation=True, cogging_rate=rate)),
-                 plants=(None, VALIDATION_PLANT)) for rate in rates]
+    plants = _plants((None, VALIDATION_PLANT), version)
+    rows = [_row("cogging_rate", rate, _aaca(plants[0], cogging_compensation=True, cogging_rate=rate), plants,
+                 version) for rate in rates]
     return _choose(rows, "cogging_rate"), rows
 
 
-def tune_pid(bandwidths: tuple[float, ...] = BANDWIDTHS_HZ) -> tuple[float, list[dict[str, Any]]]:
-    """Run the procedure; return the chosen bandwidth [Hz] and one row per bandwidth."""
-    from ddhls_gym.baselines.pid import PIDController
+def tune_pid(bandwidths: tuple[float, ...] = BANDWIDTHS_HZ, version: int = 2) -> tuple[float, list[dict[str, Any]]]:
+    """Run the procedure on environment version ``version``; return the chosen bandwidth [Hz] and one row each."""
+    from ddhls_gym.baselines.pid import make_pid
 
-    rows = [_row("bandwidth_hz", bw, lambda bw=bw: PIDController(bandwidth_hz=bw)) for bw in bandwidths]
+    plants = _plants((None,), version)
+    rows = [_row("bandwidth_hz", bw, lambda plant, bw=bw: make_pid(plant, bandwidth_hz=bw), plants, version)
+            for bw in bandwidths]
     return _choose(rows, "bandwidth_hz"), rows

@@ -38,6 +38,7 @@ LAYER_OF: tuple[tuple[str, str], ...] = (
     ("ddhls_gym.simulate", "procedures"),
     ("ddhls_gym.verify", "procedures"),
     ("ddhls_gym.mechanisms", "procedures"),
+    ("ddhls_gym.regime_map", "procedures"),
     ("ddhls_gym.acrfim_study", "procedures"),
     ("ddhls_gym.plotting", "procedures"),
     ("ddhls_gym.agents", "agents"),

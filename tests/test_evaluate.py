@@ -2,18 +2,21 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from ddhls_gym.cli import main
 from ddhls_gym.errors import ConfigError
-from ddhls_gym.suites import SUITES, get_case, list_cases
+from ddhls_gym.suites import SUITES, get_case, list_cases, suites_for
 
 
 def test_suites_hold_the_fixed_case_names():
     names = {c.name for c in list_cases("low-speed")}
     assert names == {f"low-speed/{n}" for n in ("100nm_s", "200nm_s", "500nm_s", "1um_s", "2um_s", "5um_s",
                                                 "10um_s")}
-    assert set(SUITES) == {"low-speed", "reversal", "micro-step", "thermal", "robust"}
+    assert set(SUITES) == {"low-speed", "reversal", "micro-step", "thermal", "robust", "macro-speed"}
+    assert set(suites_for(1)) == {"low-speed", "reversal", "micro-step", "thermal", "robust"}
+    assert {c.name for c in list_cases("macro-speed")} >= {"macro-speed/1um_s_60rpm", "macro-speed/1um_s_600rpm"}
     assert all(c.plant or c.table_force_n for c in list_cases("robust"))
     with pytest.raises(ConfigError, match="unknown case"):
         get_case("low-speed/3um_s")
@@ -69,3 +72,34 @@ def test_evaluate_on_a_csv(tmp_path, capsys):
     path.write_text("time_s,position_m\n0,0\n0.5,0\n1.0,5e-8\n1.5,5e-8\n")
     assert main(["evaluate", "--controller", "pid", "--reference", str(path), "--quiet"]) == 0
     assert "ref.csv" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", ["pid", "aaca-cc"])
+def test_batched_cases_give_each_case_its_single_env_numbers(name):
+    from ddhls_gym.controllers import controller_factory
+    from ddhls_gym.evaluate import design_plant, run_case, run_cases_batched
+
+    cases = ["low-speed/100nm_s", "reversal/sine_100nm_2hz", "micro-step/20nm", "macro-speed/1um_s_600rpm"]
+    make = controller_factory(name, design_plant(None))
+    for run in run_cases_batched(make, cases, 3):
+        single = run_case(make(), case=run.case, seed=3)
+        assert run.metrics == single.metrics, run.case
+        np.testing.assert_array_equal(run.error_m, single.error_m)
+
+
+def test_batched_residual_with_a_warm_up_equals_its_single_env():
+    from pathlib import Path
+
+    from ddhls_gym.agents.policy import model_env_version
+    from ddhls_gym.controllers import controller_factory
+    from ddhls_gym.evaluate import run_case, run_cases_batched
+
+    model = Path(__file__).resolve().parents[1] / "agents" / "pretrained" / "ppo_cc_seed0"
+
+    version = model_env_version(model)
+    make = controller_factory("residual", model=model, env_id=f"ddhls_gym/DDHLSResidual-v{version}")
+    assert make().env_kwargs.get("base_warmup_s", 0.0) > 0.0
+    cases = ["low-speed/1um_s", "micro-step/50nm"]
+    for run in run_cases_batched(make, cases, 0, version=version):
+        single = run_case(make(), case=run.case, seed=0, version=version)
+        assert run.metrics == single.metrics, run.case

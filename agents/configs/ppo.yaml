@@ -1,13 +1,13 @@
-# PPO residual on DDHLSResidual-v1 (rl-zoo3 style: one file per algorithm).
+# PPO residual on DDHLSResidual-v2 (rl-zoo3 style: one file per algorithm).
 # Chosen on the validation set (docs/benchmark.md, "Hyperparameter search"; the search: docs/search.md).
 algo: ppo
-env_id: ddhls_gym/DDHLSResidual-v1
+env_id: ddhls_gym/DDHLSResidual-v2
 env_kwargs:
   task: random              # the training distribution (ddhls_gym.envs.tasks)
   episode_s: 1.0
   residual_scale: 0.01      # fraction of peak torque (0.04 N·m)
   info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
-randomize: default        # DDHLS-v1 DEFAULT_SPEC: friction, mass, cogging amplitude and phase, ambient, load
+randomize: default        # DDHLS-v2 DEFAULT_SPEC_V2: friction, mass, inertia, motor class, phases, ambient, load, bias
 n_envs: 8
 normalize:
   norm_obs: true

@@ -1,24 +1,24 @@
-# PPO residual on DDHLSResidual-v1 on top of AACA+CC (AACA with adaptive cogging compensation).
-# AACA+CC tracks at about 1 nm, so this config is set for that regime (docs/benchmark.md, "Against
-# AACA+CC"): a smaller residual authority and exploration, reward weights scaled so that the tracking
-# term (e/100 nm)^2 ~ 1e-4 per step dominates, and a 0.5 s warm-up of AACA+CC alone per episode.
-# Chosen over two attempts with ppo.yaml's settings by the validation set's RMS (docs/benchmark.md).
+# PPO residual on DDHLSResidual-v2 on top of AACA+CC (AACA with adaptive cogging compensation).
+# Set for a base that tracks at nanometres (docs/benchmark.md, "Against AACA+CC"): a smaller residual
+# authority and exploration, reward weights scaled so that the tracking term (e/100 nm)^2 stays the
+# dominant one, and a 0.5 s warm-up of AACA+CC alone per episode. Chosen on DDHLSResidual-v1 (where
+# AACA+CC tracked at about 1 nm) over two attempts with ppo.yaml's settings by the validation set's RMS.
 algo: ppo
 name: ppo_cc                # models are named ppo_cc_seed<k>; compare groups them apart from ppo
-env_id: ddhls_gym/DDHLSResidual-v1
+env_id: ddhls_gym/DDHLSResidual-v2
 env_kwargs:
   task: random              # the training distribution (ddhls_gym.envs.tasks)
   episode_s: 1.5            # 0.5 s of AACA+CC alone (its cogging estimate converges), then 1 s with the residual
   base_warmup_s: 0.5
   residual_scale: 0.002     # fraction of peak torque (0.008 N·m, 1.3x the cogging amplitude)
   residual_rate_weight: 1.0e-4
-  reward:                   # DDHLS-v1's effort and rate weights / 100
+  reward:                   # the env's effort and rate weights / 100
     effort: 1.0e-5
     rate: 1.0e-4
   info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
   aaca_gains:
     cogging_compensation: true
-randomize: default        # DDHLS-v1 DEFAULT_SPEC: friction, mass, cogging amplitude and phase, ambient, load
+randomize: default        # DDHLS-v2 DEFAULT_SPEC_V2: friction, mass, inertia, motor class, phases, ambient, load, bias
 n_envs: 8
 normalize:
   norm_obs: true

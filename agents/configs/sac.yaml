@@ -1,14 +1,14 @@
-# SAC residual on DDHLSResidual-v1 (rl-zoo3 style). No uniform random warm-up: until
+# SAC residual on DDHLSResidual-v2 (rl-zoo3 style). No uniform random warm-up: until
 # learning_starts the zero-initialised policy acts (with its own small exploration noise).
 # Chosen on the validation set (docs/benchmark.md, "Hyperparameter search"; the search: docs/search.md).
 algo: sac
-env_id: ddhls_gym/DDHLSResidual-v1
+env_id: ddhls_gym/DDHLSResidual-v2
 env_kwargs:
   task: random
   episode_s: 1.0
   residual_scale: 0.01
   info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
-randomize: default        # DDHLS-v1 DEFAULT_SPEC: friction, mass, cogging amplitude and phase, ambient, load
+randomize: default        # DDHLS-v2 DEFAULT_SPEC_V2: friction, mass, inertia, motor class, phases, ambient, load, bias
 n_envs: 4                 # 4 transitions per gradient step: 4x the throughput of n_envs 1
 normalize:
   norm_obs: true

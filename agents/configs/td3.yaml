@@ -1,13 +1,13 @@
-# TD3 residual on DDHLSResidual-v1 (rl-zoo3 style). No uniform random warm-up (see sac.yaml);
+# TD3 residual on DDHLSResidual-v2 (rl-zoo3 style). No uniform random warm-up (see sac.yaml);
 # exploration is Gaussian action noise of 0.05 residual units.
 algo: td3
-env_id: ddhls_gym/DDHLSResidual-v1
+env_id: ddhls_gym/DDHLSResidual-v2
 env_kwargs:
   task: random
   episode_s: 1.0
   residual_scale: 0.01
   info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
-randomize: default        # DDHLS-v1 DEFAULT_SPEC: friction, mass, cogging amplitude and phase, ambient, load
+randomize: default        # DDHLS-v2 DEFAULT_SPEC_V2: friction, mass, inertia, motor class, phases, ambient, load, bias
 n_envs: 4                 # 4 transitions per gradient step: 4x the throughput of n_envs 1
 normalize:
   norm_obs: true

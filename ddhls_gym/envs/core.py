@@ -83,8 +83,8 @@ class RewardWeights:
 N_TASK = 16
 # per-env info row (float64), SI units
 (I_TIME, I_XREF, I_X, I_ERR, I_ERR_MEAS, I_WS, I_WN, I_TAU_S, I_TAU_N, I_T_NUT, I_T_HB, I_MU_NUT, I_MU_HB,
- I_F_BS, I_F_G, I_F_BN, I_F_NUT, I_F_HB) = range(18)
-N_INFO = 18
+ I_F_BS, I_F_G, I_F_BN, I_F_NUT, I_F_HB, I_F_MS, I_F_MN, I_T_IN) = range(21)
+N_INFO = 21
 # constants row: limits then reward weights
 (C_TRAVEL, C_SPEED, C_ERROR, C_TEMP, C_CAP, C_EFFORT, C_RATE, C_MIN_STEP) = range(8)
 
@@ -237,6 +237,7 @@ def observe(i, state, packed, outputs, task, refs, obs, info) -> None:  # pragma
     f[I_T_NUT], f[I_T_HB], f[I_MU_NUT], f[I_MU_HB] = st[L.S_T_NUT], st[L.S_T_HB], out[L.O_MU_NUT], out[L.O_MU_HB]
     f[I_F_BS], f[I_F_G], f[I_F_BN] = out[L.O_F_BS], p * out[L.O_F_G], out[L.O_F_BN]
     f[I_F_NUT], f[I_F_HB] = out[L.O_F_NUT], out[L.O_F_HB]
+    f[I_F_MS], f[I_F_MN], f[I_T_IN] = out[L.O_F_MS], out[L.O_F_MN], st[L.S_T_IN]
 
 
 _OBS_LOW = OBS_LOW.astype(np.float64)
@@ -255,11 +256,15 @@ class TaskBatch:
     limits, weights : TaskLimits, RewardWeights
     settle_s : float
         Start of the metrics window after each reset [s].
+    version : int
+        The environment's version: 1 keeps ``DDHLS-v1``'s ``info`` keys (torques ``_nm``); 2 names
+        torques ``_n_m`` and adds the motors' bearing friction and the supply temperature.
     """
 
     def __init__(self, n: int, drive_mode: str, base_params: PlantParams, limits: TaskLimits,
-                 weights: RewardWeights, settle_s: float = 0.5) -> None:
+                 weights: RewardWeights, settle_s: float = 0.5, version: int = 2) -> None:
         self.n = n
+        self.version = version
         self.drive_mode = drive_mode
         self.limits = limits
         self.weights = weights
@@ -383,18 +388,24 @@ class TaskBatch:
     def info_dict(self, i: int) -> dict[str, Any]:
         """The documented ``info`` of env ``i`` (Python floats, SI units)."""
         (t, x_ref, x, err, err_m, w_s, w_n, tau_s, tau_n, t_nut, t_hb, mu_nut, mu_hb,
-         f_bs, f_g, f_bn, f_nut, f_hb) = self.info[i].tolist()
+         f_bs, f_g, f_bn, f_nut, f_hb, f_ms, f_mn, t_in) = self.info[i].tolist()
         r_track, r_eff, r_rate, r_term = self.task[i, T_R_TRACK:T_R_TERM + 1].tolist()
-        return {
+        friction = {"screw_bearings": f_bs, "guide": f_g, "nut_rolling": f_bn, "thread_film": f_nut,
+                    "nut_bearings": f_hb}
+        out = {
             "time_s": t, "reference_position_m": x_ref, "table_position_m": x, "tracking_error_m": err,
             "measured_tracking_error_m": err_m, "screw_speed_rad_s": w_s, "nut_speed_rad_s": w_n,
-            "motor_torque_nm": np.array([tau_s, tau_n]),
             "oil_temperature_c": {"thread_film": t_nut, "nut_bearings": t_hb},
             "oil_viscosity_pa_s": {"thread_film": mu_nut, "nut_bearings": mu_hb},
-            "friction_torque_nm": {"screw_bearings": f_bs, "guide": f_g, "nut_rolling": f_bn, "thread_film": f_nut,
-                                   "nut_bearings": f_hb},
             "reward_terms": {"tracking": r_track, "effort": r_eff, "rate": r_rate, "termination": r_term},
         }
+        if self.version == 1:
+            out["motor_torque_nm"], out["friction_torque_nm"] = np.array([tau_s, tau_n]), friction
+        else:
+            friction.update(screw_motor_bearings=f_ms, nut_motor_bearings=f_mn)
+            out["motor_torque_n_m"], out["friction_torque_n_m"] = np.array([tau_s, tau_n]), friction
+            out["oil_temperature_c"]["supply"] = t_in
+        return out
 
     def info_minimal(self, i: int) -> dict[str, Any]:
         """``info_level="minimal"``: time and true tracking error only (cheap to copy in training)."""
@@ -404,14 +415,20 @@ class TaskBatch:
         """The documented ``info`` of every env as arrays (for the vector env)."""
         f, tk = self.info, self.task
         col = lambda j: f[:, j].copy()  # noqa: E731
-        return {
+        friction = {"screw_bearings": col(I_F_BS), "guide": col(I_F_G), "nut_rolling": col(I_F_BN),
+                    "thread_film": col(I_F_NUT), "nut_bearings": col(I_F_HB)}
+        out = {
             "time_s": col(I_TIME), "reference_position_m": col(I_XREF), "table_position_m": col(I_X),
             "tracking_error_m": col(I_ERR), "measured_tracking_error_m": col(I_ERR_MEAS),
             "screw_speed_rad_s": col(I_WS), "nut_speed_rad_s": col(I_WN),
-            "motor_torque_nm": f[:, I_TAU_S:I_TAU_N + 1].copy(),
             "oil_temperature_c": {"thread_film": col(I_T_NUT), "nut_bearings": col(I_T_HB)},
             "oil_viscosity_pa_s": {"thread_film": col(I_MU_NUT), "nut_bearings": col(I_MU_HB)},
-            "friction_torque_nm": {"screw_bearings": col(I_F_BS), "guide": col(I_F_G), "nut_rolling": col(I_F_BN),
-                                   "thread_film": col(I_F_NUT), "nut_bearings": col(I_F_HB)},
             "reward_terms": {name: tk[:, T_R_TRACK + j].copy() for j, name in enumerate(REWARD_TERMS)},
         }
+        if self.version == 1:
+            out["motor_torque_nm"], out["friction_torque_nm"] = f[:, I_TAU_S:I_TAU_N + 1].copy(), friction
+        else:
+            friction.update(screw_motor_bearings=col(I_F_MS), nut_motor_bearings=col(I_F_MN))
+            out["motor_torque_n_m"], out["friction_torque_n_m"] = f[:, I_TAU_S:I_TAU_N + 1].copy(), friction
+            out["oil_temperature_c"]["supply"] = col(I_T_IN)
+        return out

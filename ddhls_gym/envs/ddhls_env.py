@@ -1,4 +1,4 @@
-"""``ddhls_gym/DDHLS-v1``: nanometre tracking with the dual-drive hydrostatic lead screw."""
+"""``ddhls_gym/DDHLS-v2`` (and the deprecated ``-v1``): nanometre tracking with the dual-drive lead screw."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from ddhls_gym.envs.settings import INFO_LEVELS, RENDER_MODES, EnvSettings
 from ddhls_gym.errors import PlantInputError, ResetNeededError
 from ddhls_gym.observation import OBS_HIGH, OBS_LOW
 
-__all__ = ["INFO_LEVELS", "DDHLSEnv"]
+__all__ = ["INFO_LEVELS", "DDHLSEnv", "DDHLSEnvV1"]
 
 
 class DDHLSEnv(gym.Env):
@@ -29,9 +29,16 @@ class DDHLSEnv(gym.Env):
     temperature-dependent oil-film drag in the hydrostatic parts, motor cogging and sensor noise.
     The plant is documented in ``docs/physics.md``; this environment in ``docs/environment.md``.
 
-    The nut follows the bias ``θ_n^d = ω0 t`` and the screw ``θ_s^d = ω0 t + x_d/p``; ω0 follows the
-    rule ``max(2π rad/s, 10·max|v_d|/p)`` (kwarg ``bias_rad_s`` overrides). In ``drive_mode="single"``
-    the nut is locked (conventional drive): ω0 = 0 and the nut command is ignored.
+    The plant of v2 is ``ddhls_gym/data/plant_v2.toml``: the compliant drive train (table on the axial
+    stiffness chain, 345 Hz), one control period of computation delay (the action of step k acts during
+    step k + 1), screw thermal growth seen by the grating, motors of the compensated class (cogging
+    0.31 % of rated, ripple at 24 per revolution) with their own bearings, a current loop with torque
+    resolution and dead zone, dwell-time stiction, capillary oil flow and a supply chiller at 20 °C.
+
+    The nut follows the bias ``θ_n^d = ω0 t`` and the screw ``θ_s^d = ω0 t + x_d/p``; ω0 is the
+    kwarg ``bias_rad_s`` if given, else the case's (``macro-speed`` and some ``thermal`` cases), else a
+    randomised one (``randomize``), else the rule ``max(2π rad/s, 10·max|v_d|/p)``. In
+    ``drive_mode="single"`` the nut is locked (conventional drive): ω0 = 0 and the nut command is ignored.
 
     ## Action Space
     ``Box(-1, 1, (2,), float32)``: torque commands normalised to each motor's peak torque (4 N·m).
@@ -43,7 +50,9 @@ class DDHLSEnv(gym.Env):
 
     Finite values outside [-1, 1] saturate at the bound, as a real drive does (the step equals the
     step with the clipped action, bit for bit). NaN/inf or a shape other than (2,) raise
-    ``PlantInputError`` (a ``ValueError``) before any state changes.
+    ``PlantInputError`` (a ``ValueError``) before any state changes (the delay queue included). With the
+    v2 plant's delay the action is applied one period later; reward, observation entries 21–22 and
+    ``info`` refer to the action commanded.
 
     ## Observation Space
     ``Box(low, high, (23,), float32)`` with finite bounds (values are clipped to them). Errors are
@@ -74,7 +83,17 @@ class DDHLSEnv(gym.Env):
 
     ## Starting State
     Both shafts at the bias speed in steady sliding (bristles at their steady offsets, motor torques
-    balancing friction), table at x = 0, oil at ambient (``oil_temperature_c`` overrides).
+    balancing friction, the delay queue holding those torques), table at x = 0, oil at ambient
+    (``oil_temperature_c`` or the case overrides).
+
+    ## Info
+    ``time_s``, ``reference_position_m``, ``table_position_m`` (true, with deflection and growth),
+    ``tracking_error_m``, ``measured_tracking_error_m``, ``screw_speed_rad_s``, ``nut_speed_rad_s``,
+    ``motor_torque_n_m`` (applied ``[screw, nut]``), ``oil_temperature_c`` and ``oil_viscosity_pa_s``
+    (``thread_film``, ``nut_bearings``; temperatures also ``supply``), ``friction_torque_n_m`` (every
+    component, force components reflected to the screw, the motors' bearings included) and
+    ``reward_terms``. v1 names the torques ``motor_torque_nm``/``friction_torque_nm`` and has no
+    ``supply`` or motor-bearing entries.
 
     ## Episode End
     Termination (``terminated=True``), reason in ``info["episode_metrics"]["termination_reason"]``:
@@ -85,7 +104,7 @@ class DDHLSEnv(gym.Env):
     settling window (``settle_s``, default 0.5 s) and ``terminated``.
 
     ## Arguments
-    ``gym.make("ddhls_gym/DDHLS-v1", task="random", reference=None, plant=None, drive_mode="dual",
+    ``gym.make("ddhls_gym/DDHLS-v2", task="random", reference=None, plant=None, drive_mode="dual",
     randomize=False, render_mode=None, bias_rad_s=None, episode_s=2.0, settle_s=0.5,
     oil_temperature_c=None, limits=None, reward=None, control_period_s=None, info_level="full")``
 
@@ -93,9 +112,12 @@ class DDHLSEnv(gym.Env):
       such as ``"low-speed/1um_s"``.
     - ``reference``: a CSV path (``time_s,position_m``), a mapping ``{"kind": ..., ...}`` or a
       ``Reference``; overrides ``task``.
-    - ``plant``: a plant TOML path or a mapping of sections (``docs/parameters.md``); the rigid drive
-      train without computation delay or screw growth (any of those raises ``ConfigError``).
-    - ``randomize``: ``False``, ``True`` (default spec) or a spec mapping (``docs/environment.md``).
+    - ``plant``: a plant TOML path or a mapping of sections (``docs/parameters.md``), read onto the v2
+      plant (absent keys keep its values); a ``PlantParams`` is used as it is. On v1: read onto the
+      defaults, and the compliant drive train, computation delay or screw growth raise ``ConfigError``.
+    - ``task``: the case names are those of the version's suites (``ddhls-gym suites``; v1: the v0 suites).
+    - ``randomize``: ``False``, ``True`` (the version's default spec) or a spec mapping
+      (``docs/environment.md``).
     - ``limits`` / ``reward``: mappings overriding ``TaskLimits`` / ``RewardWeights`` fields.
     - ``info_level``: ``"full"`` (every documented ``info`` key) or ``"minimal"`` (``time_s`` and
       ``tracking_error_m`` only, plus ``episode_metrics`` at the end): stable-baselines3's
@@ -109,24 +131,31 @@ class DDHLSEnv(gym.Env):
       ``ValueError``) naming it (``limits.travel_m``, ``reward.cap``, ``render_mode``, ...).
 
     >>> import gymnasium as gym, ddhls_gym
-    >>> env = gym.make("ddhls_gym/DDHLS-v1", task="low-speed/1um_s")
+    >>> env = gym.make("ddhls_gym/DDHLS-v2", task="low-speed/1um_s")
     >>> obs, info = env.reset(seed=0)
     >>> obs.shape
     (23,)
 
     ## Version History
-    - v1: faster plant kernel; cogging evaluated at the mid-point angle of the mid-point velocity, and
-      evaluation reordered (trajectories differ from v0; see ``docs/environment.md``). Package 0.3
+    - v2: the v2 plant (above), the v2 suites (``macro-speed``, ten-minute ``thermal`` runs, motor classes
+      and a light screw shaft in ``robust``), a default randomisation over motor class and bias speed,
+      torque ``info`` keys in ``_n_m``; observation layout, action and reward as v1. v1 models do not
+      load on v2 (``ModelMismatchError``).
+    - v1 (deprecated, still registered): the rigid, undelayed plant of the parameter defaults; faster
+      plant kernel; cogging evaluated at the mid-point angle of the mid-point velocity, and evaluation
+      reordered (trajectories differ from v0; see ``docs/environment.md``). Package 0.3
       rearranged the kernel's arithmetic again, same dynamics: trajectories agree with 0.2's to
       rounding, not bit for bit.
     - v0: initial version.
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
+    #: The environment version this class implements (its plant preset, suites and ``info`` keys).
+    version = 2
 
     def __init__(self, **kwargs: Any) -> None:
         # the arguments and their defaults are EnvSettings' fields (see "Arguments" above)
-        self._configure(EnvSettings.from_kwargs(kwargs))
+        self._configure(EnvSettings.from_kwargs(kwargs, self.version))
 
     def _configure(self, settings: EnvSettings) -> None:
         """Build the environment from its validated settings (a subclass with more arguments extends this)."""
@@ -189,3 +218,14 @@ class DDHLSEnv(gym.Env):
         x_ref = core.refs[0, :k + 1, 0]
         err = core.refs[0, :k + 1, 3]
         return render_episode(np.arange(k + 1) * core.dt, x_ref, x_ref - err, err)
+
+
+class DDHLSEnvV1(DDHLSEnv):
+    """``ddhls_gym/DDHLS-v1`` (deprecated, kept for the models and results published with it).
+
+    The rigid drive train without computation delay (the parameter defaults), the v0 suites
+    (``ddhls_gym.suites.SUITES_V0``) and ``info`` torques keyed ``_nm``; otherwise as ``DDHLS-v2``
+    (``DDHLSEnv``). Gymnasium warns on ``make`` that a newer version exists.
+    """
+
+    version = 1

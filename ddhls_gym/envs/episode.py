@@ -21,6 +21,7 @@ from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.layout import DRIVE_MODES
 from ddhls_gym.physics.params import PlantParams
+from ddhls_gym.physics.presets import plant_preset
 from ddhls_gym.references import CsvReference, Reference, reference_from_mapping
 from ddhls_gym.suites import get_case
 
@@ -39,11 +40,11 @@ def _reference_from(spec: Any) -> Reference:
     raise ConfigError(f"reference: expected a CSV path, a mapping or a Reference, got {type(spec).__name__}")
 
 
-def _check_task(task: Any) -> str:
+def _check_task(task: Any, version: int) -> str:
     if not isinstance(task, str):
         raise ConfigError(f"task = {task!r}: expected 'random' or a case name")
     if task != "random":
-        get_case(task)  # raises ConfigError naming an unknown case
+        get_case(task, version)  # raises ConfigError naming an unknown case
     return task
 
 
@@ -55,18 +56,28 @@ def _check_temperature(value: Any, key: str) -> float | None:
     return float(value)
 
 
+#: Environment version -> the plant preset its ``plant`` argument is read onto.
+PLANT_PRESET_OF = {1: "v1", 2: "v2"}
+
+
+def env_plant(spec: Any, version: int) -> PlantParams:
+    """The plant of environment version ``version`` from its ``plant`` argument (read onto the version's preset)."""
+    params = plant_params_from(spec, base=plant_preset(PLANT_PRESET_OF[version]))
+    return _v1_plant(params) if version == 1 else params
+
+
 def _v1_plant(params: PlantParams) -> PlantParams:
-    """``params`` if the environment's plant model runs it: the rigid drive train without computation delay."""
+    """``params`` if ``DDHLS-v1``'s plant model runs it: the rigid drive train without computation delay."""
     if params.drivetrain.model != "rigid":
         raise ConfigError(f"drivetrain.model = {params.drivetrain.model!r}: this environment runs the rigid drive "
-                          "train; the compliant one runs in ddhls_gym.physics.Plant, `ddhls-gym verify --plant` "
-                          "and `ddhls-gym bench --plant`")
+                          "train; the compliant one runs in DDHLS-v2")
     if params.drivetrain.thermal_growth:
         raise ConfigError("drivetrain.thermal_growth = true: this environment's table position is p φ (no growth); "
-                          "the growth runs in ddhls_gym.physics.Plant")
+                          "the growth runs in DDHLS-v2")
     if params.integrator.computation_delay_periods != 0:
         raise ConfigError(f"integrator.computation_delay_periods = {params.integrator.computation_delay_periods}: "
-                          "this environment applies each action in the period it is computed for (0)")
+                          "this environment applies each action in the period it is computed for (0); "
+                          "DDHLS-v2 models the delay")
     return params
 
 
@@ -82,15 +93,17 @@ class EpisodeConfig:
     bias_rad_s: float | None
     episode_s: float
     oil_temperature_c: float | None
+    version: int = 2
 
     @classmethod
     def build(cls, *, task: str, reference: Any, plant: Any, drive_mode: str, randomize: Any,
               bias_rad_s: float | None, episode_s: float, oil_temperature_c: float | None,
-              control_period_s: float | None = None) -> EpisodeConfig:
+              control_period_s: float | None = None, version: int = 2) -> EpisodeConfig:
         """Validate every argument; raise `ConfigError` naming the bad one.
 
         ``control_period_s`` overrides the plant's control period and scales its sub-steps so the
-        physics step stays that of the default (1 ms / 8).
+        physics step stays that of the default (1 ms / 8). ``version`` is the environment's: its plant
+        preset and its suites.
         """
         if drive_mode not in DRIVE_MODES:
             raise ConfigError(f"drive_mode = {drive_mode!r}: must be one of {list(DRIVE_MODES)}")
@@ -99,8 +112,8 @@ class EpisodeConfig:
             raise ConfigError(f"bias_rad_s = {bias_rad_s!r}: must be in (0, 300] rad/s or None")
         if not (isinstance(episode_s, (int, float)) and math.isfinite(episode_s) and 0 < episode_s <= 3600):
             raise ConfigError(f"episode_s = {episode_s!r}: must be in (0, 3600] s")
-        spec = None if randomize is False or randomize is None else validate_spec(randomize)
-        params = _v1_plant(plant_params_from(plant))
+        spec = None if randomize is False or randomize is None else validate_spec(randomize, version)
+        params = env_plant(plant, version)
         if control_period_s is not None:
             if not (isinstance(control_period_s, (int, float)) and math.isfinite(control_period_s)):
                 raise ConfigError(f"control_period_s = {control_period_s!r}: must be a number of seconds")
@@ -108,10 +121,10 @@ class EpisodeConfig:
             sub = max(1, round(base.substeps * control_period_s / base.control_period_s))
             params = params.replace(**{"integrator.control_period_s": float(control_period_s),
                                        "integrator.substeps": sub})
-        return cls(task=_check_task(task), reference=None if reference is None else _reference_from(reference),
+        return cls(task=_check_task(task, version), reference=None if reference is None else _reference_from(reference),
                    plant=params, drive_mode=drive_mode, randomize=spec,
                    bias_rad_s=None if bias_rad_s is None else float(bias_rad_s), episode_s=float(episode_s),
-                   oil_temperature_c=_check_temperature(oil_temperature_c, "oil_temperature_c"))
+                   oil_temperature_c=_check_temperature(oil_temperature_c, "oil_temperature_c"), version=version)
 
 
 @dataclass(frozen=True)
@@ -136,18 +149,18 @@ def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mappi
     if options.get("reference") is not None:
         reference = _reference_from(options["reference"])
     else:
-        task = _check_task(options["task"]) if options.get("task") is not None else (
+        task = _check_task(options["task"], config.version) if options.get("task") is not None else (
             None if config.reference is not None else config.task)
         if task is None:
             reference = config.reference
         elif task == "random":
             reference = random_reference(rng, config.episode_s)
         else:
-            case = get_case(task)
+            case = get_case(task, config.version)
             reference = reference_from_mapping(case.reference)
     params = config.plant
     if options.get("plant") is not None:
-        params = _v1_plant(plant_params_from(options["plant"]))
+        params = env_plant(options["plant"], config.version)
     if case is not None and case.plant:
         params = PlantParams.from_mapping(case.plant, base=params)  # the case's plant condition
     integrator = config.plant.integrator
@@ -163,7 +176,13 @@ def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mappi
     default_temp = case.oil_temperature_c if case is not None and case.oil_temperature_c is not None else (
         config.oil_temperature_c)
     temp = _check_temperature(options.get("oil_temperature_c", default_temp), "oil_temperature_c")
-    bias = config.bias_rad_s if config.bias_rad_s is not None else bias_speed(reference, params.lead_ratio)
+    bias = config.bias_rad_s  # the env's argument, else the case's, else a randomised one, else the rule
+    if bias is None and case is not None:
+        bias = case.bias_rad_s
+    if bias is None:
+        bias = bias_speed(reference, params.lead_ratio)
+        if "bias_rad_s" in extras:  # never below the rule: neither shaft may reverse
+            bias = max(bias, extras["bias_rad_s"])
     return Episode(reference=reference, params=params, bias_rad_s=bias,
                    table_force_n=float(extras.get("table_force_n", 0.0)), noise_key=noise_key,
                    oil_temperature_c=temp)

@@ -6,7 +6,8 @@ A spec maps dotted plant keys (``section.name``) to a draw::
      "disturbances.ambient_temperature_c": {"uniform": [18, 24]},   # absolute U(18, 24)
      "table_force_n": {"uniform": [-20, 20]}}             # constant axial force on the table [N]
 
-``randomize=True`` uses :data:`DEFAULT_SPEC`. Keys are drawn in sorted order, so a spec's draws do
+``randomize=True`` uses the environment version's default, :data:`DEFAULT_SPEC_V2` on ``DDHLS-v2``
+and :data:`DEFAULT_SPEC` on ``DDHLS-v1``. Keys are drawn in sorted order, so a spec's draws do
 not depend on how the mapping was written. Coulomb/static pairs that would invert are drawn with one
 shared factor when both keys use the same ``scale`` range (``coupled`` below), keeping Fs ≥ Fc.
 """
@@ -21,7 +22,7 @@ import numpy as np
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.params import PlantParams
 
-__all__ = ["DEFAULT_SPEC", "EXTRA_KEYS", "sample_randomization", "validate_spec"]
+__all__ = ["DEFAULT_SPEC", "DEFAULT_SPECS", "DEFAULT_SPEC_V2", "EXTRA_KEYS", "sample_randomization", "validate_spec"]
 
 _LUGRE = ("screw_bearings", "guide", "nut_rolling")
 DEFAULT_SPEC: dict[str, dict[str, list[float]]] = {
@@ -37,14 +38,33 @@ DEFAULT_SPEC: dict[str, dict[str, list[float]]] = {
     "disturbances.ambient_temperature_c": {"uniform": [18.0, 24.0]},
     "table_force_n": {"uniform": [-20.0, 20.0]},
 }
-#: Spec keys that are not plant parameters.
-EXTRA_KEYS = ("table_force_n",)
+_TWO_PI = 6.283185307179586
+#: ``DDHLS-v2``'s default spec: v1's, with the motor class drawn over the whole range (no cogging to the
+#: slotted motor's 0.0127 N·m), the ripple's phase, a screw shaft up to 25 % lighter or 10 % heavier than
+#: the model, and the bias (macro) speed from 60 to 600 rpm, so policies meet the v2 suites' dimensions.
+DEFAULT_SPEC_V2: dict[str, dict[str, list[float]]] = {
+    **{k: v for k, v in DEFAULT_SPEC.items() if not k.endswith("cogging_amplitude_n_m")},
+    "screw_motor.cogging_amplitude_n_m": {"uniform": [0.0, 0.0127]},
+    "nut_motor.cogging_amplitude_n_m": {"uniform": [0.0, 0.0127]},
+    "screw_motor.ripple_phase_rad": {"uniform": [0.0, _TWO_PI]},
+    "nut_motor.ripple_phase_rad": {"uniform": [0.0, _TWO_PI]},
+    "transmission.screw_inertia_kg_m2": {"scale": [0.75, 1.1]},
+    "bias_rad_s": {"uniform": [_TWO_PI, 10.0 * _TWO_PI]},
+}
+#: ``randomize=True`` per environment version.
+DEFAULT_SPECS = {1: DEFAULT_SPEC, 2: DEFAULT_SPEC_V2}
+#: Spec keys that are not plant parameters: a constant axial force on the table [N] and the bias speed
+#: [rad/s] (used unless the env's ``bias_rad_s`` or the case sets it).
+EXTRA_KEYS = ("table_force_n", "bias_rad_s")
 
 
-def validate_spec(spec: Any) -> dict[str, tuple[str, float, float]]:
-    """Check a spec; return ``{key: (kind, low, high)}``. Raises `ConfigError` naming the key."""
+def validate_spec(spec: Any, version: int = 2) -> dict[str, tuple[str, float, float]]:
+    """Check a spec (``True``: the version's default); return ``{key: (kind, low, high)}``.
+
+    Raises `ConfigError` naming the key.
+    """
     if spec is True:
-        spec = DEFAULT_SPEC
+        spec = DEFAULT_SPECS[version]
     if not isinstance(spec, Mapping):
         raise ConfigError(f"randomize: expected False, True or a mapping, got {spec!r}")
     base = PlantParams()
@@ -63,6 +83,9 @@ def validate_spec(spec: Any) -> dict[str, tuple[str, float, float]]:
             raise ConfigError(f"randomize['{key}'].{kind} = {bounds!r}: need finite low <= high")
         if kind == "scale" and lo <= 0:
             raise ConfigError(f"randomize['{key}'].scale = {bounds!r}: factors must be > 0")
+        if key == "bias_rad_s" and not (kind == "uniform" and lo > 0 and hi <= 300):
+            raise ConfigError(f"randomize['bias_rad_s'] = {dict(draw)!r}: must be {{'uniform': [lo, hi]}} "
+                              "within (0, 300] rad/s")
         out[str(key)] = (kind, lo, hi)
     return out
 

@@ -27,6 +27,8 @@ __all__ = ["DEFAULT_RESIDUAL_RATE_WEIGHT", "DEFAULT_RESIDUAL_SCALE", "RESIDUAL_O
 
 #: The registered controller the residual is added to.
 BASE_CONTROLLER = "aaca"
+#: Its compiled law over several controllers at once (resolved when used, as the registry resolves factories).
+_STEP_ROWS = "ddhls_gym.baselines.aaca_kernel:aaca_step_rows"
 
 DEFAULT_RESIDUAL_SCALE = 0.01
 """Residual authority as a fraction of peak torque: 0.04 N·m, about 7× the motors' cogging amplitude
@@ -95,6 +97,10 @@ class BaseControllers:
         self.controllers: list[Any] = [None] * n
         self.base = np.zeros((n, 2), dtype=np.float32)
         self.previous = np.zeros((n, 2))  # the previous residual of each env (clipped, float64)
+        # the compiled controllers' states and constants side by side, so that one call steps several
+        # (each controller's state is a view of its row; see ``advance_rows``)
+        self._states: np.ndarray | None = None
+        self._consts: np.ndarray | None = None
 
     def start(self, i: int, bias_rad_s: float, observation: np.ndarray) -> None:
         """New episode of env ``i``: a fresh (or reset) controller and its first command."""
@@ -103,14 +109,43 @@ class BaseControllers:
             ctrl = self._factory(self.params, drive_mode=self.drive_mode, gains=self.gains, bias_rad_s=bias_rad_s,
                                  control_period_s=self.dt)
             self.controllers[i] = ctrl
+            self._share(i, ctrl)
         else:
             ctrl.reset()
         self.base[i] = ctrl.act(observation)
         self.previous[i] = 0.0
 
+    def _share(self, i: int, ctrl: Any) -> None:
+        """Put a compiled controller's state and constants into row ``i`` of the shared arrays."""
+        state, const = getattr(ctrl, "_state", None), getattr(ctrl, "_const", None)
+        if state is None or const is None:
+            return
+        if self._states is None:
+            n = len(self.controllers)
+            self._states, self._consts = np.zeros((n, state.size)), np.zeros((n, const.size))
+        self._states[i] = state
+        self._consts[i] = const
+        ctrl._state = self._states[i]  # a view: the controller and the batch step the same state
+
     def advance(self, i: int, observation: np.ndarray) -> None:
         """Env ``i`` stepped: its controller's command for the new observation."""
         self.base[i] = self.controllers[i].act(observation)
+
+    def advance_rows(self, rows: np.ndarray, observations: np.ndarray) -> None:
+        """:meth:`advance` of every env in ``rows`` (n, obs) in one compiled call when the controllers allow it.
+
+        Row i gets exactly ``advance(i, observations[i])``: the same compiled step on the same state.
+        """
+        if rows.size == 0:
+            return
+        if self._states is None or any(self.controllers[i]._state.base is not self._states for i in rows):
+            for i in rows:
+                self.advance(int(i), observations[i])
+            return
+        n_obs = self.controllers[int(rows[0])]._obs.size
+        obs = observations[:, :n_obs].astype(np.float64)  # float32 -> float64 is exact, as in ``act``
+        step_rows = load_entry_point(_STEP_ROWS)  # the compiled batch step (a registry-style entry point)
+        step_rows(obs, self._states, self._consts, rows.astype(np.int64), self.base)
 
     def observation(self, obs: np.ndarray) -> np.ndarray:
         """``DDHLS-v1`` observations (n, N_OBS) with the base action and previous residual appended."""

@@ -1,4 +1,4 @@
-"""``ddhls_gym/DDHLSResidual-v1``: a learned residual on top of the AACA baseline."""
+"""``ddhls_gym/DDHLSResidual-v2`` (and the deprecated ``-v1``): a learned residual on top of the AACA baseline."""
 
 from __future__ import annotations
 
@@ -13,17 +13,18 @@ from ddhls_gym.envs.settings import ResidualEnvSettings
 from ddhls_gym.errors import DDHLSError, ResetNeededError
 from ddhls_gym.observation import residual_bounds
 
-__all__ = ["DDHLSResidualEnv"]
+__all__ = ["DDHLSResidualEnv", "DDHLSResidualEnvV1"]
 
 
 class DDHLSResidualEnv(DDHLSEnv):
     r"""Residual policy learning on the DDHLS: the agent corrects the AACA baseline's torque commands.
 
     ## Description
-    The plant, tasks, reward and episode end are those of ``ddhls_gym/DDHLS-v1`` (see its
+    The plant, tasks, reward and episode end are those of ``ddhls_gym/DDHLS-v2`` (see its
     documentation). Inside the environment the AACA controller (``baselines.AACAController``, built
-    per episode exactly as ``ddhls-gym evaluate --controller aaca`` builds it) computes its command
-    ``a_base`` from each observation; the agent's action ``r`` is added to it:
+    per episode exactly as ``ddhls-gym evaluate --controller aaca`` builds it: designed for the env's
+    plant, with that plant generation's tuned constants) computes its command ``a_base`` from each
+    observation; the agent's action ``r`` is added to it:
 
     ``a = clip(a_base + residual_scale · clip(r, −1, 1), −1, 1)``
 
@@ -37,7 +38,7 @@ class DDHLSResidualEnv(DDHLSEnv):
     does. NaN/inf or a shape other than (2,) raise ``PlantInputError`` before anything changes.
 
     ## Observation Space
-    ``Box(low, high, (27,), float32)``: the 23 entries of the ``DDHLS-v1`` observation (same scales;
+    ``Box(low, high, (27,), float32)``: the 23 entries of the ``DDHLS-v2`` observation (same scales;
     entries 21–22 are the previous *applied* command) followed by
 
     | index | observation | scale | bound |
@@ -48,7 +49,7 @@ class DDHLSResidualEnv(DDHLSEnv):
     | 26 | previous (clipped) nut residual r_prev[1] | residual units | ±1 |
 
     ## Rewards
-    Those of ``DDHLS-v1``, computed on the applied command ``a``, plus a residual-smoothness term
+    Those of ``DDHLS-v2``, computed on the commanded ``a``, plus a residual-smoothness term
     ``−w |r − r_prev|²`` (``residual_rate_weight`` w, default 0.01; r_prev = 0 at reset), so
     ``r ∈ [−100.121, 0]`` per step. Why: the plant model is rigid, with no structural modes; without
     this term learned residuals chatter between ±1 at the 500 Hz Nyquist frequency (an exploratory
@@ -61,18 +62,18 @@ class DDHLSResidualEnv(DDHLSEnv):
     ``info["residual_action"]`` the clipped residual.
 
     ## Starting State, Episode End
-    As ``DDHLS-v1``. AACA is reset (nominal or file parameters, observers at the steady offset) at
+    As ``DDHLS-v2``. AACA is reset (nominal or file parameters, observers at the steady offset) at
     every reset; it is rebuilt when the episode's bias speed differs from the previous one.
 
     ## Arguments
-    Every ``DDHLS-v1`` argument, plus
+    Every ``DDHLS-v2`` argument, plus
 
     - ``residual_scale`` (0.01): the residual's authority as a fraction of peak torque, in (0, 1];
     - ``aaca_params`` (None): the parameters AACA starts from: a plant TOML path (e.g. ACRFIM's
       ``identify --params-out`` file) or mapping; ``None`` uses the env's ``plant`` as ``evaluate`` does;
     - ``aaca_gains`` (None): a mapping of ``baselines.AACAGains`` fields;
     - ``residual_rate_weight`` (0.01): w of the residual-smoothness reward term, ≥ 0;
-    - ``info_level`` (``"full"``): as ``DDHLS-v1``; ``"minimal"`` drops ``base_action`` and the
+    - ``info_level`` (``"full"``): as ``DDHLS-v2``; ``"minimal"`` drops ``base_action`` and the
       reward terms too;
     - ``base_warmup_s`` (0.0): AACA runs alone (zero residual) for this long inside ``reset``, and
       the first observation is the one after it. The steps count towards ``episode_s``, so the
@@ -82,19 +83,21 @@ class DDHLSResidualEnv(DDHLSEnv):
       rejects it.
 
     >>> import gymnasium as gym, ddhls_gym
-    >>> env = gym.make("ddhls_gym/DDHLSResidual-v1", task="low-speed/1um_s")
+    >>> env = gym.make("ddhls_gym/DDHLSResidual-v2", task="low-speed/1um_s")
     >>> obs, info = env.reset(seed=0)
     >>> obs.shape
     (27,)
 
     ## Version History
-    - v1: the plant of ``DDHLS-v1``; models trained on v0 load on v1 (same observation and action).
+    - v2: the plant, suites and randomisation of ``DDHLS-v2``; AACA with the v2 plant's tuned constants and
+      the phase-compensated cogging law; v0/v1 models do not load (``ModelMismatchError``).
+    - v1 (deprecated): the plant of ``DDHLS-v1``; models trained on v0 load on v1 (same observation and action).
     - v0: initial version (``base_warmup_s`` added later, default 0: dynamics unchanged).
     """
 
     def __init__(self, **kwargs: Any) -> None:
         # the arguments and their defaults are ResidualEnvSettings' fields (see "Arguments" above)
-        self._configure(ResidualEnvSettings.from_kwargs(kwargs))
+        self._configure(ResidualEnvSettings.from_kwargs(kwargs, self.version))
 
     def _configure(self, settings: ResidualEnvSettings) -> None:  # type: ignore[override]
         """Build the environment and its base controller from the validated settings."""
@@ -111,7 +114,7 @@ class DDHLSResidualEnv(DDHLSEnv):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Start an episode (see ``DDHLS-v1``) and AACA's first command."""
+        """Start an episode (see ``DDHLS-v2``) and AACA's first command."""
         obs, info = super().reset(seed=seed, options=options)
         self.base.start(0, self.episode.bias_rad_s, obs)
         zero = np.zeros(2, dtype=np.float32)
@@ -142,3 +145,9 @@ class DDHLSResidualEnv(DDHLSEnv):
             info["base_action"] = base
             info["residual_action"] = r
         return self._observation(obs), reward + rate + extra, terminated, truncated, info
+
+
+class DDHLSResidualEnvV1(DDHLSResidualEnv):
+    """``ddhls_gym/DDHLSResidual-v1`` (deprecated): the residual env on ``DDHLS-v1``'s plant, suites and keys."""
+
+    version = 1

@@ -22,7 +22,7 @@ from ddhls_gym.envs.vector import DDHLSVectorEnv
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.observation import residual_bounds
 
-__all__ = ["DDHLSResidualVectorEnv"]
+__all__ = ["DDHLSResidualVectorEnv", "DDHLSResidualVectorEnvV1"]
 
 
 class DDHLSResidualVectorEnv(DDHLSVectorEnv):
@@ -33,7 +33,7 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         if warmup != 0.0:
             raise ConfigError(f"base_warmup_s = {warmup!r}: the vector entry point has no warm-up; "
                               "use gymnasium.make (one env) or make_vec with vectorization_mode='sync'")
-        self._configure(num_envs, ResidualEnvSettings.from_kwargs(kwargs))
+        self._configure(num_envs, ResidualEnvSettings.from_kwargs(kwargs, self.version))
 
     def _configure(self, num_envs: int, settings: ResidualEnvSettings) -> None:  # type: ignore[override]
         """Build the batch and its base controllers from the validated settings."""
@@ -58,6 +58,12 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         obs, infos = super().reset(seed=seed, options=options)
         return self._observation(obs), infos
 
+    def reset_each(self, seeds: Sequence[int], options: Sequence[Mapping[str, Any] | None]
+                   ) -> tuple[np.ndarray, dict[str, Any]]:
+        """As :meth:`DDHLSVectorEnv.reset_each`, with each sub-environment's AACA controller."""
+        obs, infos = super().reset_each(seeds, options)
+        return self._observation(obs), infos
+
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """AACA's commands plus the scaled residuals for every sub-environment."""
         if not self._was_reset:
@@ -71,9 +77,9 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         rate, extra = residual_reward_terms(d[:, 0], d[:, 1], self.residual_rate_weight, terminated, self.core.task)
         rate[resetting] = 0.0
         extra[resetting] = 0.0
-        for i in np.flatnonzero(~resetting):  # the resetting ones got their first command in _reset_one
-            self.base.previous[i] = r[i]
-            self.base.advance(int(i), obs[i])
+        rows = np.flatnonzero(~resetting)  # the resetting ones got their first command in _reset_one
+        self.base.previous[rows] = r[rows]
+        self.base.advance_rows(rows, obs)
         rewards = rewards + rate + extra
         if self.info_level == "full":
             infos["reward_terms"]["residual_rate"] = rate
@@ -81,3 +87,9 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
             infos["base_action"] = base
             infos["residual_action"] = r
         return self._observation(obs), rewards, terminated, truncated, infos
+
+
+class DDHLSResidualVectorEnvV1(DDHLSResidualVectorEnv):
+    """The batched ``ddhls_gym/DDHLSResidual-v1`` (deprecated)."""
+
+    version = 1

@@ -1,9 +1,9 @@
 """The constructor arguments of the environments, validated once, and what they build.
 
-:class:`EnvSettings` holds the keyword arguments of ``ddhls_gym/DDHLS-v1`` (shared by the single env
+:class:`EnvSettings` holds the keyword arguments of ``ddhls_gym/DDHLS-v2`` (and ``-v1``) (shared by the single env
 :class:`~ddhls_gym.envs.ddhls_env.DDHLSEnv` and the vector env
 :class:`~ddhls_gym.envs.vector.DDHLSVectorEnv`); :class:`ResidualEnvSettings` adds those of
-``ddhls_gym/DDHLSResidual-v1``. Building one validates every argument (a bad one raises
+``ddhls_gym/DDHLSResidual-v2`` (and ``-v1``). Building one validates every argument (a bad one raises
 :class:`~ddhls_gym.errors.ConfigError` naming its key) and builds, once, what the environments run
 on: the :class:`~ddhls_gym.envs.episode.EpisodeConfig`, the :class:`~ddhls_gym.envs.core.TaskLimits`
 and the :class:`~ddhls_gym.envs.core.RewardWeights`. The environments' constructor signatures hold the
@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from ddhls_gym.envs.core import RewardWeights, TaskBatch, TaskLimits
-from ddhls_gym.envs.episode import EpisodeConfig
+from ddhls_gym.envs.episode import EpisodeConfig, env_plant
 from ddhls_gym.envs.residual_base import (
     DEFAULT_RESIDUAL_RATE_WEIGHT,
     DEFAULT_RESIDUAL_SCALE,
@@ -63,7 +63,7 @@ def _overrides(cls: type[_Weights], spec: Mapping[str, Any] | None, key: str) ->
 
 @dataclass(frozen=True)
 class EnvSettings:
-    """Validated keyword arguments of ``ddhls_gym/DDHLS-v1`` and what they build.
+    """Validated keyword arguments of ``ddhls_gym/DDHLS-v2`` (and ``-v1``) and what they build.
 
     The fields, with their defaults, are the environment's keyword arguments, documented in
     :class:`~ddhls_gym.envs.ddhls_env.DDHLSEnv`; ``settle_s`` is stored as a float.
@@ -99,6 +99,7 @@ class EnvSettings:
     reward: Mapping[str, float] | None = None
     control_period_s: float | None = None
     info_level: str = "full"
+    version: int = field(default=2, metadata={"kwarg": False})  # the environment's, set by its class
     episode: EpisodeConfig = field(init=False, repr=False, compare=False)
     task_limits: TaskLimits = field(init=False, repr=False, compare=False)
     reward_weights: RewardWeights = field(init=False, repr=False, compare=False)
@@ -116,7 +117,7 @@ class EnvSettings:
                                       drive_mode=self.drive_mode, randomize=self.randomize,
                                       bias_rad_s=self.bias_rad_s, episode_s=self.episode_s,
                                       oil_temperature_c=self.oil_temperature_c,
-                                      control_period_s=self.control_period_s)
+                                      control_period_s=self.control_period_s, version=self.version)
         derived = {"settle_s": float(settle), "episode": episode,
                    "task_limits": _overrides(TaskLimits, self.limits, "limits"),
                    "reward_weights": _overrides(RewardWeights, self.reward, "reward")}
@@ -126,16 +127,18 @@ class EnvSettings:
     @classmethod
     def argument_names(cls) -> list[str]:
         """The environment's keyword arguments, in order."""
-        return [f.name for f in fields(cls) if f.init]
+        return [f.name for f in fields(cls) if f.init and f.metadata.get("kwarg", True)]
 
     @classmethod
-    def from_kwargs(cls: type[_Settings], kwargs: Mapping[str, Any]) -> _Settings:
+    def from_kwargs(cls: type[_Settings], kwargs: Mapping[str, Any], version: int = 2) -> _Settings:
         """The settings from an environment's keyword arguments (missing ones take the defaults).
 
         Parameters
         ----------
         kwargs : mapping
             Argument name to value, as given to ``gym.make`` or the environment class.
+        version : int
+            The environment's version (its plant preset and suites): 2 (newest) or 1.
 
         Returns
         -------
@@ -151,7 +154,7 @@ class EnvSettings:
         unknown = sorted(set(kwargs) - set(names), key=str)
         if unknown:
             raise ConfigError(f"unknown argument(s) {unknown}; the environment takes {names}")
-        return cls(**kwargs)
+        return cls(**kwargs, version=version)
 
     def task_batch(self, n: int) -> TaskBatch:
         """A :class:`~ddhls_gym.envs.core.TaskBatch` of ``n`` tasks on the configured plant.
@@ -167,12 +170,12 @@ class EnvSettings:
         """
         episode = self.episode
         return TaskBatch(n, episode.drive_mode, episode.plant, self.task_limits, self.reward_weights,
-                         settle_s=self.settle_s)
+                         settle_s=self.settle_s, version=self.version)
 
 
 @dataclass(frozen=True)
 class ResidualEnvSettings(EnvSettings):
-    """Validated keyword arguments of ``ddhls_gym/DDHLSResidual-v1``: those of :class:`EnvSettings` plus the residual's.
+    """Validated keyword arguments of ``ddhls_gym/DDHLSResidual-v2`` and ``-v1``: the base env's and the residual's.
 
     The added fields, with their defaults, are documented in
     :class:`~ddhls_gym.envs.residual_env.DDHLSResidualEnv`; ``residual_scale``, ``residual_rate_weight`` and
@@ -219,4 +222,6 @@ class ResidualEnvSettings(EnvSettings):
             For invalid ``aaca_params`` or ``aaca_gains``.
         """
         params = self.episode.plant if self.aaca_params is None else self.aaca_params
+        if self.aaca_params is not None and self.version != 1:  # a file or mapping is read onto the env's preset
+            params = env_plant(self.aaca_params, self.version)
         return BaseControllers(n, self.episode.drive_mode, params, self.aaca_gains, control_period_s)

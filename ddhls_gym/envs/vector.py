@@ -31,7 +31,7 @@ from ddhls_gym.envs.settings import EnvSettings
 from ddhls_gym.errors import ConfigError, PlantInputError
 from ddhls_gym.observation import OBS_HIGH, OBS_LOW
 
-__all__ = ["DDHLSVectorEnv"]
+__all__ = ["DDHLSVectorEnv", "DDHLSVectorEnvV1"]
 
 
 class DDHLSVectorEnv(VectorEnv):
@@ -43,9 +43,11 @@ class DDHLSVectorEnv(VectorEnv):
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    #: The environment version (as :attr:`DDHLSEnv.version`).
+    version = 2
 
     def __init__(self, num_envs: int = 1, **kwargs: Any) -> None:
-        self._configure(num_envs, EnvSettings.from_kwargs(kwargs))
+        self._configure(num_envs, EnvSettings.from_kwargs(kwargs, self.version))
 
     def _configure(self, num_envs: int, settings: EnvSettings) -> None:
         """Build the batch from its validated settings (a subclass with more arguments extends this)."""
@@ -91,6 +93,23 @@ class DDHLSVectorEnv(VectorEnv):
             self._generators = [seeding.np_random(int(s))[0] for s in seeds]
         for i in range(self.num_envs):
             self._reset_one(i, options)
+        self._autoreset[:] = False
+        self._was_reset = True
+        return self.core.obs.copy(), self._infos()
+
+    def reset_each(self, seeds: Sequence[int], options: Sequence[Mapping[str, Any] | None]
+                   ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset sub-env i with the generator seed ``seeds[i]`` and the reset options ``options[i]``.
+
+        Sub-env i then starts exactly as a single env after ``reset(seed=seeds[i], options=options[i])``
+        (a different benchmark case in each, for example: evaluation runs long cases in one batch).
+        """
+        if len(seeds) != self.num_envs or len(options) != self.num_envs:
+            raise ValueError(f"reset_each: expected {self.num_envs} seeds and options, "
+                             f"got {len(seeds)} and {len(options)}")
+        self._generators = [seeding.np_random(int(s))[0] for s in seeds]
+        for i in range(self.num_envs):
+            self._reset_one(i, options[i])
         self._autoreset[:] = False
         self._was_reset = True
         return self.core.obs.copy(), self._infos()
@@ -150,3 +169,9 @@ class DDHLSVectorEnv(VectorEnv):
             infos["_episode_metrics"] = done.copy()
         self._autoreset = done
         return core.obs.copy(), rewards, terminated, truncated, infos
+
+
+class DDHLSVectorEnvV1(DDHLSVectorEnv):
+    """The batched ``ddhls_gym/DDHLS-v1`` (deprecated; see :class:`~ddhls_gym.envs.ddhls_env.DDHLSEnvV1`)."""
+
+    version = 1

@@ -46,16 +46,21 @@ def load_plant_params(path: str | Path, *, base: PlantParams | None = None) -> P
         raise ConfigError(f"{path}: {exc}") from exc
 
 
-def plant_params_from(spec: PlantParams | Mapping[str, Any] | str | Path | None) -> PlantParams:
-    """Parameters from ``None`` (defaults), a `PlantParams`, a nested mapping or a TOML path."""
+def plant_params_from(spec: PlantParams | Mapping[str, Any] | str | Path | None, *,
+                      base: PlantParams | None = None) -> PlantParams:
+    """Parameters from ``None``, a `PlantParams`, a nested mapping or a TOML path.
+
+    ``None`` gives ``base`` (the defaults when ``base`` is None); a mapping or a file is read onto
+    ``base`` (absent keys keep its values); a `PlantParams` is taken as it is.
+    """
     if spec is None:
-        return PlantParams()
+        return PlantParams() if base is None else base
     if isinstance(spec, PlantParams):
         return spec
     if isinstance(spec, Mapping):
-        return PlantParams.from_mapping(spec)
+        return PlantParams.from_mapping(spec, base=base)
     if isinstance(spec, (str, Path)):
-        return load_plant_params(spec)
+        return load_plant_params(spec, base=base)
     raise ConfigError(f"plant: expected a TOML path, a mapping or PlantParams, got {type(spec).__name__}")
 
 

@@ -21,6 +21,7 @@ from ddhls_gym.physics.compliant import step_batch_compliant
 from ddhls_gym.physics.friction import dwell_factor, lugre_steady_state_z, steady_contact_age, stribeck_level
 from ddhls_gym.physics.kernel import _quantize, step_batch
 from ddhls_gym.physics.params import LuGreParams, PlantParams
+from ddhls_gym.physics.viscosity import viscosity
 
 __all__ = ["Plant"]
 
@@ -306,6 +307,10 @@ class Plant:
         out[L.O_TORQUE_S] = st[L.S_TM_S]
         out[L.O_TORQUE_N] = st[L.S_TM_N]
         out[L.O_T_AMB] = pk[L.P_TAMB0]
+        # what a step reports, at the start: applied torques and the films' viscosity (outputs feed no dynamics)
+        out[L.O_TAU_S], out[L.O_TAU_N] = st[L.S_TM_S], st[L.S_TM_N]
+        oil = self.params_list[k].oil
+        out[L.O_MU_NUT], out[L.O_MU_HB] = float(viscosity(oil, st[L.S_T_NUT])), float(viscosity(oil, st[L.S_T_HB]))
 
     def _vec(self, name: str, value: ArrayLike) -> FloatArray:
         try:

@@ -20,10 +20,11 @@ from ddhls_gym.evaluate import run_case
 def validation_rms(make, env_id="ddhls_gym/DDHLS-v1", env_kwargs=None) -> np.ndarray:
     """RMS [nm] of a fresh controller from ``make()`` on each validation case."""
     return np.array([run_case(make(), reference={**ref, "duration_s": 3.0}, plant=plant, env_id=env_id,
-                              env_kwargs=env_kwargs).metrics["rms_error_nm"] for _, ref, plant in VALIDATION_CASES])
+                              env_kwargs=env_kwargs).metrics["rms_error_nm"]
+                     for _, ref, plant, _ in VALIDATION_CASES[:4]])
 
 
-print("cases:", ", ".join(name for name, _, _ in VALIDATION_CASES))
+print("cases:", ", ".join(case[0] for case in VALIDATION_CASES[:4]))
 print("AACA    ", validation_rms(AACAController).round(3))
 print("AACA+CC ", validation_rms(lambda: AACAController(gains=AACAGains(cogging_compensation=True))).round(3))
 for path in sys.argv[1:]:

@@ -10,8 +10,8 @@ from ddhls_gym.agents.algorithms import ResidualSAC, build_model
 from ddhls_gym.agents.config import config_from_mapping, default_config_path, load_config
 from ddhls_gym.agents.policy import ModelMismatchError, ResidualPolicy
 from ddhls_gym.agents.train import make_training_env, train
-from ddhls_gym.baselines.aaca import AACAController
-from ddhls_gym.evaluate import run_case
+from ddhls_gym.controllers import make_controller
+from ddhls_gym.evaluate import design_plant, run_case
 
 CASE = "micro-step/20nm"
 
@@ -68,7 +68,7 @@ def test_training_writes_models_curves_and_metadata(trained):
     for d in (best, out / "final"):
         assert {"model.zip", "normalization.npz", "metadata.json"} <= {p.name for p in d.iterdir()}
     meta = json.loads((out / "final" / "metadata.json").read_text())
-    assert meta["env_id"] == "ddhls_gym/DDHLSResidual-v1" and meta["seed"] == 3 and len(meta["observation_names"]) == 27
+    assert meta["env_id"] == "ddhls_gym/DDHLSResidual-v2" and meta["seed"] == 3 and len(meta["observation_names"]) == 27
     assert "--timesteps 1024" in meta["command"] and meta["train_steps_per_s"] > 0
     curve = np.load(out / "evaluations.npz")
     assert len(curve["timesteps"]) >= 1
@@ -79,7 +79,7 @@ def test_training_writes_models_curves_and_metadata(trained):
 
 def test_save_load_evaluate_is_identical(trained):
     _, best = trained
-    runs = [run_case(ResidualPolicy.load(best), case=CASE, seed=1, env_id="ddhls_gym/DDHLSResidual-v1")
+    runs = [run_case(ResidualPolicy.load(best), case=CASE, seed=1, env_id="ddhls_gym/DDHLSResidual-v2")
             for _ in range(2)]
     assert runs[0].metrics == runs[1].metrics
     np.testing.assert_array_equal(runs[0].error_m, runs[1].error_m)
@@ -104,13 +104,13 @@ def test_zero_policy_evaluates_exactly_as_aaca(tmp_path):
     from ddhls_gym.agents.train import _metadata, _save
 
     _save(model, env, tmp_path, _metadata(config, 0, 0, "test", {}))
-    res = run_case(ResidualPolicy.load(tmp_path), case=CASE, seed=2, env_id="ddhls_gym/DDHLSResidual-v1")
-    ref = run_case(AACAController(), case=CASE, seed=2)
+    res = run_case(ResidualPolicy.load(tmp_path), case=CASE, seed=2, env_id="ddhls_gym/DDHLSResidual-v2")
+    ref = run_case(make_controller("aaca", design_plant(None)), case=CASE, seed=2)
     assert res.metrics == ref.metrics
 
 
 @pytest.mark.parametrize(("field", "value", "match"), [
-    ("env_id", "ddhls_gym/DDHLS-v1", "trained for env 'ddhls_gym/DDHLS-v1'"),
+    ("env_id", "ddhls_gym/DDHLS-v2", "trained for env 'ddhls_gym/DDHLS-v2'"),
     ("observation_names", ["table_error"] * 27, "observation layout differs.*index 1"),
     ("format", 99, "metadata format"),
 ])
@@ -127,8 +127,9 @@ def test_loading_a_mismatched_model_fails_clearly(trained, tmp_path, field, valu
         ResidualPolicy.load(bad)
 
 
-def test_a_model_of_a_compatible_earlier_version_loads(trained, tmp_path):
-    """v1 changed only the plant kernel: a model saved for DDHLSResidual-v0 loads (the shipped ones were)."""
+def test_a_model_of_a_compatible_earlier_version_loads_and_an_older_plants_model_does_not(trained, tmp_path):
+    """v1 changed only the plant kernel: a model saved for DDHLSResidual-v0 loads for v1. v2 is another plant:
+    neither a v0 nor a v1 model loads for it."""
     import shutil
 
     _, best = trained
@@ -137,7 +138,13 @@ def test_a_model_of_a_compatible_earlier_version_loads(trained, tmp_path):
     meta = json.loads((old / "metadata.json").read_text())
     meta["env_id"] = "ddhls_gym/DDHLSResidual-v0"
     (old / "metadata.json").write_text(json.dumps(meta))
-    assert ResidualPolicy.load(old).metadata["env_id"] == "ddhls_gym/DDHLSResidual-v0"
+    v1 = "ddhls_gym/DDHLSResidual-v1"
+    assert ResidualPolicy.load(old, env_id=v1).metadata["env_id"] == "ddhls_gym/DDHLSResidual-v0"
+    for env_id in ("ddhls_gym/DDHLSResidual-v0", v1):
+        meta["env_id"] = env_id
+        (old / "metadata.json").write_text(json.dumps(meta))
+        with pytest.raises(ModelMismatchError, match="not 'ddhls_gym/DDHLSResidual-v2'; retrain"):
+            ResidualPolicy.load(old)
 
 
 def test_not_a_model_directory(tmp_path):
@@ -170,7 +177,8 @@ def test_info_level_does_not_change_training(tmp_path):
 
 
 def test_ppo_learns_to_beat_aaca_on_the_validation_set(tmp_path):
-    """End to end: 60 k steps of the shipped PPO config already beat AACA (−104 on this set) by far."""
+    """End to end: 60 k steps of the shipped PPO config already beat AACA by far (on the v2 validation set:
+    measured −399 against AACA's −928)."""
     from ddhls_gym.agents.search import aaca_validation_reward
 
     data = yaml.safe_load(default_config_path("ppo").read_text(encoding="utf-8"))
@@ -181,4 +189,4 @@ def test_ppo_learns_to_beat_aaca_on_the_validation_set(tmp_path):
     best = np.load(tmp_path / "run" / "evaluations.npz")["results"].mean(axis=1).max()
     aaca = aaca_validation_reward()
     assert aaca < -80.0
-    assert best > 0.3 * aaca  # at least a 70 % lower validation cost than AACA's
+    assert best > 0.5 * aaca  # at least a 50 % lower validation cost than AACA's

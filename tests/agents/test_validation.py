@@ -5,8 +5,8 @@ from ddhls_gym.suites import list_cases
 
 
 def test_no_validation_episode_is_a_suite_case():
-    suite = [(c.reference, c.plant or None) for c in list_cases()]
-    for name, reference, plant in VALIDATION_CASES:
+    suite = [(c.reference, c.plant or None) for version in (1, 2) for c in list_cases(version=version)]
+    for name, reference, plant, _ in VALIDATION_CASES:
         for ref, p in suite:
             assert not (ref == reference and (p or None) == plant), name
         assert reference not in [ref for ref, _ in suite], name

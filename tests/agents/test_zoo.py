@@ -31,7 +31,7 @@ pytest.importorskip("rl_zoo3")
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 DOC = ROOT / "docs" / "ecosystem.md"
-ENV_ID = "ddhls_gym/DDHLSResidual-v1"
+ENV_ID = "ddhls_gym/DDHLSResidual-v2"
 RUN = f"{ENV_ID.replace('/', '-')}"  # the zoo's folder and file name of the env
 
 

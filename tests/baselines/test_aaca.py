@@ -1,13 +1,17 @@
 """AACA: its linear part equals the PID at the same bandwidth, projection bounds hold, deterministic."""
 import subprocess
 import sys
+from functools import partial
 
 import numpy as np
 import pytest
 
 from ddhls_gym.baselines.aaca import AACAController, AACAGains
 from ddhls_gym.baselines.pid import PIDController
-from ddhls_gym.evaluate import run_case
+from ddhls_gym.evaluate import run_case as _run_case
+
+#: These tests check the v1 design (the parameter defaults) on the v1 plant it was published on.
+run_case = partial(_run_case, version=1)
 
 
 def test_linear_part_has_the_pid_gains():
@@ -80,10 +84,22 @@ def test_robust_suite_stays_bounded():
     """Every perturbed-plant case: no termination and no divergence (RMS below 100 nm)."""
     from ddhls_gym.suites import list_cases
 
-    for case in list_cases("robust"):
+    for case in list_cases("robust", version=1):
         run = run_case(AACAController(), case=case.name)
         assert not run.metrics["terminated"], case.name
         assert run.metrics["rms_error_nm"] < 100.0, (case.name, run.metrics["rms_error_nm"])
+
+
+def test_v2_robust_suite_stays_bounded():
+    """AACA designed for the v2 plant on every v2 perturbed-plant case (motor classes, a light screw shaft)."""
+    from ddhls_gym.controllers import controller_factory
+    from ddhls_gym.evaluate import design_plant, evaluate_cases
+    from ddhls_gym.suites import list_cases
+
+    make = controller_factory("aaca", design_plant(None))
+    for run in evaluate_cases(make, [c.name for c in list_cases("robust")], [0]):
+        assert not run.metrics["terminated"], run.case
+        assert run.metrics["rms_error_nm"] < 500.0, (run.case, run.metrics["rms_error_nm"])
 
 
 @pytest.mark.parametrize(("case", "drive_mode", "plant"), [

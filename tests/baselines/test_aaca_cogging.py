@@ -1,14 +1,19 @@
 """AACA+CC: AACA with adaptive cogging compensation (an addition to the paper's design, off by default)."""
+from functools import partial
+
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import ddhls_gym  # noqa: F401
 from ddhls_gym.baselines.aaca import AACAController, AACAGains
-from ddhls_gym.evaluate import run_case
+from ddhls_gym.evaluate import run_case as _run_case
 from ddhls_gym.tuning import VALIDATION_REFERENCES
 
 CC = AACAGains(cogging_compensation=True)
+
+#: These tests check the v1 design (the parameter defaults) on the v1 plant it was published on.
+run_case = partial(_run_case, version=1)
 
 
 @pytest.mark.parametrize("drive_mode", ["dual", "single"])

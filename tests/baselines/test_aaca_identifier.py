@@ -1,11 +1,17 @@
 """AACA's screw-shaft identifier: convergence on a persistently exciting reference, idle on the suites."""
+from functools import partial
+
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import ddhls_gym  # noqa: F401
 from ddhls_gym.baselines.aaca import AACAController, AACAGains
+from ddhls_gym.evaluate import run_case as _run_case
 from ddhls_gym.physics import PlantParams
+
+#: These tests check the v1 design (the parameter defaults) on the v1 plant it was published on.
+run_case = partial(_run_case, version=1)
 
 TRUE = PlantParams()
 #: AACA's starting parameters: screw inertia 30 % high (the shaft's J_s + m p²: 28.7 %),
@@ -14,7 +20,6 @@ START = TRUE.replace(**{"oil.reference_viscosity_pa_s": TRUE.oil.reference_visco
                         "transmission.screw_inertia_kg_m2": TRUE.transmission.screw_inertia_kg_m2 * 1.3})
 #: persistently exciting: 200 µm, 1 Hz (inertia and film torques ≈ 7 and 1.2 mN·m, above the 1 mN·m gate)
 PE = {"kind": "sinusoid", "amplitude_m": 200e-6, "frequency_hz": 1.0, "duration_s": 6.0, "ramp_s": 0.3}
-
 
 def _truth() -> tuple[float, float]:
     tr, p = TRUE.transmission, TRUE.lead_ratio
@@ -90,8 +95,6 @@ def test_compiled_identifier_equals_the_python_reference_bit_for_bit():
 
 def test_run_case_gives_aaca_the_episodes_bias_speed():
     """A fast reference raises the env's bias above 2π rad/s; AACA's shaft speeds must use the same ω0."""
-    from ddhls_gym.evaluate import run_case
-
     short = {**PE, "duration_s": 1.0}
     env = gym.make("ddhls_gym/DDHLS-v1", reference=short, limits={"max_error_m": 1.0})
     env.reset(seed=0)

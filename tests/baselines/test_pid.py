@@ -6,8 +6,10 @@ import sys
 import numpy as np
 import pytest
 
-from ddhls_gym.baselines.pid import DEFAULT_BANDWIDTH_HZ, PIDController, pole_placement_gains
+from ddhls_gym.baselines.pid import DEFAULT_BANDWIDTH_HZ, PIDController, make_pid, pole_placement_gains
+from ddhls_gym.baselines.tuned import TUNED, plant_generation
 from ddhls_gym.observation import N_OBS, PREVIOUS_ACTION, Obs
+from ddhls_gym.physics.presets import plant_preset
 from ddhls_gym.tuning import tune_pid
 
 
@@ -18,10 +20,19 @@ def test_pole_placement_puts_three_poles_at_minus_bandwidth():
     np.testing.assert_allclose(poles, -w, rtol=1e-4)
 
 
-def test_default_bandwidth_is_what_the_documented_procedure_chooses():
-    chosen, rows = tune_pid()
-    assert chosen == DEFAULT_BANDWIDTH_HZ
+@pytest.mark.parametrize("version", [1, 2])
+def test_tuned_bandwidth_is_what_the_documented_procedure_chooses(version):
+    chosen, rows = tune_pid(version=version)
+    assert chosen == TUNED[f"v{version}"].bandwidth_hz
     assert any(not r["admissible"] for r in rows)  # the grid reaches instability: the choice is bounded
+    assert TUNED["v1"].bandwidth_hz == DEFAULT_BANDWIDTH_HZ
+
+
+def test_a_controller_takes_its_plant_generations_bandwidth():
+    assert PIDController().bandwidth_hz == TUNED["v1"].bandwidth_hz  # the parameter defaults: the v1 plant
+    assert make_pid().bandwidth_hz == TUNED["v2"].bandwidth_hz  # the factory designs for the newest plant
+    assert make_pid(bandwidth_hz=12.0).bandwidth_hz == 12.0
+    assert plant_generation(plant_preset("v2")) == "v2" and plant_generation(plant_preset("v1")) == "v1"
 
 
 def test_predict_matches_act_and_resets_on_episode_start():

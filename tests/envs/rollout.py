@@ -10,12 +10,12 @@ import numpy as np
 import ddhls_gym  # noqa: F401
 from ddhls_gym.observation import PREVIOUS_ACTION
 
-ID = "ddhls_gym/DDHLS-v1"
+ID = "ddhls_gym/DDHLS-v2"
 
 
-def rollout(seed: int, steps: int = 600, **kwargs) -> dict[str, np.ndarray]:
+def rollout(seed: int, steps: int = 600, env_id: str = ID, **kwargs) -> dict[str, np.ndarray]:
     """Observations, rewards and flags of a seeded rollout with seeded small random actions and resets."""
-    env = gym.make(ID, randomize=True, episode_s=0.25, **kwargs)
+    env = gym.make(env_id, randomize=True, episode_s=0.25, **kwargs)
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed + 1000)
     out = {"obs": [obs], "reward": [], "flags": [], "time": []}

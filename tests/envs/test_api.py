@@ -14,7 +14,7 @@ from ddhls_gym.errors import ConfigError
 from ddhls_gym.observation import PREVIOUS_ACTION
 from ddhls_gym.physics import layout as L
 
-ID = "ddhls_gym/DDHLS-v1"
+ID = "ddhls_gym/DDHLS-v2"
 
 
 @pytest.mark.parametrize("drive_mode", ["dual", "single"])
@@ -36,10 +36,10 @@ def test_prefix_make_and_spaces():
     obs, info = env.reset(seed=1)
     assert obs in env.observation_space
     for key in ("time_s", "reference_position_m", "table_position_m", "tracking_error_m",
-                "measured_tracking_error_m", "screw_speed_rad_s", "nut_speed_rad_s", "motor_torque_nm",
-                "oil_temperature_c", "oil_viscosity_pa_s", "friction_torque_nm"):
+                "measured_tracking_error_m", "screw_speed_rad_s", "nut_speed_rad_s", "motor_torque_n_m",
+                "oil_temperature_c", "oil_viscosity_pa_s", "friction_torque_n_m"):
         assert key in info
-    assert set(info["friction_torque_nm"]) == {"screw_bearings", "guide", "nut_rolling", "thread_film",
+    assert set(info["friction_torque_n_m"]) >= {"screw_bearings", "guide", "nut_rolling", "thread_film",
                                                 "nut_bearings"}
 
 

@@ -13,7 +13,7 @@ from ddhls_gym.errors import PlantInputError, ResetNeededError
 from ddhls_gym.observation import ERROR_SCALE_M, PREVIOUS_ACTION, Obs
 from ddhls_gym.physics import layout as L
 
-ID = "ddhls_gym/DDHLS-v1"
+ID = "ddhls_gym/DDHLS-v2"
 
 
 def _hold(obs):

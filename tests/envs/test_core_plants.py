@@ -14,7 +14,7 @@ from ddhls_gym.physics import layout as L
 from ddhls_gym.physics.config import load_plant_params
 from ddhls_gym.references import ConstantFeed
 
-PLANT_V2 = Path(__file__).resolve().parents[2] / "docs" / "examples" / "plant_v2.toml"
+PLANT_V2 = Path(__file__).resolve().parents[2] / "ddhls_gym" / "data" / "plant_v2.toml"
 
 
 def _pair(drive_mode: str):

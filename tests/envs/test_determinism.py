@@ -6,13 +6,19 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from ddhls_gym.observation import N_OBS
 from ddhls_gym.physics import layout as L
 
 from .rollout import PREVIOUS_ACTION, digest, obs_digest, rollout
 
-GOLDEN = Path(__file__).resolve().parents[1] / "data" / "golden_DDHLS-v1.json"
+DATA = Path(__file__).resolve().parents[1] / "data"
+ENV_IDS = ("ddhls_gym/DDHLS-v1", "ddhls_gym/DDHLS-v2")
+
+
+def _golden_path(env_id: str) -> Path:
+    return DATA / f"golden_{env_id.split('/')[1]}.json"
 
 
 def test_same_seed_is_bit_identical_and_another_seed_differs():
@@ -59,16 +65,18 @@ def test_env_steps_with_the_installed_plant_kernel():
     env.close()
 
 
-def test_matches_the_golden_trajectory_of_this_env_version():
-    """Regenerate with ``python -m tests.envs.test_determinism`` only when bumping the env version.
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_matches_the_golden_trajectory_of_this_env_version(env_id):
+    """Regenerate with ``python -m tests.envs.test_determinism ENV_ID`` only when bumping that env's version.
 
     The file stores every ``stride``-th observation and reward (compared to a tolerance, so a failure shows
     where and by how much) and ``obs_sha256``, the SHA-256 of *all* float32 observations of the rollout
     (see :func:`tests.envs.rollout.obs_digest`), which must match bit for bit. Rewards are float64 and only
     compared to a tolerance: they are not part of the digest.
     """
-    golden = json.loads(GOLDEN.read_text())
-    data = rollout(golden["seed"], steps=golden["steps"])
+    golden = json.loads(_golden_path(env_id).read_text())
+    assert golden["env"] == env_id
+    data = rollout(golden["seed"], steps=golden["steps"], env_id=env_id)
     np.testing.assert_allclose(data["obs"][:: golden["stride"]], np.array(golden["obs"], dtype=np.float32),
                                rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(data["reward"][:: golden["stride"]], golden["reward"], rtol=1e-9, atol=1e-12)
@@ -76,14 +84,14 @@ def test_matches_the_golden_trajectory_of_this_env_version():
     assert obs_digest(data) == golden["obs_sha256"]
 
 
-def _write_golden() -> None:
+def _write_golden(env_id: str) -> None:
     seed, steps, stride = 11, 600, 25
-    data = rollout(seed, steps=steps)
-    GOLDEN.write_text(json.dumps({"env": "ddhls_gym/DDHLS-v1", "seed": seed, "steps": steps, "stride": stride,
+    data = rollout(seed, steps=steps, env_id=env_id)
+    _golden_path(env_id).write_text(json.dumps({"env": env_id, "seed": seed, "steps": steps, "stride": stride,
                                   "obs": data["obs"][::stride].tolist(),
                                   "reward": data["reward"][::stride].tolist(), "obs_sha256": obs_digest(data)},
                                  indent=1))
 
 
 if __name__ == "__main__":
-    _write_golden()
+    _write_golden(sys.argv[1])

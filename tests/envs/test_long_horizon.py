@@ -1,9 +1,12 @@
-"""A one-hour run at 1 kHz under a bounded PID on the observation: finite, bounded bristles, thermal settling."""
+"""A one-hour run at 1 kHz under a bounded PID on the observation: finite, bounded bristles, thermal settling.
+
+On the v1 plant (no chiller): its supply warms for hours, which is what the thermal assertions follow.
+"""
 
 import numpy as np
 import pytest
 
-from ddhls_gym.envs import DDHLSEnv
+from ddhls_gym.envs.ddhls_env import DDHLSEnvV1
 from ddhls_gym.physics import layout as L
 
 
@@ -15,7 +18,7 @@ def bounded_pid(obs, state, kp=4.7e-4, ki=4.7e-6, kd=7.9e-4):
 
 
 def run_hours(hours: float, feed: float = 1e-6):
-    env = DDHLSEnv(reference={"kind": "constant", "velocity_m_s": feed, "duration_s": 3600 * hours, "ramp_s": 0.5})
+    env = DDHLSEnvV1(reference={"kind": "constant", "velocity_m_s": feed, "duration_s": 3600 * hours, "ramp_s": 0.5})
     obs, _ = env.reset(seed=0)
     ctrl = np.concatenate([np.zeros(2), obs[21:23]])  # integrators, then feed-forward of the start torques
     plant = env.core.plant

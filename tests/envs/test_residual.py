@@ -1,4 +1,4 @@
-"""``DDHLSResidual-v1``: API, zero residual == AACA's evaluation, vector == single envs, bad input."""
+"""``DDHLSResidual-v2``: API, zero residual == AACA's evaluation, vector == single envs, bad input."""
 
 import pickle
 
@@ -8,15 +8,15 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import ddhls_gym  # noqa: F401
-from ddhls_gym.baselines.aaca import AACAController
+from ddhls_gym.controllers import make_controller
 from ddhls_gym.envs.core import T_EPISODE, T_STEP
 from ddhls_gym.errors import ConfigError, PlantInputError, ResetNeededError
-from ddhls_gym.evaluate import run_case
+from ddhls_gym.evaluate import design_plant, run_case
 from ddhls_gym.observation import BASE_ACTION, N_RESIDUAL_OBS, PREVIOUS_ACTION, PREVIOUS_RESIDUAL
 
 from .rollout import assert_vector_matches_singles
 
-ID = "ddhls_gym/DDHLSResidual-v1"
+ID = "ddhls_gym/DDHLSResidual-v2"
 
 
 def _rollout(env, residual, seed=0):
@@ -40,12 +40,13 @@ def test_checkers_pass():
 
 
 @pytest.mark.parametrize(("case", "drive_mode"), [("low-speed/100nm_s", "dual"), ("reversal/sine_1um_0p5hz", "dual"),
-                                                   ("robust/1um_s__strong_cogging", "dual"),
+                                                   ("robust/1um_s__slotted_motors", "dual"),
                                                    ("low-speed/1um_s", "single")])
 def test_zero_residual_reproduces_aaca_evaluation_bit_for_bit(case, drive_mode):
     env = gym.make(ID, task=case, drive_mode=drive_mode)
     _, _, metrics = _rollout(env, lambda o: np.zeros(2, np.float32), seed=3)
-    ref = run_case(AACAController(drive_mode=drive_mode), case=case, drive_mode=drive_mode, seed=3)
+    ref = run_case(make_controller("aaca", design_plant(None), drive_mode=drive_mode), case=case,
+                   drive_mode=drive_mode, seed=3)
     for key in ("rms_error_nm", "max_abs_error_nm", "p95_abs_error_nm", "steps"):
         assert metrics[key] == ref.metrics[key], key
 
@@ -91,7 +92,7 @@ def test_termination_adds_the_worst_residual_rate_for_the_remaining_steps():
     assert remaining > 0  # ended early (1 nm error limit): there are remaining steps to charge
     worst = -(100.0 + 0.5e-3 * 2 + 0.5e-2 * 4 + 0.08)
     assert info["reward_terms"]["termination"] <= worst * remaining * (1 - 1e-9)
-    # exactly: DDHLS-v1's penalty (its worst step reward) plus the worst residual rate (|Δr| = 2 on both: −8w)
+    # exactly: DDHLS-v2's penalty (its worst step reward) plus the worst residual rate (|Δr| = 2 on both: −8w)
     expected = (env.core.weights.min_step_reward - 8.0 * env.residual_rate_weight) * remaining
     assert info["reward_terms"]["termination"] == pytest.approx(expected, rel=1e-12)
 
@@ -173,14 +174,12 @@ def test_vector_bad_residual_raises():
 
 def test_base_warmup_runs_the_base_alone_and_a_zero_residual_still_scores_its_evaluation():
     """With a warm-up the agent's first observation comes after it; the scored window is unchanged."""
-    from ddhls_gym.baselines.aaca import AACAGains
-
     gains = {"cogging_compensation": True}
     env = gym.make(ID, task="reversal/sine_1um_0p5hz", aaca_gains=gains, base_warmup_s=0.5)
     obs, info = env.reset(seed=1)
     assert info["time_s"] == pytest.approx(0.5) and obs.shape == (N_RESIDUAL_OBS,)
     errors, _, metrics = _rollout(env, lambda o: np.zeros(2, np.float32), seed=1)
-    ref = run_case(AACAController(gains=AACAGains(**gains)), case="reversal/sine_1um_0p5hz", seed=1)
+    ref = run_case(make_controller("aaca", design_plant(None), gains=gains), case="reversal/sine_1um_0p5hz", seed=1)
     assert metrics["rms_error_nm"] == ref.metrics["rms_error_nm"]
     assert errors.size == ref.metrics["steps"] - 500
 

@@ -10,7 +10,7 @@ from ddhls_gym.observation import N_OBS, PREVIOUS_ACTION
 
 from .rollout import assert_vector_matches_singles
 
-ID = "ddhls_gym/DDHLS-v1"
+ID = "ddhls_gym/DDHLS-v2"
 
 
 @pytest.mark.parametrize("drive_mode", ["dual", "single"])

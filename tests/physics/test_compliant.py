@@ -299,13 +299,13 @@ def test_bad_motor_bearing_settings_name_the_key(overrides, match):
 
 
 def test_every_mechanism_together_agrees_with_radau():
-    """docs/examples/plant_v2.toml (delay, dead zone, dwell, motor bearings, ripple harmonic, ...) within 0.1 nm."""
+    """ddhls_gym/data/plant_v2.toml (delay, dead zone, dwell, motor bearings, ripple harmonic, ...) within 0.1 nm."""
     from pathlib import Path
 
     from ddhls_gym.physics.config import load_plant_params
     from ddhls_gym.verify import accuracy_table
 
-    params = load_plant_params(Path(__file__).resolve().parents[2] / "docs" / "examples" / "plant_v2.toml")
+    params = load_plant_params(Path(__file__).resolve().parents[2] / "ddhls_gym" / "data" / "plant_v2.toml")
     assert params.integrator.computation_delay_periods == 1 and params.guide.dwell_static_ratio > 1
     (row,) = accuracy_table(feeds=(100e-9,), duration=0.3, params=params)
     assert row["rms_diff_nm"] < 0.1

@@ -1,9 +1,9 @@
-# rl-zoo3 hyperparameters of SAC on ddhls_gym/DDHLSResidual-v1, generated from agents/configs/sac.yaml
+# rl-zoo3 hyperparameters of SAC on ddhls_gym/DDHLSResidual-v2, generated from agents/configs/sac.yaml
 # by `python -m ddhls_gym.agents.zoo` (tests/agents/test_zoo.py checks the shipped files against it).
 #
 # Train with the settings of `ddhls-gym train` (docs/ecosystem.md):
 #
-#   python -m rl_zoo3.train --algo sac --env ddhls_gym/DDHLSResidual-v1 --gym-packages ddhls_gym \
+#   python -m rl_zoo3.train --algo sac --env ddhls_gym/DDHLSResidual-v2 --gym-packages ddhls_gym \
 #     --conf-file agents/configs/zoo/sac.yml --eval-freq 10000 --save-freq 25000 \
 #     --num-threads 1 --device cpu --seed 0
 #
@@ -12,7 +12,7 @@
 #   ddhls_gym.agents.validation (fixed references and plants, 1.5 s each); the zoo's EvalCallback
 #   plays --eval-episodes episodes of these env_kwargs (or of --eval-env-kwargs, one setting for
 #   all), so its best_model.zip is chosen on other episodes.
-# - Output: the zoo's run folder (<log-folder>/<algo>/ddhls_gym-DDHLSResidual-v1_<k>/: the model
+# - Output: the zoo's run folder (<log-folder>/<algo>/ddhls_gym-DDHLSResidual-v2_<k>/: the model
 #   zip, best_model.zip, rl_model_<steps>_steps.zip, vecnormalize.pkl, config.yml), not the model
 #   directory (model.zip, normalization.npz, metadata.json) that ddhls-gym evaluate/compare load.
 # - n_timesteps: ddhls-gym train takes --timesteps; this is the budget of the shipped policies
@@ -23,7 +23,7 @@
 #   names this class, so loading it needs ddhls_gym installed.
 # - callback: the zoo builds sb3's SAC; ddhls_gym.agents.zoo.PolicyWarmup turns it into ResidualSAC
 #   before the first step (policy actions, not uniform draws, until learning_starts).
-ddhls_gym/DDHLSResidual-v1:
+ddhls_gym/DDHLSResidual-v2:
   n_envs: 4
   n_timesteps: 100000
   policy: ddhls_gym.agents.zoo.ResidualSACPolicy

@@ -1,0 +1,91 @@
+"""The baselines' constants per plant generation, and AACA+CC's phase-compensated law on the v2 plant."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ddhls_gym  # noqa: F401
+from ddhls_gym.baselines.aaca import AACAGains, make_aaca, tuned_gains
+from ddhls_gym.baselines.tuned import TUNED
+from ddhls_gym.errors import ConfigError
+from ddhls_gym.evaluate import design_plant, run_case
+from ddhls_gym.regime_map import condition_plant, reference_for
+from ddhls_gym.tuning import tune_aaca, tune_aaca_cogging
+
+
+def test_v2_adaptation_rate_is_what_the_documented_procedure_chooses():
+    chosen, rows = tune_aaca(version=2)
+    assert chosen == TUNED["v2"].adaptation_rate
+    assert any(not r["admissible"] for r in rows)
+
+
+def test_v2_cogging_rate_is_what_the_documented_procedure_chooses():
+    chosen, _ = tune_aaca_cogging(version=2)
+    assert chosen == TUNED["v2"].cogging_rate
+
+
+def test_a_controller_takes_its_plant_generations_gains_and_explicit_ones_win():
+    v2 = make_aaca()
+    assert (v2.gains.bandwidth_hz, v2.gains.adaptation_rate) == (TUNED["v2"].bandwidth_hz, TUNED["v2"].adaptation_rate)
+    v1 = make_aaca(design_plant(None, 1))
+    assert (v1.gains.bandwidth_hz, v1.gains.adaptation_rate) == (TUNED["v1"].bandwidth_hz, TUNED["v1"].adaptation_rate)
+    assert make_aaca(gains={"adaptation_rate": 0.3}).gains.adaptation_rate == 0.3
+    with pytest.raises(ConfigError, match="bogus"):
+        tuned_gains(design_plant(None), bogus=1.0)
+
+
+def test_compiled_phase_compensated_cogging_law_equals_the_python_reference_bit_for_bit():
+    plant = design_plant(None)
+    gains = tuned_gains(plant, cogging_compensation=True)
+    fast, ref = (make_aaca(plant, gains=gains, bias_rad_s=21.0) for _ in range(2))
+    assert fast._cog_tau > 0.0  # the phase compensation is on for the v2 plant
+    env = gym.make("ddhls_gym/DDHLS-v2", reference=reference_for(1e-6), bias_rad_s=21.0, episode_s=1.0)
+    obs, _ = env.reset(seed=1)
+    for _ in range(800):
+        a, b = fast.act(obs), ref.act_reference(obs)
+        np.testing.assert_array_equal(a, b)
+        obs, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            break
+    np.testing.assert_array_equal(fast.adapted_parameters()["cogging"], ref._cog)
+
+
+def test_phase_compensation_keeps_the_cogging_law_stable_at_a_bias_no_suite_uses():
+    """Slotted motors at 200 rpm, 1 µm/s: the gradient law without the loop's phase diverges (measured
+    1.3–2.4 µm); with it the error stays near AACA's (measured about 30 nm)."""
+    plant = condition_plant("slotted")
+    bias = 200 / 60 * 2 * math.pi
+
+    def rms(**gains):
+        ctrl = make_aaca(plant, gains={"cogging_compensation": True, **gains})
+        return run_case(ctrl, reference=reference_for(1e-6), plant=plant,
+                        env_kwargs={"bias_rad_s": bias}).metrics["rms_error_nm"]
+
+    phased, plain = rms(), rms(cogging_phase_compensation=False)
+    assert phased < 60.0 and plain > 500.0, (phased, plain)
+
+
+def test_the_v1_design_is_kept_as_published():
+    gains = AACAGains(cogging_compensation=True)
+    ctrl = make_aaca(design_plant(None, 1), gains=gains)
+    assert ctrl._cog_tau < 0.0 and ctrl._cog_lead == [0.0, 0.0]
+
+
+def test_the_cogging_law_holds_still_near_the_axial_mode():
+    """On the compliant v2 plant the estimate adapts only below 0.7 of the 345 Hz mode (about 400 rpm)."""
+    from ddhls_gym.baselines.aaca import COGGING_MODE_FRACTION
+    from ddhls_gym.physics.drivetrain import axial_mode
+
+    plant = design_plant(None)
+    mode_hz, _ = axial_mode(plant, "dual")
+    assert make_aaca(plant, gains={"cogging_compensation": True})._cog_wmax == pytest.approx(
+        2 * math.pi * COGGING_MODE_FRACTION * mode_hz)
+    estimates = {}
+    for rpm in (300, 600):
+        ctrl = make_aaca(plant, gains={"cogging_compensation": True})
+        run_case(ctrl, reference=reference_for(1e-6), env_kwargs={"bias_rad_s": rpm / 60 * 2 * math.pi})
+        estimates[rpm] = ctrl.adapted_parameters()["cogging"]
+    assert np.any(estimates[300] != 0.0)
+    assert np.all(estimates[600] == 0.0)
