@@ -24,7 +24,7 @@ from ddhls_gym.agents.policy import ResidualPolicy
 
 policy = ResidualPolicy.load(sys.argv[1])
 for name, pol in (("zero residual (AACA+CC alone)", None), (policy.name, policy)):
-    env = gym.make("ddhls_gym/DDHLSResidual-v1", task="low-speed/1um_s", **policy.env_kwargs)
+    env = gym.make(policy.env_id, task="low-speed/1um_s", **policy.env_kwargs)
     obs, _ = env.reset(seed=0)
     terms: dict[str, float] = {}
     errors = []
