@@ -28,14 +28,15 @@ import numpy as np
 
 from ddhls_gym.physics.params import PlantParams
 
-__all__ = ["run_bench"]
+__all__ = ["cpu_model", "run_bench"]
 
 ID = "ddhls_gym/DDHLS-v2"
 RESIDUAL_ID = "ddhls_gym/DDHLSResidual-v2"
 BENCH_KWARGS = {"task": "low-speed/1um_s", "limits": {"max_error_m": 1.0}}
 
 
-def _cpu_model() -> str:
+def cpu_model() -> str:
+    """The ``model name`` line of /proc/cpuinfo, or the platform's processor string."""
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as fh:
             for line in fh:
@@ -142,7 +143,7 @@ def cold_start(first_ever: bool) -> float:
 
 def _run_facts(n: int, params: PlantParams) -> dict[str, int | str]:
     """What a bench figure depends on besides the code: batch size, fidelity, machine, date."""
-    return {"num_envs": n, "substeps": params.integrator.substeps, "cpu_model": _cpu_model(),
+    return {"num_envs": n, "substeps": params.integrator.substeps, "cpu_model": cpu_model(),
             "cpu_count": os.cpu_count() or 0, "date": time.strftime("%Y-%m-%d")}
 
 

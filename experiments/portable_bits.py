@@ -59,18 +59,6 @@ TASK = "low-speed/1um_s"
 TIMEOUT_S = 300.0
 
 
-def _cpu_model() -> str:
-    """The ``model name`` line of /proc/cpuinfo, or the platform's processor string."""
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
 def env_digest(steps: int = 2000, env_id: str = ENV_ID) -> str:
     """Sha256 of the stacked float32 observations of a seeded rollout.
 
@@ -178,7 +166,9 @@ def main() -> None:
     import numba
     import numpy
 
-    print(f"cpu: {_cpu_model()}; {os.cpu_count()} CPUs; numba {numba.__version__}, numpy {numpy.__version__}, "
+    from ddhls_gym.bench import cpu_model
+
+    print(f"cpu: {cpu_model()}; {os.cpu_count()} CPUs; numba {numba.__version__}, numpy {numpy.__version__}, "
           f"python {sys.version.split()[0]}")
     caches = {m: tempfile.mkdtemp(prefix=f"portable_bits_{m}_", dir="/tmp") for m in modes}
     speed_args = [str(Path(__file__).resolve()), "--worker", "speed"] + (["--full"] if args.full else [])
