@@ -1,7 +1,7 @@
 """AACA: all-component adaptive friction compensation (backstepping + integral, adaptive, dual observers).
 
 A reconstruction of the paper's controller (its equations were lost; ``docs/aaca.md`` writes the
-laws out and says where this version departs). Per shaft, on the ``DDHLS-v1`` observation:
+laws out and says where this version departs). Per shaft, on the ``DDHLS-v2`` observation (the layout of v1):
 
 - errors: screw ``e1 = (x − x_d)/p`` through the grating (the table loop), nut ``e1 = θ_n − ω0 t``;
   ``χ = ∫e1``; ``e2 = ė1 + c1 e1 + kI χ``; ``dα/dt = ω̇_d − c1 ė1 − kI e1``;

@@ -17,7 +17,7 @@ class Controller:
         raise NotImplementedError
 
     def act(self, observation: np.ndarray) -> np.ndarray:
-        """Normalised torque commands ``[screw, nut]`` (float32) for one ``DDHLS-v1`` observation."""
+        """Normalised torque commands ``[screw, nut]`` (float32) for one ``DDHLS-v2`` (or v1) observation."""
         raise NotImplementedError
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,

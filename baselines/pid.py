@@ -1,4 +1,4 @@
-"""Cascaded PID per shaft on the ``DDHLS-v1`` observation, tuned by pole placement to a bandwidth.
+"""Cascaded PID per shaft on the ``DDHLS-v2`` observation, tuned by pole placement to a bandwidth.
 
 Per shaft (screw: the table loop through the grating; nut: its bias angle)::
 

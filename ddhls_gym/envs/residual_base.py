@@ -148,7 +148,7 @@ class BaseControllers:
         step_rows(obs, self._states, self._consts, rows.astype(np.int64), self.base)
 
     def observation(self, obs: np.ndarray) -> np.ndarray:
-        """``DDHLS-v1`` observations (n, N_OBS) with the base action and previous residual appended."""
+        """The env's observations (n, N_OBS) with the base action and previous residual appended."""
         return np.concatenate([obs, self.base, self.previous.astype(np.float32)], axis=1)
 
     @staticmethod

@@ -18,7 +18,7 @@ __all__ = ["MAX_RESIDUAL_RATE", "residual_reward_terms"]
 MAX_RESIDUAL_RATE = 8.0
 """The largest ``|r − r_prev|²`` of two residuals clipped to [-1, 1]: each component moves by at most 2,
 so ``2² + 2² = 8``, and ``−8 w`` is the worst the smoothness term can cost in one step. A terminated
-episode is charged that for every step it leaves, as ``DDHLS-v1`` charges its own worst step, so
+episode is charged that for every step it leaves, as the base env charges its own worst step, so
 ending early never pays."""
 
 

@@ -3,7 +3,7 @@
 The plants of all sub-environments step in one numba call (:class:`~ddhls_gym.envs.vector.DDHLSVectorEnv`);
 each sub-environment's AACA controller (compiled, about 1 µs per call) is called from a Python
 loop, so this env reaches a few hundred thousand env-steps per second, not the million of
-``DDHLS-v1`` (``ddhls-gym bench`` measures both). It reproduces N single ``DDHLSResidual-v1`` envs
+``DDHLS-v2`` (``ddhls-gym bench`` measures both). It reproduces N single ``DDHLSResidual-v2`` envs
 bit for bit, autoresets included.
 """
 

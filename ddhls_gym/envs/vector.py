@@ -1,4 +1,4 @@
-"""Batched vector environment of ``ddhls_gym/DDHLS-v1`` (``gymnasium.make_vec(..., "vector_entry_point")``).
+"""Batched vector environment of ``ddhls_gym/DDHLS-v2`` and ``-v1`` (``make_vec(..., "vector_entry_point")``).
 
 One :class:`~ddhls_gym.envs.core.TaskBatch` steps all N plants in one numba call. Sub-environment i
 owns its generator, seeded ``seed + i`` on a seeded reset (Gymnasium's convention for vector envs),
@@ -35,7 +35,7 @@ __all__ = ["DDHLSVectorEnv", "DDHLSVectorEnvV1"]
 
 
 class DDHLSVectorEnv(VectorEnv):
-    """N independent ``DDHLS-v1`` environments stepped by one batched kernel.
+    """N independent ``DDHLS-v2`` (or ``-v1``) environments stepped by one batched kernel.
 
     Accepts the keyword arguments of :class:`~ddhls_gym.envs.ddhls_env.DDHLSEnv` (shared by all
     sub-environments) plus ``num_envs``. ``reset(seed=s)`` seeds sub-env i with ``s + i`` (or takes a
