@@ -2,7 +2,7 @@
 
 Installed as ``ddhls_gym.baselines`` (the repository folder is ``baselines/``).
 
-- :class:`~ddhls_gym.baselines.pid.PIDController`: cascaded PID per shaft on the ``DDHLS-v2`` observation (the layout of v1),
+- :class:`~ddhls_gym.baselines.pid.PIDController`: cascaded PID per shaft on the ``DDHLS-v2`` observation,
   pole-placement gains at a bandwidth chosen by the documented procedure in :mod:`ddhls_gym.tuning`
   (the procedure runs episodes in the environment; the controller needs no gymnasium).
 - :class:`~ddhls_gym.baselines.cascade.FixedGainCascade`: a fixed-gain cascaded PID per shaft on raw plant
