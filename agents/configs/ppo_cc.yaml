@@ -1,5 +1,5 @@
 # PPO residual on DDHLSResidual-v2 on top of AACA+CC (AACA with adaptive cogging compensation).
-# Set for a base that tracks at nanometres (docs/benchmark.md, "Against AACA+CC"): a smaller residual
+# Set for a base that tracks at nanometres (docs/benchmark.md, "What it says"): a smaller residual
 # authority and exploration, reward weights scaled so that the tracking term (e/100 nm)^2 stays the
 # dominant one, and a 0.5 s warm-up of AACA+CC alone per episode. Chosen on DDHLSResidual-v1 (where
 # AACA+CC tracked at about 1 nm) over two attempts with ppo.yaml's settings by the validation set's RMS.

@@ -10,7 +10,7 @@ For each, on ``low-speed/1um_s`` with the model's base controller and warm-up, i
 
 The reward counts every step of an episode, and the metric (RMS) only the steps after the settling
 window. So a model trained without a warm-up can score a better reward and a worse RMS
-(docs/benchmark.md, "Against AACA+CC").
+(docs/benchmark.md, "What it says").
 """
 
 import sys
