@@ -101,6 +101,12 @@ class BaseControllers:
         # (each controller's state is a view of its row; see ``advance_rows``)
         self._states: np.ndarray | None = None
         self._consts: np.ndarray | None = None
+        self._shared = np.zeros(n, dtype=np.bool_)  # controller i steps row i of ``_states`` (a view)
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """A copy (pickle, deepcopy) gives each controller its own state array again: rows are no longer shared."""
+        self.__dict__.update(state)
+        self._shared[:] = False
 
     def start(self, i: int, bias_rad_s: float, observation: np.ndarray) -> None:
         """New episode of env ``i``: a fresh (or reset) controller and its first command."""
@@ -126,6 +132,7 @@ class BaseControllers:
         self._states[i] = state
         self._consts[i] = const
         ctrl._state = self._states[i]  # a view: the controller and the batch step the same state
+        self._shared[i] = True
 
     def advance(self, i: int, observation: np.ndarray) -> None:
         """Env ``i`` stepped: its controller's command for the new observation."""
@@ -138,7 +145,7 @@ class BaseControllers:
         """
         if rows.size == 0:
             return
-        if self._states is None or any(self.controllers[i]._state.base is not self._states for i in rows):
+        if not self._shared[rows].all():
             for i in rows:
                 self.advance(int(i), observations[i])
             return
