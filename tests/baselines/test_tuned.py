@@ -54,7 +54,7 @@ def test_compiled_phase_compensated_cogging_law_equals_the_python_reference_bit_
 
 def test_phase_compensation_keeps_the_cogging_law_stable_at_a_bias_no_suite_uses():
     """Slotted motors at 200 rpm, 1 µm/s: the gradient law without the loop's phase diverges (measured
-    1.3–2.4 µm); with it the error stays near AACA's (measured about 30 nm)."""
+    2.39 µm at the tuned rate); with it the error stays near AACA's (measured 24.5 nm)."""
     plant = condition_plant("slotted")
     bias = 200 / 60 * 2 * math.pi
 
