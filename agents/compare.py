@@ -23,8 +23,8 @@ import numpy as np
 
 from ddhls_gym.agents.stats import aggregate
 
-__all__ = ["HEADLINE_SUITES", "compare_version", "evaluate_controller", "pretrained_models", "run_compare",
-           "write_report"]
+__all__ = ["HEADLINE_SUITES", "compare_version", "evaluate_batched", "evaluate_controller", "pretrained_models",
+           "run_compare", "write_report"]
 
 #: The suites of the benchmark's headline question (reported together).
 HEADLINE_SUITES = ("low-speed", "reversal", "thermal")
@@ -37,7 +37,9 @@ def pretrained_models() -> list[Path]:
     return sorted(p.parent for p in root.glob("*/metadata.json"))
 
 
-def _evaluate(job: tuple[Any, ...]) -> dict[str, Any]:
+def _evaluate(job: tuple[Any, ...]) -> Any:
+    if job[0] == "batch":
+        return evaluate_batched(*job[1:])
     return evaluate_controller(*job)
 
 
@@ -88,6 +90,112 @@ def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: li
     return {"label": label, "kind": kind, "meta": meta, "records": [r.record() for r in runs], "traces": traces}
 
 
+class _ZeroResidual:
+    """A zero residual in the residual env of a group: the group's base controller alone, stateless.
+
+    ``DDHLSResidual`` with a zero residual reproduces its base controller's ``DDHLS`` evaluation bit for
+    bit (``tests/envs/test_residual.py``), so AACA (or AACA+CC) runs as one more member of the residual
+    models' batch on its base, with its law compiled over all rows.
+    """
+
+    def __init__(self, env_id: str, env_kwargs: dict[str, Any]) -> None:
+        self.env_id, self.env_kwargs = env_id, env_kwargs
+
+    def reset(self, seed: int | None = None) -> None:
+        del seed
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        return np.zeros(2, dtype=np.float32)
+
+    def act_batch(self, observations: np.ndarray) -> np.ndarray:
+        return np.zeros((len(observations), 2), dtype=np.float32)
+
+
+#: The residual env's ``aaca_gains`` whose zero residual is each baseline.
+_ZERO_RESIDUAL_OF = {"aaca": {}, "aaca-cc": {"cogging_compensation": True}}
+
+
+def evaluate_batched(members: list[tuple[str, str | None]], cases: list[str], seeds: list[int],
+                     drive_mode: str = "dual", plant: Any = None, version: int = 2) -> list[list[dict[str, Any]]]:
+    """Several controllers of one environment configuration on ``cases``, in one batched env per seed.
+
+    ``members`` are ``(kind, path)`` pairs as :func:`evaluate_controller` takes them, all running in the
+    same environment: the baselines together (``DDHLS-vN``), or residual models whose ``env_kwargs``
+    agree (``DDHLSResidual-vN`` with one base controller and authority), with, optionally, that base
+    controller itself (``"aaca"`` or ``"aaca-cc"``, run as a zero residual). Every (member, case) pair is
+    a row of :func:`ddhls_gym.evaluate.run_rows_batched`, so each record is the one
+    :func:`evaluate_controller` gives, bit for bit, and the plants, base controllers and the policies'
+    forward passes of all rows run in a few compiled calls per step. Returns each member's JSON records.
+
+    Raises
+    ------
+    ValueError
+        Residual models with different ``env_kwargs``, or a baseline that is not their base.
+    """
+    from ddhls_gym.controllers import controller_factory
+    from ddhls_gym.evaluate import design_plant, env_id_of, run_rows_batched
+
+    design = design_plant(plant, version)
+    env_id = env_id_of(version, residual=True)
+    policies = {path: controller_factory("residual", model=path, env_id=env_id)()
+                for kind, path in members if kind == "residual"}
+    env_kwargs = next(iter(policies.values())).env_kwargs if policies else None
+    if any(p.env_kwargs != env_kwargs for p in policies.values()):
+        raise ValueError(f"{[p.path for p in policies.values()]}: residual models of different env_kwargs")
+    controllers: list[Any] = []
+    for kind, path in members:
+        if kind == "residual":  # one stateless policy acts on all of its rows at once
+            controllers += [policies[path]] * len(cases)
+        elif policies:  # the group's base controller: a zero residual in the same env
+            if env_kwargs is None or _ZERO_RESIDUAL_OF.get(kind) != env_kwargs.get("aaca_gains", {}):
+                raise ValueError(f"{kind} is not the base controller of residuals with {env_kwargs}")
+            controllers += [_ZeroResidual(env_id, env_kwargs)] * len(cases)
+        else:  # a baseline in DDHLS-vN: a controller with state per row
+            make = controller_factory(kind, design, drive_mode=drive_mode)
+            controllers += [make() for _ in cases]
+    records: list[list[dict[str, Any]]] = [[] for _ in members]
+    for seed in seeds:
+        runs = run_rows_batched(controllers, cases * len(members), seed, plant=plant, drive_mode=drive_mode,
+                                env_id=env_id if policies else None, env_kwargs=env_kwargs, version=version)
+        for i, run in enumerate(runs):
+            records[i // len(cases)].append(run.record())
+    return records
+
+
+def _batch_groups(models: Sequence[str | Path], version: int) -> list[list[tuple[str, str | None]]]:
+    """Controllers that share one environment configuration, at most ``BATCH_MODELS`` residuals per batch.
+
+    Residual models are grouped by ``env_kwargs``; AACA and AACA+CC join the group they are the base of
+    (as zero residuals), the other baselines run together in ``DDHLS-vN``.
+    """
+    from ddhls_gym.agents.policy import ResidualPolicy
+    from ddhls_gym.evaluate import env_id_of
+
+    groups: dict[str, list[tuple[str, str | None]]] = {}
+    gains: dict[str, Any] = {}
+    for m in models:
+        kwargs = ResidualPolicy.load(m, env_id=env_id_of(version, residual=True)).env_kwargs
+        key = json.dumps(kwargs, sort_keys=True)
+        groups.setdefault(key, []).append(("residual", str(m)))
+        gains[key] = kwargs.get("aaca_gains", {})
+    out, plain = [], []
+    for kind in ("aaca", "pid", "aaca-cc"):
+        home = next((k for k, g in gains.items() if _ZERO_RESIDUAL_OF.get(kind) == g), None)
+        if home is None:
+            plain.append((kind, None))
+    for key, members in groups.items():
+        chunks = [members[i:i + BATCH_MODELS] for i in range(0, len(members), BATCH_MODELS)]
+        chunks[-1] += [(kind, None) for kind, g in _ZERO_RESIDUAL_OF.items() if g == gains[key]
+                       and (kind, None) not in plain][:1]  # the base rides in the smallest batch
+        out += chunks
+    out.sort(key=len, reverse=True)  # the largest batches first, so that the workers finish together
+    return [*out, plain] if plain else out
+
+
+#: Most residual models in one batched job of the long cases (the two workers share several jobs).
+BATCH_MODELS = 8
+
+
 def _score_matrix(records: list[dict[str, Any]], cases: list[str]) -> np.ndarray:
     """Per-case RMS averaged over evaluation seeds."""
     by_case: dict[str, list[float]] = {}
@@ -106,7 +214,7 @@ def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out:
     from tqdm import tqdm
 
     from ddhls_gym.agents.policy import ResidualPolicy
-    from ddhls_gym.evaluate import env_id_of
+    from ddhls_gym.evaluate import BATCH_MIN_S, case_duration_s, env_id_of
     from ddhls_gym.suites import list_cases, suites_for
 
     version = compare_version(models, version)
@@ -117,14 +225,29 @@ def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out:
     cases = [c for s in suites for c in suite_cases[s]]
     for m in models:  # fail fast on a bad model, before any long evaluation
         ResidualPolicy.load(m, env_id=env_id_of(version, residual=True))
-    jobs = [(kind, None, cases, list(seeds), drive_mode, plant, version) for kind in ("aaca", "pid", "aaca-cc")]
-    jobs += [("residual", str(m), cases, list(seeds), drive_mode, plant, version) for m in models]
+    # long cases: the controllers of one environment configuration together (``evaluate_batched``),
+    # longest jobs first; short cases: one job per controller
+    long = [c for c in cases if case_duration_s(c, version) >= BATCH_MIN_S]
+    short = [c for c in cases if c not in long]
+    batches = _batch_groups(models, version) if long else []
+    jobs: list[tuple[Any, ...]] = [("batch", members, long, list(seeds), drive_mode, plant, version)
+                                   for members in batches]
+    jobs += [(kind, None, short, list(seeds), drive_mode, plant, version) for kind in ("aaca", "pid", "aaca-cc")]
+    jobs += [("residual", str(m), short, list(seeds), drive_mode, plant, version) for m in models]
     workers = workers or min(len(jobs), os.cpu_count() or 1, 2)
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            results = list(tqdm(pool.map(_evaluate, jobs), total=len(jobs), desc="compare", disable=not progress))
+            done = list(tqdm(pool.map(_evaluate, jobs), total=len(jobs), desc="compare", disable=not progress))
     else:
-        results = [_evaluate(j) for j in tqdm(jobs, desc="compare", disable=not progress)]
+        done = [_evaluate(j) for j in tqdm(jobs, desc="compare", disable=not progress)]
+    results = done[len(batches):]
+    by_member = {(r["kind"], r["meta"].get("path")): r for r in results}
+    for members, records in zip(batches, done[:len(batches)], strict=True):
+        for (kind, path), recs in zip(members, records, strict=True):
+            by_member[(kind, path)]["records"] += recs
+    order = {(c, s): i for i, (c, s) in enumerate((c, s) for c in cases for s in seeds)}
+    for r in results:  # the records in case order, then seed, whichever job ran them
+        r["records"].sort(key=lambda rec: order[(rec["case"], rec["seed"])])
     return write_report(results, list(suites), out, list(seeds), drive_mode, plant, [str(m) for m in models],
                         version=version)
 

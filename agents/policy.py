@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from ddhls_gym.errors import DDHLSError
-from ddhls_gym.observation import OBS_NAMES, RESIDUAL_OBS_NAMES
+from ddhls_gym.observation import BIAS_SPEED_NAME, OBS_NAMES, RESIDUAL_OBS_NAMES
 
 __all__ = [
     "COMPATIBLE_ENVS",
@@ -68,9 +68,9 @@ class ModelMismatchError(DDHLSError, ValueError):
     """A saved model does not fit the environment it is loaded for (ID, version or observation layout)."""
 
 
-def observation_names() -> list[str]:
-    """The installed ``DDHLSResidual`` observation layout (the same in v1 and v2)."""
-    return [*OBS_NAMES, *RESIDUAL_OBS_NAMES]
+def observation_names(observe_bias_speed: bool = False) -> list[str]:
+    """The installed ``DDHLSResidual`` observation layout (the same in v1 and v2), with the bias speed if asked."""
+    return [*OBS_NAMES, *RESIDUAL_OBS_NAMES, *([BIAS_SPEED_NAME] if observe_bias_speed else [])]
 
 
 def save_normalization(vecnormalize: Any, path: Path) -> None:
@@ -108,7 +108,8 @@ class ResidualPolicy:
     def env_kwargs(self) -> dict[str, Any]:
         """``DDHLSResidual`` kwargs that define the policy's base controller and authority.
 
-        ``residual_scale``; ``aaca_gains`` and ``base_warmup_s`` when it was trained with them (e.g. on AACA+CC).
+        ``residual_scale``; ``aaca_gains``, ``base_warmup_s`` and ``observe_bias_speed`` when it was trained
+        with them (e.g. on AACA+CC).
         Evaluate it with these, as ``evaluate`` and ``compare`` do.
         """
         kw = self.metadata["env_kwargs"]
@@ -117,6 +118,8 @@ class ResidualPolicy:
             out["aaca_gains"] = dict(kw["aaca_gains"])
         if kw.get("base_warmup_s"):
             out["base_warmup_s"] = float(kw["base_warmup_s"])
+        if kw.get("observe_bias_speed"):
+            out["observe_bias_speed"] = True
         return out
 
     @property
@@ -149,7 +152,8 @@ class ResidualPolicy:
         if meta.get("env_id") != env_id and meta.get("env_id") not in COMPATIBLE_ENVS.get(env_id, ()):
             raise ModelMismatchError(f"{path}: trained for env {meta.get('env_id')!r}, not {env_id!r}; "
                                      "retrain it for this environment")
-        names = observation_names()
+        kwargs = meta.get("env_kwargs") if isinstance(meta.get("env_kwargs"), dict) else {}
+        names = observation_names(bool(kwargs.get("observe_bias_speed", False)))
         if meta.get("observation_names") != names:
             saved = meta.get("observation_names") or []
             diff = next((i for i, (a, b) in enumerate(zip(saved, names, strict=False)) if a != b),

@@ -73,8 +73,9 @@ def _metadata(config: TrainConfig, seed: int, timesteps: int, command: str, extr
 
     import ddhls_gym
 
+    names = observation_names(bool(config.env_kwargs.get("observe_bias_speed", False)))
     return {"format": METADATA_FORMAT, "name": f"{config.group}_seed{seed}", "env_id": config.env_id,
-            "env_version": config.env_id.rsplit("-", 1)[-1], "observation_names": observation_names(),
+            "env_version": config.env_id.rsplit("-", 1)[-1], "observation_names": names,
             "action_dim": 2, "algo": config.algo, "seed": seed, "timesteps": timesteps,
             "env_kwargs": config.env_kwargs, "config": config.to_mapping(), "command": command,
             "versions": {"ddhls_gym": ddhls_gym.__version__, "stable_baselines3": stable_baselines3.__version__,

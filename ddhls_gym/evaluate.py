@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["BATCH_MIN_S", "DEFAULT_ENV_ID", "NEWEST_VERSION", "CaseRun", "design_plant", "env_id_of",
-           "evaluate_cases", "run_case", "run_cases_batched", "summarize"]
+__all__ = ["BATCH_MIN_S", "DEFAULT_ENV_ID", "NEWEST_VERSION", "CaseRun", "case_duration_s", "design_plant",
+           "env_id_of", "evaluate_cases", "run_case", "run_cases_batched", "run_rows_batched", "summarize"]
 
 METRIC_KEYS = ("rms_error_nm", "max_abs_error_nm", "mean_abs_error_nm", "p95_abs_error_nm")
 
@@ -104,7 +104,8 @@ def run_case(controller: Any, *, case: str | None = None, reference: Any = None,
 BATCH_MIN_S = 60.0
 
 
-def _duration_s(case: str, version: int) -> float:
+def case_duration_s(case: str, version: int = NEWEST_VERSION) -> float:
+    """The reference duration [s] of suite case ``case`` of environment version ``version``."""
     from ddhls_gym.suites import get_case
 
     return float(get_case(case, version).reference.get("duration_s", 0.0))
@@ -121,11 +122,53 @@ def run_cases_batched(make_controller: Callable[[], Any], cases: Sequence[str], 
     cases: the plants step in one compiled call. A residual policy's warm-up (``base_warmup_s``) is run
     as zero residuals for its steps, which is what the single env's warm-up does.
     """
+    return run_rows_batched([make_controller() for _ in cases], cases, seed, plant=plant, drive_mode=drive_mode,
+                            env_id=env_id, env_kwargs=env_kwargs, version=version)
+
+
+def _batch_groups(controllers: Sequence[Any]) -> tuple[list[tuple[Any, np.ndarray]], list[int]]:
+    """Rows of each stateless batch policy (one call per step), and the rows acting one at a time."""
+    rows: dict[int, list[int]] = {}
+    for i, ctrl in enumerate(controllers):
+        rows.setdefault(id(ctrl), []).append(i)
+    groups, single = [], []
+    for members in rows.values():
+        ctrl = controllers[members[0]]
+        if hasattr(ctrl, "act_batch"):
+            groups.append((ctrl, np.array(members)))
+        elif len(members) > 1:
+            raise ValueError(f"rows {members} share one {type(ctrl).__name__}: a controller with state "
+                             "needs an object per row (only a stateless policy with act_batch may be shared)")
+        else:
+            single.append(members[0])
+    return groups, single
+
+
+def run_rows_batched(controllers: Sequence[Any], cases: Sequence[str], seed: int, *, plant: Any = None,
+                     drive_mode: str = "dual", env_id: str | None = None, env_kwargs: dict[str, Any] | None = None,
+                     version: int = NEWEST_VERSION) -> list[CaseRun]:
+    """Row i runs ``cases[i]`` with ``controllers[i]``, all rows in one batched vector env.
+
+    As :func:`run_cases_batched` (each row gives ``run_case``'s numbers bit for bit), for rows that may
+    belong to different controllers of one environment configuration: the environment is the first
+    controller's (``env_id``/``env_kwargs`` attributes) unless given, and every controller must run in
+    it. A stateless policy with ``act_batch`` (a residual policy) may fill several rows and acts on all
+    of them in one call per step (row i equals ``act(obs[i])``); any other controller needs an object
+    per row. ``compare`` runs every residual model of one base on the long cases this way.
+
+    Raises
+    ------
+    ValueError
+        A controller without ``act_batch`` in several rows, or ``cases`` and ``controllers`` of
+        different lengths.
+    """
     import gymnasium as gym
 
     import ddhls_gym  # noqa: F401
 
-    controllers = [make_controller() for _ in cases]
+    if len(cases) != len(controllers) or not cases:
+        raise ValueError(f"{len(controllers)} controllers for {len(cases)} cases: one per row, at least one row")
+    groups, single = _batch_groups(controllers)
     first = controllers[0]
     if env_id is None:
         env_id = getattr(first, "env_id", env_id_of(version))
@@ -133,28 +176,27 @@ def run_cases_batched(make_controller: Callable[[], Any], cases: Sequence[str], 
     kwargs: dict[str, Any] = {"drive_mode": drive_mode, "plant": plant, "info_level": "minimal",
                               **(env_kwargs or {})}  # the metrics come from the core; info changes no number
     warmup_s = float(kwargs.pop("base_warmup_s", 0.0))
-    venv = gym.make_vec(env_id, num_envs=len(cases), vectorization_mode="vector_entry_point", **kwargs)
+    n = len(cases)
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     inner = venv.unwrapped
-    obs, _ = inner.reset_each([seed] * len(cases), [{"task": c} for c in cases])
+    obs, _ = inner.reset_each([seed] * n, [{"task": c} for c in cases])
     core = inner.core
     for i, ctrl in enumerate(controllers):
         match_bias = getattr(ctrl, "match_bias", None)
         if match_bias is not None:
             match_bias(inner.episodes[i].bias_rad_s)
+    for ctrl in {id(c): c for c in controllers}.values():
         ctrl.reset(seed)
     warmup = round(warmup_s / core.dt)
-    zero = np.zeros(2, dtype=np.float32)
-    runs: list[CaseRun | None] = [None] * len(cases)
+    runs: list[CaseRun | None] = [None] * n
+    actions = np.zeros((n, 2))  # float64 holds a float32 or float64 command exactly, as the single env gets it
     step = 0
-    shared = all(c is first for c in controllers) and hasattr(first, "act_batch")  # one stateless policy
     while any(r is None for r in runs):
-        if step < warmup:
-            actions = np.zeros((len(cases), 2), dtype=np.float32)
-        elif shared:  # row i equals first.act(obs[i]) bit for bit
-            actions = first.act_batch(obs).astype(np.float32)
-        else:
-            actions = np.stack([zero if runs[i] is not None else ctrl.act(obs[i])
-                                for i, ctrl in enumerate(controllers)])
+        if step >= warmup:
+            for ctrl, rows in groups:  # row i equals ctrl.act(obs[i]) bit for bit
+                actions[rows] = ctrl.act_batch(obs[rows])
+            for i in single:
+                actions[i] = 0.0 if runs[i] is not None else controllers[i].act(obs[i])
         obs, _, terminated, truncated, _ = venv.step(actions)
         step += 1
         for i in np.flatnonzero(terminated | truncated):
@@ -182,7 +224,7 @@ def evaluate_cases(make_controller: Callable[[], Any], cases: Iterable[str], see
 
     cases = list(cases)
     jobs = [(None, s) for s in seeds] if reference is not None else [(c, s) for c in cases for s in seeds]
-    long = [] if reference is not None else [c for c in cases if _duration_s(c, version) >= BATCH_MIN_S]
+    long = [] if reference is not None else [c for c in cases if case_duration_s(c, version) >= BATCH_MIN_S]
     done: dict[tuple[str | None, int], CaseRun] = {}
     with tqdm(total=len(jobs), desc=desc, disable=not progress) as bar:
         for seed in seeds if long else ():  # the long cases of each seed in one batch

@@ -21,6 +21,8 @@ import numpy as np
 __all__ = [
     "ACCEL_SCALE_M_S2",
     "BASE_ACTION",
+    "BIAS_SPEED_NAME",
+    "BIAS_SPEED_SCALE_RAD_S",
     "ERROR_SCALE_M",
     "N_OBS",
     "N_RESIDUAL_OBS",
@@ -50,6 +52,10 @@ ACCEL_SCALE_M_S2 = 1e-4
 TEMPERATURE_OFFSET_C = 20.0
 #: ... and scale [K].
 TEMPERATURE_SCALE_K = 10.0
+#: Scale of the bias (macro) speed observed with ``observe_bias_speed`` [rad/s]: 600 rpm = 1.
+BIAS_SPEED_SCALE_RAD_S = 20.0 * np.pi
+#: Name of that optional last entry of the residual observation.
+BIAS_SPEED_NAME = "bias_speed"
 #: Number of future reference samples in the observation.
 PREVIEW = 5
 
@@ -122,9 +128,15 @@ OBS_HIGH = np.array([_bound(m) for m in Obs], dtype=np.float32)
 OBS_LOW = -OBS_HIGH
 
 
-def residual_bounds() -> tuple[np.ndarray, np.ndarray]:
-    """Bounds of the residual observation: ``DDHLS``'s, then ±1 for the four appended entries."""
-    extra = np.ones(len(ResidualObs), dtype=np.float32)
+def residual_bounds(observe_bias_speed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of the residual observation: ``DDHLS``'s, then ±1 for the four appended entries.
+
+    With ``observe_bias_speed`` the bias-speed entry follows, bounded by ±10 (6000 rpm; the
+    environments allow at most 300 rad/s, 4.8 in these units).
+    """
+    extra = np.ones(len(ResidualObs) + int(observe_bias_speed), dtype=np.float32)
+    if observe_bias_speed:
+        extra[-1] = 10.0
     return np.concatenate([OBS_LOW, -extra]), np.concatenate([OBS_HIGH, extra])
 
 

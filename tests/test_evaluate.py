@@ -103,3 +103,37 @@ def test_batched_residual_with_a_warm_up_equals_its_single_env():
     for run in run_cases_batched(make, cases, 0, version=version):
         single = run_case(make(), case=run.case, seed=0, version=version)
         assert run.metrics == single.metrics, run.case
+
+
+def test_rows_of_several_controllers_give_each_row_its_single_env_numbers():
+    from pathlib import Path
+
+    from ddhls_gym.controllers import controller_factory
+    from ddhls_gym.evaluate import design_plant, run_case, run_rows_batched
+
+    design = design_plant(None)
+    pid, aaca = controller_factory("pid", design), controller_factory("aaca", design)
+    cases = ["low-speed/100nm_s", "macro-speed/1um_s_600rpm"]
+    runs = run_rows_batched([pid(), pid(), aaca(), aaca()], cases * 2, 1)
+    for run, make in zip(runs, (pid, pid, aaca, aaca), strict=True):
+        single = run_case(make(), case=run.case, seed=1)
+        assert run.metrics == single.metrics, run.case
+        np.testing.assert_array_equal(run.error_m, single.error_m)
+    root = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
+    env_id = "ddhls_gym/DDHLSResidual-v2"
+    policies = [controller_factory("residual", model=root / name, env_id=env_id)()
+                for name in ("ppo_seed0", "sac_seed0")]
+    rows = [policies[0], policies[0], policies[1], policies[1]]
+    for run, policy in zip(run_rows_batched(rows, cases * 2, 0), rows, strict=True):
+        assert run.metrics == run_case(policy, case=run.case, seed=0).metrics, run.case
+
+
+def test_a_controller_with_state_cannot_fill_two_rows():
+    from ddhls_gym.controllers import make_controller
+    from ddhls_gym.evaluate import design_plant, run_rows_batched
+
+    pid = make_controller("pid", design_plant(None))
+    with pytest.raises(ValueError, match="object per row"):
+        run_rows_batched([pid, pid], ["low-speed/1um_s"] * 2, 0)
+    with pytest.raises(ValueError, match="one per row"):
+        run_rows_batched([pid], ["low-speed/1um_s"] * 2, 0)

@@ -18,7 +18,7 @@ import numpy as np
 
 from ddhls_gym.controllers import controller_spec, load_entry_point
 from ddhls_gym.errors import ConfigError, PlantInputError
-from ddhls_gym.observation import RESIDUAL_OBS_NAMES
+from ddhls_gym.observation import BIAS_SPEED_SCALE_RAD_S, RESIDUAL_OBS_NAMES
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.params import PlantParams
 
@@ -82,10 +82,12 @@ class BaseControllers:
     gains : mapping or None
         ``AACAGains`` fields.
     control_period_s : float
+    observe_bias_speed : bool
+        Append each episode's bias speed (in ``BIAS_SPEED_SCALE_RAD_S``) to the observation.
     """
 
     def __init__(self, n: int, drive_mode: str, params: PlantParams | Mapping[str, Any] | str | Path | None,
-                 gains: Mapping[str, Any] | None, control_period_s: float) -> None:
+                 gains: Mapping[str, Any] | None, control_period_s: float, observe_bias_speed: bool = False) -> None:
         self.params = plant_params_from(params)
         self.drive_mode = drive_mode
         self.dt = float(control_period_s)
@@ -97,6 +99,8 @@ class BaseControllers:
         self.controllers: list[Any] = [None] * n
         self.base = np.zeros((n, 2), dtype=np.float32)
         self.previous = np.zeros((n, 2))  # the previous residual of each env (clipped, float64)
+        self.observe_bias_speed = bool(observe_bias_speed)
+        self.bias_speed = np.zeros((n, 1), dtype=np.float32)  # each episode's bias speed, observed units
         # the compiled controllers' states and constants side by side, so that one call steps several
         # (each controller's state is a view of its row; see ``advance_rows``)
         self._states: np.ndarray | None = None
@@ -120,6 +124,7 @@ class BaseControllers:
             ctrl.reset()
         self.base[i] = ctrl.act(observation)
         self.previous[i] = 0.0
+        self.bias_speed[i] = ctrl.bias / BIAS_SPEED_SCALE_RAD_S  # 0 in single-drive mode
 
     def _share(self, i: int, ctrl: Any) -> None:
         """Put a compiled controller's state and constants into row ``i`` of the shared arrays."""
@@ -155,8 +160,14 @@ class BaseControllers:
         step_rows(obs, self._states, self._consts, rows.astype(np.int64), self.base)
 
     def observation(self, obs: np.ndarray) -> np.ndarray:
-        """The env's observations (n, N_OBS) with the base action and previous residual appended."""
-        return np.concatenate([obs, self.base, self.previous.astype(np.float32)], axis=1)
+        """The env's observations (n, N_OBS) with the base action and previous residual appended.
+
+        With ``observe_bias_speed`` the episode's bias speed follows.
+        """
+        parts = [obs, self.base, self.previous.astype(np.float32)]
+        if self.observe_bias_speed:
+            parts.append(self.bias_speed)
+        return np.concatenate(parts, axis=1)
 
     @staticmethod
     def residual(action: Any, shape: tuple[int, ...]) -> np.ndarray:

@@ -47,6 +47,12 @@ class DDHLSResidualEnv(DDHLSEnv):
     | 24 | AACA's nut command for this step, a_base[1] | peak torque | ±1 |
     | 25 | previous (clipped) screw residual r_prev[0] | residual units | ±1 |
     | 26 | previous (clipped) nut residual r_prev[1] | residual units | ±1 |
+    | 27 | the episode's bias (macro) speed ω0, only with ``observe_bias_speed`` | 20π rad/s (600 rpm) | ±10 |
+
+    The observation is then ``Box(low, high, (28,), float32)``. The cogging and ripple torques repeat
+    with the shaft angle, which the observation carries, but the loop delay turns a torque that
+    cancels them into one that lags them by ω0 × delay: a memoryless policy needs ω0 to place a
+    correction in time. In single-drive mode entry 27 is 0.
 
     ## Rewards
     Those of ``DDHLS-v2``, computed on the commanded ``a``, plus a residual-smoothness term
@@ -80,7 +86,8 @@ class DDHLSResidualEnv(DDHLSEnv):
       agent acts in ``episode_s − base_warmup_s``. Use it for an adaptive base that must converge
       first, e.g. AACA+CC (``aaca_gains={"cogging_compensation": True}``). It must be below
       ``episode_s``; 0 (default): no warm-up. Single envs only: the vector entry point
-      rejects it.
+      rejects it;
+    - ``observe_bias_speed`` (False): append the episode's bias speed to the observation (entry 27).
 
     >>> import gymnasium as gym, ddhls_gym
     >>> env = gym.make("ddhls_gym/DDHLSResidual-v2", task="low-speed/1um_s")
@@ -106,7 +113,7 @@ class DDHLSResidualEnv(DDHLSEnv):
         self.base_warmup_s = settings.base_warmup_s
         self.residual_rate_weight = settings.residual_rate_weight
         self.base = settings.base_controllers(1, self.core.dt)
-        low, high = residual_bounds()
+        low, high = residual_bounds(settings.observe_bias_speed)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
 
     def _observation(self, obs: np.ndarray) -> np.ndarray:

@@ -41,7 +41,7 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         self.residual_scale = settings.residual_scale
         self.residual_rate_weight = settings.residual_rate_weight
         self.base = settings.base_controllers(num_envs, self.core.dt)
-        low, high = residual_bounds()
+        low, high = residual_bounds(settings.observe_bias_speed)
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
 

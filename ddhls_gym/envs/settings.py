@@ -193,9 +193,12 @@ class ResidualEnvSettings(EnvSettings):
     aaca_gains: Mapping[str, Any] | None = None
     residual_rate_weight: float = DEFAULT_RESIDUAL_RATE_WEIGHT
     base_warmup_s: float = 0.0
+    observe_bias_speed: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if not isinstance(self.observe_bias_speed, bool):
+            raise ConfigError(f"observe_bias_speed = {self.observe_bias_speed!r}: must be True or False")
         checked = {"residual_scale": check_residual_scale(self.residual_scale),
                    "residual_rate_weight": check_weight(self.residual_rate_weight, "residual_rate_weight"),
                    "base_warmup_s": check_warmup(self.base_warmup_s, self.episode_s)}
@@ -224,4 +227,5 @@ class ResidualEnvSettings(EnvSettings):
         params = self.episode.plant if self.aaca_params is None else self.aaca_params
         if self.aaca_params is not None and self.version != 1:  # a file or mapping is read onto the env's preset
             params = env_plant(self.aaca_params, self.version)
-        return BaseControllers(n, self.episode.drive_mode, params, self.aaca_gains, control_period_s)
+        return BaseControllers(n, self.episode.drive_mode, params, self.aaca_gains, control_period_s,
+                               observe_bias_speed=self.observe_bias_speed)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from ddhls_gym.agents.algorithms import build_model
-from ddhls_gym.agents.compare import markdown_table, pretrained_models, run_compare
+from ddhls_gym.agents.compare import evaluate_batched, markdown_table, pretrained_models, run_compare
 from ddhls_gym.agents.config import load_config
 from ddhls_gym.agents.stats import aggregate
 from ddhls_gym.agents.train import _metadata, _save, make_training_env
@@ -108,3 +108,38 @@ def test_shipped_residuals_on_aaca_cc_beat_aaca_cc_on_the_validation_set(seed):
         ratios.append(res.metrics["rms_error_nm"] / base.metrics["rms_error_nm"])
     print("residual / AACA+CC per validation case:", np.round(ratios, 3))
     assert np.mean(ratios) < 0.8 and max(ratios) < 1.5, ratios
+
+
+def test_compare_with_long_cases_batched_across_controllers_gives_the_same_records(zero_models, tmp_path,
+                                                                                   monkeypatch):
+    import ddhls_gym.agents.compare as compare
+    import ddhls_gym.evaluate as evaluate
+
+    models = [*zero_models, pretrained_models()[0]]  # two residual configurations (AACA, AACA+CC with warm-up)
+    plain = run_compare(["reversal"], models, tmp_path / "plain", workers=1, progress=False)
+    monkeypatch.setattr(evaluate, "BATCH_MIN_S", 3.5)  # the 4 s reversal cases run batched across controllers
+    calls = []
+    monkeypatch.setattr(compare, "evaluate_batched", lambda *a: calls.append(a[0]) or evaluate_batched(*a))
+    batched = run_compare(["reversal"], models, tmp_path / "batched", workers=1, progress=False)
+    assert sorted(len(members) for members in calls) == [1, 2, 3]  # baselines, zero models, the AACA+CC model
+    assert batched["controllers"] == plain["controllers"]
+    assert batched["aggregates"] == plain["aggregates"]
+
+
+def test_a_model_trained_to_observe_the_bias_speed_loads_with_it_and_evaluates(tmp_path):
+    from ddhls_gym.agents.config import config_from_mapping, set_dotted
+    from ddhls_gym.agents.policy import ResidualPolicy
+    from ddhls_gym.evaluate import run_case, run_cases_batched
+
+    data = load_config(algo="ppo").to_mapping()
+    set_dotted(data, "env_kwargs.observe_bias_speed", True)
+    config = config_from_mapping(data)
+    env = make_training_env(config, 0)
+    assert env.observation_space.shape == (28,)
+    _save(build_model(config, env, 0), env, tmp_path / "m", _metadata(config, 0, 0, "test", {}))
+    policy = ResidualPolicy.load(tmp_path / "m")
+    assert policy.env_kwargs["observe_bias_speed"] is True
+    assert policy.metadata["observation_names"][-1] == "bias_speed"
+    single = run_case(policy, case="macro-speed/1um_s_300rpm", seed=0)
+    batched = run_cases_batched(lambda: policy, ["macro-speed/1um_s_300rpm"], 0)[0]
+    assert batched.metrics == single.metrics

@@ -193,3 +193,32 @@ def test_bad_base_warmup_is_a_config_error(bad):
 def test_vector_entry_point_rejects_a_warmup():
     with pytest.raises(ConfigError, match="base_warmup_s"):
         gym.make_vec(ID, num_envs=2, vectorization_mode="vector_entry_point", base_warmup_s=0.5)
+
+
+def test_observe_bias_speed_appends_the_episode_bias_and_changes_no_number():
+    from ddhls_gym.observation import BIAS_SPEED_SCALE_RAD_S
+
+    plain = gym.make(ID, task="macro-speed/1um_s_300rpm")
+    env = gym.make(ID, task="macro-speed/1um_s_300rpm", observe_bias_speed=True)
+    assert env.observation_space.shape == (N_RESIDUAL_OBS + 1,)
+    obs, _ = env.reset(seed=2)
+    ref, _ = plain.reset(seed=2)
+    assert obs[-1] == np.float32(10 * np.pi / BIAS_SPEED_SCALE_RAD_S) and env.observation_space.contains(obs)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        act = rng.uniform(-1, 1, 2).astype(np.float32)
+        obs, r, *_ = env.step(act)
+        ref, r_ref, *_ = plain.step(act)
+        np.testing.assert_array_equal(obs[:-1], ref)
+        assert r == r_ref and obs[-1] == np.float32(0.5)
+    single = gym.make(ID, task="low-speed/1um_s", observe_bias_speed=True, drive_mode="single")
+    assert single.reset(seed=0)[0][-1] == 0.0  # no bias speed in single-drive mode
+    with pytest.raises(ConfigError, match="observe_bias_speed"):
+        gym.make(ID, observe_bias_speed="yes")
+
+
+def test_vector_entry_point_observes_the_bias_speed_as_single_envs_do():
+    kwargs = {"randomize": True, "episode_s": 0.12, "observe_bias_speed": True}
+    ends = assert_vector_matches_singles(ID, 3, 1, kwargs, 250, lambda rng, obs_s: rng.uniform(-1, 1, (3, 2)),
+                                         lambda *a: None)
+    assert ends >= 3
