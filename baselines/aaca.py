@@ -41,6 +41,7 @@ from ddhls_gym.observation import (
     Obs,
     oil_temperature_c,
 )
+from ddhls_gym.physics.bias_schedule import bias_at, bias_rate_at, check_schedule, pack_schedule
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.drivetrain import axial_mode
 from ddhls_gym.physics.params import LuGreParams, PlantParams
@@ -272,14 +273,23 @@ class AACAController(Controller):
     bias_rad_s : float
         The episode's bias speed ω0 (the env's rule gives 2π rad/s unless the case sets it).
     control_period_s : float
+    bias_schedule : sequence of (time_s, bias_rad_s), optional
+        The episode's bias schedule when ω0 changes during the run (``ddhls_gym.physics.bias_schedule``;
+        its first speed is ``bias_rad_s``). The law then uses ω0 at each period's time (the k-th call of
+        ``act`` after ``reset`` is at t = k·dt) and adds its rate dω0/dt to both shafts' desired
+        accelerations; the viscous adaptation rate, normalised by ω0, follows it. The friction observers
+        start at ``bias_rad_s``.
     """
 
     def __init__(self, params: PlantParams | None = None, gains: AACAGains | None = None, drive_mode: str = "dual",
-                 bias_rad_s: float = 2 * math.pi, control_period_s: float = 1e-3) -> None:
+                 bias_rad_s: float = 2 * math.pi, control_period_s: float = 1e-3,
+                 bias_schedule: Any = None) -> None:
         self.params = params = params or PlantParams()
         self.gains = gains = gains or tuned_gains(params)
         self.dual = drive_mode == "dual"
         self.bias = bias_rad_s if self.dual else 0.0
+        self.bias_schedule = None if bias_schedule is None or not self.dual else check_schedule(bias_schedule)
+        self._schedule = pack_schedule(self.bias_schedule)
         self.dt = control_period_s
         tr = params.transmission
         self.p = p = params.lead_ratio
@@ -335,16 +345,18 @@ class AACAController(Controller):
         self._out = np.zeros(2, dtype=np.float32)
         self.reset()
 
-    def match_bias(self, bias_rad_s: float) -> None:
-        """Take the episode's bias speed ω0 (``env.unwrapped.episode.bias_rad_s``); re-initialise if it differs.
+    def match_bias(self, bias_rad_s: float, bias_schedule: Any = None) -> None:
+        """Take the episode's bias speed ω0 and schedule (``env.unwrapped.episode``); re-initialise if they differ.
 
         The env raises ω0 above 2π rad/s for fast references (its rule ``max(2π, 10·max|v_d|/p)``), and
-        AACA's shaft speeds ``ω = ω0 + …`` must use the same ω0. ``ddhls_gym.evaluate.run_case`` calls this
-        after every ``env.reset``.
+        AACA's shaft speeds ``ω = ω0 + …`` must use the same ω0 (and, when it changes during the run,
+        the same schedule). ``ddhls_gym.evaluate.run_case`` calls this after every ``env.reset``.
         """
         target = float(bias_rad_s) if self.dual else 0.0
-        if target != self.bias:
-            self.__init__(self.params, self.gains, "dual" if self.dual else "single", bias_rad_s, self.dt)
+        schedule = None if bias_schedule is None or not self.dual else check_schedule(bias_schedule)
+        if target != self.bias or schedule != self.bias_schedule:
+            self.__init__(self.params, self.gains, "dual" if self.dual else "single", bias_rad_s, self.dt,
+                          bias_schedule=schedule)
 
     def reset(self, seed: int | None = None) -> None:
         """Back to the nominal parameters; integrators and observers re-start from the next observation."""
@@ -367,6 +379,7 @@ class AACAController(Controller):
         st[K.S_ID_THETA:K.S_ID_THETA + K.N_ID] = self._id["theta"]
         st[K.S_ID_P:K.S_ID_P + K.N_ID * K.N_ID] = self._id["p"]
         self._cog = [0.0, 0.0, 0.0, 0.0]
+        self._k = 0  # periods since reset (act_reference's clock of the bias schedule)
 
     @property
     def c_hat(self) -> np.ndarray:
@@ -419,8 +432,15 @@ class AACAController(Controller):
         e1 = (-o[Obs.TABLE_ERROR] * ERROR_SCALE_M / p, -o[Obs.NUT_ERROR] * ERROR_SCALE_M / p)
         # screw and nut speed errors
         de1 = (-o[Obs.SCREW_SPEED_ERROR] * SPEED_SCALE_M_S / p, -o[Obs.NUT_SPEED_ERROR] * SPEED_SCALE_M_S / p)
-        w_s = self.bias + v_d / p + de1[0]
-        w_n = self.bias + de1[1]
+        scheduled = self.bias_schedule is not None
+        if scheduled:  # the bias speed and its rate at this period's time
+            t = float(self._k) * dt
+            bias, alpha0 = bias_at(self._schedule, t), bias_rate_at(self._schedule, t)
+        else:
+            bias, alpha0 = self.bias, 0.0
+        self._k += 1
+        w_s = bias + v_d / p + de1[0]
+        w_n = bias + de1[1]
         w_r = w_s - w_n
         v = p * w_r
         f_nut = math.exp(-self.lam * (oil_temperature_c(o[Obs.OIL_TEMP_THREAD_FILM]) - self.t_ref))
@@ -435,7 +455,10 @@ class AACAController(Controller):
         chi[0] += dt * e1[0]
         chi[1] += dt * e1[1]
         e2 = (de1[0] + c1 * e1[0] + ki * chi[0], de1[1] + c1 * e1[1] + ki * chi[1])
-        dalpha = (a_d / p - c1 * de1[0] - ki * e1[0], 0.0 - c1 * de1[1] - ki * e1[1])
+        if scheduled:  # both shafts' desired accelerations carry the bias speed's
+            dalpha = ((a_d / p + alpha0) - c1 * de1[0] - ki * e1[0], alpha0 - c1 * de1[1] - ki * e1[1])
+        else:
+            dalpha = (a_d / p - c1 * de1[0] - ki * e1[0], 0.0 - c1 * de1[1] - ki * e1[1])
         a_bs, a_g, a_bn = self.bearings.rate(w_s), self.guide.rate(v), self.nut_rolling.rate(w_n)
         f_g = self.guide.force(v, a_g)
         c_hat, j_hat, d_hat = self._c_hat, self._j_hat, self._d_hat
@@ -444,9 +467,9 @@ class AACAController(Controller):
                     self.nut_rolling.force(w_n, a_bn) + c_hat[1] * f_hb * w_n - film - p * f_g)
         cog, dual = self._cog, self.dual
         if self.gains.cogging_compensation:  # cogging as a negative friction linear in its (sin, cos) coefficients
-            lead_s = self._cog_lead[0] * (self.bias + v_d / p)
+            lead_s = self._cog_lead[0] * (bias + v_d / p)
             rs, rc = _ahead(o[Obs.SIN_SCREW_COGGING], o[Obs.COS_SCREW_COGGING], lead_s)
-            rns, rnc = _ahead(o[Obs.SIN_NUT_COGGING], o[Obs.COS_NUT_COGGING], self._cog_lead[1] * self.bias)
+            rns, rnc = _ahead(o[Obs.SIN_NUT_COGGING], o[Obs.COS_NUT_COGGING], self._cog_lead[1] * bias)
             cog_s = cog[0] * rs + cog[1] * rc
             cog_n = cog[2] * rns + cog[3] * rnc
             friction = (friction[0] + cog_s, friction[1] + cog_n if dual else friction[1])
@@ -464,14 +487,17 @@ class AACAController(Controller):
         y_c = (f_nut * w_r * (e2[0] - e2[1]), f_hb * w_n * e2[1])
         leak = self.gains.leakage_per_s
         for k in range(2):
-            step_c = (self._gamma_c[k] * y_c[k] + leak * (c_hat[k] - self._c_nom[k])) * dt
+            g_c = self._gamma_c[k]
+            if scheduled:  # the rate is normalised by the bias speed (the regressor grows with it): at this period's
+                g_c = g_c * (max(self.bias, 1.0) / max(bias, 1.0))
+            step_c = (g_c * y_c[k] + leak * (c_hat[k] - self._c_nom[k])) * dt
             c_hat[k] = min(self._c_high[k], max(self._c_low[k], c_hat[k] - step_c))
             step_j = (self._gamma_j[k] * dalpha[k] * e2[k] + leak * (j_hat[k] - self._j_nom[k])) * dt
             j_hat[k] = min(self._j_high[k], max(self._j_low[k], j_hat[k] - step_j))
             d_hat[k] = min(bound, max(-bound, d_hat[k] - self.gamma_d * e2[k] * dt))  # d̂ is the integral: no leakage
         if self.gains.cogging_compensation:
             g0, g1 = self._gamma_cog[0] * e2[0] * dt, self._gamma_cog[1] * e2[1] * dt
-            w_cog = (self._cog_n[0] * (self.bias + v_d / p), self._cog_n[1] * self.bias)
+            w_cog = (self._cog_n[0] * (bias + v_d / p), self._cog_n[1] * bias)
             if abs(w_cog[0]) > self._cog_wmax:
                 g0 = 0.0
             if abs(w_cog[1]) > self._cog_wmax:
@@ -516,7 +542,7 @@ def tuned_gains(params: PlantParams, **overrides: Any) -> AACAGains:
 
 def make_aaca(params: PlantParams | Any = None, *, drive_mode: str = "dual",
               gains: AACAGains | Mapping[str, Any] | None = None, bias_rad_s: float = 2 * math.pi,
-              control_period_s: float = 1e-3) -> AACAController:
+              control_period_s: float = 1e-3, bias_schedule: Any = None) -> AACAController:
     """The registry's factory (``"aaca"``, ``"aaca-cc"`` in :mod:`ddhls_gym.controllers`).
 
     ``params`` may be a TOML path or mapping (read onto the newest plant, ``DDHLS-v2``'s), or None
@@ -529,4 +555,4 @@ def make_aaca(params: PlantParams | Any = None, *, drive_mode: str = "dual",
             raise ConfigError(f"aaca_gains: expected a mapping of AACAGains fields, got {type(gains).__name__}")
         gains = tuned_gains(params, **dict(gains or {}))
     return AACAController(params, gains, drive_mode=drive_mode, bias_rad_s=bias_rad_s,
-                          control_period_s=control_period_s)
+                          control_period_s=control_period_s, bias_schedule=bias_schedule)

@@ -29,6 +29,7 @@ from ddhls_gym.observation import (
     TEMPERATURE_SCALE_K,
     Obs,
 )
+from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_at, bias_rate_at, pack_schedule
 
 __all__ = ["N_CONST", "N_ID", "N_STATE", "S_C", "S_CHI", "S_D", "S_EST", "S_FIRST", "S_ID_COUNT", "S_ID_THETA", "S_J",
            "aaca_step", "aaca_step_rows", "identify"]
@@ -44,7 +45,8 @@ S_ID_P = S_ID_THETA + N_ID
 # cogging compensation (optional): (sin, cos) coefficients of the screw's and the nut's cogging estimate
 S_CC = S_ID_P + N_ID * N_ID
 S_SCRATCH = S_CC + 4  # the identifier's regressor and P·φ (work space, no allocation per step)
-N_STATE = S_SCRATCH + 2 * N_ID
+S_K = S_SCRATCH + 2 * N_ID  # control periods since reset (the time of a bias schedule)
+N_STATE = S_K + 1
 # constants
 (C_P, C_DT, C_BIAS, C_LAM, C_TREF, C_C1, C_KI, C_BOUND, C_LEAK, C_GD, C_DUAL) = range(11)
 C_PEAK, C_WC, C_C2, C_GC, C_CNOM, C_CLOW, C_CHIGH, C_GJ, C_JNOM, C_JLOW, C_JHIGH = range(11, 33, 2)
@@ -64,7 +66,8 @@ C_CC_LEAD = C_CC_GAIN + 2  # rotation of the feedforward's regressor per rad/s o
 C_CC_N = C_CC_LEAD + 2  # cogging periods per revolution, per shaft
 C_CC_TAU = C_CC_N + 2  # the loop's lag [s] in the update's phase (< 0: no phase)
 C_CC_WMAX = C_CC_TAU + 1  # the cogging law adapts only below this cogging frequency [rad/s]
-N_CONST = C_CC_WMAX + 1
+C_SCHED = C_CC_WMAX + 1  # the packed bias schedule (``ddhls_gym.physics.bias_schedule``; 0 knots: constant bias)
+N_CONST = C_SCHED + SCHEDULE_SIZE
 
 
 @njit(cache=True, _nrt=False)
@@ -196,8 +199,16 @@ def aaca_step(o, s, c, out):  # pragma: no cover - compiled
     v_d, a_d = o[Obs.REFERENCE_VELOCITY] * SPEED_SCALE_M_S, o[Obs.REFERENCE_ACCELERATION] * ACCEL_SCALE_M_S2
     e1_0, e1_1 = -o[Obs.TABLE_ERROR] * ERROR_SCALE_M / p, -o[Obs.NUT_ERROR] * ERROR_SCALE_M / p
     de1_0, de1_1 = -o[Obs.SCREW_SPEED_ERROR] * SPEED_SCALE_M_S / p, -o[Obs.NUT_SPEED_ERROR] * SPEED_SCALE_M_S / p
-    w_s = c[C_BIAS] + v_d / p + de1_0
-    w_n = c[C_BIAS] + de1_1
+    scheduled = c[C_SCHED] > 0.0 and c[C_DUAL] != 0.0
+    if scheduled:  # the bias speed and its rate at this period's time
+        t = s[S_K] * dt
+        w0 = bias_at(c[C_SCHED:C_SCHED + SCHEDULE_SIZE], t)
+        alpha0 = bias_rate_at(c[C_SCHED:C_SCHED + SCHEDULE_SIZE], t)
+    else:
+        w0, alpha0 = c[C_BIAS], 0.0
+    s[S_K] += 1.0
+    w_s = w0 + v_d / p + de1_0
+    w_n = w0 + de1_1
     w_r = w_s - w_n
     v = p * w_r
     f_nut = math.exp(-c[C_LAM] * (o[Obs.OIL_TEMP_THREAD_FILM] * TEMPERATURE_SCALE_K + TEMPERATURE_OFFSET_C - c[C_TREF]))
@@ -212,8 +223,12 @@ def aaca_step(o, s, c, out):  # pragma: no cover - compiled
     s[S_CHI + 1] += dt * e1_1
     e2_0 = de1_0 + c1 * e1_0 + ki * s[S_CHI]
     e2_1 = de1_1 + c1 * e1_1 + ki * s[S_CHI + 1]
-    da_0 = a_d / p - c1 * de1_0 - ki * e1_0
-    da_1 = 0.0 - c1 * de1_1 - ki * e1_1
+    if scheduled:  # both shafts' desired accelerations carry the bias speed's
+        da_0 = (a_d / p + alpha0) - c1 * de1_0 - ki * e1_0
+        da_1 = alpha0 - c1 * de1_1 - ki * e1_1
+    else:
+        da_0 = a_d / p - c1 * de1_0 - ki * e1_0
+        da_1 = 0.0 - c1 * de1_1 - ki * e1_1
     a_bs = _rate(c, C_EST, w_s)
     a_g = _rate(c, C_EST + N_EST_CONST, v)
     a_bn = _rate(c, C_EST + 2 * N_EST_CONST, w_n)
@@ -223,10 +238,10 @@ def aaca_step(o, s, c, out):  # pragma: no cover - compiled
     fr_1 = _force(s, 2, w_n, a_bn) + s[S_C + 1] * f_hb * w_n - film - p * f_g
     cogging = c[C_CC_ON] != 0.0
     if cogging:  # cogging as a negative friction linear in its (sin, cos) coefficients, at the angle ahead
-        rs, rc = _ahead(o[Obs.SIN_SCREW_COGGING], o[Obs.COS_SCREW_COGGING], c[C_CC_LEAD] * (c[C_BIAS] + v_d / p))
+        rs, rc = _ahead(o[Obs.SIN_SCREW_COGGING], o[Obs.COS_SCREW_COGGING], c[C_CC_LEAD] * (w0 + v_d / p))
         fr_0 += s[S_CC] * rs + s[S_CC + 1] * rc
         if c[C_DUAL] != 0.0:
-            rs, rc = _ahead(o[Obs.SIN_NUT_COGGING], o[Obs.COS_NUT_COGGING], c[C_CC_LEAD + 1] * c[C_BIAS])
+            rs, rc = _ahead(o[Obs.SIN_NUT_COGGING], o[Obs.COS_NUT_COGGING], c[C_CC_LEAD + 1] * w0)
             fr_1 += s[S_CC + 2] * rs + s[S_CC + 3] * rc
     bound = c[C_BOUND]
     if first:
@@ -246,7 +261,10 @@ def aaca_step(o, s, c, out):  # pragma: no cover - compiled
         dak = da_0 if k == 0 else da_1
         yck = yc_0 if k == 0 else yc_1
         ch = s[S_C + k]
-        step_c = (c[C_GC + k] * yck + leak * (ch - c[C_CNOM + k])) * dt
+        g_c = c[C_GC + k]
+        if scheduled:  # the rate is normalised by the bias speed (the regressor grows with it): at this period's
+            g_c = g_c * (max(c[C_BIAS], 1.0) / max(w0, 1.0))
+        step_c = (g_c * yck + leak * (ch - c[C_CNOM + k])) * dt
         s[S_C + k] = min(c[C_CHIGH + k], max(c[C_CLOW + k], ch - step_c))
         jh = s[S_J + k]
         step_j = (c[C_GJ + k] * dak * e2k + leak * (jh - c[C_JNOM + k])) * dt
@@ -255,7 +273,7 @@ def aaca_step(o, s, c, out):  # pragma: no cover - compiled
     if cogging:
         g0, g1 = c[C_CC_GAIN] * e2_0 * dt, c[C_CC_GAIN + 1] * e2_1 * dt
         tau = c[C_CC_TAU]
-        wc0, wc1 = c[C_CC_N] * (c[C_BIAS] + v_d / p), c[C_CC_N + 1] * c[C_BIAS]
+        wc0, wc1 = c[C_CC_N] * (w0 + v_d / p), c[C_CC_N + 1] * w0
         if abs(wc0) > c[C_CC_WMAX]:
             g0 = 0.0
         if abs(wc1) > c[C_CC_WMAX]:
@@ -318,6 +336,8 @@ def pack_constants(ctrl) -> np.ndarray:
     c[C_CC_N:C_CC_N + 2] = ctrl._cog_n
     c[C_CC_TAU] = ctrl._cog_tau
     c[C_CC_WMAX] = ctrl._cog_wmax
+    if ctrl.dual and ctrl.bias_schedule is not None:
+        c[C_SCHED:C_SCHED + SCHEDULE_SIZE] = pack_schedule(ctrl.bias_schedule)
     return c
 
 

@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 __all__ = ["BATCH_MIN_S", "DEFAULT_ENV_ID", "NEWEST_VERSION", "CaseRun", "case_duration_s", "design_plant",
-           "env_id_of", "evaluate_cases", "run_case", "run_cases_batched", "run_rows_batched", "summarize"]
+           "env_id_of", "evaluate_cases", "match_episode", "run_case", "run_cases_batched", "run_rows_batched",
+           "summarize"]
 
 METRIC_KEYS = ("rms_error_nm", "max_abs_error_nm", "mean_abs_error_nm", "p95_abs_error_nm")
 
@@ -61,6 +62,21 @@ def design_plant(plant: Any, version: int = NEWEST_VERSION) -> Any:
     return env_plant(plant, version)
 
 
+def match_episode(controller: Any, episode: Any) -> None:
+    """Give a controller that asks for it (``match_bias``, as AACA) the episode's bias speed and schedule.
+
+    ``episode`` is the env's ``unwrapped.episode`` after ``reset``; call this before the controller's
+    ``reset`` (``run_case`` does).
+    """
+    match_bias = getattr(controller, "match_bias", None)
+    if match_bias is None:
+        return
+    if episode.bias_schedule is None:
+        match_bias(episode.bias_rad_s)
+    else:  # AACA's shaft speeds follow the schedule
+        match_bias(episode.bias_rad_s, episode.bias_schedule)
+
+
 def run_case(controller: Any, *, case: str | None = None, reference: Any = None, plant: Any = None,
              drive_mode: str = "dual", seed: int = 0, env_id: str | None = None,
              env_kwargs: dict[str, Any] | None = None, version: int = NEWEST_VERSION) -> CaseRun:
@@ -83,9 +99,7 @@ def run_case(controller: Any, *, case: str | None = None, reference: Any = None,
         kwargs["task"] = case
     env = gym.make(env_id, **kwargs)
     obs, info = env.reset(seed=seed)
-    match_bias = getattr(controller, "match_bias", None)
-    if match_bias is not None:  # AACA's shaft speeds use the episode's bias speed
-        match_bias(env.unwrapped.episode.bias_rad_s)
+    match_episode(controller, env.unwrapped.episode)
     controller.reset(seed)
     while True:
         obs, _, terminated, truncated, info = env.step(controller.act(obs))
@@ -182,9 +196,7 @@ def run_rows_batched(controllers: Sequence[Any], cases: Sequence[str], seed: int
     obs, _ = inner.reset_each([seed] * n, [{"task": c} for c in cases])
     core = inner.core
     for i, ctrl in enumerate(controllers):
-        match_bias = getattr(ctrl, "match_bias", None)
-        if match_bias is not None:
-            match_bias(inner.episodes[i].bias_rad_s)
+        match_episode(ctrl, inner.episodes[i])
     for ctrl in {id(c): c for c in controllers}.values():
         ctrl.reset(seed)
     warmup = round(warmup_s / core.dt)

@@ -41,6 +41,9 @@ class Case:
     seed: int = 0
     description: str = ""
     bias_rad_s: float | None = None  #: the case's bias (macro) speed; None: the env's rule
+    #: knots ``((0, ω0), (t1, ω1), ...)`` [s, rad/s] of a bias speed that changes during the run
+    #: (``ddhls_gym.physics.bias_schedule``); None: constant
+    bias_schedule: tuple[tuple[float, float], ...] | None = None
 
 
 _FEEDS = {"100nm_s": 100e-9, "200nm_s": 200e-9, "500nm_s": 500e-9, "1um_s": 1e-6, "2um_s": 2e-6,
@@ -127,6 +130,8 @@ _MACRO_SPEED = [
 THERMAL_RUN_S = 600.0
 _THERMAL_FEED = {"kind": "constant", "velocity_m_s": 1e-6, "duration_s": THERMAL_RUN_S, "ramp_s": 0.5}
 _NO_CHILLER = {"supply": {"chiller": False}}
+#: 60 rpm, 600 rpm from 2:10 to 6:00 (10 s ramps), 60 rpm again from 6:10
+_BIAS_CHANGE = ((0.0, _rpm(60)), (120.0, _rpm(60)), (130.0, _rpm(600)), (360.0, _rpm(600)), (370.0, _rpm(60)))
 _THERMAL_V2 = [
     Case("thermal/cold_start", _THERMAL_FEED, oil_temperature_c=15.0,
          description="1 µm/s for 10 min at 60 rpm, oil starting 5 K below the chiller's setpoint"),
@@ -140,6 +145,9 @@ _THERMAL_V2 = [
          description="1 µm/s for 10 min at a 600 rpm bias without the chiller"),
     Case("thermal/no_chiller", _THERMAL_FEED, plant=_NO_CHILLER,
          description="1 µm/s for 10 min at 60 rpm without the chiller (pump and throttling heat the oil)"),
+    Case("thermal/bias_change", _THERMAL_FEED, bias_schedule=_BIAS_CHANGE,
+         description="1 µm/s for 10 min; the bias runs 60 rpm, rises to 600 rpm over 10 s at 2 min, "
+                     "falls back to 60 rpm over 10 s at 6 min: the films heat, then cool while the feed goes on"),
 ]
 
 _PERTURBED_V2 = {  # strong_cogging is the slotted class now

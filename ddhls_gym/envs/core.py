@@ -28,6 +28,7 @@ from ddhls_gym.observation import (
     Obs,
 )
 from ddhls_gym.physics import layout as L
+from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_angle_at, bias_at
 from ddhls_gym.physics.compliant import step_batch_compliant
 from ddhls_gym.physics.kernel import step_batch
 from ddhls_gym.physics.params import PlantParams
@@ -77,10 +78,10 @@ class RewardWeights:
         return -(self.cap + self.effort + 4.0 * self.rate)
 
 
-# per-env task row (float64)
+# per-env task row (float64); T_SCHED starts the packed bias schedule (``physics.bias_schedule``; 0 knots: constant)
 (T_STEP, T_EPISODE, T_BIAS, T_PENC_S, T_PENC_N, T_PACT_S, T_PACT_N, T_REWARD, T_R_TRACK, T_R_EFF, T_R_RATE,
- T_R_TERM, T_TERMINATED, T_TRUNCATED, T_REASON, T_ACTIVE) = range(16)
-N_TASK = 16
+ T_R_TERM, T_TERMINATED, T_TRUNCATED, T_REASON, T_ACTIVE, T_SCHED) = range(17)
+N_TASK = T_SCHED + SCHEDULE_SIZE
 # per-env info row (float64), SI units
 (I_TIME, I_XREF, I_X, I_ERR, I_ERR_MEAS, I_WS, I_WN, I_TAU_S, I_TAU_N, I_T_NUT, I_T_HB, I_MU_NUT, I_MU_HB,
  I_F_BS, I_F_G, I_F_BN, I_F_NUT, I_F_HB, I_F_MS, I_F_MN, I_T_IN) = range(21)
@@ -200,7 +201,14 @@ def observe(i, state, packed, outputs, task, refs, obs, info) -> None:  # pragma
     t = k * dt
     out = outputs[i]
     enc_s, enc_n = out[L.O_ENC_S], out[L.O_ENC_N]
-    w0 = task[i, T_BIAS]
+    if task[i, T_SCHED] > 0.0:  # a bias schedule: ω0 and the nut's reference angle at this step's time
+        schedule = task[i, T_SCHED:T_SCHED + SCHEDULE_SIZE]
+        w0 = bias_at(schedule, t)
+        task[i, T_BIAS] = w0
+        theta0 = bias_angle_at(schedule, t)
+    else:
+        w0 = task[i, T_BIAS]
+        theta0 = w0 * t
     x_d = refs[i, k, 0]
     v_d = refs[i, k, 1]
     w_s_hat = (enc_s - task[i, T_PENC_S]) / dt
@@ -210,7 +218,7 @@ def observe(i, state, packed, outputs, task, refs, obs, info) -> None:  # pragma
     inv_v = 1.0 / SPEED_SCALE_M_S
     o = obs[i]
     o[Obs.TABLE_ERROR] = (x_d - out[L.O_GRATING]) * inv_e
-    o[Obs.NUT_ERROR] = p * (w0 * t - enc_n) * inv_e
+    o[Obs.NUT_ERROR] = p * (theta0 - enc_n) * inv_e
     o[Obs.SCREW_SPEED_ERROR] = p * (w0 + v_d / p - w_s_hat) * inv_v
     o[Obs.NUT_SPEED_ERROR] = p * (w0 - w_n_hat) * inv_v
     o[Obs.REFERENCE_VELOCITY] = v_d * inv_v
@@ -296,8 +304,12 @@ class TaskBatch:
         self.refs, self.capacity = refs, new
 
     def reset_env(self, i: int, reference: Reference, params: PlantParams, *, bias_rad_s: float,
-                  oil_temperature_c: float | None, table_force_n: float, noise_key: int) -> None:
+                  oil_temperature_c: float | None, table_force_n: float, noise_key: int,
+                  bias_schedule: np.ndarray | None = None) -> None:
         """Start env ``i`` on ``reference`` with plant ``params`` at its bias speed.
+
+        ``bias_schedule`` (packed, ``physics.bias_schedule``; dual drive only) makes the bias speed follow
+        it from ``bias_rad_s``, its value at t = 0.
 
         The reference is sampled lazily: the first ``FIRST_CHUNK`` control periods now, more (in
         chunks that double) as the episode reaches them, so an episode that ends early never pays for
@@ -322,6 +334,8 @@ class TaskBatch:
         task[T_EPISODE] = steps
         task[T_BIAS] = w0
         task[T_ACTIVE] = 1.0
+        if bias_schedule is not None and self.drive_mode == "dual":
+            task[T_SCHED:T_SCHED + SCHEDULE_SIZE] = bias_schedule
         task[T_PENC_S] = out[L.O_ENC_S] - w_s * self.dt
         task[T_PENC_N] = out[L.O_ENC_N] - w0 * self.dt
         task[T_PACT_S] = plant.state[i, L.S_TM_S] / pk[L.P_MOTOR_S + L.M_TPEAK]

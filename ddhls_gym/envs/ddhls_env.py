@@ -35,10 +35,12 @@ class DDHLSEnv(gym.Env):
     0.31 % of rated, ripple at 24 per revolution) with their own bearings, a current loop with torque
     resolution and dead zone, dwell-time stiction, capillary oil flow and a supply chiller at 20 °C.
 
-    The nut follows the bias ``θ_n^d = ω0 t`` and the screw ``θ_s^d = ω0 t + x_d/p``; ω0 is the
-    kwarg ``bias_rad_s`` if given, else the case's (``macro-speed`` and some ``thermal`` cases), else a
-    randomised one (``randomize``), else the rule ``max(2π rad/s, 10·max|v_d|/p)``. In
-    ``drive_mode="single"`` the nut is locked (conventional drive): ω0 = 0 and the nut command is ignored.
+    The nut follows the bias ``θ_n^d = θ0(t)`` and the screw ``θ_s^d = θ0(t) + x_d/p``, with
+    ``θ0 = ω0 t`` for a constant bias speed ω0 and ``θ0 = ∫₀ᵗ ω0`` for a schedule. ω0 is the kwarg
+    ``bias_rad_s`` or ``bias_schedule`` if given, else the case's (``macro-speed`` and some
+    ``thermal`` cases), else a randomised one (``randomize``), else the rule
+    ``max(2π rad/s, 10·max|v_d|/p)``. In ``drive_mode="single"`` the nut is locked (conventional drive):
+    ω0 = 0 and the nut command is ignored.
 
     ## Action Space
     ``Box(-1, 1, (2,), float32)``: torque commands normalised to each motor's peak torque (4 N·m).
@@ -105,7 +107,7 @@ class DDHLSEnv(gym.Env):
 
     ## Arguments
     ``gym.make("ddhls_gym/DDHLS-v2", task="random", reference=None, plant=None, drive_mode="dual",
-    randomize=False, render_mode=None, bias_rad_s=None, episode_s=2.0, settle_s=0.5,
+    randomize=False, render_mode=None, bias_rad_s=None, bias_schedule=None, episode_s=2.0, settle_s=0.5,
     oil_temperature_c=None, limits=None, reward=None, control_period_s=None, info_level="full")``
 
     - ``task``: ``"random"`` (the training distribution, see ``ddhls_gym.envs.tasks``) or a case name
@@ -116,6 +118,11 @@ class DDHLSEnv(gym.Env):
       plant (absent keys keep its values); a ``PlantParams`` is used as it is. On v1: read onto the
       defaults, and the compliant drive train, computation delay or screw growth raise ``ConfigError``.
     - ``task``: the case names are those of the version's suites (``ddhls-gym suites``; v1: the v0 suites).
+    - ``bias_rad_s``: a constant bias speed (0, 300] rad/s; ``bias_schedule``: a bias speed that changes
+      during the run, 1–8 knots ``[[0, ω0], [t1, ω1], ...]`` [s, rad/s], linear between knots and held
+      after the last (``ddhls_gym.physics.bias_schedule``; give at most one of the two). The
+      observation's nut error and speed errors use ω0(t) and θ0(t); ``evaluate`` gives AACA the same
+      schedule (its shaft-speed references follow it).
     - ``randomize``: ``False``, ``True`` (the version's default spec) or a spec mapping
       (``docs/environment.md``).
     - ``limits`` / ``reward``: mappings overriding ``TaskLimits`` / ``RewardWeights`` fields.
@@ -137,6 +144,8 @@ class DDHLSEnv(gym.Env):
     (23,)
 
     ## Version History
+    - v2 (ddhls-gym 0.6.0): the ``bias_schedule`` argument (default None, every number unchanged) and the
+      ``thermal/bias_change`` case.
     - v2: the v2 plant (above), the v2 suites (``macro-speed``, ten-minute ``thermal`` runs, motor classes
       and a light screw shaft in ``robust``), a default randomisation over motor class and bias speed,
       torque ``info`` keys in ``_n_m``; observation layout, action and reward as v1. v1 models do not
@@ -176,7 +185,7 @@ class DDHLSEnv(gym.Env):
         self.episode = episode = draw_episode(self.config, self.np_random, options)
         self.core.reset_env(0, episode.reference, episode.params, bias_rad_s=episode.bias_rad_s,
                             oil_temperature_c=episode.oil_temperature_c, table_force_n=episode.table_force_n,
-                            noise_key=episode.noise_key)
+                            noise_key=episode.noise_key, bias_schedule=episode.packed_schedule)
         self._needs_reset = False
         return self.core.obs[0].copy(), self._info()
 

@@ -18,6 +18,7 @@ import numpy as np
 from ddhls_gym.envs.randomization import sample_randomization, validate_spec
 from ddhls_gym.envs.tasks import bias_speed, random_reference
 from ddhls_gym.errors import ConfigError
+from ddhls_gym.physics.bias_schedule import check_schedule, pack_schedule
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.layout import DRIVE_MODES
 from ddhls_gym.physics.params import PlantParams
@@ -94,11 +95,13 @@ class EpisodeConfig:
     episode_s: float
     oil_temperature_c: float | None
     version: int = 2
+    bias_schedule: tuple[tuple[float, float], ...] | None = None
 
     @classmethod
     def build(cls, *, task: str, reference: Any, plant: Any, drive_mode: str, randomize: Any,
               bias_rad_s: float | None, episode_s: float, oil_temperature_c: float | None,
-              control_period_s: float | None = None, version: int = 2) -> EpisodeConfig:
+              control_period_s: float | None = None, version: int = 2,
+              bias_schedule: Any = None) -> EpisodeConfig:
         """Validate every argument; raise `ConfigError` naming the bad one.
 
         ``control_period_s`` overrides the plant's control period and scales its sub-steps so the
@@ -110,6 +113,11 @@ class EpisodeConfig:
         if bias_rad_s is not None and not (isinstance(bias_rad_s, (int, float)) and math.isfinite(bias_rad_s)
                                            and 0 < bias_rad_s <= 300):
             raise ConfigError(f"bias_rad_s = {bias_rad_s!r}: must be in (0, 300] rad/s or None")
+        if bias_schedule is not None:
+            if bias_rad_s is not None:
+                raise ConfigError("bias_rad_s and bias_schedule: give one of them (the schedule starts at its "
+                                  "first knot's speed)")
+            bias_schedule = check_schedule(bias_schedule)
         if not (isinstance(episode_s, (int, float)) and math.isfinite(episode_s) and 0 < episode_s <= 3600):
             raise ConfigError(f"episode_s = {episode_s!r}: must be in (0, 3600] s")
         spec = None if randomize is False or randomize is None else validate_spec(randomize, version)
@@ -124,7 +132,8 @@ class EpisodeConfig:
         return cls(task=_check_task(task, version), reference=None if reference is None else _reference_from(reference),
                    plant=params, drive_mode=drive_mode, randomize=spec,
                    bias_rad_s=None if bias_rad_s is None else float(bias_rad_s), episode_s=float(episode_s),
-                   oil_temperature_c=_check_temperature(oil_temperature_c, "oil_temperature_c"), version=version)
+                   oil_temperature_c=_check_temperature(oil_temperature_c, "oil_temperature_c"), version=version,
+                   bias_schedule=bias_schedule)
 
 
 @dataclass(frozen=True)
@@ -137,6 +146,13 @@ class Episode:
     table_force_n: float
     noise_key: int
     oil_temperature_c: float | None
+    #: The bias speed's knots ``((0, ω0), (t1, ω1), ...)`` when it changes during the run, else None.
+    bias_schedule: tuple[tuple[float, float], ...] | None = None
+
+    @property
+    def packed_schedule(self) -> np.ndarray | None:
+        """The bias schedule packed for the compiled code (``physics.bias_schedule``), or None."""
+        return None if self.bias_schedule is None else pack_schedule(self.bias_schedule)
 
 
 def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mapping[str, Any] | None) -> Episode:
@@ -176,13 +192,16 @@ def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mappi
     default_temp = case.oil_temperature_c if case is not None and case.oil_temperature_c is not None else (
         config.oil_temperature_c)
     temp = _check_temperature(options.get("oil_temperature_c", default_temp), "oil_temperature_c")
-    bias = config.bias_rad_s  # the env's argument, else the case's, else a randomised one, else the rule
-    if bias is None and case is not None:
-        bias = case.bias_rad_s
+    # the env's argument (a speed or a schedule), else the case's, else a randomised one, else the rule
+    bias, schedule = config.bias_rad_s, config.bias_schedule
+    if bias is None and schedule is None and case is not None:
+        bias, schedule = case.bias_rad_s, case.bias_schedule
+    if schedule is not None:
+        bias = schedule[0][1]
     if bias is None:
         bias = bias_speed(reference, params.lead_ratio)
         if "bias_rad_s" in extras:  # never below the rule: neither shaft may reverse
             bias = max(bias, extras["bias_rad_s"])
     return Episode(reference=reference, params=params, bias_rad_s=bias,
                    table_force_n=float(extras.get("table_force_n", 0.0)), noise_key=noise_key,
-                   oil_temperature_c=temp)
+                   oil_temperature_c=temp, bias_schedule=schedule)

@@ -112,12 +112,17 @@ class BaseControllers:
         self.__dict__.update(state)
         self._shared[:] = False
 
-    def start(self, i: int, bias_rad_s: float, observation: np.ndarray) -> None:
-        """New episode of env ``i``: a fresh (or reset) controller and its first command."""
+    def start(self, i: int, bias_rad_s: float, observation: np.ndarray, bias_schedule: Any = None) -> None:
+        """New episode of env ``i``: a fresh (or reset) controller and its first command.
+
+        ``bias_schedule``: the episode's, when its bias speed changes during the run (validated knots).
+        """
         ctrl = self.controllers[i]
-        if ctrl is None or ctrl.bias != (bias_rad_s if self.drive_mode == "dual" else 0.0):
+        dual = self.drive_mode == "dual"
+        schedule = bias_schedule if dual else None
+        if ctrl is None or ctrl.bias != (bias_rad_s if dual else 0.0) or ctrl.bias_schedule != schedule:
             ctrl = self._factory(self.params, drive_mode=self.drive_mode, gains=self.gains, bias_rad_s=bias_rad_s,
-                                 control_period_s=self.dt)
+                                 control_period_s=self.dt, bias_schedule=schedule)
             self.controllers[i] = ctrl
             self._share(i, ctrl)
         else:

@@ -123,7 +123,7 @@ class DDHLSResidualEnv(DDHLSEnv):
               ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode (see ``DDHLS-v2``) and AACA's first command."""
         obs, info = super().reset(seed=seed, options=options)
-        self.base.start(0, self.episode.bias_rad_s, obs)
+        self.base.start(0, self.episode.bias_rad_s, obs, self.episode.bias_schedule)
         zero = np.zeros(2, dtype=np.float32)
         for k in range(round(self.base_warmup_s / self.core.dt)):  # the base controller alone
             _, _, terminated, truncated, _ = self.step(zero)

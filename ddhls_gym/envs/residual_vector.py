@@ -47,7 +47,7 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
 
     def _reset_one(self, i: int, options: Mapping[str, Any] | None) -> None:
         super()._reset_one(i, options)
-        self.base.start(i, self.episodes[i].bias_rad_s, self.core.obs[i])
+        self.base.start(i, self.episodes[i].bias_rad_s, self.core.obs[i], self.episodes[i].bias_schedule)
 
     def _observation(self, obs: np.ndarray) -> np.ndarray:
         return self.base.observation(obs)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, TypeVar
@@ -92,6 +92,7 @@ class EnvSettings:
     randomize: bool | Mapping[str, Any] | None = False
     render_mode: str | None = None
     bias_rad_s: float | None = None
+    bias_schedule: Sequence[Sequence[float]] | None = None
     episode_s: float = 2.0
     settle_s: float = 0.5
     oil_temperature_c: float | None = None
@@ -117,7 +118,8 @@ class EnvSettings:
                                       drive_mode=self.drive_mode, randomize=self.randomize,
                                       bias_rad_s=self.bias_rad_s, episode_s=self.episode_s,
                                       oil_temperature_c=self.oil_temperature_c,
-                                      control_period_s=self.control_period_s, version=self.version)
+                                      control_period_s=self.control_period_s, version=self.version,
+                                      bias_schedule=self.bias_schedule)
         derived = {"settle_s": float(settle), "episode": episode,
                    "task_limits": _overrides(TaskLimits, self.limits, "limits"),
                    "reward_weights": _overrides(RewardWeights, self.reward, "reward")}

@@ -81,7 +81,7 @@ class DDHLSVectorEnv(VectorEnv):
         self.episodes[i] = episode
         self.core.reset_env(i, episode.reference, episode.params, bias_rad_s=episode.bias_rad_s,
                             oil_temperature_c=episode.oil_temperature_c, table_force_n=episode.table_force_n,
-                            noise_key=episode.noise_key)
+                            noise_key=episode.noise_key, bias_schedule=episode.packed_schedule)
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:

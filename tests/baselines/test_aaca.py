@@ -125,3 +125,29 @@ def test_compiled_law_equals_the_python_reference_bit_for_bit(case, drive_mode, 
     np.testing.assert_array_equal(fast.j_hat, ref._j_hat)
     np.testing.assert_array_equal(fast.d_hat, ref._d_hat)
     np.testing.assert_array_equal(fast.adapted_parameters()["guide"], ref.guide.theta)
+
+
+@pytest.mark.parametrize("gains", [{}, {"cogging_compensation": True}])
+def test_compiled_law_equals_the_python_reference_through_a_bias_schedule(gains):
+    import gymnasium as gym
+
+    from ddhls_gym.baselines.aaca import make_aaca
+
+    schedule = [[0.0, 2 * np.pi], [0.3, 2 * np.pi], [0.8, 8 * np.pi], [1.2, 8 * np.pi], [1.5, 4 * np.pi]]
+    env = gym.make("ddhls_gym/DDHLS-v2", reference={"kind": "constant", "velocity_m_s": 1e-6, "duration_s": 1.8,
+                                                    "ramp_s": 0.5}, bias_schedule=schedule)
+    obs, _ = env.reset(seed=2)
+    fast, ref = make_aaca(gains=gains), make_aaca(gains=gains)
+    for ctrl in (fast, ref):
+        ctrl.match_bias(env.unwrapped.episode.bias_rad_s, env.unwrapped.episode.bias_schedule)
+        ctrl.reset()
+    assert fast.bias_schedule == tuple(map(tuple, schedule))
+    while True:
+        a, b = fast.act(obs), ref.act_reference(obs)
+        np.testing.assert_array_equal(a, b)
+        obs, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            break
+    assert not term
+    np.testing.assert_array_equal(fast.c_hat, ref._c_hat)
+    np.testing.assert_array_equal(fast.adapted_parameters()["cogging"], ref._cog)
