@@ -78,9 +78,10 @@ class RewardWeights:
         return -(self.cap + self.effort + 4.0 * self.rate)
 
 
-# per-env task row (float64); T_SCHED starts the packed bias schedule (``physics.bias_schedule``; 0 knots: constant)
+# per-env task row (float64); T_ESCALE: the tracking term's error scale [m] (0: ERROR_SCALE_M); T_SCHED starts the
+# packed bias schedule (``physics.bias_schedule``; 0 knots: constant)
 (T_STEP, T_EPISODE, T_BIAS, T_PENC_S, T_PENC_N, T_PACT_S, T_PACT_N, T_REWARD, T_R_TRACK, T_R_EFF, T_R_RATE,
- T_R_TERM, T_TERMINATED, T_TRUNCATED, T_REASON, T_ACTIVE, T_SCHED) = range(17)
+ T_R_TERM, T_TERMINATED, T_TRUNCATED, T_REASON, T_ACTIVE, T_ESCALE, T_SCHED) = range(18)
 N_TASK = T_SCHED + SCHEDULE_SIZE
 # per-env info row (float64), SI units
 (I_TIME, I_XREF, I_X, I_ERR, I_ERR_MEAS, I_WS, I_WN, I_TAU_S, I_TAU_N, I_T_NUT, I_T_HB, I_MU_NUT, I_MU_HB,
@@ -144,7 +145,8 @@ def env_step(state, packed, drivetrain, queue, compliant, inputs, actions, keys,
         x_ref = refs[i, k, 0]
         e_true = x_ref - x_true
         refs[i, k, 3] = e_true
-        z = e_true / ERROR_SCALE_M
+        scale = task[i, T_ESCALE]
+        z = e_true / (scale if scale > 0.0 else ERROR_SCALE_M)
         r_track = -min(z * z, consts[C_CAP])
         a0 = min(1.0, max(-1.0, commanded[i, 0]))
         a1 = min(1.0, max(-1.0, commanded[i, 1]))

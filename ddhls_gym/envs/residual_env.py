@@ -7,8 +7,10 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from ddhls_gym.envs.core import T_ESCALE
 from ddhls_gym.envs.ddhls_env import DDHLSEnv
 from ddhls_gym.envs.residual_reward import residual_reward_terms
+from ddhls_gym.envs.residual_shadow import BaseShadow
 from ddhls_gym.envs.settings import ResidualEnvSettings
 from ddhls_gym.errors import DDHLSError, ResetNeededError
 from ddhls_gym.observation import residual_bounds
@@ -87,7 +89,14 @@ class DDHLSResidualEnv(DDHLSEnv):
       first, e.g. AACA+CC (``aaca_gains={"cogging_compensation": True}``). It must be below
       ``episode_s``; 0 (default): no warm-up. Single envs only: the vector entry point
       rejects it;
-    - ``observe_bias_speed`` (False): append the episode's bias speed to the observation (entry 27).
+    - ``observe_bias_speed`` (False): append the episode's bias speed to the observation (entry 27);
+    - ``relative_reward`` (False): score tracking against the base controller's own error on the same
+      episode: at every reset AACA runs alone (a zero residual) through a copy of the episode (same
+      draws, noise and start), and the tracking term becomes ``−min((e / RMS_base)², 100)`` with that
+      run's RMS after the settling window (at least 1 nm) instead of 100 nm. A residual then gains as
+      much for halving AACA's error where it is a few nanometres as where it is tens, and loses as much
+      for doubling it. Each reset costs one episode of the base alone
+      (``ddhls_gym.envs.residual_shadow``).
 
     >>> import gymnasium as gym, ddhls_gym
     >>> env = gym.make("ddhls_gym/DDHLSResidual-v2", task="low-speed/1um_s")
@@ -113,6 +122,7 @@ class DDHLSResidualEnv(DDHLSEnv):
         self.base_warmup_s = settings.base_warmup_s
         self.residual_rate_weight = settings.residual_rate_weight
         self.base = settings.base_controllers(1, self.core.dt)
+        self.shadow = BaseShadow(settings, self.core.dt) if settings.relative_reward else None
         low, high = residual_bounds(settings.observe_bias_speed)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
 
@@ -123,6 +133,8 @@ class DDHLSResidualEnv(DDHLSEnv):
               ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode (see ``DDHLS-v2``) and AACA's first command."""
         obs, info = super().reset(seed=seed, options=options)
+        if self.shadow is not None:  # the tracking term's scale: AACA's own RMS on this episode
+            self.core.task[0, T_ESCALE] = self.shadow.error_scale(self.episode)
         self.base.start(0, self.episode.bias_rad_s, obs, self.episode.bias_schedule)
         zero = np.zeros(2, dtype=np.float32)
         for k in range(round(self.base_warmup_s / self.core.dt)):  # the base controller alone

@@ -16,7 +16,9 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
 
+from ddhls_gym.envs.core import T_ESCALE
 from ddhls_gym.envs.residual_reward import residual_reward_terms
+from ddhls_gym.envs.residual_shadow import BaseShadow
 from ddhls_gym.envs.settings import ResidualEnvSettings
 from ddhls_gym.envs.vector import DDHLSVectorEnv
 from ddhls_gym.errors import ConfigError
@@ -41,12 +43,15 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         self.residual_scale = settings.residual_scale
         self.residual_rate_weight = settings.residual_rate_weight
         self.base = settings.base_controllers(num_envs, self.core.dt)
+        self.shadow = BaseShadow(settings, self.core.dt) if settings.relative_reward else None
         low, high = residual_bounds(settings.observe_bias_speed)
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
 
     def _reset_one(self, i: int, options: Mapping[str, Any] | None) -> None:
         super()._reset_one(i, options)
+        if self.shadow is not None:  # the tracking term's scale: AACA's own RMS on this episode
+            self.core.task[i, T_ESCALE] = self.shadow.error_scale(self.episodes[i])
         self.base.start(i, self.episodes[i].bias_rad_s, self.core.obs[i], self.episodes[i].bias_schedule)
 
     def _observation(self, obs: np.ndarray) -> np.ndarray:

@@ -196,11 +196,13 @@ class ResidualEnvSettings(EnvSettings):
     residual_rate_weight: float = DEFAULT_RESIDUAL_RATE_WEIGHT
     base_warmup_s: float = 0.0
     observe_bias_speed: bool = False
+    relative_reward: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not isinstance(self.observe_bias_speed, bool):
-            raise ConfigError(f"observe_bias_speed = {self.observe_bias_speed!r}: must be True or False")
+        for name in ("observe_bias_speed", "relative_reward"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} = {getattr(self, name)!r}: must be True or False")
         checked = {"residual_scale": check_residual_scale(self.residual_scale),
                    "residual_rate_weight": check_weight(self.residual_rate_weight, "residual_rate_weight"),
                    "base_warmup_s": check_warmup(self.base_warmup_s, self.episode_s)}

@@ -222,3 +222,29 @@ def test_vector_entry_point_observes_the_bias_speed_as_single_envs_do():
     ends = assert_vector_matches_singles(ID, 3, 1, kwargs, 250, lambda rng, obs_s: rng.uniform(-1, 1, (3, 2)),
                                          lambda *a: None)
     assert ends >= 3
+
+
+def test_relative_reward_scales_tracking_by_the_base_run_alone_on_the_same_episode():
+    from ddhls_gym.envs.core import T_ESCALE
+
+    case = "macro-speed/1um_s_600rpm"
+    env = gym.make(ID, task=case, relative_reward=True)
+    plain = gym.make(ID, task=case)
+    obs, _ = env.reset(seed=3)
+    ref, _ = plain.reset(seed=3)
+    np.testing.assert_array_equal(obs, ref)
+    base_rms = run_case(make_controller("aaca", design_plant(None)), case=case, seed=3).metrics["rms_error_nm"]
+    scale = env.unwrapped.core.task[0, T_ESCALE]
+    assert scale == base_rms * 1e-9  # AACA's evaluation on this episode, replayed at reset
+    rng = np.random.default_rng(1)
+    for _ in range(100):
+        act = rng.uniform(-1, 1, 2).astype(np.float32)
+        obs, _, _, _, info = env.step(act)
+        ref, _, _, _, info_ref = plain.step(act)
+        np.testing.assert_array_equal(obs, ref)  # the dynamics do not change, only the tracking term's scale
+        e = info["tracking_error_m"]
+        assert info["reward_terms"]["tracking"] == pytest.approx(-min((e / scale) ** 2, 100.0), rel=1e-12)
+        assert info_ref["reward_terms"]["tracking"] == pytest.approx(-min((e / 1e-7) ** 2, 100.0), rel=1e-12)
+    venv = gym.make_vec(ID, num_envs=2, vectorization_mode="vector_entry_point", task=case, relative_reward=True)
+    venv.reset(seed=3)
+    assert venv.unwrapped.core.task[0, T_ESCALE] == scale
