@@ -16,6 +16,8 @@ env_kwargs:
     effort: 1.0e-5
     rate: 1.0e-4
   info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
+  observe_bias_speed: true  # entry 27: a correction placed by shaft angle needs the bias speed to be placed in time
+  relative_reward: true     # tracking scored against AACA alone on a replay of the episode (the benchmark's ratio)
   aaca_gains:
     cogging_compensation: true
 randomize: default        # DDHLS-v2 DEFAULT_SPEC_V2: friction, mass, inertia, motor class, phases, ambient, load, bias
