@@ -178,15 +178,13 @@ def _batch_groups(models: Sequence[str | Path], version: int) -> list[list[tuple
         key = json.dumps(kwargs, sort_keys=True)
         groups.setdefault(key, []).append(("residual", str(m)))
         gains[key] = kwargs.get("aaca_gains", {})
-    out, plain = [], []
-    for kind in ("aaca", "pid", "aaca-cc"):
-        home = next((k for k, g in gains.items() if _ZERO_RESIDUAL_OF.get(kind) == g), None)
-        if home is None:
-            plain.append((kind, None))
+    homes = {kind: next((k for k, g in gains.items() if g == gain), None) for kind, gain in _ZERO_RESIDUAL_OF.items()}
+    plain = [(kind, None) for kind in ("aaca", "pid", "aaca-cc") if homes.get(kind) is None]
+    out = []
     for key, members in groups.items():
         chunks = [members[i:i + BATCH_MODELS] for i in range(0, len(members), BATCH_MODELS)]
-        chunks[-1] += [(kind, None) for kind, g in _ZERO_RESIDUAL_OF.items() if g == gains[key]
-                       and (kind, None) not in plain][:1]  # the base rides in the smallest batch
+        # each base runs once, in the smallest batch of the first group it is the base of
+        chunks[-1] += [(kind, None) for kind, home in homes.items() if home == key]
         out += chunks
     out.sort(key=len, reverse=True)  # the largest batches first, so that the workers finish together
     return [*out, plain] if plain else out

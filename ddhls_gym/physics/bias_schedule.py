@@ -72,29 +72,33 @@ def pack_schedule(knots: Sequence[tuple[float, float]] | None) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
+def _segment(schedule, t):  # pragma: no cover - compiled
+    """Index j of the first knot after ``t`` (the segment from knot j − 1 to j), or n after the last knot."""
+    n = int(schedule[0])
+    for j in range(1, n):
+        if t < schedule[1 + j]:
+            return j
+    return n
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
 def bias_at(schedule, t):  # pragma: no cover - compiled
     """ω0(t) [rad/s] of a packed schedule (``n >= 1``): linear between knots, the last value after them."""
-    n = int(schedule[0])
-    w = 1 + MAX_KNOTS
-    for j in range(1, n):
-        t1 = schedule[1 + j]
-        if t < t1:
-            t0 = schedule[j]
-            w0, w1 = schedule[w + j - 1], schedule[w + j]
-            return w0 + (w1 - w0) * ((t - t0) / (t1 - t0))
-    return schedule[w + n - 1]
+    j, w = _segment(schedule, t), 1 + MAX_KNOTS
+    if j == int(schedule[0]):
+        return schedule[w + j - 1]
+    t0, t1 = schedule[j], schedule[1 + j]
+    w0, w1 = schedule[w + j - 1], schedule[w + j]
+    return w0 + (w1 - w0) * ((t - t0) / (t1 - t0))
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def bias_rate_at(schedule, t):  # pragma: no cover - compiled
     """dω0/dt(t) [rad/s²] of a packed schedule (``n >= 1``): the slope of t's segment, 0 after the last knot."""
-    n = int(schedule[0])
-    w = 1 + MAX_KNOTS
-    for j in range(1, n):
-        t1 = schedule[1 + j]
-        if t < t1:
-            return (schedule[w + j] - schedule[w + j - 1]) / (t1 - schedule[j])
-    return 0.0
+    j, w = _segment(schedule, t), 1 + MAX_KNOTS
+    if j == int(schedule[0]):
+        return 0.0
+    return (schedule[w + j] - schedule[w + j - 1]) / (schedule[1 + j] - schedule[j])
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)

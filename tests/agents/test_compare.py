@@ -114,14 +114,22 @@ def test_compare_with_long_cases_batched_across_controllers_gives_the_same_recor
                                                                                    monkeypatch):
     import ddhls_gym.agents.compare as compare
     import ddhls_gym.evaluate as evaluate
+    from ddhls_gym.agents.config import config_from_mapping, set_dotted
 
-    models = [*zero_models, pretrained_models()[0]]  # two residual configurations (AACA, AACA+CC with warm-up)
+    data = load_config(algo="ppo").to_mapping()
+    set_dotted(data, "env_kwargs.observe_bias_speed", True)  # a third configuration, also on AACA
+    config = config_from_mapping(data)
+    env = make_training_env(config, 5)
+    _save(build_model(config, env, 5), env, tmp_path / "ppo_seed5", _metadata(config, 5, 0, "test", {}))
+    models = [*zero_models, pretrained_models()[0], tmp_path / "ppo_seed5"]  # AACA, AACA+CC with warm-up, AACA
     plain = run_compare(["reversal"], models, tmp_path / "plain", workers=1, progress=False)
     monkeypatch.setattr(evaluate, "BATCH_MIN_S", 3.5)  # the 4 s reversal cases run batched across controllers
     calls = []
     monkeypatch.setattr(compare, "evaluate_batched", lambda *a: calls.append(a[0]) or evaluate_batched(*a))
     batched = run_compare(["reversal"], models, tmp_path / "batched", workers=1, progress=False)
-    assert sorted(len(members) for members in calls) == [1, 2, 3]  # baselines, zero models, the AACA+CC model
+    # the PID; AACA+CC with its model; the zero models with AACA (each base once); the third configuration
+    assert sorted(len(members) for members in calls) == [1, 1, 2, 3]
+    assert len(batched["controllers"]["aaca"]["cases"]) == len(plain["controllers"]["aaca"]["cases"]) == 5
     assert batched["controllers"] == plain["controllers"]
     assert batched["aggregates"] == plain["aggregates"]
 
