@@ -10,6 +10,8 @@ from ddhls_gym.baselines.aaca import AACAController, AACAGains
 from ddhls_gym.baselines.pid import PIDController
 from ddhls_gym.evaluate import run_case as _run_case
 
+from .lockstep import step_in_lockstep
+
 #: These tests check the v1 design (the parameter defaults) on the v1 plant it was published on.
 run_case = partial(_run_case, version=1)
 
@@ -115,12 +117,7 @@ def test_compiled_law_equals_the_python_reference_bit_for_bit(case, drive_mode, 
     env = gym.make("ddhls_gym/DDHLS-v1", task=case, drive_mode=drive_mode, plant=plant, episode_s=2.0)
     obs, _ = env.reset(seed=4)
     rng = np.random.default_rng(0)
-    for k in range(1500):
-        a, b = fast.act(obs), ref.act_reference(obs)
-        np.testing.assert_array_equal(a, b)
-        obs, _, term, trunc, _ = env.step(a + rng.normal(0, 1e-4, 2) * (k % 7 == 0))
-        if term or trunc:
-            break
+    step_in_lockstep(fast, ref, env, obs, 1500, perturb=lambda k: rng.normal(0, 1e-4, 2) * (k % 7 == 0))
     np.testing.assert_array_equal(fast.c_hat, ref._c_hat)
     np.testing.assert_array_equal(fast.j_hat, ref._j_hat)
     np.testing.assert_array_equal(fast.d_hat, ref._d_hat)
@@ -142,12 +139,6 @@ def test_compiled_law_equals_the_python_reference_through_a_bias_schedule(gains)
         ctrl.match_bias(env.unwrapped.episode.bias_rad_s, env.unwrapped.episode.bias_schedule)
         ctrl.reset()
     assert fast.bias_schedule == tuple(map(tuple, schedule))
-    while True:
-        a, b = fast.act(obs), ref.act_reference(obs)
-        np.testing.assert_array_equal(a, b)
-        obs, _, term, trunc, _ = env.step(a)
-        if term or trunc:
-            break
-    assert not term
+    assert not step_in_lockstep(fast, ref, env, obs, 10**6)  # to the episode's end, not terminated
     np.testing.assert_array_equal(fast.c_hat, ref._c_hat)
     np.testing.assert_array_equal(fast.adapted_parameters()["cogging"], ref._cog)

@@ -10,6 +10,8 @@ from ddhls_gym.baselines.aaca import AACAController, AACAGains
 from ddhls_gym.evaluate import run_case as _run_case
 from ddhls_gym.tuning import VALIDATION_REFERENCES
 
+from .lockstep import step_in_lockstep
+
 CC = AACAGains(cogging_compensation=True)
 
 #: These tests check the v1 design (the parameter defaults) on the v1 plant it was published on.
@@ -21,12 +23,7 @@ def test_compiled_cogging_law_equals_the_python_reference_bit_for_bit(drive_mode
     fast, ref = AACAController(gains=CC, drive_mode=drive_mode), AACAController(gains=CC, drive_mode=drive_mode)
     env = gym.make("ddhls_gym/DDHLS-v1", task="reversal/sine_5um_1hz", drive_mode=drive_mode, episode_s=1.5)
     obs, _ = env.reset(seed=2)
-    for _ in range(1200):
-        a, b = fast.act(obs), ref.act_reference(obs)
-        np.testing.assert_array_equal(a, b)
-        obs, _, term, trunc, _ = env.step(a)
-        if term or trunc:
-            break
+    step_in_lockstep(fast, ref, env, obs, 1200)
     np.testing.assert_array_equal(fast.adapted_parameters()["cogging"], ref._cog)
     assert np.any(fast.adapted_parameters()["cogging"] != 0.0)
 

@@ -10,6 +10,8 @@ from ddhls_gym.baselines.aaca import AACAController, AACAGains
 from ddhls_gym.evaluate import run_case as _run_case
 from ddhls_gym.physics import PlantParams
 
+from .lockstep import step_in_lockstep
+
 #: These tests check the v1 design (the parameter defaults) on the v1 plant it was published on.
 run_case = partial(_run_case, version=1)
 
@@ -83,10 +85,7 @@ def test_compiled_identifier_equals_the_python_reference_bit_for_bit():
     obs, _ = env.reset(seed=1)
     fast.match_bias(env.unwrapped.episode.bias_rad_s)
     ref.match_bias(env.unwrapped.episode.bias_rad_s)
-    for _ in range(2500):
-        a, b = fast.act(obs), ref.act_reference(obs)
-        np.testing.assert_array_equal(a, b)
-        obs, *_ = env.step(a)
+    step_in_lockstep(fast, ref, env, obs, 2500)
     assert fast.identified["in_use"]
     np.testing.assert_array_equal(fast.j_hat, ref._j_hat)
     np.testing.assert_array_equal(fast.c_hat, ref._c_hat)

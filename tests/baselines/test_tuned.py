@@ -14,6 +14,8 @@ from ddhls_gym.evaluate import design_plant, run_case
 from ddhls_gym.regime_map import condition_plant, reference_for
 from ddhls_gym.tuning import tune_aaca, tune_aaca_cogging
 
+from .lockstep import step_in_lockstep
+
 
 def test_v2_adaptation_rate_is_what_the_documented_procedure_chooses():
     chosen, rows = tune_aaca(version=2)
@@ -43,12 +45,7 @@ def test_compiled_phase_compensated_cogging_law_equals_the_python_reference_bit_
     assert fast._cog_tau > 0.0  # the phase compensation is on for the v2 plant
     env = gym.make("ddhls_gym/DDHLS-v2", reference=reference_for(1e-6), bias_rad_s=21.0, episode_s=1.0)
     obs, _ = env.reset(seed=1)
-    for _ in range(800):
-        a, b = fast.act(obs), ref.act_reference(obs)
-        np.testing.assert_array_equal(a, b)
-        obs, _, term, trunc, _ = env.step(a)
-        if term or trunc:
-            break
+    step_in_lockstep(fast, ref, env, obs, 800)
     np.testing.assert_array_equal(fast.adapted_parameters()["cogging"], ref._cog)
 
 
