@@ -162,21 +162,18 @@ def evaluate_batched(members: list[tuple[str, str | None]], cases: list[str], se
     return records
 
 
-def _batch_groups(models: Sequence[str | Path], version: int) -> list[list[tuple[str, str | None]]]:
+def _batch_groups(model_kwargs: dict[str, dict[str, Any]]) -> list[list[tuple[str, str | None]]]:
     """Controllers that share one environment configuration, at most ``BATCH_MODELS`` residuals per batch.
 
-    Residual models are grouped by ``env_kwargs``; AACA and AACA+CC join the group they are the base of
-    (as zero residuals), the other baselines run together in ``DDHLS-vN``.
+    ``model_kwargs`` maps each residual model directory to its ``env_kwargs``. Residual models are grouped
+    by them; AACA and AACA+CC join the group they are the base of (as zero residuals), the other
+    baselines run together in ``DDHLS-vN``.
     """
-    from ddhls_gym.agents.policy import ResidualPolicy
-    from ddhls_gym.evaluate import env_id_of
-
     groups: dict[str, list[tuple[str, str | None]]] = {}
     gains: dict[str, Any] = {}
-    for m in models:
-        kwargs = ResidualPolicy.load(m, env_id=env_id_of(version, residual=True)).env_kwargs
+    for m, kwargs in model_kwargs.items():
         key = json.dumps(kwargs, sort_keys=True)
-        groups.setdefault(key, []).append(("residual", str(m)))
+        groups.setdefault(key, []).append(("residual", m))
         gains[key] = kwargs.get("aaca_gains", {})
     homes = {kind: next((k for k, g in gains.items() if g == gain), None) for kind, gain in _ZERO_RESIDUAL_OF.items()}
     plain = [(kind, None) for kind in ("aaca", "pid", "aaca-cc") if homes.get(kind) is None]
@@ -221,13 +218,14 @@ def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out:
     out.mkdir(parents=True, exist_ok=True)
     suite_cases = {s: [c.name for c in list_cases(s, version)] for s in suites}
     cases = [c for s in suites for c in suite_cases[s]]
-    for m in models:  # fail fast on a bad model, before any long evaluation
-        ResidualPolicy.load(m, env_id=env_id_of(version, residual=True))
+    # fail fast on a bad model, before any long evaluation
+    model_kwargs = {str(m): ResidualPolicy.load(m, env_id=env_id_of(version, residual=True)).env_kwargs
+                    for m in models}
     # long cases: the controllers of one environment configuration together (``evaluate_batched``),
     # longest jobs first; short cases: one job per controller
     long = [c for c in cases if case_duration_s(c, version) >= BATCH_MIN_S]
     short = [c for c in cases if c not in long]
-    batches = _batch_groups(models, version) if long else []
+    batches = _batch_groups(model_kwargs) if long else []
     jobs: list[tuple[Any, ...]] = [("batch", members, long, list(seeds), drive_mode, plant, version)
                                    for members in batches]
     jobs += [(kind, None, short, list(seeds), drive_mode, plant, version) for kind in ("aaca", "pid", "aaca-cc")]

@@ -140,7 +140,7 @@ def run_cases_batched(make_controller: Callable[[], Any], cases: Sequence[str], 
                             env_id=env_id, env_kwargs=env_kwargs, version=version)
 
 
-def _batch_groups(controllers: Sequence[Any]) -> tuple[list[tuple[Any, np.ndarray]], list[int]]:
+def _acting_groups(controllers: Sequence[Any]) -> tuple[list[tuple[Any, np.ndarray]], list[int]]:
     """Rows of each stateless batch policy (one call per step), and the rows acting one at a time."""
     rows: dict[int, list[int]] = {}
     for i, ctrl in enumerate(controllers):
@@ -182,7 +182,7 @@ def run_rows_batched(controllers: Sequence[Any], cases: Sequence[str], seed: int
 
     if len(cases) != len(controllers) or not cases:
         raise ValueError(f"{len(controllers)} controllers for {len(cases)} cases: one per row, at least one row")
-    groups, single = _batch_groups(controllers)
+    groups, single = _acting_groups(controllers)
     first = controllers[0]
     if env_id is None:
         env_id = getattr(first, "env_id", env_id_of(version))
