@@ -10,7 +10,7 @@ model's folder of runs is added, ``pretrained`` for the shipped ones, so that tw
 told apart), the IQM, the
 geometric mean, the mean and the worst of all ratios over models × episodes. This is how the residual
 configurations are chosen: on the validation set, by the IQM of the ratio to the base, the
-benchmark's own statistic (``docs/benchmark.md``). About 10 s per model.
+benchmark's own statistic (``docs/benchmark.md``). A few seconds per model (4 s for one, with the base runs).
 """
 
 from __future__ import annotations
