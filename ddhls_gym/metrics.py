@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 __all__ = ["percentile_linear", "tracking_metrics", "velocity_cov"]
 
@@ -26,11 +27,98 @@ def percentile_linear(values: np.ndarray, q: float) -> float:
     return high - diff * (1.0 - gamma) if gamma >= 0.5 else low + diff * gamma
 
 
+@njit(cache=True)
+def _block_sum(a: np.ndarray, lo: int, n: int) -> float:  # pragma: no cover - compiled
+    """``np.add.reduce`` of at most 128 float64 values: a plain loop below 8, else 8 accumulators and a tree."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i, whole = 8, n - n % 8
+    while i < whole:
+        j = lo + i
+        r0, r1, r2, r3 = r0 + a[j], r1 + a[j + 1], r2 + a[j + 2], r3 + a[j + 3]
+        r4, r5, r6, r7 = r4 + a[j + 4], r5 + a[j + 5], r6 + a[j + 6], r7 + a[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def _pairwise_sum(a: np.ndarray) -> float:  # pragma: no cover - compiled
+    """The pairwise summation of a float64 array (``np.add.reduce``), operation for operation.
+
+    Blocks of up to 128 values as :func:`_block_sum`; a longer range is split in two at half its
+    length rounded down to a multiple of 8 and the halves' sums added, left + right. The recursion
+    runs on an explicit stack (numba's cache does not keep recursive functions).
+    """
+    frame_lo = np.empty(192, np.int64)
+    frame_n = np.empty(192, np.int64)
+    frame_joined = np.zeros(192, np.bool_)
+    sums = np.empty(192)
+    top, count = 0, 0
+    frame_lo[0], frame_n[0] = 0, a.size
+    while top >= 0:
+        lo, n = frame_lo[top], frame_n[top]
+        if n <= 128:
+            sums[count] = _block_sum(a, lo, n)
+            count += 1
+            top -= 1
+        elif frame_joined[top]:
+            sums[count - 2] = sums[count - 2] + sums[count - 1]
+            count -= 1
+            frame_joined[top] = False
+            top -= 1
+        else:
+            frame_joined[top] = True
+            half = n // 2
+            half -= half % 8
+            frame_lo[top + 1], frame_n[top + 1] = lo + half, n - half  # right, summed second
+            frame_lo[top + 2], frame_n[top + 2] = lo, half  # left, on top: summed first
+            frame_joined[top + 1] = frame_joined[top + 2] = False
+            top += 2
+    return sums[0]
+
+
+@njit(cache=True)
+def _abs_error_stats(error_m: np.ndarray) -> tuple[float, float, float, float]:  # pragma: no cover - compiled
+    """RMS, max, mean and 95th percentile (linear) of |e| [m], each equal to numpy's expression bit for bit."""
+    n = error_m.size
+    err = np.abs(error_m)
+    rms = np.sqrt(_pairwise_sum(err * err) / n)
+    mean = _pairwise_sum(err) / n
+    virtual = (n - 1) * (95.0 / 100.0)
+    ordered = np.sort(err)
+    if virtual >= n - 1:
+        p95 = ordered[n - 1]
+    else:
+        lower = int(np.floor(virtual))
+        low, high = ordered[lower], ordered[lower + 1]
+        gamma = virtual - lower
+        diff = high - low
+        p95 = high - diff * (1.0 - gamma) if gamma >= 0.5 else low + diff * gamma
+    return rms, ordered[n - 1], mean, p95
+
+
 def tracking_metrics(error_m: np.ndarray) -> dict[str, float]:
-    """RMS, max, mean and 95th-percentile absolute tracking error in nanometres."""
-    err = np.abs(np.asarray(error_m, dtype=float))
-    return {"rms_error_nm": float(np.sqrt(np.mean(err**2)) * 1e9), "max_abs_error_nm": float(err.max() * 1e9),
-            "mean_abs_error_nm": float(err.mean() * 1e9), "p95_abs_error_nm": percentile_linear(err, 95) * 1e9}
+    """RMS, max, mean and 95th-percentile absolute tracking error in nanometres.
+
+    Compiled, and equal bit for bit to ``np.sqrt(np.mean(e**2))``, ``np.max``, ``np.mean`` and
+    ``np.percentile(·, 95)`` of ``|e|`` (``tests/test_metrics.py``): the metrics are computed at every
+    episode end, where numpy's calls cost more than a reset.
+    """
+    err = np.ascontiguousarray(error_m, dtype=np.float64).ravel()
+    if err.size == 0:
+        raise ValueError("tracking_metrics: no error samples")
+    rms, peak, mean, p95 = _abs_error_stats(err)
+    return {"rms_error_nm": float(rms * 1e9), "max_abs_error_nm": float(peak * 1e9),
+            "mean_abs_error_nm": float(mean * 1e9), "p95_abs_error_nm": float(p95 * 1e9)}
 
 
 def velocity_cov(time_s: np.ndarray, position_m: np.ndarray, window_s: float = 0.01) -> float:

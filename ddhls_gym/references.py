@@ -20,13 +20,15 @@ from __future__ import annotations
 import csv
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
 from ddhls_gym.errors import ConfigError
+from ddhls_gym.reference_kernel import CONSTANT, SCURVE, SINUSOID, STAIRCASE, TRIANGLE, evaluate_points
 
 __all__ = [
     "REFERENCE_KINDS",
@@ -44,9 +46,15 @@ ArrayOrFloat = Any
 
 
 class Reference:
-    """Base class of table references."""
+    """Base class of table references.
+
+    The analytic kinds are evaluated by compiled code (``ddhls_gym.reference_kernel``) from the
+    coefficient vector their ``_coefficients`` gives; a kind evaluated in Python overrides ``_eval``.
+    """
 
     KIND: ClassVar[str] = ""
+    #: The kind's code in ``ddhls_gym.reference_kernel`` (None: evaluated in Python).
+    CODE: ClassVar[int | None] = None
     duration_s: float
 
     def evaluate(self, t: ArrayOrFloat) -> tuple[ArrayOrFloat, ArrayOrFloat, ArrayOrFloat]:
@@ -58,6 +66,17 @@ class Reference:
         return x, v, a
 
     def _eval(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        times = np.ascontiguousarray(t, dtype=np.float64).ravel()
+        out = np.empty((times.size, 3))
+        evaluate_points(self.CODE, self.coefficients, times, out)
+        return out[:, 0].reshape(t.shape), out[:, 1].reshape(t.shape), out[:, 2].reshape(t.shape)
+
+    @cached_property
+    def coefficients(self) -> np.ndarray:
+        """The compiled kind's coefficient vector (``ddhls_gym.reference_kernel``)."""
+        return np.array(self._coefficients(), dtype=np.float64)
+
+    def _coefficients(self) -> tuple[float, ...]:
         raise NotImplementedError
 
     def sample(self, dt: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -87,8 +106,7 @@ class Reference:
         return {"kind": self.KIND, **asdict(self)}  # type: ignore[call-overload]
 
     def _check(self, positive: tuple[str, ...] = (), nonnegative: tuple[str, ...] = ()) -> None:
-        for f in fields(self):  # type: ignore[arg-type]
-            name, value = f.name, getattr(self, f.name)
+        for name, value in vars(self).items():  # the fields (``__post_init__`` runs before anything else is set)
             if isinstance(value, (int, float)) and not math.isfinite(value):
                 raise ConfigError(f"{type(self).__name__}.{name} = {value!r}: must be finite")
         for name in ("duration_s", *positive):
@@ -99,23 +117,12 @@ class Reference:
                 raise ConfigError(f"{type(self).__name__}.{name} = {getattr(self, name)!r}: must be >= 0")
 
 
-def _blend(t: np.ndarray, ramp: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Smooth step s(t) from 0 to 1 over ``ramp`` (s = (1 − cos πt/T)/2) with its derivatives."""
-    if ramp <= 0:
-        return np.ones_like(t), np.zeros_like(t), np.zeros_like(t)
-    w = math.pi / ramp
-    inside = t < ramp
-    s = np.where(inside, 0.5 * (1 - np.cos(w * t)), 1.0)
-    ds = np.where(inside, 0.5 * w * np.sin(w * t), 0.0)
-    dds = np.where(inside, 0.5 * w * w * np.cos(w * t), 0.0)
-    return s, ds, dds
-
-
 @dataclass(frozen=True)
 class ConstantFeed(Reference):
     """Constant table feed ``velocity_m_s`` after a smooth start of ``ramp_s`` (half-cosine acceleration)."""
 
     KIND: ClassVar[str] = "constant"
+    CODE: ClassVar[int | None] = CONSTANT
     velocity_m_s: float
     duration_s: float = 4.0
     ramp_s: float = 0.5
@@ -127,16 +134,11 @@ class ConstantFeed(Reference):
         """|v0|: the start pulse rises monotonically to the feed."""
         return abs(self.velocity_m_s)
 
-    def _eval(self, t):
+    def _coefficients(self) -> tuple[float, ...]:
+        """Position v0 (t − sin(wt)/w)/2 during the ramp (w = π/T_ramp), then v0 T_ramp/2 + v0 (t − T_ramp)."""
         v0, tr = self.velocity_m_s, self.ramp_s
-        if tr <= 0:
-            return v0 * t, np.full_like(t, v0), np.zeros_like(t)
-        w = math.pi / tr
-        inside = t < tr
-        pos = np.where(inside, 0.5 * v0 * (t - np.sin(w * t) / w), 0.5 * v0 * tr + v0 * (t - tr))
-        vel = np.where(inside, 0.5 * v0 * (1 - np.cos(w * t)), v0)
-        acc = np.where(inside, 0.5 * v0 * w * np.sin(w * t), 0.0)
-        return pos, vel, acc
+        w = math.pi / tr if tr > 0 else 0.0
+        return v0, tr, w, 0.5 * v0, 0.5 * v0 * tr, 0.5 * v0 * w
 
 
 @dataclass(frozen=True)
@@ -144,6 +146,7 @@ class Sinusoid(Reference):
     """``x = A (1 − cos 2πft)``, faded in over ``ramp_s`` (amplitude multiplied by a smooth step)."""
 
     KIND: ClassVar[str] = "sinusoid"
+    CODE: ClassVar[int | None] = SINUSOID
     amplitude_m: float
     frequency_hz: float
     duration_s: float = 4.0
@@ -157,11 +160,11 @@ class Sinusoid(Reference):
         w = 2 * math.pi * self.frequency_hz
         return abs(self.amplitude_m) * (w + (math.pi / self.ramp_s if self.ramp_s > 0 else 0.0))
 
-    def _eval(self, t):
-        a, w = self.amplitude_m, 2 * math.pi * self.frequency_hz
-        s, ds, dds = _blend(t, self.ramp_s)
-        f, df, ddf = a * (1 - np.cos(w * t)), a * w * np.sin(w * t), a * w * w * np.cos(w * t)
-        return s * f, ds * f + s * df, dds * f + 2 * ds * df + s * ddf
+    def _coefficients(self) -> tuple[float, ...]:
+        """Position s(t) A (1 − cos ωt), s the smooth step (1 − cos(πt/T_ramp))/2 up to T_ramp, then 1."""
+        a, w, ramp = self.amplitude_m, 2 * math.pi * self.frequency_hz, self.ramp_s
+        wb = math.pi / ramp if ramp > 0 else 0.0
+        return a, w, ramp, wb, 0.5 * wb, 0.5 * wb * wb, a * w, a * w * w
 
 
 @dataclass(frozen=True)
@@ -172,6 +175,7 @@ class Triangle(Reference):
     """
 
     KIND: ClassVar[str] = "triangle"
+    CODE: ClassVar[int | None] = TRIANGLE
     stroke_m: float
     speed_m_s: float
     duration_s: float = 4.0
@@ -186,27 +190,15 @@ class Triangle(Reference):
         """The leg speed: the reversals are half sines of that amplitude."""
         return abs(self.speed_m_s)
 
-    def _eval(self, t):
+    def _coefficients(self) -> tuple[float, ...]:
+        """Legs at ±V between half-sine reversals of length T_b (u = t mod the period)."""
         v0, tb = self.speed_m_s, self.blend_s
         h = 0.5 * tb
         k = math.pi / tb
         c = v0 / k  # V tb / π
         leg = self.stroke_m / v0 + tb * (1 - 2 / math.pi)  # reversal centre to reversal centre
-        period = 2 * leg
-        u = np.mod(t, period)
         x_b = c + v0 * (leg - 2 * h)  # position at the start of the upper reversal
-        seg_a, seg_b = u < h, u < leg - h
-        seg_c, seg_d = u < leg + h, u < period - h
-        s_c, s_e = u - leg, u - period
-        pos = np.where(seg_a, c * (1 - np.cos(k * u)), np.where(
-            seg_b, c + v0 * (u - h), np.where(
-                seg_c, x_b + c * np.cos(k * s_c), np.where(
-                    seg_d, x_b - v0 * (u - leg - h), c - c * np.cos(k * s_e)))))
-        vel = np.where(seg_a, v0 * np.sin(k * u), np.where(
-            seg_b, v0, np.where(seg_c, -v0 * np.sin(k * s_c), np.where(seg_d, -v0, v0 * np.sin(k * s_e)))))
-        acc = np.where(seg_a, v0 * k * np.cos(k * u), np.where(
-            seg_b, 0.0, np.where(seg_c, -v0 * k * np.cos(k * s_c), np.where(seg_d, 0.0, v0 * k * np.cos(k * s_e)))))
-        return pos, vel, acc
+        return v0, h, k, c, leg, 2 * leg, x_b, v0 * k, -v0, -v0 * k
 
 
 @dataclass(frozen=True)
@@ -214,6 +206,7 @@ class Staircase(Reference):
     """Micro-steps of ``step_m`` every ``dwell_s``; each rise is cycloidal over ``rise_s``."""
 
     KIND: ClassVar[str] = "staircase"
+    CODE: ClassVar[int | None] = STAIRCASE
     step_m: float
     dwell_s: float
     duration_s: float = 4.0
@@ -228,16 +221,10 @@ class Staircase(Reference):
         """The cycloidal rise's peak speed 2|h|/T_rise."""
         return 2.0 * abs(self.step_m) / self.rise_s
 
-    def _eval(self, t):
+    def _coefficients(self) -> tuple[float, ...]:
+        """Step k = ⌊t/dwell⌋, then a cycloidal rise x = h (k + u − sin(2πu)/(2π)), u = (t − k dwell)/T_rise."""
         h, tr = self.step_m, self.rise_s
-        k = np.floor(t / self.dwell_s)
-        u = np.clip((t - k * self.dwell_s) / tr, 0.0, 1.0)
-        rising = (t - k * self.dwell_s) < tr
-        frac = u - np.sin(2 * math.pi * u) / (2 * math.pi)
-        pos = h * (k + frac)
-        vel = np.where(rising, h / tr * (1 - np.cos(2 * math.pi * u)), 0.0)
-        acc = np.where(rising, h / tr**2 * 2 * math.pi * np.sin(2 * math.pi * u), 0.0)
-        return pos, vel, acc
+        return h, tr, self.dwell_s, h / tr, h / tr**2 * 2 * math.pi
 
 
 @dataclass(frozen=True)
@@ -245,6 +232,7 @@ class SCurve(Reference):
     """Point-to-point move of ``distance_m`` at ``speed_m_s``: trapezoidal speed, cosine-blended corners."""
 
     KIND: ClassVar[str] = "scurve"
+    CODE: ClassVar[int | None] = SCURVE
     distance_m: float
     speed_m_s: float
     duration_s: float = 4.0
@@ -262,26 +250,16 @@ class SCurve(Reference):
         """The cruise speed: the corners are cosine blends up to it."""
         return abs(self.speed_m_s)
 
-    def _eval(self, t):
+    def _coefficients(self) -> tuple[float, ...]:
+        """Cosine-blended acceleration and deceleration of T_a each around a cruise at V, from t_start."""
         sign = 1.0 if self.distance_m >= 0 else -1.0
         vmax, ta = self.speed_m_s, self.accel_time_s
         t_cruise = abs(self.distance_m) / vmax - ta
-        tt = t - self.start_s
         t2 = ta + t_cruise
         w = math.pi / ta
-        acc_phase = (tt > 0) & (tt < ta)
-        dec_phase = (tt >= t2) & (tt < t2 + ta)
-        vel = np.where(tt <= 0, 0.0, np.where(acc_phase, 0.5 * vmax * (1 - np.cos(w * tt)),
-                       np.where(tt < t2, vmax, np.where(dec_phase, 0.5 * vmax * (1 + np.cos(w * (tt - t2))), 0.0))))
-        acc = np.where(acc_phase, 0.5 * vmax * w * np.sin(w * tt),
-                       np.where(dec_phase, -0.5 * vmax * w * np.sin(w * (tt - t2)), 0.0))
         x_acc_end = 0.5 * vmax * ta
-        pos = np.where(tt <= 0, 0.0, np.where(
-            acc_phase, 0.5 * vmax * (tt - np.sin(w * tt) / w), np.where(
-                tt < t2, x_acc_end + vmax * (tt - ta), np.where(
-                    dec_phase, x_acc_end + vmax * t_cruise + 0.5 * vmax * ((tt - t2) + np.sin(w * (tt - t2)) / w),
-                    abs(self.distance_m)))))
-        return sign * pos, sign * vel, sign * acc
+        return (sign, vmax, ta, t_cruise, self.start_s, t2, w, t2 + ta, 0.5 * vmax, 0.5 * vmax * w, -0.5 * vmax * w,
+                x_acc_end, x_acc_end + vmax * t_cruise, abs(self.distance_m))
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ LAYER_OF: tuple[tuple[str, str], ...] = (
     ("ddhls_gym.errors", "core"),
     ("ddhls_gym.physics", "core"),
     ("ddhls_gym.references", "task"),
+    ("ddhls_gym.reference_kernel", "task"),
     ("ddhls_gym.suites", "task"),
     ("ddhls_gym.metrics", "task"),
     ("ddhls_gym.observation", "task"),

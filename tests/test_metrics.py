@@ -20,3 +20,25 @@ def test_tracking_metrics_are_in_nanometres():
     m = tracking_metrics(err)
     assert m["max_abs_error_nm"] == pytest.approx(4.0) and m["mean_abs_error_nm"] == pytest.approx(2.5)
     assert m["rms_error_nm"] == pytest.approx(np.sqrt(7.5)) and m["p95_abs_error_nm"] == pytest.approx(3.85)
+
+
+def _numpy_metrics(err: np.ndarray) -> dict[str, float]:
+    """The metrics as numpy's own calls give them (what the compiled ones must equal)."""
+    e = np.abs(err)
+    return {"rms_error_nm": float(np.sqrt(np.mean(e**2)) * 1e9), "max_abs_error_nm": float(e.max() * 1e9),
+            "mean_abs_error_nm": float(e.mean() * 1e9), "p95_abs_error_nm": float(np.percentile(e, 95)) * 1e9}
+
+
+@pytest.mark.parametrize("n", [*range(1, 20), 127, 128, 129, 136, 255, 256, 257, 1000, 4099, 60001])
+def test_tracking_metrics_equal_numpys_calls_bit_for_bit(n):
+    rng = np.random.default_rng(n)
+    for scale in (1e-9, 1e-6):
+        err = rng.normal(0.0, scale, n) * rng.choice([1.0, 0.0], n, p=[0.9, 0.1])
+        assert tracking_metrics(err) == _numpy_metrics(err), n
+    page = rng.normal(0.0, 1e-8, (n, 4))  # a strided column, as an environment's reference page gives it
+    assert tracking_metrics(page[:, 3]) == _numpy_metrics(page[:, 3])
+
+
+def test_tracking_metrics_of_no_samples_raise():
+    with pytest.raises(ValueError, match="no error samples"):
+        tracking_metrics(np.zeros(0))

@@ -33,6 +33,7 @@ from ddhls_gym.physics.compliant import step_batch_compliant
 from ddhls_gym.physics.kernel import step_batch
 from ddhls_gym.physics.params import PlantParams
 from ddhls_gym.physics.plant import Plant
+from ddhls_gym.reference_kernel import fill_rows
 from ddhls_gym.references import Reference
 
 __all__ = ["RewardWeights", "TaskBatch", "TaskLimits", "episode_steps"]
@@ -194,6 +195,33 @@ def _harmonic(s: float, c: float, k: int) -> tuple[float, float]:  # pragma: no 
     return rs, rc
 
 
+#: ``start_task``'s schedule argument for a constant bias speed.
+_NO_SCHEDULE = np.zeros(0)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def start_task(i, steps, w0, w_s, dt, schedule, state, packed, outputs, task, refs, obs, info
+               ) -> None:  # pragma: no cover - compiled
+    """Task row ``i`` at the start of an episode of ``steps`` periods on a freshly reset plant, then its observation.
+
+    The bias speed is ``w0`` (and the packed ``schedule``, or an empty array), the screw's start speed
+    ``w_s``; the previous encoder readings are those one period before the start at these speeds, and
+    the previous action is the one holding the start's torques.
+    """
+    t = task[i]
+    t[:] = 0.0
+    t[T_EPISODE] = steps
+    t[T_BIAS] = w0
+    t[T_ACTIVE] = 1.0
+    for j in range(schedule.shape[0]):
+        t[T_SCHED + j] = schedule[j]
+    t[T_PENC_S] = outputs[i, L.O_ENC_S] - w_s * dt
+    t[T_PENC_N] = outputs[i, L.O_ENC_N] - w0 * dt
+    t[T_PACT_S] = state[i, L.S_TM_S] / packed[i, L.P_MOTOR_S + L.M_TPEAK]
+    t[T_PACT_N] = state[i, L.S_TM_N] / packed[i, L.P_MOTOR_N + L.M_TPEAK]
+    observe(i, state, packed, outputs, task, refs, obs, info)
+
+
 @njit(cache=True, error_model="numpy", _nrt=False)
 def observe(i, state, packed, outputs, task, refs, obs, info) -> None:  # pragma: no cover - compiled
     """Fill env ``i``'s observation and info rows from its plant row and reference (encoder memory updated)."""
@@ -331,33 +359,29 @@ class TaskBatch:
         plant.reset_one(i, omega_screw=w_s, omega_nut=w0, position_m=0.0, oil_temperature_c=oil_temperature_c,
                         steady=True, noise_key=noise_key, params=params)
         plant.inputs[i, L.U_FORCE] = table_force_n
-        out, pk, task = plant.outputs[i], plant.packed[i], self.task[i]
-        task[:] = 0.0
-        task[T_EPISODE] = steps
-        task[T_BIAS] = w0
-        task[T_ACTIVE] = 1.0
-        if bias_schedule is not None and self.drive_mode == "dual":
-            task[T_SCHED:T_SCHED + SCHEDULE_SIZE] = bias_schedule
-        task[T_PENC_S] = out[L.O_ENC_S] - w_s * self.dt
-        task[T_PENC_N] = out[L.O_ENC_N] - w0 * self.dt
-        task[T_PACT_S] = plant.state[i, L.S_TM_S] / pk[L.P_MOTOR_S + L.M_TPEAK]
-        task[T_PACT_N] = plant.state[i, L.S_TM_N] / pk[L.P_MOTOR_N + L.M_TPEAK]
-        observe(i, plant.state, plant.packed, plant.outputs, self.task, self.refs, self.obs, self.info)
+        schedule = bias_schedule if bias_schedule is not None and self.drive_mode == "dual" else _NO_SCHEDULE
+        start_task(i, steps, w0, w_s, self.dt, schedule, plant.state, plant.packed, plant.outputs, self.task,
+                   self.refs, self.obs, self.info)
         self._countdown = min(self._countdown, self._steps_left(i))
 
     def _fill(self, i: int, rows: int) -> None:
         """Make at least ``rows`` reference rows of env ``i`` valid (all of them for a ``sample`` override)."""
         reference, start, n = self.references[i], int(self.filled[i]), int(self.needed[i])
-        stop = n if type(reference).sample is not Reference.sample else min(n, max(rows, 2 * start))
+        own_sample = type(reference).sample is not Reference.sample
+        compiled = reference.CODE is not None and type(reference)._eval is Reference._eval and not own_sample
+        stop = n if own_sample else min(n, max(rows, 2 * start))
         if stop <= start:
             return
-        if type(reference).sample is Reference.sample:
-            x, v, a = reference.sample_range(self.dt, start, stop)
-        else:  # samples that depend on their neighbours (a CSV's differences): the whole episode at once
-            x, v, a = reference.sample(self.dt, n)
-        block = self.refs[i, start:stop]
-        block[:, 0], block[:, 1], block[:, 2] = x[-(stop - start):], v[-(stop - start):], a[-(stop - start):]
-        block[:, 3] = 0.0
+        if compiled:  # an analytic kind: compiled, straight into the page
+            fill_rows(reference.CODE, reference.coefficients, self.dt, start, stop, self.refs[i])
+        else:
+            if own_sample:  # samples that depend on their neighbours (a CSV's differences): the whole episode
+                x, v, a = reference.sample(self.dt, n)
+            else:
+                x, v, a = reference.sample_range(self.dt, start, stop)
+            block = self.refs[i, start:stop]
+            block[:, 0], block[:, 1], block[:, 2] = x[-(stop - start):], v[-(stop - start):], a[-(stop - start):]
+            block[:, 3] = 0.0
         self.filled[i] = stop
 
     def _steps_left(self, i: int) -> int:

@@ -29,6 +29,7 @@ from ddhls_gym.suites import get_case
 __all__ = ["RESET_OPTIONS", "Episode", "EpisodeConfig", "draw_episode"]
 
 RESET_OPTIONS = ("reference", "plant", "task", "oil_temperature_c")
+_NO_OPTIONS: Mapping[str, Any] = {}
 
 
 def _reference_from(spec: Any) -> Reference:
@@ -157,8 +158,8 @@ class Episode:
 
 def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mapping[str, Any] | None) -> Episode:
     """Choose the episode's reference and plant from ``config``, ``options`` and ``rng``."""
-    options = dict(options or {})
-    unknown = sorted(set(options) - set(RESET_OPTIONS))
+    options = dict(options) if options else _NO_OPTIONS
+    unknown = sorted(set(options) - set(RESET_OPTIONS)) if options else None
     if unknown:
         raise ConfigError(f"reset options: unknown key(s) {unknown}; allowed: {list(RESET_OPTIONS)}")
     case = None
@@ -180,8 +181,8 @@ def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mappi
     if case is not None and case.plant:
         params = PlantParams.from_mapping(case.plant, base=params)  # the case's plant condition
     integrator = config.plant.integrator
-    if (params.integrator.control_period_s, params.integrator.substeps) != (integrator.control_period_s,
-                                                                           integrator.substeps):
+    if params is not config.plant and (params.integrator.control_period_s, params.integrator.substeps) != (
+            integrator.control_period_s, integrator.substeps):
         params = params.replace(**{"integrator.control_period_s": integrator.control_period_s,
                                    "integrator.substeps": integrator.substeps})
     extras: dict[str, float] = {"table_force_n": case.table_force_n} if case is not None else {}

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ddhls_gym.envs.draws import uniform
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.params import PlantParams
 
@@ -103,7 +104,7 @@ def sample_randomization(spec: Mapping[str, tuple[str, float, float]], base: Pla
         if coupled and (section, lo, hi) in shared:
             u = shared[(section, lo, hi)]
         else:
-            u = float(rng.uniform(lo, hi))
+            u = uniform(rng, lo, hi)
             if coupled:
                 shared[(section, lo, hi)] = u
         if key in EXTRA_KEYS:

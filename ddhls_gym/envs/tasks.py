@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from ddhls_gym.envs.draws import uniform
 from ddhls_gym.references import (
     ConstantFeed,
     Reference,
@@ -65,7 +66,7 @@ _KIND_CDF = (np.cumsum(KIND_PROBABILITIES) / np.cumsum(KIND_PROBABILITIES)[-1]).
 
 
 def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
-    return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+    return math.exp(uniform(rng, math.log(lo), math.log(hi)))
 
 
 def random_reference(rng: np.random.Generator, episode_s: float = 2.0) -> Reference:
@@ -74,7 +75,7 @@ def random_reference(rng: np.random.Generator, episode_s: float = 2.0) -> Refere
     sign = 1.0 if rng.random() < 0.5 else -1.0
     if kind == 0:
         return ConstantFeed(sign * _log_uniform(rng, 100e-9, 10e-6), duration_s=episode_s,
-                            ramp_s=float(rng.uniform(0.2, 0.5)))
+                            ramp_s=uniform(rng, 0.2, 0.5))
     if kind == 1:
         return Sinusoid(sign * _log_uniform(rng, 50e-9, 5e-6), _log_uniform(rng, 0.2, 2.0), duration_s=episode_s,
                         ramp_s=0.3)
@@ -83,7 +84,7 @@ def random_reference(rng: np.random.Generator, episode_s: float = 2.0) -> Refere
         stroke = max(_log_uniform(rng, 100e-9, 5e-6), speed * 0.1)
         return Triangle(stroke, speed, duration_s=episode_s, blend_s=0.1)
     if kind == 3:
-        return Staircase(sign * float(rng.uniform(10e-9, 100e-9)), float(rng.uniform(0.2, 0.6)),
+        return Staircase(sign * uniform(rng, 10e-9, 100e-9), uniform(rng, 0.2, 0.6),
                          duration_s=episode_s, rise_s=0.05)
     speed = _log_uniform(rng, 1e-6, 10e-6)
     distance = max(_log_uniform(rng, 1e-6, 10e-6), speed * 0.35)

@@ -26,10 +26,8 @@ from ddhls_gym.physics.viscosity import viscosity
 __all__ = ["Plant"]
 
 FloatArray = NDArray[np.float64]
-#: The state slots a steady start sets (bristles, friction forces, motor torques), cached per start.
-_STEADY_SLOTS = np.array([L.S_Z_BS, L.S_F_BS, L.S_Z_G, L.S_F_G, L.S_Z_BN, L.S_F_BN, L.S_TM_S, L.S_TM_N, L.S_Z_MS,
-                          L.S_F_MS, L.S_Z_MN, L.S_F_MN])
-_STEADY_CACHE_SIZE = 64
+#: Starts kept by a plant batch (see ``Plant.reset_one``); the cache is cleared when it is full.
+_START_CACHE_SIZE = 64
 
 
 @njit(cache=True, _nrt=False)
@@ -118,19 +116,19 @@ class Plant:
         #: commands waiting to be applied, oldest first, shape (n, delay, 2)
         self.command_queue: FloatArray = np.zeros((self.n, self.delay, 2))
         self._pending: FloatArray = np.zeros((self.n, 2))
-        # steady starts already computed: (id(params), ω_s, ω_n, T) -> (params, slot values)
-        self._steady_cache: dict[tuple[int, float, float, float], tuple[PlantParams, FloatArray]] = {}
+        # starts already computed: (id(params), ω_s, ω_n, x, T, steady) -> (params, state, outputs, queue rows)
+        self._start_cache: dict[tuple, tuple[PlantParams, FloatArray, FloatArray, FloatArray]] = {}
         self.reset()
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         del state["_commands"], state["_force"]  # views into ``inputs``, rebuilt on load
-        state["_steady_cache"] = {}  # keyed by object ids, which do not survive pickling
+        state["_start_cache"] = {}  # keyed by object ids, which do not survive pickling
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        self._steady_cache = {}
+        self._start_cache = {}
         self._commands = self.inputs[:, :2]
         self._force = self.inputs[:, L.U_FORCE]
 
@@ -192,15 +190,32 @@ class Plant:
         prm = self.params_list[k]
         for name, value in (("omega_screw", omega_screw), ("omega_nut", omega_nut), ("position_m", position_m),
                             ("oil_temperature_c", 0.0 if oil_temperature_c is None else oil_temperature_c)):
-            if not np.isfinite(value):
+            if not math.isfinite(value):
                 raise ConfigError(f"{name} = {value!r}: must be finite")
         wn = 0.0 if self.drive_mode == "single" else float(omega_nut)
         ws = float(omega_screw)
+        temp = prm.disturbances.ambient_temperature_c if oil_temperature_c is None else float(oil_temperature_c)
+        # a start is a function of the parameters, speeds, position, temperature and steadiness alone
+        # (the noise key only seeds later steps): an identical start copies the rows computed before
+        key = (id(prm), ws, wn, float(position_m), temp, bool(steady))
+        hit = self._start_cache.get(key)
+        if hit is not None and hit[0] is prm:
+            self.state[k], self.outputs[k], self.command_queue[k] = hit[1], hit[2], hit[3]
+        else:
+            self._start(k, prm, ws, wn, float(position_m), temp, bool(steady))
+            if len(self._start_cache) >= _START_CACHE_SIZE:
+                self._start_cache.clear()
+            self._start_cache[key] = (prm, self.state[k].copy(), self.outputs[k].copy(), self.command_queue[k].copy())
+        self.keys[k] = np.uint64(k if noise_key is None else noise_key)
+        self.inputs[k] = 0.0
+
+    def _start(self, k: int, prm: PlantParams, ws: float, wn: float, position_m: float, temp: float,
+               steady: bool) -> None:
+        """Compute plant ``k``'s initial state, outputs and commands in flight (``reset_one``'s arguments)."""
         st = self.state[k]
         st[:] = 0.0
         st[L.S_OMEGA_N] = wn
         st[L.S_OMEGA_R] = ws - wn
-        temp = prm.disturbances.ambient_temperature_c if oil_temperature_c is None else float(oil_temperature_c)
         st[L.S_T_NUT:L.S_T_BN + 1] = temp
         st[L.S_T_MS] = st[L.S_T_MN] = temp if self.packed[k, L.P_MBF_S] or self.packed[k, L.P_MBF_N] else 0.0
         for lug, slot, vel in ((prm.screw_bearings, L.S_AGE_BS, ws), (prm.guide, L.S_AGE_G, prm.lead_ratio * (ws - wn)),
@@ -208,30 +223,17 @@ class Plant:
             if lug.dwell_static_ratio != 1.0:  # contacts as aged by steady sliding, or by a long rest
                 st[slot] = steady_contact_age(lug, vel)
         if steady:
-            self._set_steady(k, prm, ws, wn, temp)
+            self._compute_steady(k, prm, ws, wn, temp)
             if self.compliant:  # the spring carries the guide's friction: k δ = F_guide
                 st[L.S_DEFL] = st[L.S_F_G] / self.packed_drivetrain[k, L.D_K]
         growth = self.packed[k, L.P_GROWTH] * (temp - self.packed[k, L.P_GROWTH_T0])
         st[L.S_PHI] = (position_m + st[L.S_DEFL] - growth) / prm.lead_ratio
         self._set_cogging_memory(k)
-        self.keys[k] = np.uint64(k if noise_key is None else noise_key)
         self.outputs[k] = 0.0
-        self.inputs[k] = 0.0
         # the commands in flight at the start: those that hold the start's (steady) torques
         self.command_queue[k, :, 0] = st[L.S_TM_S] / prm.screw_motor.peak_torque_n_m
         self.command_queue[k, :, 1] = st[L.S_TM_N] / prm.nut_motor.peak_torque_n_m
         self._measure_initial(k)
-
-    def _set_steady(self, k: int, prm: PlantParams, ws: float, wn: float, temp: float) -> None:
-        key = (id(prm), ws, wn, temp)
-        hit = self._steady_cache.get(key)
-        if hit is not None and hit[0] is prm:  # the same start as an earlier reset: the same numbers
-            self.state[k, _STEADY_SLOTS] = hit[1]
-            return
-        self._compute_steady(k, prm, ws, wn, temp)
-        if len(self._steady_cache) >= _STEADY_CACHE_SIZE:
-            self._steady_cache.clear()
-        self._steady_cache[key] = (prm, self.state[k, _STEADY_SLOTS].copy())
 
     def _compute_steady(self, k: int, prm: PlantParams, ws: float, wn: float, temp: float) -> None:
         st = self.state[k]
