@@ -25,9 +25,12 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["CONSTANT", "SCURVE", "SINUSOID", "STAIRCASE", "TRIANGLE", "evaluate_points", "fill_rows"]
+__all__ = ["CONSTANT", "N_COEFFICIENTS", "SCURVE", "SINUSOID", "STAIRCASE", "TRIANGLE", "evaluate_points", "fill_pages",
+           "fill_rows"]
 
 CONSTANT, SINUSOID, TRIANGLE, STAIRCASE, SCURVE = 0, 1, 2, 3, 4
+#: Length of every coefficient vector (each kind's own entries first, zeros after).
+N_COEFFICIENTS = 16
 _TWO_PI = 2 * math.pi
 
 
@@ -140,3 +143,11 @@ def fill_rows(code: int, c: np.ndarray, dt: float, start: int, stop: int, rows: 
     for k in range(start, stop):
         x, v, a = _point(code, c, float(k) * dt)
         rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3] = x, v, a, 0.0
+
+
+@njit(cache=True, _nrt=False)
+def fill_pages(rows: np.ndarray, codes: np.ndarray, coefficients: np.ndarray, dt: float, stops: np.ndarray,
+               pages: np.ndarray) -> None:  # pragma: no cover - compiled
+    """:func:`fill_rows` up to ``stops[j]`` of ``pages[rows[j]]`` (kind ``codes[j]``, ``coefficients[j]``)."""
+    for j in range(rows.shape[0]):
+        fill_rows(codes[j], coefficients[j], dt, 0, stops[j], pages[rows[j]])

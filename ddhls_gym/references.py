@@ -28,7 +28,15 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ddhls_gym.errors import ConfigError
-from ddhls_gym.reference_kernel import CONSTANT, SCURVE, SINUSOID, STAIRCASE, TRIANGLE, evaluate_points
+from ddhls_gym.reference_kernel import (
+    CONSTANT,
+    N_COEFFICIENTS,
+    SCURVE,
+    SINUSOID,
+    STAIRCASE,
+    TRIANGLE,
+    evaluate_points,
+)
 
 __all__ = [
     "REFERENCE_KINDS",
@@ -74,7 +82,10 @@ class Reference:
     @cached_property
     def coefficients(self) -> np.ndarray:
         """The compiled kind's coefficient vector (``ddhls_gym.reference_kernel``)."""
-        return np.array(self._coefficients(), dtype=np.float64)
+        out = np.zeros(N_COEFFICIENTS)
+        values = self._coefficients()
+        out[:len(values)] = values
+        return out
 
     def _coefficients(self) -> tuple[float, ...]:
         raise NotImplementedError

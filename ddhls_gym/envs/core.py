@@ -8,6 +8,7 @@ those of :mod:`ddhls_gym.observation`.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,7 +34,7 @@ from ddhls_gym.physics.compliant import step_batch_compliant
 from ddhls_gym.physics.kernel import step_batch
 from ddhls_gym.physics.params import PlantParams
 from ddhls_gym.physics.plant import Plant
-from ddhls_gym.reference_kernel import fill_rows
+from ddhls_gym.reference_kernel import fill_pages, fill_rows
 from ddhls_gym.references import Reference
 
 __all__ = ["RewardWeights", "TaskBatch", "TaskLimits", "episode_steps"]
@@ -95,6 +96,12 @@ N_INFO = 21
 #: Reference rows sampled at reset; later chunks double (see ``TaskBatch.reset_env``).
 FIRST_CHUNK = 64
 _ALL_FILLED = 1 << 62  # steps left of an env that holds its whole reference
+
+
+def _compiled_kind(reference: Reference) -> bool:
+    """Whether ``reference`` is sampled by the compiled kernel (an analytic kind, neither method overridden)."""
+    kind = type(reference)
+    return reference.CODE is not None and kind._eval is Reference._eval and kind.sample is Reference.sample
 
 
 def episode_steps(reference: Reference, dt: float) -> int:
@@ -193,6 +200,15 @@ def _harmonic(s: float, c: float, k: int) -> tuple[float, float]:  # pragma: no 
         bs, bc = 2.0 * bs * bc, bc * bc - bs * bs
         k >>= 1
     return rs, rc
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def start_tasks(rows, steps, w0, w_s, dt, schedules, scheduled, state, packed, outputs, task, refs, obs, info
+                ) -> None:  # pragma: no cover - compiled
+    """:func:`start_task` of row ``rows[j]`` with the j-th entries (``schedules[j]`` if ``scheduled[j]``)."""
+    for j in range(rows.shape[0]):
+        schedule = schedules[j] if scheduled[j] else schedules[j, :0]
+        start_task(rows[j], steps[j], w0[j], w_s[j], dt, schedule, state, packed, outputs, task, refs, obs, info)
 
 
 #: ``start_task``'s schedule argument for a constant bias speed.
@@ -346,15 +362,9 @@ class TaskBatch:
         the rest. A chunk holds exactly the values of one ``reference.sample`` of the whole episode.
         """
         steps = episode_steps(reference, self.dt)
-        n = steps + 2 + PREVIEW  # the last step's preview reads row steps + 1 + PREVIEW
-        self._ensure_capacity(n)
-        self.references[i] = reference
-        self.needed[i] = n
-        self.filled[i] = 0
-        self._fill(i, FIRST_CHUNK)
-        v0 = self.refs[i, 0, 1]
+        self._ensure_capacity(steps + 2 + PREVIEW)  # the last step's preview reads row steps + 1 + PREVIEW
         w0 = bias_rad_s if self.drive_mode == "dual" else 0.0
-        w_s = w0 + v0 / params.lead_ratio
+        w_s = self._open_page(i, reference, steps, w0, params)
         plant = self.plant
         plant.reset_one(i, omega_screw=w_s, omega_nut=w0, position_m=0.0, oil_temperature_c=oil_temperature_c,
                         steady=True, noise_key=noise_key, params=params)
@@ -364,15 +374,68 @@ class TaskBatch:
                    self.refs, self.obs, self.info)
         self._countdown = min(self._countdown, self._steps_left(i))
 
+    def _open_page(self, i: int, reference: Reference, steps: int, w0: float, params: PlantParams) -> float:
+        """Give env ``i`` its reference (first chunk sampled); return the screw's start speed at bias ``w0``."""
+        self.references[i] = reference
+        self.needed[i] = steps + 2 + PREVIEW
+        self.filled[i] = 0
+        self._fill(i, FIRST_CHUNK)
+        return w0 + self.refs[i, 0, 1] / params.lead_ratio
+
+    def reset_envs(self, rows: Sequence[int], references: Sequence[Reference], params: Sequence[PlantParams], *,
+                   bias_rad_s: Sequence[float], oil_temperature_c: Sequence[float | None],
+                   table_force_n: Sequence[float], noise_key: Sequence[int],
+                   bias_schedule: Sequence[np.ndarray | None]) -> None:
+        """:meth:`reset_env` of each env in ``rows``, with the arguments at the same position of each sequence.
+
+        The plants start in one :meth:`Plant.reset_rows`, and the task rows and first observations are
+        set in one compiled call: the same numbers as one ``reset_env`` per env.
+        """
+        dt, dual = self.dt, self.drive_mode == "dual"
+        steps = [episode_steps(reference, dt) for reference in references]
+        self._ensure_capacity(max(steps) + 2 + PREVIEW)
+        count = len(rows)
+        rows_arr = np.fromiter(rows, np.int64, count)
+        # the pages: the first chunks of the analytic kinds in one compiled call, the others one by one
+        compiled, codes, coefficients = [], [], []
+        for j, i in enumerate(rows):
+            reference = self.references[i] = references[j]
+            self.needed[i] = steps[j] + 2 + PREVIEW
+            self.filled[i] = 0
+            if _compiled_kind(reference):
+                compiled.append(i)
+                codes.append(reference.CODE)
+                coefficients.append(reference.coefficients)
+            else:
+                self._fill(i, FIRST_CHUNK)
+        if compiled:
+            at = np.array(compiled, dtype=np.int64)
+            stops = np.minimum(self.needed[at], FIRST_CHUNK)
+            fill_pages(at, np.array(codes, dtype=np.int64), np.stack(coefficients), dt, stops, self.refs)
+            self.filled[at] = stops
+        w0 = np.array(bias_rad_s, dtype=np.float64) if dual else np.zeros(count)
+        w_s = w0 + self.refs[rows_arr, 0, 1] / np.array([prm.lead_ratio for prm in params])
+        schedules = np.zeros((count, SCHEDULE_SIZE))
+        scheduled = np.zeros(count, dtype=np.bool_)
+        for j, schedule in enumerate(bias_schedule):
+            if dual and schedule is not None:
+                schedules[j], scheduled[j] = schedule, True
+        plant = self.plant
+        plant.reset_rows(rows, omega_screw=w_s.tolist(), omega_nut=w0.tolist(), position_m=[0.0] * count,
+                         oil_temperature_c=oil_temperature_c, steady=True, noise_keys=noise_key, params=params)
+        plant.inputs[rows_arr, L.U_FORCE] = table_force_n
+        start_tasks(rows_arr, np.array(steps, dtype=np.float64), w0, w_s, dt, schedules, scheduled, plant.state,
+                    plant.packed, plant.outputs, self.task, self.refs, self.obs, self.info)
+        self._countdown = min(self._countdown, min(self._steps_left(i) for i in rows))
+
     def _fill(self, i: int, rows: int) -> None:
         """Make at least ``rows`` reference rows of env ``i`` valid (all of them for a ``sample`` override)."""
         reference, start, n = self.references[i], int(self.filled[i]), int(self.needed[i])
         own_sample = type(reference).sample is not Reference.sample
-        compiled = reference.CODE is not None and type(reference)._eval is Reference._eval and not own_sample
         stop = n if own_sample else min(n, max(rows, 2 * start))
         if stop <= start:
             return
-        if compiled:  # an analytic kind: compiled, straight into the page
+        if _compiled_kind(reference):  # an analytic kind: compiled, straight into the page
             fill_rows(reference.CODE, reference.coefficients, self.dt, start, stop, self.refs[i])
         else:
             if own_sample:  # samples that depend on their neighbours (a CSV's differences): the whole episode

@@ -48,11 +48,12 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
 
-    def _reset_one(self, i: int, options: Mapping[str, Any] | None) -> None:
-        super()._reset_one(i, options)
-        if self.shadow is not None:  # the tracking term's scale: AACA's own RMS on this episode
-            self.core.task[i, T_ESCALE] = self.shadow.error_scale(self.episodes[i])
-        self.base.start(i, self.episodes[i].bias_rad_s, self.core.obs[i], self.episodes[i].bias_schedule)
+    def _reset_rows(self, rows: Sequence[int], options: Sequence[Mapping[str, Any] | None]) -> None:
+        super()._reset_rows(rows, options)
+        for i in rows:
+            if self.shadow is not None:  # the tracking term's scale: AACA's own RMS on this episode
+                self.core.task[i, T_ESCALE] = self.shadow.error_scale(self.episodes[i])
+            self.base.start(i, self.episodes[i].bias_rad_s, self.core.obs[i], self.episodes[i].bias_schedule)
 
     def _observation(self, obs: np.ndarray) -> np.ndarray:
         return self.base.observation(obs)
@@ -82,7 +83,7 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         rate, extra = residual_reward_terms(d[:, 0], d[:, 1], self.residual_rate_weight, terminated, self.core.task)
         rate[resetting] = 0.0
         extra[resetting] = 0.0
-        rows = np.flatnonzero(~resetting)  # the resetting ones got their first command in _reset_one
+        rows = np.flatnonzero(~resetting)  # the resetting ones got their first command in _reset_rows
         self.base.previous[rows] = r[rows]
         self.base.advance_rows(rows, obs)
         rewards = rewards + rate + extra

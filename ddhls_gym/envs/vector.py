@@ -76,12 +76,20 @@ class DDHLSVectorEnv(VectorEnv):
         """The generator of each sub-environment."""
         return self._generators
 
-    def _reset_one(self, i: int, options: Mapping[str, Any] | None) -> None:
-        episode = draw_episode(self.config, self._generators[i], options)
-        self.episodes[i] = episode
-        self.core.reset_env(i, episode.reference, episode.params, bias_rad_s=episode.bias_rad_s,
-                            oil_temperature_c=episode.oil_temperature_c, table_force_n=episode.table_force_n,
-                            noise_key=episode.noise_key, bias_schedule=episode.packed_schedule)
+    def _reset_rows(self, rows: Sequence[int], options: Sequence[Mapping[str, Any] | None]) -> None:
+        """Draw the next episode of each sub-env in ``rows`` (``options[j]`` for ``rows[j]``) and start them all.
+
+        Every draw comes first, from each sub-env's own generator, so an invalid option resets none.
+        """
+        episodes = [draw_episode(self.config, self._generators[i], options[j]) for j, i in enumerate(rows)]
+        for i, episode in zip(rows, episodes, strict=True):
+            self.episodes[i] = episode
+        self.core.reset_envs(rows, [e.reference for e in episodes], [e.params for e in episodes],
+                             bias_rad_s=[e.bias_rad_s for e in episodes],
+                             oil_temperature_c=[e.oil_temperature_c for e in episodes],
+                             table_force_n=[e.table_force_n for e in episodes],
+                             noise_key=[e.noise_key for e in episodes],
+                             bias_schedule=[e.packed_schedule for e in episodes])
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -91,8 +99,7 @@ class DDHLSVectorEnv(VectorEnv):
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seeds)}")
             self._generators = [seeding.np_random(int(s))[0] for s in seeds]
-        for i in range(self.num_envs):
-            self._reset_one(i, options)
+        self._reset_rows(range(self.num_envs), [options] * self.num_envs)
         self._autoreset[:] = False
         self._was_reset = True
         return self.core.obs.copy(), self._infos()
@@ -108,8 +115,7 @@ class DDHLSVectorEnv(VectorEnv):
             raise ValueError(f"reset_each: expected {self.num_envs} seeds and options, "
                              f"got {len(seeds)} and {len(options)}")
         self._generators = [seeding.np_random(int(s))[0] for s in seeds]
-        for i in range(self.num_envs):
-            self._reset_one(i, options[i])
+        self._reset_rows(range(self.num_envs), list(options))
         self._autoreset[:] = False
         self._was_reset = True
         return self.core.obs.copy(), self._infos()
@@ -153,8 +159,8 @@ class DDHLSVectorEnv(VectorEnv):
             a = a.copy()
             a[resetting] = 0.0  # ignored actions of sub-envs that reset now
         core.step(a)
-        for i in resetting:
-            self._reset_one(int(i), None)
+        if resetting.size:
+            self._reset_rows(resetting.tolist(), [None] * resetting.size)
         task = core.task
         terminated = task[:, T_TERMINATED] != 0.0
         truncated = task[:, T_TRUNCATED] != 0.0

@@ -172,42 +172,68 @@ class Plant:
 
         Arguments as in :meth:`reset`, for one plant. New ``params`` must keep the batch's control period.
         """
-        k = int(index)
-        if not 0 <= k < self.n:
-            raise ConfigError(f"index = {index}: must be in [0, {self.n})")
-        if params is not None and params is not self.params_list[k]:  # (the same object: packed already)
-            if not isinstance(params, PlantParams):
-                raise ConfigError(f"params: expected PlantParams, got {type(params).__name__}")
-            if params.integrator.control_period_s != self.dt:
-                raise ConfigError(f"integrator.control_period_s = {params.integrator.control_period_s}: the batch "
-                                  f"runs at {self.dt}")
-            if params.drivetrain.model != self.drivetrain_model:
-                raise ConfigError(f"drivetrain.model = {params.drivetrain.model!r}: the batch runs the "
-                                  f"{self.drivetrain_model!r} model")
-            self.params_list[k] = params
-            self.packed[k] = L.pack_params(params, self.drive_mode)
-            self.packed_drivetrain[k] = L.pack_drivetrain(params, self.drive_mode)
-        prm = self.params_list[k]
-        for name, value in (("omega_screw", omega_screw), ("omega_nut", omega_nut), ("position_m", position_m),
-                            ("oil_temperature_c", 0.0 if oil_temperature_c is None else oil_temperature_c)):
-            if not math.isfinite(value):
-                raise ConfigError(f"{name} = {value!r}: must be finite")
-        wn = 0.0 if self.drive_mode == "single" else float(omega_nut)
-        ws = float(omega_screw)
-        temp = prm.disturbances.ambient_temperature_c if oil_temperature_c is None else float(oil_temperature_c)
-        # a start is a function of the parameters, speeds, position, temperature and steadiness alone
-        # (the noise key only seeds later steps): an identical start copies the rows computed before
-        key = (id(prm), ws, wn, float(position_m), temp, bool(steady))
-        hit = self._start_cache.get(key)
-        if hit is not None and hit[0] is prm:
-            self.state[k], self.outputs[k], self.command_queue[k] = hit[1], hit[2], hit[3]
-        else:
-            self._start(k, prm, ws, wn, float(position_m), temp, bool(steady))
-            if len(self._start_cache) >= _START_CACHE_SIZE:
-                self._start_cache.clear()
-            self._start_cache[key] = (prm, self.state[k].copy(), self.outputs[k].copy(), self.command_queue[k].copy())
-        self.keys[k] = np.uint64(k if noise_key is None else noise_key)
-        self.inputs[k] = 0.0
+        self.reset_rows([index], omega_screw=[omega_screw], omega_nut=[omega_nut], position_m=[position_m],
+                        oil_temperature_c=[oil_temperature_c], steady=steady, noise_keys=[noise_key],
+                        params=[params])
+
+    def reset_rows(self, rows: Sequence[int], *, omega_screw: Sequence[float], omega_nut: Sequence[float],
+                   position_m: Sequence[float], oil_temperature_c: Sequence[float | None], steady: bool = True,
+                   noise_keys: Sequence[int | None], params: Sequence[PlantParams | None]) -> None:
+        """:meth:`reset_one` of each plant in ``rows`` with the arguments at the same position of each sequence.
+
+        A start is a function of the parameters, speeds, position, temperature and steadiness alone (the
+        noise key only seeds later steps), so a start computed before is copied: plants that share one are
+        set in one array assignment.
+        """
+        same_start: dict[tuple, tuple[tuple, list[int]]] = {}  # start -> (its cached rows, the plants to get them)
+        for j, index in enumerate(rows):
+            k = int(index)
+            if not 0 <= k < self.n:
+                raise ConfigError(f"index = {index}: must be in [0, {self.n})")
+            prm = params[j]
+            if prm is not None and prm is not self.params_list[k]:  # (the same object: packed already)
+                self._repack(k, prm)
+            prm = self.params_list[k]
+            ws, wn, x0, temp = omega_screw[j], omega_nut[j], position_m[j], oil_temperature_c[j]
+            if not (math.isfinite(ws) and math.isfinite(wn) and math.isfinite(x0)
+                    and (temp is None or math.isfinite(temp))):
+                for name, value in (("omega_screw", ws), ("omega_nut", wn), ("position_m", x0),
+                                    ("oil_temperature_c", temp)):
+                    if not math.isfinite(value):
+                        raise ConfigError(f"{name} = {value!r}: must be finite")
+            wn = 0.0 if self.drive_mode == "single" else float(wn)
+            temp = prm.disturbances.ambient_temperature_c if temp is None else float(temp)
+            key = (id(prm), float(ws), wn, float(x0), temp, bool(steady))
+            hit = self._start_cache.get(key)
+            if hit is None or hit[0] is not prm:
+                self._start(k, prm, float(ws), wn, float(x0), temp, bool(steady))
+                if len(self._start_cache) >= _START_CACHE_SIZE:
+                    self._start_cache.clear()
+                self._start_cache[key] = (prm, self.state[k].copy(), self.outputs[k].copy(),
+                                          self.command_queue[k].copy())
+            else:
+                same_start.setdefault(key, (hit, []))[1].append(k)
+            self.keys[k] = np.uint64(k if noise_keys[j] is None else noise_keys[j])
+            self.inputs[k] = 0.0
+        for (_, state, outputs, queue), ks in same_start.values():
+            if len(ks) == 1:
+                self.state[ks[0]], self.outputs[ks[0]], self.command_queue[ks[0]] = state, outputs, queue
+            else:
+                self.state[ks], self.outputs[ks], self.command_queue[ks] = state, outputs, queue
+
+    def _repack(self, k: int, params: PlantParams) -> None:
+        """Give plant ``k`` new parameters (checked against the batch's control period and drive train)."""
+        if not isinstance(params, PlantParams):
+            raise ConfigError(f"params: expected PlantParams, got {type(params).__name__}")
+        if params.integrator.control_period_s != self.dt:
+            raise ConfigError(f"integrator.control_period_s = {params.integrator.control_period_s}: the batch "
+                              f"runs at {self.dt}")
+        if params.drivetrain.model != self.drivetrain_model:
+            raise ConfigError(f"drivetrain.model = {params.drivetrain.model!r}: the batch runs the "
+                              f"{self.drivetrain_model!r} model")
+        self.params_list[k] = params
+        self.packed[k] = L.pack_params(params, self.drive_mode)
+        self.packed_drivetrain[k] = L.pack_drivetrain(params, self.drive_mode)
 
     def _start(self, k: int, prm: PlantParams, ws: float, wn: float, position_m: float, temp: float,
                steady: bool) -> None:
