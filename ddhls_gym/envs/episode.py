@@ -11,10 +11,11 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from ddhls_gym.envs.draws import integer_below
 from ddhls_gym.envs.randomization import sample_randomization, validate_spec
 from ddhls_gym.envs.tasks import bias_speed, random_reference
 from ddhls_gym.errors import ConfigError
@@ -137,9 +138,8 @@ class EpisodeConfig:
                    bias_schedule=bias_schedule)
 
 
-@dataclass(frozen=True)
-class Episode:
-    """The draws of one episode."""
+class Episode(NamedTuple):
+    """The draws of one episode (immutable; a named tuple, which is cheaper to build at every reset)."""
 
     reference: Reference
     params: PlantParams
@@ -189,7 +189,7 @@ def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mappi
     if config.randomize:
         params, drawn = sample_randomization(config.randomize, params, rng)
         extras.update(drawn)
-    noise_key = int(rng.integers(0, 2**63 - 1))
+    noise_key = integer_below(rng, 2**63 - 1)  # = int(rng.integers(0, 2**63 - 1))
     default_temp = case.oil_temperature_c if case is not None and case.oil_temperature_c is not None else (
         config.oil_temperature_c)
     temp = _check_temperature(options.get("oil_temperature_c", default_temp), "oil_temperature_c")
