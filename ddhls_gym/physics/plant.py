@@ -185,15 +185,11 @@ class Plant:
         noise key only seeds later steps), so a start computed before is copied: plants that share one are
         set in one array assignment.
         """
-        same_start: dict[tuple, tuple[tuple, list[int]]] = {}  # start -> (its cached rows, the plants to get them)
-        for j, index in enumerate(rows):
-            k = int(index)
-            if not 0 <= k < self.n:
+        for j, index in enumerate(rows):  # every argument first: a bad one leaves every plant as it was
+            if not 0 <= int(index) < self.n:
                 raise ConfigError(f"index = {index}: must be in [0, {self.n})")
-            prm = params[j]
-            if prm is not None and prm is not self.params_list[k]:  # (the same object: packed already)
-                self._repack(k, prm)
-            prm = self.params_list[k]
+            if params[j] is not None and params[j] is not self.params_list[int(index)]:
+                self._check_params(params[j])
             ws, wn, x0, temp = omega_screw[j], omega_nut[j], position_m[j], oil_temperature_c[j]
             if not (math.isfinite(ws) and math.isfinite(wn) and math.isfinite(x0)
                     and (temp is None or math.isfinite(temp))):
@@ -201,12 +197,22 @@ class Plant:
                                     ("oil_temperature_c", temp)):
                     if not math.isfinite(value):
                         raise ConfigError(f"{name} = {value!r}: must be finite")
-            wn = 0.0 if self.drive_mode == "single" else float(wn)
+        same_start: dict[tuple, tuple[tuple, list[int]]] = {}  # start -> (its cached rows, the plants to get them)
+        for j, index in enumerate(rows):
+            k = int(index)
+            prm = params[j]
+            if prm is not None and prm is not self.params_list[k]:  # (the same object: packed already)
+                self.params_list[k] = prm
+                self.packed[k] = L.pack_params(prm, self.drive_mode)
+                self.packed_drivetrain[k] = L.pack_drivetrain(prm, self.drive_mode)
+            prm = self.params_list[k]
+            ws, x0, temp = float(omega_screw[j]), float(position_m[j]), oil_temperature_c[j]
+            wn = 0.0 if self.drive_mode == "single" else float(omega_nut[j])
             temp = prm.disturbances.ambient_temperature_c if temp is None else float(temp)
-            key = (id(prm), float(ws), wn, float(x0), temp, bool(steady))
+            key = (id(prm), ws, wn, x0, temp, bool(steady))
             hit = self._start_cache.get(key)
             if hit is None or hit[0] is not prm:
-                self._start(k, prm, float(ws), wn, float(x0), temp, bool(steady))
+                self._start(k, prm, ws, wn, x0, temp, bool(steady))
                 if len(self._start_cache) >= _START_CACHE_SIZE:
                     self._start_cache.clear()
                 self._start_cache[key] = (prm, self.state[k].copy(), self.outputs[k].copy(),
@@ -221,8 +227,8 @@ class Plant:
             else:
                 self.state[ks], self.outputs[ks], self.command_queue[ks] = state, outputs, queue
 
-    def _repack(self, k: int, params: PlantParams) -> None:
-        """Give plant ``k`` new parameters (checked against the batch's control period and drive train)."""
+    def _check_params(self, params: PlantParams) -> None:
+        """Raise `ConfigError` unless ``params`` can join the batch (its control period and drive train)."""
         if not isinstance(params, PlantParams):
             raise ConfigError(f"params: expected PlantParams, got {type(params).__name__}")
         if params.integrator.control_period_s != self.dt:
@@ -231,9 +237,6 @@ class Plant:
         if params.drivetrain.model != self.drivetrain_model:
             raise ConfigError(f"drivetrain.model = {params.drivetrain.model!r}: the batch runs the "
                               f"{self.drivetrain_model!r} model")
-        self.params_list[k] = params
-        self.packed[k] = L.pack_params(params, self.drive_mode)
-        self.packed_drivetrain[k] = L.pack_drivetrain(params, self.drive_mode)
 
     def _start(self, k: int, prm: PlantParams, ws: float, wn: float, position_m: float, temp: float,
                steady: bool) -> None:

@@ -13,8 +13,12 @@ from .rollout import assert_vector_matches_singles
 ID = "ddhls_gym/DDHLS-v2"
 
 
-@pytest.mark.parametrize("drive_mode", ["dual", "single"])
-def test_vector_entry_point_matches_single_envs_through_autoresets(drive_mode):
+@pytest.mark.parametrize("drive_mode, extra", [
+    ("dual", {"randomize": True}), ("single", {"randomize": True}),
+    ("dual", {}),  # one plant for all: sub-envs that end together share one start (copied in one assignment)
+    ("dual", {"bias_schedule": [[0.0, 6.3], [0.05, 12.0]]}),
+])
+def test_vector_entry_point_matches_single_envs_through_autoresets(drive_mode, extra):
     def policy(rng, obs_s):
         return np.stack([o[PREVIOUS_ACTION] for o in obs_s]) + rng.normal(0, 0.002, (len(obs_s), 2))
 
@@ -25,7 +29,7 @@ def test_vector_entry_point_matches_single_envs_through_autoresets(drive_mode):
             assert info_v["episode_metrics"]["rms_error_nm"][i] == info["episode_metrics"]["rms_error_nm"]
 
     n = 5
-    kwargs = {"randomize": True, "episode_s": 0.15, "drive_mode": drive_mode}
+    kwargs = {"episode_s": 0.15, "drive_mode": drive_mode, **extra}
     ends = assert_vector_matches_singles(ID, n, 21, kwargs, 400, policy, check)
     assert ends >= n  # every sub-env crossed an episode boundary
 

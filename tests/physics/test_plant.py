@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ddhls_gym.errors import PlantInputError
+from ddhls_gym.errors import ConfigError, PlantInputError
 from ddhls_gym.physics import Plant, PlantParams
 from ddhls_gym.physics import layout as L
 from ddhls_gym.physics.viscosity import viscosity
@@ -257,3 +257,49 @@ def test_no_nan_or_inf_from_admissible_states_and_inputs(u, w_s, w_n, force, tem
         assert np.all(np.isfinite(out)) and np.all(np.isfinite(plant.state))
         z = plant.state[0, [L.S_Z_BS, L.S_Z_G, L.S_Z_BN]]
         assert np.all(np.abs(z) <= np.maximum(bounds, plant.bristle_bounds()[0]) * (1 + 1e-9))
+
+
+def _rows(plant: Plant) -> tuple[np.ndarray, ...]:
+    return plant.state.copy(), plant.outputs.copy(), plant.command_queue.copy(), plant.keys.copy()
+
+
+def test_a_repeated_start_is_copied_with_the_numbers_it_was_computed_with():
+    """reset_rows reuses a start computed before; every row equals a fresh plant's own reset, bit for bit."""
+    from ddhls_gym.physics.presets import plant_preset
+
+    params = plant_preset("v2")
+    # starts that differ in one argument each: speeds, temperature, position
+    starts = [(6.3, 6.2, 0.0, None), (6.3, 6.2, 0.0, None), (12.0, 11.9, 0.0, None), (6.3, 6.2, 0.0, 25.0),
+              (6.3, 6.2, 1e-6, None)]
+    n = len(starts)
+    batch = Plant(params, n=n)
+    for _ in range(2):  # the second time every start comes from the cache
+        batch.step(np.full((n, 2), 0.01))
+        batch.reset_rows(range(n), omega_screw=[s[0] for s in starts], omega_nut=[s[1] for s in starts],
+                         position_m=[s[2] for s in starts], oil_temperature_c=[s[3] for s in starts],
+                         noise_keys=list(range(5, 5 + n)), params=[params] * n)
+        for k, (ws, wn, x0, temp) in enumerate(starts):
+            fresh = Plant(params, n=1)
+            fresh.reset_one(0, omega_screw=ws, omega_nut=wn, position_m=x0, oil_temperature_c=temp,
+                            noise_key=5 + k)
+            for got, want in zip(_rows(batch), _rows(fresh), strict=True):
+                np.testing.assert_array_equal(got[k], want[0])
+
+
+@pytest.mark.parametrize("field, value", [("omega_screw", math.nan), ("oil_temperature_c", math.inf),
+                                          ("index", 7)])
+def test_a_bad_row_leaves_every_plant_of_reset_rows_as_it_was(field, value):
+    batch = Plant(PlantParams(), n=3)
+    batch.step(np.full((3, 2), 0.02))
+    before = _rows(batch)
+    args = {"omega_screw": [6.3, 6.3, 6.3], "omega_nut": [6.2, 6.2, 6.2], "position_m": [0.0] * 3,
+            "oil_temperature_c": [None] * 3, "noise_keys": [1, 2, 3], "params": [None] * 3}
+    rows = [0, 1, 2]
+    if field == "index":
+        rows[2] = value
+    else:
+        args[field] = [*args[field][:2], value]
+    with pytest.raises(ConfigError, match="index" if field == "index" else field):
+        batch.reset_rows(rows, **args)
+    for got, want in zip(_rows(batch), before, strict=True):
+        np.testing.assert_array_equal(got, want)
