@@ -94,8 +94,8 @@ def _abs_error_stats(error_m: np.ndarray) -> tuple[float, float, float, float]: 
     rms = np.sqrt(_pairwise_sum(err * err) / n)
     mean = _pairwise_sum(err) / n
     virtual = (n - 1) * (95.0 / 100.0)
-    ordered = np.sort(err)
-    if virtual >= n - 1:
+    ordered = np.sort(err)  # (a NaN sorts last: the max and, as numpy's percentile gives it, the p95 are NaN)
+    if virtual >= n - 1 or np.isnan(ordered[n - 1]):
         p95 = ordered[n - 1]
     else:
         lower = int(np.floor(virtual))

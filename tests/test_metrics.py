@@ -42,3 +42,9 @@ def test_tracking_metrics_equal_numpys_calls_bit_for_bit(n):
 def test_tracking_metrics_of_no_samples_raise():
     with pytest.raises(ValueError, match="no error samples"):
         tracking_metrics(np.zeros(0))
+
+
+def test_a_nan_error_gives_nan_metrics_as_numpy_does():
+    err = np.array([1e-9, np.nan, 3e-9, 2e-9] * 10)
+    ours, numpys = tracking_metrics(err), _numpy_metrics(err)
+    assert set(ours) == set(numpys) and all(np.isnan(ours[k]) and np.isnan(numpys[k]) for k in ours)
