@@ -10,7 +10,9 @@ model's folder of runs is added, ``pretrained`` for the shipped ones, so that tw
 told apart), the IQM, the
 geometric mean, the mean and the worst of all ratios over models × episodes. This is how the residual
 configurations are chosen: on the validation set, by the IQM of the ratio to the base, the
-benchmark's own statistic (``docs/benchmark.md``). A few seconds per model (4 s for one, with the base runs).
+benchmark's own statistic (``docs/benchmark.md``). For every pair of configurations it then prints the
+difference of their IQMs with a 95 % bootstrap interval over their models. A few seconds per model (4 s for
+one, with the base runs).
 """
 
 from __future__ import annotations
@@ -68,6 +70,28 @@ def main(paths: list[str]) -> None:
         r = np.concatenate(ratios)
         print(f"{label:28s} {len(ratios):>6d} {stats.trim_mean(r, 0.25):>6.3f} {np.exp(np.log(r).mean()):>6.3f} "
               f"{r.mean():>6.3f} {r.max():>6.2f}")
+    labels = list(groups)
+    for i, first in enumerate(labels):
+        for second in labels[i + 1:]:
+            low, high = iqm_difference_ci(np.array(groups[first]), np.array(groups[second]))
+            diff = _iqm(np.array(groups[second])) - _iqm(np.array(groups[first]))
+            print(f"IQM({second}) - IQM({first}) = {diff:+.3f}, 95 % CI [{low:+.3f}, {high:+.3f}]")
+
+
+def _iqm(ratios: np.ndarray) -> float:
+    return float(stats.trim_mean(np.ravel(ratios), 0.25))
+
+
+def iqm_difference_ci(first: np.ndarray, second: np.ndarray) -> tuple[float, float]:
+    """95 % percentile-bootstrap interval of IQM(second) − IQM(first), resampling each one's models.
+
+    ``first`` and ``second`` are (models × episodes) ratio arrays; each resample draws models with
+    replacement within each configuration (``scipy.stats.bootstrap``, 5 000 resamples, seed 0).
+    """
+    models = (np.arange(len(first)), np.arange(len(second)))  # resample the models, each a row of ratios
+    res = stats.bootstrap(models, lambda a, b: _iqm(second[b]) - _iqm(first[a]), vectorized=False, paired=False,
+                          n_resamples=5000, method="percentile", random_state=0)
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
 if __name__ == "__main__":
