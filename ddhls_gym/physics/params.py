@@ -168,7 +168,7 @@ class _Section:
                 value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
             kwargs[key] = value
         obj = cls.__new__(cls)
-        defaults = cls()
+        defaults = _defaults_of(cls)
         for name in names:
             object.__setattr__(obj, name, kwargs.get(name, getattr(defaults, name)))
         obj.validate(prefix)
@@ -183,6 +183,16 @@ class _Section:
                 value = [list(v) for v in value]
             out[f.name] = value
         return out
+
+
+_DEFAULTS: dict[type, Any] = {}
+
+
+def _defaults_of(cls: type) -> Any:
+    """The section class's default instance (built once: sections are immutable)."""
+    if cls not in _DEFAULTS:
+        _DEFAULTS[cls] = cls()
+    return _DEFAULTS[cls]
 
 
 def _check_lands(key: str, lands: Any) -> None:
@@ -569,7 +579,8 @@ class PlantParams:
             section = getattr(self, name)
             if not isinstance(section, cls):
                 raise ConfigError(f"{name}: expected {cls.__name__}, got {type(section).__name__}")
-            section.validate(name)
+            # (its ranges were checked when it was built, by its own __post_init__ or from_mapping: they do
+            # not depend on where the section sits; the rules across sections follow)
         for motor in ("screw_motor", "nut_motor"):
             if getattr(self, motor).bearing_friction and self.drivetrain.model != "compliant":
                 raise ConfigError(f"{motor}.bearing_friction = true: the motors' bearing friction runs with "
