@@ -43,8 +43,8 @@ def _time_learn(model: Any, steps: int) -> float:
     return steps / (time.perf_counter() - t0)
 
 
-def ppo_training_rates(quick: bool = False) -> dict[str, float]:
-    """``ppo_train_steps_per_s`` (DDHLSResidual-v2), ``pendulum_ppo_train_steps_per_s`` and their ratio.
+def ppo_training_rates(quick: bool = False, env_id: str = "ddhls_gym/DDHLSResidual-v2") -> dict[str, float]:
+    """``ppo_train_steps_per_s`` (on ``env_id``), ``pendulum_ppo_train_steps_per_s`` and their ratio.
 
     The two are measured in alternation (residual, Pendulum, residual, ...), so a load spike on a
     shared machine hits both; the ratio is the median of the paired ratios.
@@ -53,7 +53,7 @@ def ppo_training_rates(quick: bool = False) -> dict[str, float]:
 
     config = load_config(algo="ppo")
     steps, repeats = (4000, 1) if quick else (16000, 5)
-    residual, r_venv, rollout = _model("ddhls_gym/DDHLSResidual-v2", config.env_kwargs_resolved())
+    residual, r_venv, rollout = _model(env_id, config.env_kwargs_resolved())
     pendulum, p_venv, _ = _model("Pendulum-v1", {})
     steps = max(rollout, steps // rollout * rollout)
     pairs = [(_time_learn(residual, steps), _time_learn(pendulum, steps)) for _ in range(repeats)]

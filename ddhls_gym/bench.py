@@ -30,8 +30,12 @@ from ddhls_gym.physics.params import PlantParams
 
 __all__ = ["cpu_model", "run_bench"]
 
-ID = "ddhls_gym/DDHLS-v2"
-RESIDUAL_ID = "ddhls_gym/DDHLSResidual-v2"
+
+
+def env_ids(env_version: int = 2) -> tuple[str, str]:
+    """The environment and residual-environment IDs of ``env_version`` (``DDHLS-vN``, ``DDHLSResidual-vN``)."""
+    return f"ddhls_gym/DDHLS-v{env_version}", f"ddhls_gym/DDHLSResidual-v{env_version}"
+
 BENCH_KWARGS = {"task": "low-speed/1um_s", "limits": {"max_error_m": 1.0}}
 
 
@@ -130,15 +134,16 @@ def _subprocess_float(code: str, env: dict | None = None) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def cold_start(first_ever: bool) -> float:
+def cold_start(first_ever: bool, env_id: str = "ddhls_gym/DDHLS-v2") -> float:
     """Seconds for a fresh process to import, make, reset and step once (first ever: empty JIT cache)."""
     import tempfile
 
+    code = _COLD.replace(env_ids()[0], env_id)
     if not first_ever:
-        _subprocess_float(_COLD)  # make sure the cache is warm
-        return _subprocess_float(_COLD)
+        _subprocess_float(code)  # make sure the cache is warm
+        return _subprocess_float(code)
     with tempfile.TemporaryDirectory() as cache:
-        return _subprocess_float(_COLD, env={**os.environ, "NUMBA_CACHE_DIR": cache})
+        return _subprocess_float(code, env={**os.environ, "NUMBA_CACHE_DIR": cache})
 
 
 def _run_facts(n: int, params: PlantParams) -> dict[str, int | str]:
@@ -191,10 +196,12 @@ def run_plant_bench(params: PlantParams, quick: bool = False, n: int = 1024) -> 
     return result
 
 
-def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -> dict[str, float | int | str]:
+def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None,
+              env_version: int = 2) -> dict[str, float | int | str]:
     """Plant, single-env and vector-env rates, with Pendulum-v1 and CartPole-v1 measured alongside.
 
-    ``substeps`` overrides the plant's default fidelity (8 per control period) everywhere.
+    ``substeps`` overrides the plant's default fidelity (8 per control period) everywhere;
+    ``env_version`` selects ``DDHLS-v2`` (default) or the deprecated ``-v1`` for every environment figure.
     """
     import gymnasium as gym
 
@@ -209,12 +216,13 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
         params = params.replace(**{"integrator.substeps": substeps})
         kwargs["plant"] = {"integrator": {"substeps": substeps}}
     result: dict[str, float | int | str] = {}
+    env_id, residual_id = env_ids(env_version)
 
     # the batched plant alone, and a single plant
     result.update(plant_rates(params, n=n, quick=quick))
 
-    # single environments: DDHLS-v2 against Pendulum-v1, same loop and wrappers
-    env = gym.make(ID, **kwargs)
+    # single environments: DDHLS against Pendulum-v1, same loop and wrappers
+    env = gym.make(env_id, **kwargs)
     obs, _ = env.reset(seed=0)
     hold = obs[PREVIOUS_ACTION].copy()
     steps = 2000 if quick else 20000
@@ -222,8 +230,8 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
     pend = gym.make("Pendulum-v1")
     result["pendulum_steps_per_s"] = _median_rate(_env_loop(pend, np.zeros(1, np.float32)), steps, repeats, min_s)
 
-    # vector environments at the same N: DDHLS-v2 batched entry point against CartPole-v1's
-    venv = gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    # vector environments at the same N: the DDHLS batched entry point against CartPole-v1's
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     obs, _ = venv.reset(seed=0)
     vsteps = 10 if quick else 60
     result["vector_env_steps_per_s"] = _median_rate(_vector_loop(venv, obs[:, PREVIOUS_ACTION].copy()), vsteps, repeats,
@@ -233,7 +241,7 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
         _vector_loop(cart, np.zeros(n, dtype=np.int64)), vsteps, repeats, min_s) * n
 
     # the failing-policy regime: zero action on the training distribution, episodes end on the error limit
-    fenv = gym.make(ID, task="random")
+    fenv = gym.make(env_id, task="random")
     fenv.reset(seed=0)
 
     def resets(count: int) -> None:
@@ -243,7 +251,7 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
     result["reset_us"] = 1e6 / _median_rate(resets, 200 if quick else 2000, repeats, min_s)
     zero = np.zeros(2, np.float32)
     result["failing_policy_env_steps_per_s"] = _median_rate(_env_loop(fenv, zero), steps, repeats, min_s)
-    fvenv = gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point", task="random")
+    fvenv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", task="random")
     result["failing_policy_vector_env_steps_per_s"] = _median_rate(
         _vector_loop(fvenv, np.zeros((n, 2), np.float32)), max(2, vsteps // 6), repeats, min_s) * n
     cart_one = gym.make("CartPole-v1")
@@ -272,17 +280,17 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
     result["aaca_steps_per_s"] = _median_rate(aaca_loop, 500 if quick else 5000, repeats, min_s)
 
     # the residual env (AACA inside, zero residual) single and batched
-    renv = gym.make(RESIDUAL_ID, **kwargs)
+    renv = gym.make(residual_id, **kwargs)
     renv.reset(seed=0)
     result["residual_env_steps_per_s"] = _median_rate(_env_loop(renv, np.zeros(2, np.float32)), steps // 4, repeats,
                                                       min_s)
-    rvenv = gym.make_vec(RESIDUAL_ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    rvenv = gym.make_vec(residual_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     result["residual_vector_env_steps_per_s"] = _median_rate(
         _vector_loop(rvenv, np.zeros((n, 2), np.float32)), max(2, vsteps // 6), repeats, min_s) * n
 
-    result["cold_start_s"] = cold_start(first_ever=False)
-    result["cold_start_first_ever_s"] = cold_start(first_ever=True)
-    result["vector_env_1024_peak_rss_mb"] = _subprocess_float(_MEMORY)
+    result["cold_start_s"] = cold_start(first_ever=False, env_id=env_id)
+    result["cold_start_first_ever_s"] = cold_start(first_ever=True, env_id=env_id)
+    result["vector_env_1024_peak_rss_mb"] = _subprocess_float(_MEMORY.replace(env_ids()[0], env_id))
 
     dt = params.integrator.control_period_s
     result["plant_speedup_over_real_time_batch"] = result["plant_steps_per_s"] * dt
@@ -292,4 +300,5 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None) -
     result["failing_policy_env_vs_cartpole_random"] = (result["failing_policy_env_steps_per_s"]
                                                        / result["cartpole_random_steps_per_s"])
     result.update(_run_facts(n, params))
+    result["env_id"] = env_id
     return result

@@ -93,15 +93,16 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         result = run_plant_bench(params, quick=args.quick)
         result["plant"] = str(args.plant)
     else:
-        result = run_bench(quick=args.quick, substeps=args.substeps)
+        result = run_bench(quick=args.quick, substeps=args.substeps, env_version=args.env_version)
     if args.no_training or args.plant is not None:
         pass
     elif importlib.util.find_spec("stable_baselines3") is None:
         print("(PPO training figures skipped: stable-baselines3 is not installed; pip install -e '.[agents]')")
     else:
         from ddhls_gym.agents.bench_training import ppo_training_rates
+        from ddhls_gym.bench import env_ids
 
-        result.update(ppo_training_rates(quick=args.quick))
+        result.update(ppo_training_rates(quick=args.quick, env_id=env_ids(args.env_version)[1]))
     for key, value in result.items():
         print(f"{key:>34}: {value:.4g}" if isinstance(value, float) else f"{key:>34}: {value}")
     if args.json:
@@ -534,6 +535,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="plant TOML: measure that plant's step rates beside the default plant's (plant figures "
                             "only; the environment figures are those of a plain `bench`)")
     bench.add_argument("--no-training", action="store_true", help="skip the PPO training-throughput figures")
+    bench.add_argument("--env-version", type=int, choices=(1, 2), default=2,
+                       help="the environment version of every env figure (default 2; 1: the deprecated rigid v1)")
     bench.add_argument("--substeps", type=_positive_int,
                        help="override the plant's sub-steps per control period (default 8)")
     bench.set_defaults(func=_cmd_bench)

@@ -35,6 +35,7 @@ def test_bench_quick_json_keys_positive_and_finite(tmp_path):
                 "cartpole_random_steps_per_s", "failing_policy_env_vs_pendulum"):
         assert data[key] > 0 and math.isfinite(data[key])
     assert data["cpu_count"] >= 1 and data["cpu_model"]
+    assert data["env_id"] == "ddhls_gym/DDHLS-v2"
 
 
 def test_params_prints_toml_and_bad_plant_is_a_clean_error(tmp_path, capsys):
