@@ -364,7 +364,9 @@ class TaskBatch:
         steps = episode_steps(reference, self.dt)
         self._ensure_capacity(steps + 2 + PREVIEW)  # the last step's preview reads row steps + 1 + PREVIEW
         w0 = bias_rad_s if self.drive_mode == "dual" else 0.0
-        w_s = self._open_page(i, reference, steps, w0, params)
+        self._open_page(i, reference, steps)
+        self._fill(i, FIRST_CHUNK)
+        w_s = w0 + self.refs[i, 0, 1] / params.lead_ratio
         plant = self.plant
         plant.reset_one(i, omega_screw=w_s, omega_nut=w0, position_m=0.0, oil_temperature_c=oil_temperature_c,
                         steady=True, noise_key=noise_key, params=params)
@@ -374,13 +376,11 @@ class TaskBatch:
                    self.refs, self.obs, self.info)
         self._countdown = min(self._countdown, self._steps_left(i))
 
-    def _open_page(self, i: int, reference: Reference, steps: int, w0: float, params: PlantParams) -> float:
-        """Give env ``i`` its reference (first chunk sampled); return the screw's start speed at bias ``w0``."""
+    def _open_page(self, i: int, reference: Reference, steps: int) -> None:
+        """Give env ``i`` the reference of an episode of ``steps`` periods, no row sampled yet."""
         self.references[i] = reference
         self.needed[i] = steps + 2 + PREVIEW
         self.filled[i] = 0
-        self._fill(i, FIRST_CHUNK)
-        return w0 + self.refs[i, 0, 1] / params.lead_ratio
 
     def reset_envs(self, rows: Sequence[int], references: Sequence[Reference], params: Sequence[PlantParams], *,
                    bias_rad_s: Sequence[float], oil_temperature_c: Sequence[float | None],
@@ -399,9 +399,8 @@ class TaskBatch:
         # the pages: the first chunks of the analytic kinds in one compiled call, the others one by one
         compiled, codes, coefficients = [], [], []
         for j, i in enumerate(rows):
-            reference = self.references[i] = references[j]
-            self.needed[i] = steps[j] + 2 + PREVIEW
-            self.filled[i] = 0
+            reference = references[j]
+            self._open_page(i, reference, steps[j])
             if _compiled_kind(reference):
                 compiled.append(i)
                 codes.append(reference.CODE)
