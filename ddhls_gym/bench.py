@@ -105,7 +105,7 @@ import time
 t0 = time.perf_counter()
 import numpy as np, gymnasium as gym, ddhls_gym
 from ddhls_gym.observation import PREVIOUS_ACTION
-env = gym.make("ddhls_gym/DDHLS-v2", task="low-speed/1um_s")
+env = gym.make("{env_id}", task="low-speed/1um_s")
 obs, _ = env.reset(seed=0)
 env.step(obs[PREVIOUS_ACTION])
 print(time.perf_counter() - t0)
@@ -114,7 +114,7 @@ print(time.perf_counter() - t0)
 _MEMORY = """
 import resource, numpy as np, gymnasium as gym, ddhls_gym
 from ddhls_gym.observation import PREVIOUS_ACTION
-venv = gym.make_vec("ddhls_gym/DDHLS-v2", num_envs=1024, vectorization_mode="vector_entry_point")
+venv = gym.make_vec("{env_id}", num_envs=1024, vectorization_mode="vector_entry_point")
 obs, _ = venv.reset(seed=0)
 for _ in range(50):
     venv.step(obs[:, PREVIOUS_ACTION])
@@ -138,7 +138,7 @@ def cold_start(first_ever: bool, env_id: str = "ddhls_gym/DDHLS-v2") -> float:
     """Seconds for a fresh process to import, make, reset and step once (first ever: empty JIT cache)."""
     import tempfile
 
-    code = _COLD.replace(env_ids()[0], env_id)
+    code = _COLD.format(env_id=env_id)
     if not first_ever:
         _subprocess_float(code)  # make sure the cache is warm
         return _subprocess_float(code)
@@ -290,7 +290,7 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None,
 
     result["cold_start_s"] = cold_start(first_ever=False, env_id=env_id)
     result["cold_start_first_ever_s"] = cold_start(first_ever=True, env_id=env_id)
-    result["vector_env_1024_peak_rss_mb"] = _subprocess_float(_MEMORY.replace(env_ids()[0], env_id))
+    result["vector_env_1024_peak_rss_mb"] = _subprocess_float(_MEMORY.format(env_id=env_id))
 
     dt = params.integrator.control_period_s
     result["plant_speedup_over_real_time_batch"] = result["plant_steps_per_s"] * dt

@@ -11,17 +11,22 @@ __all__ = ["percentile_linear", "tracking_metrics", "velocity_cov"]
 def percentile_linear(values: np.ndarray, q: float) -> float:
     """``np.percentile(values, q)`` (method ``"linear"``) of a 1-D float array without NaN, bit for bit.
 
-    The same virtual index, neighbours and interpolation as numpy's implementation, without its
-    general machinery: an episode's metrics are computed at every episode end, and numpy's
-    percentile call costs more than the rest of a reset. ``tests/test_metrics.py`` checks equality
+    The same virtual index, neighbours and interpolation as numpy's implementation (compiled, shared with
+    :func:`tracking_metrics`), without its general machinery. ``tests/test_metrics.py`` checks equality
     with ``np.percentile`` on many arrays.
     """
-    n = values.size
+    return float(_percentile_of_sorted(np.sort(np.asarray(values, dtype=np.float64).ravel()), float(q)))
+
+
+@njit(cache=True)
+def _percentile_of_sorted(ordered: np.ndarray, q: float) -> float:  # pragma: no cover - compiled
+    """The linear percentile (numpy's) ``q`` [%] of an ascending array: its virtual index and interpolation."""
+    n = ordered.size
     virtual = (n - 1) * (q / 100.0)
     if virtual >= n - 1:  # numpy takes the largest value
-        return float(np.max(values))
+        return ordered[n - 1]
     lower = int(np.floor(virtual))
-    low, high = np.partition(values, (lower, lower + 1))[lower:lower + 2].tolist()
+    low, high = ordered[lower], ordered[lower + 1]
     gamma = virtual - lower
     diff = high - low
     return high - diff * (1.0 - gamma) if gamma >= 0.5 else low + diff * gamma
@@ -93,16 +98,8 @@ def _abs_error_stats(error_m: np.ndarray) -> tuple[float, float, float, float]: 
     err = np.abs(error_m)
     rms = np.sqrt(_pairwise_sum(err * err) / n)
     mean = _pairwise_sum(err) / n
-    virtual = (n - 1) * (95.0 / 100.0)
     ordered = np.sort(err)  # (a NaN sorts last: the max and, as numpy's percentile gives it, the p95 are NaN)
-    if virtual >= n - 1 or np.isnan(ordered[n - 1]):
-        p95 = ordered[n - 1]
-    else:
-        lower = int(np.floor(virtual))
-        low, high = ordered[lower], ordered[lower + 1]
-        gamma = virtual - lower
-        diff = high - low
-        p95 = high - diff * (1.0 - gamma) if gamma >= 0.5 else low + diff * gamma
+    p95 = np.nan if np.isnan(ordered[n - 1]) else _percentile_of_sorted(ordered, 95.0)
     return rms, ordered[n - 1], mean, p95
 
 
@@ -111,7 +108,7 @@ def tracking_metrics(error_m: np.ndarray) -> dict[str, float]:
 
     Compiled, and equal bit for bit to ``np.sqrt(np.mean(e**2))``, ``np.max``, ``np.mean`` and
     ``np.percentile(·, 95)`` of ``|e|`` (``tests/test_metrics.py``): the metrics are computed at every
-    episode end, where numpy's calls cost more than a reset.
+    episode end, so their per-call overhead counts in the reset-dominated regime of a failing policy.
     """
     err = np.ascontiguousarray(error_m, dtype=np.float64).ravel()
     if err.size == 0:
