@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from ddhls_gym.errors import DDHLSError
-from ddhls_gym.observation import BIAS_SPEED_NAME, OBS_NAMES, RESIDUAL_OBS_NAMES
+from ddhls_gym.observation import BIAS_SPEED_NAME, ERROR_MEMORY_NAMES, OBS_NAMES, RESIDUAL_OBS_NAMES
 
 __all__ = [
     "COMPATIBLE_ENVS",
@@ -30,6 +30,7 @@ __all__ = [
     "mlp_forward",
     "model_env_version",
     "observation_names",
+    "observation_names_of",
     "pack_layers",
     "save_normalization",
 ]
@@ -68,9 +69,16 @@ class ModelMismatchError(DDHLSError, ValueError):
     """A saved model does not fit the environment it is loaded for (ID, version or observation layout)."""
 
 
-def observation_names(observe_bias_speed: bool = False) -> list[str]:
-    """The installed ``DDHLSResidual`` observation layout (the same in v1 and v2), with the bias speed if asked."""
-    return [*OBS_NAMES, *RESIDUAL_OBS_NAMES, *([BIAS_SPEED_NAME] if observe_bias_speed else [])]
+def observation_names(observe_bias_speed: bool = False, observe_error_memory: bool = False) -> list[str]:
+    """The installed ``DDHLSResidual`` observation layout (the same in v1 and v2), with the optional entries."""
+    return [*OBS_NAMES, *RESIDUAL_OBS_NAMES, *([BIAS_SPEED_NAME] if observe_bias_speed else []),
+            *(ERROR_MEMORY_NAMES if observe_error_memory else ())]
+
+
+def observation_names_of(env_kwargs: dict[str, Any]) -> list[str]:
+    """The observation layout of a ``DDHLSResidual`` made with ``env_kwargs`` (a model's recorded kwargs)."""
+    return observation_names(bool(env_kwargs.get("observe_bias_speed", False)),
+                             bool(env_kwargs.get("observe_error_memory", False)))
 
 
 def save_normalization(vecnormalize: Any, path: Path) -> None:
@@ -108,8 +116,8 @@ class ResidualPolicy:
     def env_kwargs(self) -> dict[str, Any]:
         """``DDHLSResidual`` kwargs that define the policy's base controller and authority.
 
-        ``residual_scale``; ``aaca_gains``, ``base_warmup_s`` and ``observe_bias_speed`` when it was trained
-        with them (e.g. on AACA+CC).
+        ``residual_scale``; ``aaca_gains``, ``base_warmup_s``, ``observe_bias_speed`` and
+        ``observe_error_memory`` when it was trained with them (e.g. on AACA+CC).
         Evaluate it with these, as ``evaluate`` and ``compare`` do.
         """
         kw = self.metadata["env_kwargs"]
@@ -118,8 +126,9 @@ class ResidualPolicy:
             out["aaca_gains"] = dict(kw["aaca_gains"])
         if kw.get("base_warmup_s"):
             out["base_warmup_s"] = float(kw["base_warmup_s"])
-        if kw.get("observe_bias_speed"):
-            out["observe_bias_speed"] = True
+        for flag in ("observe_bias_speed", "observe_error_memory"):
+            if kw.get(flag):
+                out[flag] = True
         return out
 
     @property
@@ -153,7 +162,7 @@ class ResidualPolicy:
             raise ModelMismatchError(f"{path}: trained for env {meta.get('env_id')!r}, not {env_id!r}; "
                                      "retrain it for this environment")
         kwargs = meta.get("env_kwargs") if isinstance(meta.get("env_kwargs"), dict) else {}
-        names = observation_names(bool(kwargs.get("observe_bias_speed", False)))
+        names = observation_names_of(kwargs)
         if meta.get("observation_names") != names:
             saved = meta.get("observation_names") or []
             diff = next((i for i, (a, b) in enumerate(zip(saved, names, strict=False)) if a != b),

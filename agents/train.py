@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from ddhls_gym.agents.config import TrainConfig, load_config
-from ddhls_gym.agents.policy import METADATA_FORMAT, observation_names, save_normalization
+from ddhls_gym.agents.policy import METADATA_FORMAT, observation_names_of, save_normalization
 from ddhls_gym.agents.validation import VALIDATION_CASES
 from ddhls_gym.errors import ConfigError
 
@@ -73,7 +73,7 @@ def _metadata(config: TrainConfig, seed: int, timesteps: int, command: str, extr
 
     import ddhls_gym
 
-    names = observation_names(bool(config.env_kwargs.get("observe_bias_speed", False)))
+    names = observation_names_of(config.env_kwargs)
     return {"format": METADATA_FORMAT, "name": f"{config.group}_seed{seed}", "env_id": config.env_id,
             "env_version": config.env_id.rsplit("-", 1)[-1], "observation_names": names,
             "action_dim": 2, "algo": config.algo, "seed": seed, "timesteps": timesteps,

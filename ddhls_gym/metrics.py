@@ -26,8 +26,12 @@ def _percentile_of_sorted(ordered: np.ndarray, q: float) -> float:  # pragma: no
     if virtual >= n - 1:  # numpy takes the largest value
         return ordered[n - 1]
     lower = int(np.floor(virtual))
-    low, high = ordered[lower], ordered[lower + 1]
-    gamma = virtual - lower
+    return _interpolate(ordered[lower], ordered[lower + 1], virtual - lower)
+
+
+@njit(cache=True, inline="always")
+def _interpolate(low: float, high: float, gamma: float) -> float:  # pragma: no cover - compiled
+    """The linear interpolation of numpy's percentile between neighbours ``low <= high`` at fraction ``gamma``."""
     diff = high - low
     return high - diff * (1.0 - gamma) if gamma >= 0.5 else low + diff * gamma
 
@@ -93,14 +97,29 @@ def _pairwise_sum(a: np.ndarray) -> float:  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _abs_error_stats(error_m: np.ndarray) -> tuple[float, float, float, float]:  # pragma: no cover - compiled
-    """RMS, max, mean and 95th percentile (linear) of |e| [m], each equal to numpy's expression bit for bit."""
+    """RMS, max, mean and 95th percentile (linear) of |e| [m], each equal to numpy's expression bit for bit.
+
+    The percentile needs only the two order statistics around its virtual index: one partition (linear
+    time) instead of a sort gives the same two values. A NaN makes the max and the p95 NaN, as numpy.
+    """
     n = error_m.size
     err = np.abs(error_m)
     rms = np.sqrt(_pairwise_sum(err * err) / n)
     mean = _pairwise_sum(err) / n
-    ordered = np.sort(err)  # (a NaN sorts last: the max and, as numpy's percentile gives it, the p95 are NaN)
-    p95 = np.nan if np.isnan(ordered[n - 1]) else _percentile_of_sorted(ordered, 95.0)
-    return rms, ordered[n - 1], mean, p95
+    peak = err[0]
+    for v in err:
+        if np.isnan(v):
+            return rms, np.nan, mean, np.nan
+        peak = max(peak, v)
+    virtual = (n - 1) * 0.95
+    if virtual >= n - 1:
+        return rms, peak, mean, peak
+    lower = int(np.floor(virtual))
+    part = np.partition(err, lower + 1)  # part[lower + 1] in place; everything before it is no larger
+    low = part[0]
+    for j in range(1, lower + 1):
+        low = max(low, part[j])
+    return rms, peak, mean, _interpolate(low, part[lower + 1], virtual - lower)
 
 
 def tracking_metrics(error_m: np.ndarray) -> dict[str, float]:

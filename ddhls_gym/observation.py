@@ -23,6 +23,8 @@ __all__ = [
     "BASE_ACTION",
     "BIAS_SPEED_NAME",
     "BIAS_SPEED_SCALE_RAD_S",
+    "ERROR_MEMORY_NAMES",
+    "ERROR_MEMORY_TAU_S",
     "ERROR_SCALE_M",
     "N_OBS",
     "N_RESIDUAL_OBS",
@@ -56,6 +58,13 @@ TEMPERATURE_SCALE_K = 10.0
 BIAS_SPEED_SCALE_RAD_S = 20.0 * np.pi
 #: Name of that optional last entry of the residual observation.
 BIAS_SPEED_NAME = "bias_speed"
+#: Time constant of the error memory observed with ``observe_error_memory`` [s]: long against a cogging
+#: period at 60 rpm (28 ms at 36 per revolution), short against an episode.
+ERROR_MEMORY_TAU_S = 0.1
+#: Names of the error memory's entries, appended (after the bias speed, if observed) with ``observe_error_memory``.
+ERROR_MEMORY_NAMES: tuple[str, ...] = ("error_memory_sin_screw_cogging", "error_memory_cos_screw_cogging",
+                                       "error_memory_sin_nut_cogging", "error_memory_cos_nut_cogging",
+                                       "error_memory_rms")
 #: Number of future reference samples in the observation.
 PREVIEW = 5
 
@@ -128,16 +137,22 @@ OBS_HIGH = np.array([_bound(m) for m in Obs], dtype=np.float32)
 OBS_LOW = -OBS_HIGH
 
 
-def residual_bounds(observe_bias_speed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def residual_bounds(observe_bias_speed: bool = False, observe_error_memory: bool = False
+                    ) -> tuple[np.ndarray, np.ndarray]:
     """Bounds of the residual observation: ``DDHLS``'s, then ±1 for the four appended entries.
 
     With ``observe_bias_speed`` the bias-speed entry follows, bounded by ±10 (6000 rpm; the
-    environments allow at most 300 rad/s, 4.8 in these units).
+    environments allow at most 300 rad/s, 4.8 in these units). With ``observe_error_memory`` the five
+    error-memory entries follow, bounded by ±2000 (twice the table error's bound: the harmonic entries
+    are twice a filtered product; the RMS entry is at most 1000).
     """
-    extra = np.ones(len(ResidualObs) + int(observe_bias_speed), dtype=np.float32)
+    extra = [np.ones(len(ResidualObs), dtype=np.float32)]
     if observe_bias_speed:
-        extra[-1] = 10.0
-    return np.concatenate([OBS_LOW, -extra]), np.concatenate([OBS_HIGH, extra])
+        extra.append(np.full(1, 10.0, dtype=np.float32))
+    if observe_error_memory:
+        extra.append(np.full(len(ERROR_MEMORY_NAMES), 2000.0, dtype=np.float32))
+    high = np.concatenate(extra)
+    return np.concatenate([OBS_LOW, -high]), np.concatenate([OBS_HIGH, high])
 
 
 def oil_temperature_c(observed: float) -> float:

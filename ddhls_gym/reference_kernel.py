@@ -146,8 +146,8 @@ def fill_rows(code: int, c: np.ndarray, dt: float, start: int, stop: int, rows: 
 
 
 @njit(cache=True, _nrt=False)
-def fill_pages(rows: np.ndarray, codes: np.ndarray, coefficients: np.ndarray, dt: float, stops: np.ndarray,
-               pages: np.ndarray) -> None:  # pragma: no cover - compiled
-    """:func:`fill_rows` up to ``stops[j]`` of ``pages[rows[j]]`` (kind ``codes[j]``, ``coefficients[j]``)."""
+def fill_pages(rows: np.ndarray, codes: np.ndarray, coefficients: np.ndarray, dt: float, starts: np.ndarray,
+               stops: np.ndarray, pages: np.ndarray) -> None:  # pragma: no cover - compiled
+    """:func:`fill_rows` ``starts[j]..stops[j]−1`` of ``pages[rows[j]]`` (kind ``codes[j]``, ``coefficients[j]``)."""
     for j in range(rows.shape[0]):
-        fill_rows(codes[j], coefficients[j], dt, 0, stops[j], pages[rows[j]])
+        fill_rows(codes[j], coefficients[j], dt, starts[j], stops[j], pages[rows[j]])

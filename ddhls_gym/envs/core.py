@@ -34,7 +34,7 @@ from ddhls_gym.physics.compliant import step_batch_compliant
 from ddhls_gym.physics.kernel import step_batch
 from ddhls_gym.physics.params import PlantParams
 from ddhls_gym.physics.plant import Plant
-from ddhls_gym.reference_kernel import fill_pages, fill_rows
+from ddhls_gym.reference_kernel import N_COEFFICIENTS, fill_pages, fill_rows
 from ddhls_gym.references import Reference
 
 __all__ = ["RewardWeights", "TaskBatch", "TaskLimits", "episode_steps"]
@@ -330,9 +330,13 @@ class TaskBatch:
         self.refs = np.zeros((n, 0, 4))
         self.task = np.zeros((n, N_TASK))
         self.obs = np.zeros((n, N_OBS), dtype=np.float32)
-        self.info = np.zeros((n, N_INFO))
+        # column-major: the vector env hands out each info key's column, and a column copy is then one block
+        self.info = np.zeros((n, N_INFO), order="F")
         self._actions = np.zeros((n, 2))  # what the agent commanded, when a computation delay holds it back
         self.references: list[Reference | None] = [None] * n
+        # each page's kind code and coefficients for the compiled evaluation (code −1: sampled in Python)
+        self._codes = np.full(n, -1, dtype=np.int64)
+        self._coefficients = np.zeros((n, N_COEFFICIENTS))
         # reference samples are filled lazily, in chunks that double: rows valid, rows needed per env
         self.filled = np.zeros(n, dtype=np.int64)
         self.needed = np.zeros(n, dtype=np.int64)
@@ -381,6 +385,11 @@ class TaskBatch:
         self.references[i] = reference
         self.needed[i] = steps + 2 + PREVIEW
         self.filled[i] = 0
+        if _compiled_kind(reference):
+            self._codes[i] = reference.CODE
+            self._coefficients[i] = reference.coefficients
+        else:
+            self._codes[i] = -1
 
     def reset_envs(self, rows: Sequence[int], references: Sequence[Reference], params: Sequence[PlantParams], *,
                    bias_rad_s: Sequence[float], oil_temperature_c: Sequence[float | None],
@@ -397,20 +406,14 @@ class TaskBatch:
         count = len(rows)
         rows_arr = np.fromiter(rows, np.int64, count)
         # the pages: the first chunks of the analytic kinds in one compiled call, the others one by one
-        compiled, codes, coefficients = [], [], []
         for j, i in enumerate(rows):
-            reference = references[j]
-            self._open_page(i, reference, steps[j])
-            if _compiled_kind(reference):
-                compiled.append(i)
-                codes.append(reference.CODE)
-                coefficients.append(reference.coefficients)
-            else:
+            self._open_page(i, references[j], steps[j])
+            if self._codes[i] < 0:
                 self._fill(i, FIRST_CHUNK)
-        if compiled:
-            at = np.array(compiled, dtype=np.int64)
+        at = rows_arr[self._codes[rows_arr] >= 0]
+        if at.size:
             stops = np.minimum(self.needed[at], FIRST_CHUNK)
-            fill_pages(at, np.array(codes, dtype=np.int64), np.stack(coefficients), dt, stops, self.refs)
+            fill_pages(at, self._codes[at], self._coefficients[at], dt, np.zeros_like(stops), stops, self.refs)
             self.filled[at] = stops
         w0 = np.array(bias_rad_s, dtype=np.float64) if dual else np.zeros(count)
         w_s = w0 + self.refs[rows_arr, 0, 1] / np.array([prm.lead_ratio for prm in params])
@@ -434,8 +437,8 @@ class TaskBatch:
         stop = n if own_sample else min(n, max(rows, 2 * start))
         if stop <= start:
             return
-        if _compiled_kind(reference):  # an analytic kind: compiled, straight into the page
-            fill_rows(reference.CODE, reference.coefficients, self.dt, start, stop, self.refs[i])
+        if self._codes[i] >= 0:  # an analytic kind: compiled, straight into the page
+            fill_rows(self._codes[i], self._coefficients[i], self.dt, start, stop, self.refs[i])
         else:
             if own_sample:  # samples that depend on their neighbours (a CSV's differences): the whole episode
                 x, v, a = reference.sample(self.dt, n)
@@ -458,11 +461,21 @@ class TaskBatch:
         Extending early changes no value (a chunk holds the rows one whole sample would), and extending
         all envs near their end at once keeps refills rare when the envs' episodes are out of phase.
         """
-        left = self.filled - self.task[:, T_STEP].astype(np.int64) - (PREVIEW + 1)
+        steps = self.task[:, T_STEP].astype(np.int64)
+        left = self.filled - steps - (PREVIEW + 1)
         left[(self.filled >= self.needed) | (self.task[:, T_ACTIVE] == 0.0)] = _ALL_FILLED
-        for i in np.flatnonzero(left < FIRST_CHUNK):
-            self._fill(int(i), 0)
-            left[i] = self._steps_left(int(i))
+        due = np.flatnonzero(left < FIRST_CHUNK)
+        if due.size:
+            at = due[self._codes[due] >= 0]  # the analytic kinds: their next chunks in one compiled call
+            if at.size:
+                starts = self.filled[at]
+                stops = np.minimum(self.needed[at], 2 * starts)  # as ``_fill(i, 0)``: the chunk doubles
+                fill_pages(at, self._codes[at], self._coefficients[at], self.dt, starts, stops, self.refs)
+                self.filled[at] = stops
+            for i in due[self._codes[due] < 0]:
+                self._fill(int(i), 0)
+            left[due] = np.where(self.filled[due] >= self.needed[due], _ALL_FILLED,
+                                 self.filled[due] - steps[due] - (PREVIEW + 1))
         self._countdown = int(left.min())
 
     def step(self, actions: np.ndarray) -> None:

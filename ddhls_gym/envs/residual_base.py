@@ -18,7 +18,13 @@ import numpy as np
 
 from ddhls_gym.controllers import controller_spec, load_entry_point
 from ddhls_gym.errors import ConfigError, PlantInputError
-from ddhls_gym.observation import BIAS_SPEED_SCALE_RAD_S, RESIDUAL_OBS_NAMES
+from ddhls_gym.observation import (
+    BIAS_SPEED_SCALE_RAD_S,
+    ERROR_MEMORY_NAMES,
+    ERROR_MEMORY_TAU_S,
+    RESIDUAL_OBS_NAMES,
+    Obs,
+)
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.params import PlantParams
 
@@ -84,10 +90,13 @@ class BaseControllers:
     control_period_s : float
     observe_bias_speed : bool
         Append each episode's bias speed (in ``BIAS_SPEED_SCALE_RAD_S``) to the observation.
+    observe_error_memory : bool
+        Append each env's error memory (:meth:`update_memory`) to the observation.
     """
 
     def __init__(self, n: int, drive_mode: str, params: PlantParams | Mapping[str, Any] | str | Path | None,
-                 gains: Mapping[str, Any] | None, control_period_s: float, observe_bias_speed: bool = False) -> None:
+                 gains: Mapping[str, Any] | None, control_period_s: float, observe_bias_speed: bool = False,
+                 observe_error_memory: bool = False) -> None:
         self.params = plant_params_from(params)
         self.drive_mode = drive_mode
         self.dt = float(control_period_s)
@@ -101,6 +110,10 @@ class BaseControllers:
         self.previous = np.zeros((n, 2))  # the previous residual of each env (clipped, float64)
         self.observe_bias_speed = bool(observe_bias_speed)
         self.bias_speed = np.zeros((n, 1), dtype=np.float32)  # each episode's bias speed, observed units
+        self.observe_error_memory = bool(observe_error_memory)
+        #: Each env's filtered products of the table error (float64; see :meth:`update_memory`).
+        self.memory = np.zeros((n, len(ERROR_MEMORY_NAMES)))
+        self._alpha = 1.0 - math.exp(-self.dt / ERROR_MEMORY_TAU_S)
         # the compiled controllers' states and constants side by side, so that one call steps several
         # (each controller's state is a view of its row; see ``advance_rows``)
         self._states: np.ndarray | None = None
@@ -130,6 +143,9 @@ class BaseControllers:
         self.base[i] = ctrl.act(observation)
         self.previous[i] = 0.0
         self.bias_speed[i] = ctrl.bias / BIAS_SPEED_SCALE_RAD_S  # 0 in single-drive mode
+        if self.observe_error_memory:
+            self.memory[i] = 0.0
+            self.update_memory(np.array([i]), observation[None])
 
     def _share(self, i: int, ctrl: Any) -> None:
         """Put a compiled controller's state and constants into row ``i`` of the shared arrays."""
@@ -147,6 +163,38 @@ class BaseControllers:
     def advance(self, i: int, observation: np.ndarray) -> None:
         """Env ``i`` stepped: its controller's command for the new observation."""
         self.base[i] = self.controllers[i].act(observation)
+        if self.observe_error_memory:
+            self.update_memory(np.array([i]), observation[None])
+
+    def update_memory(self, rows: np.ndarray, observations: np.ndarray) -> None:
+        """Filter the new observations into the error memory of the envs in ``rows``.
+
+        With the table error z (``Obs.TABLE_ERROR``, units of 100 nm) and the cogging harmonics'
+        sines and cosines of both encoder angles, each entry m of the five products
+        ``z sin Nθ_s, z cos Nθ_s, z sin Nθ_n, z cos Nθ_n, z²`` follows the first-order low-pass
+        ``m ← m + α (product − m)``, ``α = 1 − exp(−dt / ERROR_MEMORY_TAU_S)``, from 0 at each start.
+        Elementwise float64 arithmetic: a row's values do not depend on the other rows.
+        """
+        z = observations[:, Obs.TABLE_ERROR].astype(np.float64)
+        products = np.empty((rows.size, len(ERROR_MEMORY_NAMES)))
+        for j, index in enumerate((Obs.SIN_SCREW_COGGING, Obs.COS_SCREW_COGGING, Obs.SIN_NUT_COGGING,
+                                   Obs.COS_NUT_COGGING)):
+            products[:, j] = z * observations[:, index].astype(np.float64)
+        products[:, -1] = z * z
+        memory = self.memory[rows]
+        memory += self._alpha * (products - memory)
+        self.memory[rows] = memory
+
+    def memory_observation(self) -> np.ndarray:
+        """The observed error memory (n, 5), float32.
+
+        Twice each filtered harmonic product (the error's in-phase and quadrature amplitude at each
+        motor's cogging harmonic), then the square root of the filtered z² (the recent RMS error).
+        """
+        out = np.empty(self.memory.shape, dtype=np.float32)
+        out[:, :-1] = 2.0 * self.memory[:, :-1]
+        out[:, -1] = np.sqrt(self.memory[:, -1])
+        return out
 
     def advance_rows(self, rows: np.ndarray, observations: np.ndarray) -> None:
         """:meth:`advance` of every env in ``rows`` (n, obs) in one compiled call when the controllers allow it.
@@ -163,15 +211,20 @@ class BaseControllers:
         obs = observations[:, :n_obs].astype(np.float64)  # float32 -> float64 is exact, as in ``act``
         step_rows = load_entry_point(_STEP_ROWS)  # the compiled batch step (a registry-style entry point)
         step_rows(obs, self._states, self._consts, rows.astype(np.int64), self.base)
+        if self.observe_error_memory:
+            self.update_memory(rows, observations[rows])
 
     def observation(self, obs: np.ndarray) -> np.ndarray:
         """The env's observations (n, N_OBS) with the base action and previous residual appended.
 
-        With ``observe_bias_speed`` the episode's bias speed follows.
+        With ``observe_bias_speed`` the episode's bias speed follows, then with ``observe_error_memory``
+        the error memory (:meth:`memory_observation`).
         """
         parts = [obs, self.base, self.previous.astype(np.float32)]
         if self.observe_bias_speed:
             parts.append(self.bias_speed)
+        if self.observe_error_memory:
+            parts.append(self.memory_observation())
         return np.concatenate(parts, axis=1)
 
     @staticmethod

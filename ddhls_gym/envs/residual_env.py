@@ -50,8 +50,14 @@ class DDHLSResidualEnv(DDHLSEnv):
     | 25 | previous (clipped) screw residual r_prev[0] | residual units | ±1 |
     | 26 | previous (clipped) nut residual r_prev[1] | residual units | ±1 |
     | 27 | the episode's bias (macro) speed ω0, only with ``observe_bias_speed`` | 20π rad/s (600 rpm) | ±10 |
+    | m+0, m+1 | error memory (``observe_error_memory``): 2·LPF(z sin Nθ_s), 2·LPF(z cos Nθ_s) | 100 nm | ±2000 |
+    | m+2, m+3 | error memory: 2·LPF(z sin Nθ_n), 2·LPF(z cos Nθ_n) | 100 nm | ±2000 |
+    | m+4 | error memory: √LPF(z²), the recent RMS table error | 100 nm | ±2000 |
 
-    The observation is then ``Box(low, high, (28,), float32)``. The cogging and ripple torques repeat
+    With the bias speed the observation is ``Box(low, high, (28,), float32)``. The error memory starts
+    at m = 27 (28 after the bias speed): z is entry 0, Nθ the motors' cogging harmonics of entries
+    15–18 and LPF a first-order low-pass of time constant ``ERROR_MEMORY_TAU_S`` (0.1 s), from zero at
+    reset (``docs/environment.md``). The cogging and ripple torques repeat
     with the shaft angle, which the observation carries, but the loop delay turns a torque that
     cancels them into one that lags them by ω0 × delay: a memoryless policy needs ω0 to place a
     correction in time. In single-drive mode entry 27 is 0.
@@ -90,6 +96,7 @@ class DDHLSResidualEnv(DDHLSEnv):
       ``episode_s``; 0 (default): no warm-up. Single envs only: the vector entry point
       rejects it;
     - ``observe_bias_speed`` (False): append the episode's bias speed to the observation (entry 27);
+    - ``observe_error_memory`` (False): append the five error-memory entries (above);
     - ``relative_reward`` (False): score tracking against the base controller's own error on the same
       episode: at every reset AACA runs alone (a zero residual) through a copy of the episode (same
       draws, noise and start), and the tracking term becomes ``−min((e / RMS_base)², 100)`` with that
@@ -123,7 +130,7 @@ class DDHLSResidualEnv(DDHLSEnv):
         self.residual_rate_weight = settings.residual_rate_weight
         self.base = settings.base_controllers(1, self.core.dt)
         self.shadow = BaseShadow(settings, self.core.dt) if settings.relative_reward else None
-        low, high = residual_bounds(settings.observe_bias_speed)
+        low, high = residual_bounds(settings.observe_bias_speed, settings.observe_error_memory)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
 
     def _observation(self, obs: np.ndarray) -> np.ndarray:

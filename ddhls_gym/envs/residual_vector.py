@@ -44,7 +44,7 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         self.residual_rate_weight = settings.residual_rate_weight
         self.base = settings.base_controllers(num_envs, self.core.dt)
         self.shadow = BaseShadow(settings, self.core.dt) if settings.relative_reward else None
-        low, high = residual_bounds(settings.observe_bias_speed)
+        low, high = residual_bounds(settings.observe_bias_speed, settings.observe_error_memory)
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
 

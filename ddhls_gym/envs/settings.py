@@ -196,11 +196,12 @@ class ResidualEnvSettings(EnvSettings):
     residual_rate_weight: float = DEFAULT_RESIDUAL_RATE_WEIGHT
     base_warmup_s: float = 0.0
     observe_bias_speed: bool = False
+    observe_error_memory: bool = False
     relative_reward: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name in ("observe_bias_speed", "relative_reward"):
+        for name in ("observe_bias_speed", "observe_error_memory", "relative_reward"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: must be True or False")
         checked = {"residual_scale": check_residual_scale(self.residual_scale),
@@ -232,4 +233,5 @@ class ResidualEnvSettings(EnvSettings):
         if self.aaca_params is not None and self.version != 1:  # a file or mapping is read onto the env's preset
             params = env_plant(self.aaca_params, self.version)
         return BaseControllers(n, self.episode.drive_mode, params, self.aaca_gains, control_period_s,
-                               observe_bias_speed=self.observe_bias_speed)
+                               observe_bias_speed=self.observe_bias_speed,
+                               observe_error_memory=self.observe_error_memory)

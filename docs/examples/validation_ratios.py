@@ -73,8 +73,11 @@ def main(paths: list[str]) -> None:
     labels = list(groups)
     for i, first in enumerate(labels):
         for second in labels[i + 1:]:
-            low, high = iqm_difference_ci(np.array(groups[first]), np.array(groups[second]))
             diff = _iqm(np.array(groups[second])) - _iqm(np.array(groups[first]))
+            if min(len(groups[first]), len(groups[second])) < 2:  # a bootstrap over models needs two of each
+                print(f"IQM({second}) - IQM({first}) = {diff:+.3f} (no interval: fewer than two models)")
+                continue
+            low, high = iqm_difference_ci(np.array(groups[first]), np.array(groups[second]))
             print(f"IQM({second}) - IQM({first}) = {diff:+.3f}, 95 % CI [{low:+.3f}, {high:+.3f}]")
 
 

@@ -12,7 +12,7 @@ from ddhls_gym.controllers import make_controller
 from ddhls_gym.envs.core import T_EPISODE, T_STEP
 from ddhls_gym.errors import ConfigError, PlantInputError, ResetNeededError
 from ddhls_gym.evaluate import design_plant, run_case
-from ddhls_gym.observation import BASE_ACTION, N_RESIDUAL_OBS, PREVIOUS_ACTION, PREVIOUS_RESIDUAL
+from ddhls_gym.observation import BASE_ACTION, N_RESIDUAL_OBS, PREVIOUS_ACTION, PREVIOUS_RESIDUAL, Obs
 
 from .rollout import assert_vector_matches_singles
 
@@ -220,6 +220,58 @@ def test_observe_bias_speed_appends_the_episode_bias_and_changes_no_number():
 def test_vector_entry_point_observes_the_bias_speed_as_single_envs_do():
     kwargs = {"randomize": True, "episode_s": 0.12, "observe_bias_speed": True}
     ends = assert_vector_matches_singles(ID, 3, 1, kwargs, 250, lambda rng, obs_s: rng.uniform(-1, 1, (3, 2)),
+                                         lambda *a: None)
+    assert ends >= 3
+
+
+def _memory_of(observations, alpha):
+    """The documented error-memory filter, recomputed from the plain observations (from 0 at the start)."""
+    m = np.zeros(5)
+    out = []
+    for o in observations:
+        z = float(o[Obs.TABLE_ERROR])
+        products = [z * float(o[k]) for k in (Obs.SIN_SCREW_COGGING, Obs.COS_SCREW_COGGING,
+                                              Obs.SIN_NUT_COGGING, Obs.COS_NUT_COGGING)] + [z * z]
+        m = m + alpha * (np.array(products) - m)
+        out.append(np.concatenate([2.0 * m[:4], np.sqrt(m[4:])]).astype(np.float32))
+    return out
+
+
+def test_observe_error_memory_appends_the_filtered_error_and_changes_no_number():
+    from ddhls_gym.observation import ERROR_MEMORY_NAMES, ERROR_MEMORY_TAU_S
+
+    case = "low-speed/1um_s"
+    plain = gym.make(ID, task=case)
+    env = gym.make(ID, task=case, observe_error_memory=True)
+    n_mem = len(ERROR_MEMORY_NAMES)
+    assert env.observation_space.shape == (N_RESIDUAL_OBS + n_mem,)
+    obs, _ = env.reset(seed=4)
+    ref, _ = plain.reset(seed=4)
+    seen, memories = [ref], [obs[-n_mem:]]
+    rng = np.random.default_rng(2)
+    for _ in range(400):
+        act = rng.uniform(-1, 1, 2).astype(np.float32)
+        obs, r, *_ = env.step(act)
+        ref, r_ref, *_ = plain.step(act)
+        np.testing.assert_array_equal(obs[:-n_mem], ref)
+        assert r == r_ref and env.observation_space.contains(obs)
+        seen.append(ref)
+        memories.append(obs[-n_mem:])
+    expected = _memory_of(seen, 1.0 - np.exp(-1e-3 / ERROR_MEMORY_TAU_S))
+    np.testing.assert_allclose(np.array(memories), np.array(expected), rtol=1e-6, atol=1e-7)
+    # the RMS entry follows the error: after 0.4 s of 60 rpm cogging it is tens of nanometres (0.1 = 10 nm)
+    assert memories[-1][-1] > 0.1
+    obs, _ = env.reset(seed=4)  # the memory starts again from zero
+    np.testing.assert_array_equal(obs[-n_mem:], memories[0])
+    both = gym.make(ID, task=case, observe_bias_speed=True, observe_error_memory=True)
+    assert both.observation_space.shape == (N_RESIDUAL_OBS + 1 + n_mem,)
+    with pytest.raises(ConfigError, match="observe_error_memory"):
+        gym.make(ID, observe_error_memory=1)
+
+
+def test_vector_entry_point_keeps_the_error_memory_as_single_envs_do():
+    kwargs = {"randomize": True, "episode_s": 0.12, "observe_bias_speed": True, "observe_error_memory": True}
+    ends = assert_vector_matches_singles(ID, 3, 5, kwargs, 250, lambda rng, obs_s: rng.uniform(-1, 1, (3, 2)),
                                          lambda *a: None)
     assert ends >= 3
 

@@ -76,3 +76,34 @@ def test_episode_metrics_of_a_step_are_per_sub_env_arrays_with_zero_where_none_e
             expected = np.array([m[key] if m else default for m in metrics])
             assert column.dtype == expected.dtype and np.array_equal(column, expected), key
     assert steps_with_ends >= 2  # zero actions end episodes on the error limit within a few dozen steps
+
+
+def test_batched_refills_give_every_page_the_whole_sample():
+    """Pages refilled together (compiled kinds in one call, a CSV one by one) hold one whole ``sample``."""
+    from pathlib import Path
+
+    from ddhls_gym.envs.core import RewardWeights, TaskBatch, TaskLimits
+    from ddhls_gym.physics import PlantParams
+    from ddhls_gym.references import ConstantFeed, CsvReference, Sinusoid, Staircase
+
+    params = PlantParams()
+    csv = Path(__file__).resolve().parents[2] / "docs" / "examples" / "unseen_reference.csv"
+    references = [ConstantFeed(1e-6, duration_s=1.3, ramp_s=0.2), Sinusoid(1e-6, 2.0, duration_s=0.7),
+                  Staircase(30e-9, 0.1, duration_s=1.0), CsvReference(str(csv))]
+    core = TaskBatch(len(references), "dual", params, TaskLimits(max_error_m=1.0), RewardWeights())  # open loop
+    for i, ref in enumerate(references):
+        core.reset_env(i, ref, params, bias_rad_s=2 * np.pi, oil_temperature_c=None, table_force_n=0.0,
+                       noise_key=i)
+    from ddhls_gym.envs.core import T_ACTIVE, T_TERMINATED, T_TRUNCATED
+
+    hold = core.obs[:, PREVIOUS_ACTION].astype(np.float64)  # the start's torques
+    while core.task[:, T_ACTIVE].any():
+        core.step(hold)
+        core.task[(core.task[:, T_TERMINATED] != 0) | (core.task[:, T_TRUNCATED] != 0), T_ACTIVE] = 0.0
+    assert (core.task[:, T_TRUNCATED] == 1.0).all()  # every episode ran to its end
+    dt = core.dt
+    for i, ref in enumerate(references):
+        filled = int(core.filled[i])
+        assert filled == core.needed[i]  # every row the episode reads was filled
+        x, v, a = ref.sample(dt, filled)
+        np.testing.assert_array_equal(core.refs[i, :filled, :3], np.stack([x, v, a], axis=1))

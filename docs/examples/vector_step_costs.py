@@ -1,0 +1,81 @@
+"""Where the time of a ``DDHLS-v2`` vector step goes, over whole episodes of 1 024 sub-environments.
+
+    python docs/examples/vector_step_costs.py [steps]
+
+Steps the vector entry point (N = 1 024, ``ddhls-gym bench``'s settings: the default task, the start's
+torques held) for ``steps`` vector steps (default 4 000: two episodes, so episode ends, resets and every
+extension of the reference pages are included) and prints, per vector step, the wall time and its parts:
+
+- the compiled step (plant, reward, observation and info rows: ``ddhls_gym.envs.core.env_step``);
+- the extension of the reference pages (``TaskBatch._refill``);
+- the resets of the sub-environments that ended (``DDHLSVectorEnv._reset_rows``);
+- the episode metrics of those that ended (``tracking_metrics`` inside ``TaskBatch.episode_metrics``);
+- the ``info`` arrays (``DDHLSVectorEnv._infos``);
+
+the rest is the Python of ``step``. Then one ``tracking_metrics`` call on 2 000 samples. The parts are
+timed by wrapping those functions, which costs a little. Medians on a shared machine move by several
+per cent between runs.
+"""
+
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import ddhls_gym  # noqa: F401
+import ddhls_gym.envs.core as core_module
+from ddhls_gym.metrics import tracking_metrics
+from ddhls_gym.observation import PREVIOUS_ACTION
+
+
+def timed(spent: dict[str, float], key: str, fn):
+    """``fn`` with its wall time added to ``spent[key]``."""
+    def wrapper(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            spent[key] += time.perf_counter() - t0
+    return wrapper
+
+
+def main(steps: int) -> None:
+    """Print the per-step costs."""
+    spent = dict.fromkeys(("compiled step", "reference extension", "resets", "episode metrics", "info arrays"), 0.0)
+    core_module.env_step = timed(spent, "compiled step", core_module.env_step)
+    venv = gym.make_vec("ddhls_gym/DDHLS-v2", num_envs=1024, vectorization_mode="vector_entry_point")
+    env = venv.unwrapped
+    obs, _ = venv.reset(seed=0)
+    core = env.core
+    core._refill = timed(spent, "reference extension", core._refill)
+    core.episode_metrics = timed(spent, "episode metrics", core.episode_metrics)
+    env._reset_rows = timed(spent, "resets", env._reset_rows)
+    env._infos = timed(spent, "info arrays", env._infos)
+    hold = obs[:, PREVIOUS_ACTION].copy()
+    for _ in range(10):  # compile and warm up
+        venv.step(hold)
+    for key in spent:
+        spent[key] = 0.0
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        venv.step(hold)
+    total = time.perf_counter() - t0
+    print(f"{steps} vector steps of 1024 sub-envs: {total / steps * 1e6:.1f} µs per step "
+          f"({steps * 1024 / total:,.0f} env-steps/s)")
+    for key, value in spent.items():
+        print(f"  {key:22s} {value / steps * 1e6:8.1f} µs per step")
+    print(f"  {'the rest':22s} {(total - sum(spent.values())) / steps * 1e6:8.1f} µs per step")
+    errors = np.random.default_rng(0).normal(0.0, 1e-8, 2000)
+    tracking_metrics(errors)
+    runs = []
+    for _ in range(7):
+        t0 = time.perf_counter()
+        for _ in range(2000):
+            tracking_metrics(errors)
+        runs.append((time.perf_counter() - t0) / 2000)
+    print(f"tracking_metrics on 2000 samples: {np.median(runs) * 1e6:.1f} µs per call (median of 7)")
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 4000)
