@@ -428,7 +428,7 @@ class TaskBatch:
         plant.inputs[rows_arr, L.U_FORCE] = table_force_n
         start_tasks(rows_arr, np.array(steps, dtype=np.float64), w0, w_s, dt, schedules, scheduled, plant.state,
                     plant.packed, plant.outputs, self.task, self.refs, self.obs, self.info)
-        self._countdown = min(self._countdown, min(self._steps_left(i) for i in rows))
+        self._countdown = min(self._countdown, int(self._steps_left_rows(rows_arr).min()))
 
     def _fill(self, i: int, rows: int) -> None:
         """Make at least ``rows`` reference rows of env ``i`` valid (all of them for a ``sample`` override)."""
@@ -455,15 +455,19 @@ class TaskBatch:
             return _ALL_FILLED
         return int(self.filled[i] - self.task[i, T_STEP]) - PREVIEW - 1
 
+    def _steps_left_rows(self, rows: np.ndarray) -> np.ndarray:
+        """:meth:`_steps_left` of every env in ``rows`` (int64 array); the scalar form serves one env's reset."""
+        left = self.filled[rows] - self.task[rows, T_STEP].astype(np.int64) - (PREVIEW + 1)
+        return np.where(self.filled[rows] >= self.needed[rows], _ALL_FILLED, left)
+
     def _refill(self) -> None:
         """Extend every active env within ``FIRST_CHUNK`` steps of its last reference row; reset the countdown.
 
         Extending early changes no value (a chunk holds the rows one whole sample would), and extending
         all envs near their end at once keeps refills rare when the envs' episodes are out of phase.
         """
-        steps = self.task[:, T_STEP].astype(np.int64)
-        left = self.filled - steps - (PREVIEW + 1)
-        left[(self.filled >= self.needed) | (self.task[:, T_ACTIVE] == 0.0)] = _ALL_FILLED
+        left = self._steps_left_rows(np.arange(self.n))
+        left[self.task[:, T_ACTIVE] == 0.0] = _ALL_FILLED
         due = np.flatnonzero(left < FIRST_CHUNK)
         if due.size:
             at = due[self._codes[due] >= 0]  # the analytic kinds: their next chunks in one compiled call
@@ -474,8 +478,7 @@ class TaskBatch:
                 self.filled[at] = stops
             for i in due[self._codes[due] < 0]:
                 self._fill(int(i), 0)
-            left[due] = np.where(self.filled[due] >= self.needed[due], _ALL_FILLED,
-                                 self.filled[due] - steps[due] - (PREVIEW + 1))
+            left[due] = self._steps_left_rows(due)
         self._countdown = int(left.min())
 
     def step(self, actions: np.ndarray) -> None:
