@@ -15,23 +15,24 @@ def percentile_linear(values: np.ndarray, q: float) -> float:
     :func:`tracking_metrics`), without its general machinery. ``tests/test_metrics.py`` checks equality
     with ``np.percentile`` on many arrays.
     """
-    return float(_percentile_of_sorted(np.sort(np.asarray(values, dtype=np.float64).ravel()), float(q)))
+    return float(_percentile(np.asarray(values, dtype=np.float64).ravel(), float(q)))
 
 
 @njit(cache=True)
-def _percentile_of_sorted(ordered: np.ndarray, q: float) -> float:  # pragma: no cover - compiled
-    """The linear percentile (numpy's) ``q`` [%] of an ascending array: its virtual index and interpolation."""
-    n = ordered.size
+def _percentile(values: np.ndarray, q: float) -> float:  # pragma: no cover - compiled
+    """The linear percentile ``q`` [%] of numpy, of a float array without NaN (``values`` is left as it was).
+
+    Only the two order statistics around the virtual index matter, so one partition (linear time)
+    finds them instead of a sort; numpy's interpolation between them follows.
+    """
+    n = values.size
     virtual = (n - 1) * (q / 100.0)
     if virtual >= n - 1:  # numpy takes the largest value
-        return ordered[n - 1]
+        return values.max()
     lower = int(np.floor(virtual))
-    return _interpolate(ordered[lower], ordered[lower + 1], virtual - lower)
-
-
-@njit(cache=True, inline="always")
-def _interpolate(low: float, high: float, gamma: float) -> float:  # pragma: no cover - compiled
-    """The linear interpolation of numpy's percentile between neighbours ``low <= high`` at fraction ``gamma``."""
+    part = np.partition(values, lower + 1)  # part[lower + 1] in place; everything before it is no larger
+    low, high = part[:lower + 1].max(), part[lower + 1]
+    gamma = virtual - lower
     diff = high - low
     return high - diff * (1.0 - gamma) if gamma >= 0.5 else low + diff * gamma
 
@@ -99,8 +100,8 @@ def _pairwise_sum(a: np.ndarray) -> float:  # pragma: no cover - compiled
 def _abs_error_stats(error_m: np.ndarray) -> tuple[float, float, float, float]:  # pragma: no cover - compiled
     """RMS, max, mean and 95th percentile (linear) of |e| [m], each equal to numpy's expression bit for bit.
 
-    The percentile needs only the two order statistics around its virtual index: one partition (linear
-    time) instead of a sort gives the same two values. A NaN makes the max and the p95 NaN, as numpy.
+    The percentile is :func:`_percentile`'s (a partition, no sort). A NaN makes the max and the p95
+    NaN, as numpy.
     """
     n = error_m.size
     err = np.abs(error_m)
@@ -111,15 +112,7 @@ def _abs_error_stats(error_m: np.ndarray) -> tuple[float, float, float, float]: 
         if np.isnan(v):
             return rms, np.nan, mean, np.nan
         peak = max(peak, v)
-    virtual = (n - 1) * 0.95
-    if virtual >= n - 1:
-        return rms, peak, mean, peak
-    lower = int(np.floor(virtual))
-    part = np.partition(err, lower + 1)  # part[lower + 1] in place; everything before it is no larger
-    low = part[0]
-    for j in range(1, lower + 1):
-        low = max(low, part[j])
-    return rms, peak, mean, _interpolate(low, part[lower + 1], virtual - lower)
+    return rms, peak, mean, _percentile(err, 95.0)
 
 
 def tracking_metrics(error_m: np.ndarray) -> dict[str, float]:

@@ -410,11 +410,7 @@ class TaskBatch:
             self._open_page(i, references[j], steps[j])
             if self._codes[i] < 0:
                 self._fill(i, FIRST_CHUNK)
-        at = rows_arr[self._codes[rows_arr] >= 0]
-        if at.size:
-            stops = np.minimum(self.needed[at], FIRST_CHUNK)
-            fill_pages(at, self._codes[at], self._coefficients[at], dt, np.zeros_like(stops), stops, self.refs)
-            self.filled[at] = stops
+        self._fill_compiled(rows_arr[self._codes[rows_arr] >= 0], FIRST_CHUNK)
         w0 = np.array(bias_rad_s, dtype=np.float64) if dual else np.zeros(count)
         w_s = w0 + self.refs[rows_arr, 0, 1] / np.array([prm.lead_ratio for prm in params])
         schedules = np.zeros((count, SCHEDULE_SIZE))
@@ -449,6 +445,15 @@ class TaskBatch:
             block[:, 3] = 0.0
         self.filled[i] = stop
 
+    def _fill_compiled(self, rows: np.ndarray, minimum: int) -> None:
+        """:meth:`_fill` ``(i, minimum)`` of every env in ``rows`` (analytic kinds only) in one compiled call."""
+        if rows.size == 0:
+            return
+        starts = self.filled[rows]
+        stops = np.minimum(self.needed[rows], np.maximum(minimum, 2 * starts))
+        fill_pages(rows, self._codes[rows], self._coefficients[rows], self.dt, starts, stops, self.refs)
+        self.filled[rows] = stops
+
     def _steps_left(self, i: int) -> int:
         """Steps env ``i`` can take before it needs more reference rows (a large number when it has all)."""
         if self.filled[i] >= self.needed[i]:
@@ -470,12 +475,7 @@ class TaskBatch:
         left[self.task[:, T_ACTIVE] == 0.0] = _ALL_FILLED
         due = np.flatnonzero(left < FIRST_CHUNK)
         if due.size:
-            at = due[self._codes[due] >= 0]  # the analytic kinds: their next chunks in one compiled call
-            if at.size:
-                starts = self.filled[at]
-                stops = np.minimum(self.needed[at], 2 * starts)  # as ``_fill(i, 0)``: the chunk doubles
-                fill_pages(at, self._codes[at], self._coefficients[at], self.dt, starts, stops, self.refs)
-                self.filled[at] = stops
+            self._fill_compiled(due[self._codes[due] >= 0], 0)  # the analytic kinds: their next chunks
             for i in due[self._codes[due] < 0]:
                 self._fill(int(i), 0)
             left[due] = self._steps_left_rows(due)

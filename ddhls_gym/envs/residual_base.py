@@ -175,12 +175,9 @@ class BaseControllers:
         ``m ← m + α (product − m)``, ``α = 1 − exp(−dt / ERROR_MEMORY_TAU_S)``, from 0 at each start.
         Elementwise float64 arithmetic: a row's values do not depend on the other rows.
         """
-        z = observations[:, Obs.TABLE_ERROR].astype(np.float64)
-        products = np.empty((rows.size, len(ERROR_MEMORY_NAMES)))
-        for j, index in enumerate((Obs.SIN_SCREW_COGGING, Obs.COS_SCREW_COGGING, Obs.SIN_NUT_COGGING,
-                                   Obs.COS_NUT_COGGING)):
-            products[:, j] = z * observations[:, index].astype(np.float64)
-        products[:, -1] = z * z
+        z = observations[:, Obs.TABLE_ERROR, None].astype(np.float64)
+        harmonics = observations[:, Obs.SIN_SCREW_COGGING:Obs.COS_NUT_COGGING + 1].astype(np.float64)
+        products = np.concatenate([z * harmonics, z * z], axis=1)
         memory = self.memory[rows]
         memory += self._alpha * (products - memory)
         self.memory[rows] = memory
