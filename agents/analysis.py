@@ -35,7 +35,7 @@ def _rollout(policy: Any, case: str, seed: int, env_kwargs: dict[str, Any], env_
     peak = np.array([plant.params_list[0].screw_motor.peak_torque_n_m, plant.params_list[0].nut_motor.peak_torque_n_m])
     rows, errs = [], []
     while True:
-        r = np.zeros(2) if policy is None else policy.act(obs)
+        r = np.zeros(env.action_space.shape) if policy is None else policy.act(obs)
         obs, _, term, trunc, info = env.step(r)
         cog = plant.state[0, [L.S_COG_S, L.S_COG_N]]
         rows.append(np.concatenate([residual_scale * peak * info["residual_action"], cog]))

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ddhls_gym.agents.stats import aggregate
+from ddhls_gym.envs.residual_base import RESIDUAL_ACTIONS
 
 __all__ = ["HEADLINE_SUITES", "compare_version", "evaluate_batched", "evaluate_controller", "pretrained_models",
            "run_compare", "write_report"]
@@ -100,15 +101,16 @@ class _ZeroResidual:
 
     def __init__(self, env_id: str, env_kwargs: dict[str, Any]) -> None:
         self.env_id, self.env_kwargs = env_id, env_kwargs
+        self._size = RESIDUAL_ACTIONS[env_kwargs.get("residual_action", "torque")]  # zero amplitudes: zero torque
 
     def reset(self, seed: int | None = None) -> None:
         del seed
 
     def act(self, observation: np.ndarray) -> np.ndarray:
-        return np.zeros(2, dtype=np.float32)
+        return np.zeros(self._size, dtype=np.float32)
 
     def act_batch(self, observations: np.ndarray) -> np.ndarray:
-        return np.zeros((len(observations), 2), dtype=np.float32)
+        return np.zeros((len(observations), self._size), dtype=np.float32)
 
 
 #: The residual env's ``aaca_gains`` whose zero residual is each baseline.

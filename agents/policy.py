@@ -17,7 +17,13 @@ import numpy as np
 from numba import njit
 
 from ddhls_gym.errors import DDHLSError
-from ddhls_gym.observation import BIAS_SPEED_NAME, ERROR_MEMORY_NAMES, OBS_NAMES, RESIDUAL_OBS_NAMES
+from ddhls_gym.observation import (
+    BIAS_SPEED_NAME,
+    ERROR_MEMORY_NAMES,
+    HARMONIC_OBS_NAMES,
+    OBS_NAMES,
+    RESIDUAL_OBS_NAMES,
+)
 
 __all__ = [
     "COMPATIBLE_ENVS",
@@ -69,16 +75,21 @@ class ModelMismatchError(DDHLSError, ValueError):
     """A saved model does not fit the environment it is loaded for (ID, version or observation layout)."""
 
 
-def observation_names(observe_bias_speed: bool = False, observe_error_memory: bool = False) -> list[str]:
-    """The installed ``DDHLSResidual`` observation layout (the same in v1 and v2), with the optional entries."""
+def observation_names(observe_bias_speed: bool = False, observe_error_memory: bool = False,
+                      harmonic: bool = False) -> list[str]:
+    """The installed ``DDHLSResidual`` observation layout (the same in v1 and v2), with the optional entries.
+
+    ``harmonic``: the harmonic residual's entries (``residual_action="harmonic"``).
+    """
     return [*OBS_NAMES, *RESIDUAL_OBS_NAMES, *([BIAS_SPEED_NAME] if observe_bias_speed else []),
-            *(ERROR_MEMORY_NAMES if observe_error_memory else ())]
+            *(ERROR_MEMORY_NAMES if observe_error_memory else ()), *(HARMONIC_OBS_NAMES if harmonic else ())]
 
 
 def observation_names_of(env_kwargs: dict[str, Any]) -> list[str]:
     """The observation layout of a ``DDHLSResidual`` made with ``env_kwargs`` (a model's recorded kwargs)."""
     return observation_names(bool(env_kwargs.get("observe_bias_speed", False)),
-                             bool(env_kwargs.get("observe_error_memory", False)))
+                             bool(env_kwargs.get("observe_error_memory", False)),
+                             env_kwargs.get("residual_action", "torque") != "torque")
 
 
 def save_normalization(vecnormalize: Any, path: Path) -> None:
@@ -116,8 +127,8 @@ class ResidualPolicy:
     def env_kwargs(self) -> dict[str, Any]:
         """``DDHLSResidual`` kwargs that define the policy's base controller and authority.
 
-        ``residual_scale``; ``aaca_gains``, ``base_warmup_s``, ``observe_bias_speed`` and
-        ``observe_error_memory`` when it was trained with them (e.g. on AACA+CC).
+        ``residual_scale``; ``aaca_gains``, ``base_warmup_s``, ``observe_bias_speed``,
+        ``observe_error_memory`` and ``residual_action`` when it was trained with them (e.g. on AACA+CC).
         Evaluate it with these, as ``evaluate`` and ``compare`` do.
         """
         kw = self.metadata["env_kwargs"]
@@ -129,6 +140,10 @@ class ResidualPolicy:
         for flag in ("observe_bias_speed", "observe_error_memory"):
             if kw.get(flag):
                 out[flag] = True
+        if kw.get("residual_action", "torque") != "torque":
+            out["residual_action"] = kw["residual_action"]
+            if "residual_harmonics" in kw:
+                out["residual_harmonics"] = list(kw["residual_harmonics"])
         return out
 
     @property

@@ -30,6 +30,7 @@ from typing import Any
 from ddhls_gym.agents.config import TrainConfig, load_config
 from ddhls_gym.agents.policy import METADATA_FORMAT, observation_names_of, save_normalization
 from ddhls_gym.agents.validation import VALIDATION_CASES
+from ddhls_gym.envs.residual_base import RESIDUAL_ACTIONS
 from ddhls_gym.errors import ConfigError
 
 __all__ = ["make_training_env", "make_validation_env", "train"]
@@ -76,7 +77,8 @@ def _metadata(config: TrainConfig, seed: int, timesteps: int, command: str, extr
     names = observation_names_of(config.env_kwargs)
     return {"format": METADATA_FORMAT, "name": f"{config.group}_seed{seed}", "env_id": config.env_id,
             "env_version": config.env_id.rsplit("-", 1)[-1], "observation_names": names,
-            "action_dim": 2, "algo": config.algo, "seed": seed, "timesteps": timesteps,
+            "action_dim": RESIDUAL_ACTIONS[config.env_kwargs.get("residual_action", "torque")],
+            "algo": config.algo, "seed": seed, "timesteps": timesteps,
             "env_kwargs": config.env_kwargs, "config": config.to_mapping(), "command": command,
             "versions": {"ddhls_gym": ddhls_gym.__version__, "stable_baselines3": stable_baselines3.__version__,
                          "torch": torch.__version__, "python": platform.python_version()}, **extra}

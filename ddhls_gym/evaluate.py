@@ -201,7 +201,8 @@ def run_rows_batched(controllers: Sequence[Any], cases: Sequence[str], seed: int
         ctrl.reset(seed)
     warmup = round(warmup_s / core.dt)
     runs: list[CaseRun | None] = [None] * n
-    actions = np.zeros((n, 2))  # float64 holds a float32 or float64 command exactly, as the single env gets it
+    # float64 holds a float32 or float64 command exactly, as the single env gets it
+    actions = np.zeros((n, inner.single_action_space.shape[0]))
     step = 0
     while any(r is None for r in runs):
         if step >= warmup:

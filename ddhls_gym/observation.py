@@ -26,6 +26,8 @@ __all__ = [
     "ERROR_MEMORY_NAMES",
     "ERROR_MEMORY_TAU_S",
     "ERROR_SCALE_M",
+    "HARMONIC_NAMES",
+    "HARMONIC_OBS_NAMES",
     "N_OBS",
     "N_RESIDUAL_OBS",
     "OBS_HIGH",
@@ -65,6 +67,13 @@ ERROR_MEMORY_TAU_S = 0.1
 ERROR_MEMORY_NAMES: tuple[str, ...] = ("error_memory_sin_screw_cogging", "error_memory_cos_screw_cogging",
                                        "error_memory_sin_nut_cogging", "error_memory_cos_nut_cogging",
                                        "error_memory_rms")
+#: The motor harmonics of the harmonic residual (``residual_action="harmonic"``), in the order of its actions.
+HARMONIC_NAMES: tuple[str, ...] = ("screw_cogging", "screw_ripple", "nut_cogging", "nut_ripple")
+#: Names of the entries the harmonic residual appends (after the error memory, if observed): the amplitudes, then
+#: the demodulated table errors, each as the sin and cos part of every harmonic.
+HARMONIC_OBS_NAMES: tuple[str, ...] = (
+    tuple(f"harmonic_amplitude_{part}_{h}" for h in HARMONIC_NAMES for part in ("sin", "cos"))
+    + tuple(f"harmonic_error_{part}_{h}" for h in HARMONIC_NAMES for part in ("sin", "cos")))
 #: Number of future reference samples in the observation.
 PREVIEW = 5
 
@@ -137,20 +146,24 @@ OBS_HIGH = np.array([_bound(m) for m in Obs], dtype=np.float32)
 OBS_LOW = -OBS_HIGH
 
 
-def residual_bounds(observe_bias_speed: bool = False, observe_error_memory: bool = False
+def residual_bounds(observe_bias_speed: bool = False, observe_error_memory: bool = False, harmonic: bool = False
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Bounds of the residual observation: ``DDHLS``'s, then ±1 for the four appended entries.
 
     With ``observe_bias_speed`` the bias-speed entry follows, bounded by ±10 (6000 rpm; the
     environments allow at most 300 rad/s, 4.8 in these units). With ``observe_error_memory`` the five
     error-memory entries follow, bounded by ±2000 (twice the table error's bound: the harmonic entries
-    are twice a filtered product; the RMS entry is at most 1000).
+    are twice a filtered product; the RMS entry is at most 1000). With ``harmonic`` (the harmonic residual) its
+    eight amplitudes (±1) and eight demodulated errors (±2000, as the error memory) follow.
     """
     extra = [np.ones(len(ResidualObs), dtype=np.float32)]
     if observe_bias_speed:
         extra.append(np.full(1, 10.0, dtype=np.float32))
     if observe_error_memory:
         extra.append(np.full(len(ERROR_MEMORY_NAMES), 2000.0, dtype=np.float32))
+    if harmonic:
+        n = 2 * len(HARMONIC_NAMES)
+        extra += [np.ones(n, dtype=np.float32), np.full(n, 2000.0, dtype=np.float32)]
     high = np.concatenate(extra)
     return np.concatenate([OBS_LOW, -high]), np.concatenate([OBS_HIGH, high])
 

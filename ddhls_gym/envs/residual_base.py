@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ddhls_gym.controllers import controller_spec, load_entry_point
+from ddhls_gym.envs.residual_harmonic import HARMONIC_KINDS, HarmonicBank
 from ddhls_gym.errors import ConfigError, PlantInputError
 from ddhls_gym.observation import (
     BIAS_SPEED_SCALE_RAD_S,
@@ -28,8 +29,8 @@ from ddhls_gym.observation import (
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.params import PlantParams
 
-__all__ = ["DEFAULT_RESIDUAL_RATE_WEIGHT", "DEFAULT_RESIDUAL_SCALE", "RESIDUAL_OBS_NAMES", "BaseControllers",
-           "check_residual_scale", "check_weight"]
+__all__ = ["DEFAULT_RESIDUAL_RATE_WEIGHT", "DEFAULT_RESIDUAL_SCALE", "RESIDUAL_ACTIONS", "RESIDUAL_OBS_NAMES",
+           "BaseControllers", "check_residual_scale", "check_weight"]
 
 #: The registered controller the residual is added to.
 BASE_CONTROLLER = "aaca"
@@ -41,6 +42,10 @@ DEFAULT_RESIDUAL_SCALE = 0.01
 and twice the screw bearings' Coulomb torque (0.02 N·m), small enough that a bad policy cannot throw the
 table out of the nanometre regime in one step."""
 
+
+#: The residual's action kinds: a torque per motor, or the rates of the motors' harmonic amplitudes
+#: (:mod:`ddhls_gym.envs.residual_harmonic`), with their action sizes.
+RESIDUAL_ACTIONS: dict[str, int] = {"torque": 2, "harmonic": 8, "harmonic_adaptation": 8}
 
 DEFAULT_RESIDUAL_RATE_WEIGHT = 0.01
 """Weight of the residual-smoothness term ``−w |r − r_prev|²`` (residual units). A smooth correction at
@@ -92,11 +97,20 @@ class BaseControllers:
         Append each episode's bias speed (in ``BIAS_SPEED_SCALE_RAD_S``) to the observation.
     observe_error_memory : bool
         Append each env's error memory (:meth:`update_memory`) to the observation.
+    residual_action : {"torque", "harmonic"}
+        What the agent's action is (:data:`RESIDUAL_ACTIONS`); ``"harmonic"`` keeps a
+        :class:`~ddhls_gym.envs.residual_harmonic.HarmonicBank` on the nominal plant's motor harmonics.
+    residual_scale : float
+        The residual's authority (the harmonic adaptation's gain is physical).
+    residual_harmonics : tuple of str
+        The harmonics a harmonic residual uses (``HARMONIC_KINDS``).
     """
 
     def __init__(self, n: int, drive_mode: str, params: PlantParams | Mapping[str, Any] | str | Path | None,
                  gains: Mapping[str, Any] | None, control_period_s: float, observe_bias_speed: bool = False,
-                 observe_error_memory: bool = False) -> None:
+                 observe_error_memory: bool = False, residual_action: str = "torque",
+                 residual_scale: float = DEFAULT_RESIDUAL_SCALE,
+                 residual_harmonics: tuple[str, ...] = HARMONIC_KINDS) -> None:
         self.params = plant_params_from(params)
         self.drive_mode = drive_mode
         self.dt = float(control_period_s)
@@ -114,6 +128,13 @@ class BaseControllers:
         #: Each env's filtered products of the table error (float64; see :meth:`update_memory`).
         self.memory = np.zeros((n, len(ERROR_MEMORY_NAMES)))
         self._alpha = 1.0 - math.exp(-self.dt / ERROR_MEMORY_TAU_S)
+        #: The size of the agent's action.
+        self.action_size = RESIDUAL_ACTIONS[residual_action]
+        #: The harmonic residual's state (``residual_action="harmonic"``), else None.
+        self.harmonic = None
+        if residual_action != "torque":
+            self.harmonic = HarmonicBank(n, self.params, self.dt, adaptation=residual_action == "harmonic_adaptation",
+                                         residual_scale=residual_scale, kinds=tuple(residual_harmonics))
         # the compiled controllers' states and constants side by side, so that one call steps several
         # (each controller's state is a view of its row; see ``advance_rows``)
         self._states: np.ndarray | None = None
@@ -146,6 +167,8 @@ class BaseControllers:
         if self.observe_error_memory:
             self.memory[i] = 0.0
             self.update_memory(np.array([i]), observation[None])
+        if self.harmonic is not None:
+            self.harmonic.start(np.array([i]), observation[None])
 
     def _share(self, i: int, ctrl: Any) -> None:
         """Put a compiled controller's state and constants into row ``i`` of the shared arrays."""
@@ -165,6 +188,8 @@ class BaseControllers:
         self.base[i] = self.controllers[i].act(observation)
         if self.observe_error_memory:
             self.update_memory(np.array([i]), observation[None])
+        if self.harmonic is not None:
+            self.harmonic.update(np.array([i]), observation[None])
 
     def update_memory(self, rows: np.ndarray, observations: np.ndarray) -> None:
         """Filter the new observations into the error memory of the envs in ``rows``.
@@ -210,19 +235,34 @@ class BaseControllers:
         step_rows(obs, self._states, self._consts, rows.astype(np.int64), self.base)
         if self.observe_error_memory:
             self.update_memory(rows, observations[rows])
+        if self.harmonic is not None:
+            self.harmonic.update(rows, observations[rows])
 
     def observation(self, obs: np.ndarray) -> np.ndarray:
         """The env's observations (n, N_OBS) with the base action and previous residual appended.
 
         With ``observe_bias_speed`` the episode's bias speed follows, then with ``observe_error_memory``
-        the error memory (:meth:`memory_observation`).
+        the error memory (:meth:`memory_observation`), then the harmonic residual's amplitudes and demodulated
+        errors (:meth:`HarmonicBank.observation`).
         """
         parts = [obs, self.base, self.previous.astype(np.float32)]
         if self.observe_bias_speed:
             parts.append(self.bias_speed)
         if self.observe_error_memory:
             parts.append(self.memory_observation())
+        if self.harmonic is not None:
+            parts.append(self.harmonic.observation())
         return np.concatenate(parts, axis=1)
+
+    def residual_torque(self, residual: np.ndarray) -> np.ndarray:
+        """The residual torques (n, 2) of validated actions (n, :attr:`action_size`).
+
+        For a torque residual, the actions themselves; for a harmonic one, the harmonic bank's torques (its
+        amplitudes integrate the actions).
+        """
+        if self.harmonic is None:
+            return residual
+        return self.harmonic.torque(residual)
 
     @staticmethod
     def residual(action: Any, shape: tuple[int, ...]) -> np.ndarray:

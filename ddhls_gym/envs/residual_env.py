@@ -39,6 +39,18 @@ class DDHLSResidualEnv(DDHLSEnv):
     [-1, 1] saturate at the bound; the sum saturates at the motors' peak torque, as a real drive
     does. NaN/inf or a shape other than (2,) raise ``PlantInputError`` before anything changes.
 
+    With ``residual_action="harmonic"``: ``Box(-1, 1, (8,), float32)``, the targets of the in-phase and
+    quadrature amplitudes of each motor's cogging and ripple harmonics (screw cogging sin, cos, screw
+    ripple sin, cos, then the nut's). The amplitudes ``A`` follow them through a low-pass,
+    ``A ← A + β (clip(u, −1, 1) − A)``, ``β = 1 − exp(−dt / HARMONIC_TAU_S)`` (0.05 s, from 0 at reset), and the
+    residual torque of each motor is ``r = clip(Σ A_sin sin(N θ̂⁺) + A_cos cos(N θ̂⁺), −1, 1)`` over its
+    two harmonics, θ̂⁺ the encoder angle carried forward to the middle of the period in which the torque
+    acts (``ddhls_gym.envs.residual_harmonic``). ``r`` then enters the command as above. With
+    ``residual_action="harmonic_adaptation"`` the same space steers an adaptive law instead: each
+    harmonic's two actions (a, b) turn and scale the step of its amplitudes against its demodulated error D,
+    ``A ← clip(A − g [[a, −b], [b, a]] D, −1, 1)``, g from ``HARMONIC_GAIN_N_M_S``; without an error at a
+    harmonic its amplitudes stay where they are.
+
     ## Observation Space
     ``Box(low, high, (27,), float32)``: the 23 entries of the ``DDHLS-v2`` observation (same scales;
     entries 21–22 are the previous *applied* command) followed by
@@ -53,11 +65,14 @@ class DDHLSResidualEnv(DDHLSEnv):
     | m+0, m+1 | error memory (``observe_error_memory``): 2·LPF(z sin Nθ_s), 2·LPF(z cos Nθ_s) | 100 nm | ±2000 |
     | m+2, m+3 | error memory: 2·LPF(z sin Nθ_n), 2·LPF(z cos Nθ_n) | 100 nm | ±2000 |
     | m+4 | error memory: √LPF(z²), the recent RMS table error | 100 nm | ±2000 |
+    | h+0 … h+7 | harmonic amplitudes A (a harmonic ``residual_action``), sin, cos per harmonic | residual units | ±1 |
+    | h+8 … h+15 | harmonic errors: 2·LPF(z sin Nθ̂), 2·LPF(z cos Nθ̂) per harmonic | 100 nm | ±2000 |
 
     With the bias speed the observation is ``Box(low, high, (28,), float32)``. The error memory starts
     at m = 27 (28 after the bias speed): z is entry 0, Nθ the motors' cogging harmonics of entries
     15–18 and LPF a first-order low-pass of time constant ``ERROR_MEMORY_TAU_S`` (0.1 s), from zero at
-    reset (``docs/environment.md``). The cogging and ripple torques repeat
+    reset (``docs/environment.md``). The harmonic entries start at h, after every other optional entry,
+    in the order of the actions. The cogging and ripple torques repeat
     with the shaft angle, which the observation carries, but the loop delay turns a torque that
     cancels them into one that lags them by ω0 × delay: a memoryless policy needs ω0 to place a
     correction in time. In single-drive mode entry 27 is 0.
@@ -97,6 +112,12 @@ class DDHLSResidualEnv(DDHLSEnv):
       rejects it;
     - ``observe_bias_speed`` (False): append the episode's bias speed to the observation (entry 27);
     - ``observe_error_memory`` (False): append the five error-memory entries (above);
+    - ``residual_action`` (``"torque"``): ``"harmonic"`` or ``"harmonic_adaptation"`` for the harmonic
+      residuals (Action Space above; their 16 observation entries are appended).
+      ``info["residual_action"]`` is then the residual torque, and the smoothness term applies to it;
+    - ``residual_harmonics`` (``["cogging", "ripple"]``): the harmonics a harmonic residual uses; the
+      others add no torque and their observation entries stay 0 (e.g. ``["ripple"]`` on AACA+CC, whose
+      own law adapts the cogging);
     - ``relative_reward`` (False): score tracking against the base controller's own error on the same
       episode: at every reset AACA runs alone (a zero residual) through a copy of the episode (same
       draws, noise and start), and the tracking term becomes ``−min((e / RMS_base)², 100)`` with that
@@ -114,8 +135,8 @@ class DDHLSResidualEnv(DDHLSEnv):
     ## Version History
     - v2: the plant, suites and randomisation of ``DDHLS-v2``; AACA with the v2 plant's tuned constants and
       the phase-compensated cogging law; v0/v1 models do not load (``ModelMismatchError``). Added later,
-      off by default so that every v2 number holds: ``observe_bias_speed``, ``relative_reward`` and
-      ``observe_error_memory``.
+      off by default so that every v2 number holds: ``observe_bias_speed``, ``relative_reward``,
+      ``observe_error_memory`` and ``residual_action``.
     - v1 (deprecated): the plant of ``DDHLS-v1``; models trained on v0 load on v1 (same observation and action).
     - v0: initial version (``base_warmup_s`` added later, default 0: dynamics unchanged).
     """
@@ -132,8 +153,10 @@ class DDHLSResidualEnv(DDHLSEnv):
         self.residual_rate_weight = settings.residual_rate_weight
         self.base = settings.base_controllers(1, self.core.dt)
         self.shadow = BaseShadow(settings, self.core.dt) if settings.relative_reward else None
-        low, high = residual_bounds(settings.observe_bias_speed, settings.observe_error_memory)
+        low, high = residual_bounds(settings.observe_bias_speed, settings.observe_error_memory,
+                                    settings.residual_action != "torque")
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (self.base.action_size,), dtype=np.float32)
 
     def _observation(self, obs: np.ndarray) -> np.ndarray:
         return self.base.observation(obs[None])[0]
@@ -145,7 +168,7 @@ class DDHLSResidualEnv(DDHLSEnv):
         if self.shadow is not None:  # the tracking term's scale: AACA's own RMS on this episode
             self.core.task[0, T_ESCALE] = self.shadow.error_scale(self.episode)
         self.base.start(0, self.episode.bias_rad_s, obs, self.episode.bias_schedule)
-        zero = np.zeros(2, dtype=np.float32)
+        zero = np.zeros(self.base.action_size, dtype=np.float32)
         for k in range(round(self.base_warmup_s / self.core.dt)):  # the base controller alone
             _, _, terminated, truncated, _ = self.step(zero)
             if terminated or truncated:
@@ -158,7 +181,7 @@ class DDHLSResidualEnv(DDHLSEnv):
         """Apply AACA's command plus the scaled residual for one control period."""
         if self._needs_reset:
             raise ResetNeededError("step() called after the episode ended (or before reset()); call reset()")
-        r = self.base.residual(action, (2,))
+        r = self.base.residual_torque(self.base.residual(action, (self.base.action_size,))[None])[0]
         base = self.base.base[0].copy()
         obs, reward, terminated, truncated, info = self._advance(base.astype(np.float64) + self.residual_scale * r)
         prev = self.base.previous[0]

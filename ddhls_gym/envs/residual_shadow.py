@@ -35,7 +35,7 @@ class BaseShadow:
 
     def __init__(self, settings: Any, control_period_s: float) -> None:
         self.core = settings.task_batch(1)
-        self.base = settings.base_controllers(1, control_period_s)
+        self.base = settings.base_controllers(1, control_period_s, plain=True)
 
     def error_scale(self, episode: Any) -> float:
         """The base controller's RMS error [m] on ``episode`` alone (at least ``MIN_ERROR_SCALE_M``)."""

@@ -44,9 +44,12 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         self.residual_rate_weight = settings.residual_rate_weight
         self.base = settings.base_controllers(num_envs, self.core.dt)
         self.shadow = BaseShadow(settings, self.core.dt) if settings.relative_reward else None
-        low, high = residual_bounds(settings.observe_bias_speed, settings.observe_error_memory)
+        low, high = residual_bounds(settings.observe_bias_speed, settings.observe_error_memory,
+                                    settings.residual_action != "torque")
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (self.base.action_size,), dtype=np.float32)
+        self.action_space = batch_space(self.single_action_space, num_envs)
 
     def _reset_rows(self, rows: Sequence[int], options: Sequence[Mapping[str, Any] | None]) -> None:
         super()._reset_rows(rows, options)
@@ -74,7 +77,7 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         """AACA's commands plus the scaled residuals for every sub-environment."""
         if not self._was_reset:
             raise RuntimeError("reset() must be called before step()")
-        r = self.base.residual(actions, (self.num_envs, 2))
+        r = self.base.residual_torque(self.base.residual(actions, (self.num_envs, self.base.action_size)))
         base = self.base.base.copy()
         resetting = self._autoreset.copy()
         previous = self.base.previous.copy()

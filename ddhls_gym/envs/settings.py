@@ -25,11 +25,13 @@ from ddhls_gym.envs.episode import EpisodeConfig, env_plant
 from ddhls_gym.envs.residual_base import (
     DEFAULT_RESIDUAL_RATE_WEIGHT,
     DEFAULT_RESIDUAL_SCALE,
+    RESIDUAL_ACTIONS,
     BaseControllers,
     check_residual_scale,
     check_warmup,
     check_weight,
 )
+from ddhls_gym.envs.residual_harmonic import HARMONIC_KINDS
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.params import PlantParams
 from ddhls_gym.references import Reference
@@ -198,19 +200,29 @@ class ResidualEnvSettings(EnvSettings):
     observe_bias_speed: bool = False
     observe_error_memory: bool = False
     relative_reward: bool = False
+    residual_action: str = "torque"
+    residual_harmonics: tuple[str, ...] | list[str] = HARMONIC_KINDS
 
     def __post_init__(self) -> None:
         super().__post_init__()
         for name in ("observe_bias_speed", "observe_error_memory", "relative_reward"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: must be True or False")
+        if not isinstance(self.residual_action, str) or self.residual_action not in RESIDUAL_ACTIONS:
+            raise ConfigError(f"residual_action = {self.residual_action!r}: must be one of {list(RESIDUAL_ACTIONS)}")
+        kinds = self.residual_harmonics
+        if (not isinstance(kinds, (tuple, list)) or not kinds or len(set(kinds)) != len(kinds)
+                or any(not isinstance(k, str) or k not in HARMONIC_KINDS for k in kinds)):
+            raise ConfigError(f"residual_harmonics = {kinds!r}: must be a non-empty list of distinct names from "
+                              f"{list(HARMONIC_KINDS)}")
+        object.__setattr__(self, "residual_harmonics", tuple(kinds))
         checked = {"residual_scale": check_residual_scale(self.residual_scale),
                    "residual_rate_weight": check_weight(self.residual_rate_weight, "residual_rate_weight"),
                    "base_warmup_s": check_warmup(self.base_warmup_s, self.episode_s)}
         for name, value in checked.items():
             object.__setattr__(self, name, value)  # frozen: set once, here
 
-    def base_controllers(self, n: int, control_period_s: float) -> BaseControllers:
+    def base_controllers(self, n: int, control_period_s: float, plain: bool = False) -> BaseControllers:
         """The base controllers of ``n`` environments (AACA from ``aaca_params``, else the configured plant).
 
         Parameters
@@ -219,6 +231,9 @@ class ResidualEnvSettings(EnvSettings):
             Number of environments.
         control_period_s : float
             The environments' control period [s].
+        plain : bool
+            Only the controllers, for a run of the base alone: no optional observation entries and a torque
+            residual (their state does not change the base's commands).
 
         Returns
         -------
@@ -232,6 +247,10 @@ class ResidualEnvSettings(EnvSettings):
         params = self.episode.plant if self.aaca_params is None else self.aaca_params
         if self.aaca_params is not None and self.version != 1:  # a file or mapping is read onto the env's preset
             params = env_plant(self.aaca_params, self.version)
+        if plain:
+            return BaseControllers(n, self.episode.drive_mode, params, self.aaca_gains, control_period_s)
         return BaseControllers(n, self.episode.drive_mode, params, self.aaca_gains, control_period_s,
                                observe_bias_speed=self.observe_bias_speed,
-                               observe_error_memory=self.observe_error_memory)
+                               observe_error_memory=self.observe_error_memory,
+                               residual_action=self.residual_action, residual_scale=self.residual_scale,
+                               residual_harmonics=self.residual_harmonics)

@@ -134,29 +134,31 @@ def test_compare_with_long_cases_batched_across_controllers_gives_the_same_recor
     assert batched["aggregates"] == plain["aggregates"]
 
 
-@pytest.mark.parametrize(("flags", "size", "last"), [(("observe_bias_speed",), 28, "bias_speed"),
-                                                     (("observe_bias_speed", "observe_error_memory"), 33,
-                                                      "error_memory_rms")])
-def test_a_model_trained_with_optional_entries_loads_with_them_and_evaluates(tmp_path, flags, size, last):
+@pytest.mark.parametrize(("options", "size", "last"), [
+    ({"observe_bias_speed": True}, 28, "bias_speed"),
+    ({"observe_bias_speed": True, "observe_error_memory": True}, 33, "error_memory_rms"),
+    ({"observe_bias_speed": True, "residual_action": "harmonic_adaptation"}, 44, "harmonic_error_cos_nut_ripple")])
+def test_a_model_trained_with_optional_entries_loads_with_them_and_evaluates(tmp_path, options, size, last):
     from ddhls_gym.agents.config import config_from_mapping, set_dotted
     from ddhls_gym.agents.policy import ModelMismatchError, ResidualPolicy
     from ddhls_gym.evaluate import run_case, run_cases_batched
 
     data = load_config(algo="ppo").to_mapping()
-    for flag in flags:
-        set_dotted(data, f"env_kwargs.{flag}", True)
+    for key, value in options.items():
+        set_dotted(data, f"env_kwargs.{key}", value)
     config = config_from_mapping(data)
     env = make_training_env(config, 0)
     assert env.observation_space.shape == (size,)
     _save(build_model(config, env, 0), env, tmp_path / "m", _metadata(config, 0, 0, "test", {}))
     policy = ResidualPolicy.load(tmp_path / "m")
-    assert all(policy.env_kwargs[flag] is True for flag in flags)
+    assert all(policy.env_kwargs[key] == value for key, value in options.items())
     assert policy.metadata["observation_names"][-1] == last and len(policy.metadata["observation_names"]) == size
+    assert policy.metadata["action_dim"] == env.action_space.shape[0]
     single = run_case(policy, case="macro-speed/1um_s_300rpm", seed=0)
     batched = run_cases_batched(lambda: policy, ["macro-speed/1um_s_300rpm"], 0)[0]
     assert batched.metrics == single.metrics
     meta = json.loads((tmp_path / "m" / "metadata.json").read_text())
-    meta["env_kwargs"].pop(flags[-1])  # the recorded layout no longer matches the recorded kwargs
+    meta["env_kwargs"].pop(list(options)[-1])  # the recorded layout no longer matches the recorded kwargs
     (tmp_path / "m" / "metadata.json").write_text(json.dumps(meta))
     with pytest.raises(ModelMismatchError, match="observation layout differs"):
         ResidualPolicy.load(tmp_path / "m")

@@ -1,0 +1,198 @@
+"""The harmonic residuals: the agent acts on the amplitudes of the motors' known harmonics, not on a torque.
+
+With ``residual_action="harmonic"`` a residual environment's action is not a torque. Each motor has two
+harmonics of its shaft angle whose orders the motor's data give: the cogging (``cogging_periods_per_rev``,
+36 per revolution) and the current ripple (``pole_pairs × ripple_electrical_harmonic``, 24). The eight
+actions ``u`` are the targets of the in-phase and quadrature amplitudes ``A`` of those four harmonics, which
+follow them through a first-order low-pass of time constant ``HARMONIC_TAU_S``,
+
+``A ← A + β (clip(u, −1, 1) − A)``, ``β = 1 − exp(−dt / HARMONIC_TAU_S)``, from ``A = 0`` at each reset,
+
+and the residual torque of motor m (in units of ``residual_scale`` × peak torque, as the torque action) is
+
+``r_m = clip(Σ_h A_sin,h sin(N_h θ̂_m⁺) + A_cos,h cos(N_h θ̂_m⁺), −1, 1)``,
+
+where ``θ̂_m⁺ = θ̂_m + ω̂_m (d + ½) dt`` is the encoder angle carried forward to the middle of the period in which
+the torque acts (d the computation delay in periods, ω̂ the encoder's backward-difference speed). A policy can
+then only add torque at those harmonics, with a spectrum that the low-pass confines to a few hertz around
+each: it cannot inject the slow torque that a torque residual learned on average puts where the base
+controller is already good. The observation carries the amplitudes and the table error demodulated at each
+harmonic (the low-pass of ``z sin N_h θ̂`` and ``z cos N_h θ̂``, time constant ``ERROR_MEMORY_TAU_S``), what an
+adaptive harmonic canceller integrates. A harmonic of order 0 (a motor without ripple), or one left out of
+``residual_harmonics``, has zero basis functions and amplitudes, so it adds nothing.
+
+With ``residual_action="harmonic_adaptation"`` the same amplitudes follow an adaptive law instead, and the
+actions steer it: with each harmonic's demodulated error ``D = (D_sin, D_cos)`` (as observed) and its two
+actions ``(a, b)``,
+
+``A ← clip(A − g [[a, −b], [b, a]] D, −1, 1)``, ``g = HARMONIC_GAIN_N_M_S · dt / (residual_scale · peak torque)``,
+
+so ``(a, b) = gain · (cos ψ, sin ψ)`` sets how fast the harmonic adapts and at which angle ψ (the closed loop's
+phase at that harmonic). Without an error at a harmonic its amplitudes do not move, whatever the actions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ddhls_gym.observation import ERROR_MEMORY_TAU_S, HARMONIC_NAMES, Obs
+from ddhls_gym.physics.params import PlantParams
+
+__all__ = ["HARMONIC_GAIN_N_M_S", "HARMONIC_KINDS", "HARMONIC_TAU_S", "HarmonicBank", "harmonic_orders"]
+
+#: Time constant of the amplitudes' low-pass [s] (3.2 Hz). A policy output that follows a harmonic's phase reaches
+#: its amplitude attenuated by ``|1 + j ω_h τ|``: 7.6× for the ripple (24 Hz) and 11× for the cogging (36 Hz) at
+#: 60 rpm, more at higher bias speeds; a zero output lets the amplitudes decay to zero.
+HARMONIC_TAU_S = 0.05
+
+#: Adaptation gain of ``"harmonic_adaptation"`` at full action: the amplitude's rate [N·m/s] per 100 nm of
+#: demodulated error.
+HARMONIC_GAIN_N_M_S = 0.08
+
+_Z, _SIN, _COS = int(Obs.TABLE_ERROR), int(Obs.SIN_SCREW), int(Obs.COS_SCREW)  # the nut's follow at +2
+
+#: The kinds of harmonic of each motor, in the order of each motor's pair in ``HARMONIC_NAMES``.
+HARMONIC_KINDS = ("cogging", "ripple")
+
+
+def harmonic_orders(params: PlantParams, kinds: tuple[str, ...] = HARMONIC_KINDS) -> np.ndarray:
+    """The four harmonic orders [1/rev]: screw cogging, screw ripple, nut cogging, nut ripple.
+
+    A kind not in ``kinds`` gets order 0: that harmonic adds nothing.
+    """
+    orders = []
+    for motor in (params.screw_motor, params.nut_motor):
+        orders += [float(motor.cogging_periods_per_rev) if "cogging" in kinds else 0.0,
+                   float(motor.pole_pairs * motor.ripple_electrical_harmonic) if "ripple" in kinds else 0.0]
+    return np.array(orders)
+
+
+@njit(cache=True, error_model="numpy")
+def _observe_rows(rows: np.ndarray, observations: np.ndarray, first: bool, orders: np.ndarray, lead: float,
+                  alpha: float, dt: float, angle: np.ndarray, demodulated: np.ndarray,
+                  basis: np.ndarray) -> None:  # pragma: no cover - compiled
+    """New encoder angles, speeds, demodulated errors and carried-forward bases of the envs in ``rows``."""
+    for r in range(rows.size):
+        i = rows[r]
+        o = observations[r]
+        z = np.float64(o[_Z])
+        for m in range(2):
+            th = math.atan2(np.float64(o[_SIN + 2 * m]), np.float64(o[_COS + 2 * m]))
+            speed = 0.0
+            if not first:
+                step = th - angle[i, m]
+                step -= 2.0 * math.pi * math.floor((step + math.pi) / (2.0 * math.pi))
+                speed = step / dt
+            angle[i, m] = th
+            for h in range(2 * m, 2 * m + 2):
+                k = orders[h]
+                if k == 0.0:  # no harmonic of this order: it adds nothing
+                    basis[i, 2 * h] = basis[i, 2 * h + 1] = 0.0
+                    continue
+                phase = k * th
+                demodulated[i, 2 * h] += alpha * (z * math.sin(phase) - demodulated[i, 2 * h])
+                demodulated[i, 2 * h + 1] += alpha * (z * math.cos(phase) - demodulated[i, 2 * h + 1])
+                ahead = phase + k * speed * lead
+                basis[i, 2 * h] = math.sin(ahead)
+                basis[i, 2 * h + 1] = math.cos(ahead)
+
+
+@njit(cache=True, error_model="numpy")
+def _adapted_torques(actions: np.ndarray, gains: np.ndarray, amplitudes: np.ndarray, demodulated: np.ndarray,
+                     basis: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Adapt the amplitudes by the demodulated errors, rotated and scaled by the actions; the torques into ``out``."""
+    for i in range(actions.shape[0]):
+        for m in range(2):
+            g = gains[m]
+            total = 0.0
+            for h in range(2 * m, 2 * m + 2):
+                a, b = actions[i, 2 * h], actions[i, 2 * h + 1]
+                ds, dc = 2.0 * demodulated[i, 2 * h], 2.0 * demodulated[i, 2 * h + 1]
+                a_s = min(1.0, max(-1.0, amplitudes[i, 2 * h] - g * (a * ds - b * dc)))
+                a_c = min(1.0, max(-1.0, amplitudes[i, 2 * h + 1] - g * (b * ds + a * dc)))
+                amplitudes[i, 2 * h], amplitudes[i, 2 * h + 1] = a_s, a_c
+                total += a_s * basis[i, 2 * h] + a_c * basis[i, 2 * h + 1]
+            out[i, m] = min(1.0, max(-1.0, total))
+
+
+@njit(cache=True, error_model="numpy")
+def _torques(actions: np.ndarray, beta: float, active: np.ndarray, amplitudes: np.ndarray, basis: np.ndarray,
+             out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Filter the actions into the amplitudes (those of harmonics not in use stay 0); the torques into ``out``."""
+    for i in range(actions.shape[0]):
+        for m in range(2):
+            total = 0.0
+            for j in range(4 * m, 4 * m + 4):
+                a = (amplitudes[i, j] + beta * (actions[i, j] - amplitudes[i, j])) * active[j]
+                amplitudes[i, j] = a
+                total += a * basis[i, j]
+            out[i, m] = min(1.0, max(-1.0, total))
+
+
+class HarmonicBank:
+    """The amplitudes, demodulated errors and phase of the harmonic residual of ``n`` environments.
+
+    Parameters
+    ----------
+    n : int
+        Number of environments.
+    params : PlantParams
+        The nominal plant (the motors' harmonic orders and the computation delay).
+    control_period_s : float
+    adaptation : bool
+        The actions steer the adaptive law (``"harmonic_adaptation"``) instead of setting amplitude targets.
+    residual_scale : float
+        The residual's authority (fraction of peak torque): the adaptation gain is physical.
+    kinds : tuple of str
+        The harmonics in use (``HARMONIC_KINDS``); the others add nothing and their entries stay zero.
+    """
+
+    def __init__(self, n: int, params: PlantParams, control_period_s: float, adaptation: bool = False,
+                 residual_scale: float = 0.01, kinds: tuple[str, ...] = HARMONIC_KINDS) -> None:
+        self.dt = float(control_period_s)
+        self.adaptation = adaptation
+        peak = np.array([params.screw_motor.peak_torque_n_m, params.nut_motor.peak_torque_n_m])
+        self._gains = HARMONIC_GAIN_N_M_S * self.dt / (residual_scale * peak)
+        self.orders = harmonic_orders(params, kinds)
+        self._active = np.repeat(self.orders != 0.0, 2).astype(np.float64)  # per amplitude: 1 in use, else 0
+        self._lead = (params.integrator.computation_delay_periods + 0.5) * self.dt
+        self._beta = 1.0 - math.exp(-self.dt / HARMONIC_TAU_S)
+        self._alpha = 1.0 - math.exp(-self.dt / ERROR_MEMORY_TAU_S)
+        k = len(HARMONIC_NAMES)
+        #: Amplitudes (n, 2k): sin and cos of each harmonic, in residual units.
+        self.amplitudes = np.zeros((n, 2 * k))
+        #: Filtered ``z sin``, ``z cos`` of each harmonic at the measured angle (n, 2k), units of 100 nm.
+        self.demodulated = np.zeros((n, 2 * k))
+        self._angle = np.zeros((n, 2))  # the last encoder angles (screw, nut) [rad]
+        self._basis = np.zeros((n, 2 * k))  # sin, cos of each harmonic at the carried-forward angle
+
+    def start(self, rows: np.ndarray, observations: np.ndarray) -> None:
+        """New episodes in ``rows``: zero amplitudes and memory, the first angles (speed taken as 0)."""
+        self.amplitudes[rows] = 0.0
+        self.demodulated[rows] = 0.0
+        self._observe(rows, observations, True)
+
+    def update(self, rows: np.ndarray, observations: np.ndarray) -> None:
+        """The envs in ``rows`` stepped: new speeds, demodulated errors and carried-forward phases."""
+        self._observe(rows, observations, False)
+
+    def torque(self, actions: np.ndarray) -> np.ndarray:
+        """Apply the (clipped) actions (n, 8) to the amplitudes; the residual torques (n, 2), in [-1, 1]."""
+        out = np.empty((actions.shape[0], 2))
+        u = np.ascontiguousarray(actions, dtype=np.float64)
+        if self.adaptation:
+            _adapted_torques(u, self._gains, self.amplitudes, self.demodulated, self._basis, out)
+        else:
+            _torques(u, self._beta, self._active, self.amplitudes, self._basis, out)
+        return out
+
+    def observation(self) -> np.ndarray:
+        """The observed amplitudes (n, 8) and twice the demodulated errors (n, 8), float32."""
+        return np.concatenate([self.amplitudes, 2.0 * self.demodulated], axis=1).astype(np.float32)
+
+    def _observe(self, rows: np.ndarray, observations: np.ndarray, first: bool) -> None:
+        _observe_rows(np.asarray(rows, dtype=np.int64), np.ascontiguousarray(observations, dtype=np.float32), first,
+                      self.orders, self._lead, self._alpha, self.dt, self._angle, self.demodulated, self._basis)
