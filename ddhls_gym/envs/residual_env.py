@@ -136,7 +136,7 @@ class DDHLSResidualEnv(DDHLSEnv):
     - v2: the plant, suites and randomisation of ``DDHLS-v2``; AACA with the v2 plant's tuned constants and
       the phase-compensated cogging law; v0/v1 models do not load (``ModelMismatchError``). Added later,
       off by default so that every v2 number holds: ``observe_bias_speed``, ``relative_reward``,
-      ``observe_error_memory`` and ``residual_action``.
+      ``observe_error_memory``, ``residual_action`` and ``residual_harmonics``.
     - v1 (deprecated): the plant of ``DDHLS-v1``; models trained on v0 load on v1 (same observation and action).
     - v0: initial version (``base_warmup_s`` added later, default 0: dynamics unchanged).
     """
