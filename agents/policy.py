@@ -79,7 +79,7 @@ def observation_names(observe_bias_speed: bool = False, observe_error_memory: bo
                       harmonic: bool = False) -> list[str]:
     """The installed ``DDHLSResidual`` observation layout (the same in v1 and v2), with the optional entries.
 
-    ``harmonic``: the harmonic residual's entries (``residual_action="harmonic"``).
+    ``harmonic``: the harmonic residuals' entries (a ``residual_action`` other than ``"torque"``).
     """
     return [*OBS_NAMES, *RESIDUAL_OBS_NAMES, *([BIAS_SPEED_NAME] if observe_bias_speed else []),
             *(ERROR_MEMORY_NAMES if observe_error_memory else ()), *(HARMONIC_OBS_NAMES if harmonic else ())]
@@ -128,7 +128,8 @@ class ResidualPolicy:
         """``DDHLSResidual`` kwargs that define the policy's base controller and authority.
 
         ``residual_scale``; ``aaca_gains``, ``base_warmup_s``, ``observe_bias_speed``,
-        ``observe_error_memory`` and ``residual_action`` when it was trained with them (e.g. on AACA+CC).
+        ``observe_error_memory``, ``residual_action`` and ``residual_harmonics`` when it was trained with
+        them (e.g. on AACA+CC).
         Evaluate it with these, as ``evaluate`` and ``compare`` do.
         """
         kw = self.metadata["env_kwargs"]

@@ -43,8 +43,8 @@ and twice the screw bearings' Coulomb torque (0.02 N·m), small enough that a ba
 table out of the nanometre regime in one step."""
 
 
-#: The residual's action kinds: a torque per motor, or the rates of the motors' harmonic amplitudes
-#: (:mod:`ddhls_gym.envs.residual_harmonic`), with their action sizes.
+#: The residual's action kinds, with their action sizes: a torque per motor, or actions on the amplitudes of the
+#: motors' harmonics, as their targets or as an adaptive law's angle and gain (:mod:`ddhls_gym.envs.residual_harmonic`).
 RESIDUAL_ACTIONS: dict[str, int] = {"torque": 2, "harmonic": 8, "harmonic_adaptation": 8}
 
 DEFAULT_RESIDUAL_RATE_WEIGHT = 0.01
@@ -97,8 +97,8 @@ class BaseControllers:
         Append each episode's bias speed (in ``BIAS_SPEED_SCALE_RAD_S``) to the observation.
     observe_error_memory : bool
         Append each env's error memory (:meth:`update_memory`) to the observation.
-    residual_action : {"torque", "harmonic"}
-        What the agent's action is (:data:`RESIDUAL_ACTIONS`); ``"harmonic"`` keeps a
+    residual_action : {"torque", "harmonic", "harmonic_adaptation"}
+        What the agent's action is (:data:`RESIDUAL_ACTIONS`); a harmonic one keeps a
         :class:`~ddhls_gym.envs.residual_harmonic.HarmonicBank` on the nominal plant's motor harmonics.
     residual_scale : float
         The residual's authority (the harmonic adaptation's gain is physical).
@@ -130,7 +130,7 @@ class BaseControllers:
         self._alpha = 1.0 - math.exp(-self.dt / ERROR_MEMORY_TAU_S)
         #: The size of the agent's action.
         self.action_size = RESIDUAL_ACTIONS[residual_action]
-        #: The harmonic residual's state (``residual_action="harmonic"``), else None.
+        #: The harmonic residual's state (a harmonic ``residual_action``), else None.
         self.harmonic = None
         if residual_action != "torque":
             self.harmonic = HarmonicBank(n, self.params, self.dt, adaptation=residual_action == "harmonic_adaptation",
@@ -258,7 +258,7 @@ class BaseControllers:
         """The residual torques (n, 2) of validated actions (n, :attr:`action_size`).
 
         For a torque residual, the actions themselves; for a harmonic one, the harmonic bank's torques (its
-        amplitudes integrate the actions).
+        amplitudes follow the actions).
         """
         if self.harmonic is None:
             return residual

@@ -183,8 +183,8 @@ class ResidualEnvSettings(EnvSettings):
 
     The added fields, with their defaults, are documented in
     :class:`~ddhls_gym.envs.residual_env.DDHLSResidualEnv`; ``residual_scale``, ``residual_rate_weight`` and
-    ``base_warmup_s`` are stored as floats. ``aaca_params`` and ``aaca_gains`` are checked when
-    :meth:`base_controllers` builds the controllers.
+    ``base_warmup_s`` are stored as floats, ``residual_harmonics`` as a tuple. ``aaca_params`` and ``aaca_gains``
+    are checked when :meth:`base_controllers` builds the controllers.
 
     Raises
     ------
