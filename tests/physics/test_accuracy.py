@@ -13,7 +13,8 @@ from ddhls_gym.physics import PlantParams
 from ddhls_gym.verify import convergence_orders, frozen_thermal, run_pair
 
 
-@pytest.mark.parametrize("feed", [100e-9, 1e-6, 10e-6], ids=["100nm_s", "1um_s", "10um_s"])
+@pytest.mark.parametrize("feed", [pytest.param(100e-9, marks=pytest.mark.slow), 1e-6,
+                                  pytest.param(10e-6, marks=pytest.mark.slow)], ids=["100nm_s", "1um_s", "10um_s"])
 def test_closed_loop_matches_radau_within_0p1_nm(feed):
     params = frozen_thermal(PlantParams())  # default fidelity: 8 sub-steps per 1 ms
     x_kernel, x_radau = run_pair(params, feed, duration=2.0, rtol=1e-9)
