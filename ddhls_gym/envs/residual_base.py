@@ -255,13 +255,15 @@ class BaseControllers:
         return np.concatenate(parts, axis=1)
 
     def residual_torque(self, residual: np.ndarray) -> np.ndarray:
-        """The residual torques (n, 2) of validated actions (n, :attr:`action_size`).
+        """The residual torques, (2,) or (n, 2), of validated actions, (action_size,) or (n, action_size).
 
         For a torque residual, the actions themselves; for a harmonic one, the harmonic bank's torques (its
         amplitudes follow the actions).
         """
         if self.harmonic is None:
             return residual
+        if residual.ndim == 1:  # one env
+            return self.harmonic.torque(residual[None])[0]
         return self.harmonic.torque(residual)
 
     @staticmethod

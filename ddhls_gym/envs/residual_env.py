@@ -181,9 +181,7 @@ class DDHLSResidualEnv(DDHLSEnv):
         """Apply AACA's command plus the scaled residual for one control period."""
         if self._needs_reset:
             raise ResetNeededError("step() called after the episode ended (or before reset()); call reset()")
-        r = self.base.residual(action, (self.base.action_size,))
-        if self.base.harmonic is not None:  # a harmonic residual: its torques
-            r = self.base.harmonic.torque(r[None])[0]
+        r = self.base.residual_torque(self.base.residual(action, (self.base.action_size,)))
         base = self.base.base[0].copy()
         obs, reward, terminated, truncated, info = self._advance(base.astype(np.float64) + self.residual_scale * r)
         prev = self.base.previous[0]
