@@ -9,7 +9,9 @@ so episodes run their full 3 s and resets cost what they cost in training. The *
 regime is the opposite: a zero action on ``task="random"`` with the default limits, so nearly every
 episode ends on the tracking-error limit within a few dozen steps and resets dominate (single env and
 the N-env vector entry point, beside CartPole-v1 under a random policy, which also fails fast);
-``reset_us`` is the median cost of one ``reset`` of the single env on ``task="random"``. ``cold_start_s`` is a
+``reset_us`` is the median cost of one ``reset`` of the single env on ``task="random"``. The vector figures
+are measured twice: on the calling thread alone (the default ``num_threads=1``) and, as ``*_threaded_*``,
+with each step shared among ``vector_env_threads`` numba threads (``num_threads=0``). ``cold_start_s`` is a
 fresh process importing, making, resetting and stepping once with numba's cache warm;
 ``cold_start_first_ever_s`` the same with an empty cache (every kernel compiled). Training figures
 (PPO on the residual env beside PPO on Pendulum-v1) live in ``ddhls_gym.agents.bench_training``, because
@@ -24,11 +26,12 @@ import platform
 import time
 from collections.abc import Callable
 
+import numba
 import numpy as np
 
 from ddhls_gym.physics.params import PlantParams
 
-__all__ = ["cpu_model", "run_bench"]
+__all__ = ["cpu_model", "numba_target", "run_bench"]
 
 
 
@@ -149,7 +152,14 @@ def cold_start(first_ever: bool, env_id: str = "ddhls_gym/DDHLS-v2") -> float:
 def _run_facts(n: int, params: PlantParams) -> dict[str, int | str]:
     """What a bench figure depends on besides the code: batch size, fidelity, machine, date."""
     return {"num_envs": n, "substeps": params.integrator.substeps, "cpu_model": cpu_model(),
-            "cpu_count": os.cpu_count() or 0, "date": time.strftime("%Y-%m-%d")}
+            "cpu_count": os.cpu_count() or 0, "numba_target": numba_target(), "date": time.strftime("%Y-%m-%d")}
+
+
+def numba_target() -> str:
+    """The CPU numba compiles for: ``"host"`` (its default) or the ``NUMBA_CPU_NAME`` set, with any features."""
+    name = numba.config.CPU_NAME or "host"
+    features = numba.config.CPU_FEATURES
+    return name if features is None else f"{name} (features {features!r})"
 
 
 def plant_rates(params: PlantParams, n: int = 1024, quick: bool = False) -> dict[str, float]:
@@ -287,6 +297,16 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None,
     rvenv = gym.make_vec(residual_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     result["residual_vector_env_steps_per_s"] = _median_rate(
         _vector_loop(rvenv, np.zeros((n, 2), np.float32)), max(2, vsteps // 6), repeats, min_s) * n
+
+    # both vector envs again with each step shared among every numba thread (bit for bit the same numbers)
+    result["vector_env_threads"] = numba.config.NUMBA_NUM_THREADS
+    tvenv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", num_threads=0, **kwargs)
+    obs, _ = tvenv.reset(seed=0)
+    result["vector_env_threaded_steps_per_s"] = _median_rate(
+        _vector_loop(tvenv, obs[:, PREVIOUS_ACTION].copy()), vsteps, repeats, min_s) * n
+    trvenv = gym.make_vec(residual_id, num_envs=n, vectorization_mode="vector_entry_point", num_threads=0, **kwargs)
+    result["residual_vector_env_threaded_steps_per_s"] = _median_rate(
+        _vector_loop(trvenv, np.zeros((n, 2), np.float32)), max(2, vsteps // 6), repeats, min_s) * n
 
     result["cold_start_s"] = cold_start(first_ever=False, env_id=env_id)
     result["cold_start_first_ever_s"] = cold_start(first_ever=True, env_id=env_id)

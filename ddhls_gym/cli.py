@@ -511,6 +511,10 @@ def _describe_user_error(exc: BaseException) -> str:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ddhls-gym``."""
     parser = _Parser(prog="ddhls-gym", description="DDHLS micro-nano feed benchmark")
+    parser.add_argument("--portable", action="store_true",
+                        help="compile the kernels for x86-64-v3 (AVX2, FMA) instead of this CPU, so that every "
+                        "x86-64-v3 CPU computes the same bits (docs/reproducibility.md); runs the command in a "
+                        "new process")
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser("simulate", help="closed-loop runs of the plant under a fixed-gain cascade, "
                          "dual vs single drive")
@@ -662,6 +666,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: The code-generation target of ``--portable`` (numba's ``NUMBA_CPU_NAME``, with no extra features).
+PORTABLE_CPU_NAME = "x86-64-v3"
+
+
+def _portable_here() -> bool:
+    """Whether this process already compiles for the portable target (numba reads it once, at import)."""
+    import numba
+
+    return numba.config.CPU_NAME == PORTABLE_CPU_NAME and numba.config.CPU_FEATURES == ""
+
+
+def _run_portable(argv: list[str]) -> int:
+    """Run ``ddhls-gym ARGV`` in a new process whose numba compiles for :data:`PORTABLE_CPU_NAME`."""
+    import os
+    import subprocess
+
+    env = {**os.environ, "NUMBA_CPU_NAME": PORTABLE_CPU_NAME, "NUMBA_CPU_FEATURES": ""}
+    return subprocess.run([sys.executable, "-m", "ddhls_gym.cli", *argv], env=env, check=False).returncode
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ddhls-gym`` console script; returns the exit status.
 
@@ -674,6 +698,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # a usage error (status 2, already reported) or --help (status 0)
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    if args.portable and not _portable_here():
+        return _run_portable(list(sys.argv[1:] if argv is None else argv))
     try:
         return int(args.func(args))
     except _user_error_types() as exc:

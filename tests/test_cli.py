@@ -32,10 +32,39 @@ def test_bench_quick_json_keys_positive_and_finite(tmp_path):
                 "vector_env_1024_peak_rss_mb", "residual_env_steps_per_s", "residual_vector_env_steps_per_s",
                 "ppo_train_steps_per_s", "pendulum_ppo_train_steps_per_s", "ppo_train_vs_pendulum",
                 "reset_us", "failing_policy_env_steps_per_s", "failing_policy_vector_env_steps_per_s",
-                "cartpole_random_steps_per_s", "failing_policy_env_vs_pendulum"):
+                "cartpole_random_steps_per_s", "failing_policy_env_vs_pendulum", "vector_env_threaded_steps_per_s",
+                "residual_vector_env_threaded_steps_per_s"):
         assert data[key] > 0 and math.isfinite(data[key])
-    assert data["cpu_count"] >= 1 and data["cpu_model"]
+    assert data["cpu_count"] >= 1 and data["cpu_model"] and data["vector_env_threads"] >= 1
     assert data["env_id"] == "ddhls_gym/DDHLS-v2"
+
+
+def test_portable_runs_the_command_in_a_new_process_compiling_for_x86_64_v3(monkeypatch):
+    import subprocess
+
+    seen = {}
+
+    def fake_run(cmd, env, check):
+        seen.update(cmd=cmd, env=env)
+        return subprocess.CompletedProcess(cmd, 3)
+
+    monkeypatch.setattr(subprocess, "run", fake_run)
+    assert main(["--portable", "suites"]) == 3  # the child's status
+    assert seen["cmd"][1:] == ["-m", "ddhls_gym.cli", "--portable", "suites"]
+    assert seen["env"]["NUMBA_CPU_NAME"] == "x86-64-v3" and seen["env"]["NUMBA_CPU_FEATURES"] == ""
+
+
+def test_portable_child_knows_its_target_and_runs_in_process():
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_CPU_NAME": "x86-64-v3", "NUMBA_CPU_FEATURES": ""}
+    code = ("from ddhls_gym import cli; from ddhls_gym.bench import numba_target; "
+            "print(cli._portable_here(), numba_target())")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split()[0] == "True" and "x86-64-v3" in out.stdout
+    assert main(["--portable", "params"]) == 0  # a real child: prints the TOML, status 0
 
 
 def test_params_prints_toml_and_bad_plant_is_a_clean_error(tmp_path, capsys):

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import njit, prange, set_num_threads
 
 from ddhls_gym.errors import ConfigError, PlantInputError
 from ddhls_gym.metrics import tracking_metrics
@@ -30,8 +30,8 @@ from ddhls_gym.observation import (
 )
 from ddhls_gym.physics import layout as L
 from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_angle_at, bias_at
-from ddhls_gym.physics.compliant import step_batch_compliant
-from ddhls_gym.physics.kernel import step_batch
+from ddhls_gym.physics.compliant import step_batch_compliant, step_batch_compliant_threaded
+from ddhls_gym.physics.kernel import step_batch, step_batch_threaded
 from ddhls_gym.physics.params import PlantParams
 from ddhls_gym.physics.plant import Plant
 from ddhls_gym.reference_kernel import N_COEFFICIENTS, fill_pages, fill_rows
@@ -120,7 +120,52 @@ def env_step(state, packed, drivetrain, queue, compliant, inputs, actions, keys,
     commanded, for the effort and rate terms). ``compliant`` selects the compliant drive train's kernel.
     Returns the plant kernel's code (0, or 1 + index of an env with a non-finite action; nothing moved).
     """
-    n = state.shape[0]
+    code = _queue_commands(queue, inputs, actions, task)
+    if code != 0:
+        return code
+    if compliant:
+        code = step_batch_compliant(state, packed, drivetrain, inputs, keys, outputs)
+    else:
+        code = step_batch(state, packed, inputs, keys, outputs)
+    if code != 0:
+        return code
+    commanded = actions if queue.shape[1] > 0 else inputs
+    for i in range(state.shape[0]):
+        _finish_row(i, state, packed, outputs, task, refs, obs, info, consts, commanded)
+    return 0
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def env_step_threaded(state, packed, drivetrain, queue, compliant, inputs, actions, keys, outputs, task, refs, obs,
+                      info, consts) -> int:
+    # pragma: no cover - compiled
+    """:func:`env_step` with the envs shared among numba's threads, bit for bit the same (envs are independent).
+
+    The queues and the input check run first on the calling thread, so a bad action still moves nothing.
+    """
+    code = _queue_commands(queue, inputs, actions, task)
+    if code != 0:
+        return code
+    if compliant:
+        code = step_batch_compliant_threaded(state, packed, drivetrain, inputs, keys, outputs)
+    else:
+        code = step_batch_threaded(state, packed, inputs, keys, outputs)
+    if code != 0:
+        return code
+    commanded = actions if queue.shape[1] > 0 else inputs
+    for i in prange(state.shape[0]):
+        _finish_row(i, state, packed, outputs, task, refs, obs, info, consts, commanded)
+    return 0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _queue_commands(queue, inputs, actions, task) -> int:  # pragma: no cover - compiled
+    """Zero the commands of inactive envs; with a delay queue, push each action and apply the oldest.
+
+    With a queue, every action is checked first (1 + index of the first non-finite one is returned and
+    no queue moves); without one the plant kernel checks them.
+    """
+    n = inputs.shape[0]
     for i in range(n):
         if task[i, T_ACTIVE] == 0.0:
             inputs[i, 0] = 0.0
@@ -137,50 +182,48 @@ def env_step(state, packed, drivetrain, queue, compliant, inputs, actions, keys,
             for j in range(depth - 1):
                 queue[i, j, 0], queue[i, j, 1] = queue[i, j + 1, 0], queue[i, j + 1, 1]
             queue[i, depth - 1, 0], queue[i, depth - 1, 1] = actions[i, 0], actions[i, 1]
-    if compliant:
-        code = step_batch_compliant(state, packed, drivetrain, inputs, keys, outputs)
-    else:
-        code = step_batch(state, packed, inputs, keys, outputs)
-    if code != 0:
-        return code
-    commanded = actions if depth > 0 else inputs
-    for i in range(n):
-        if task[i, T_ACTIVE] == 0.0:
-            continue
-        k = int(task[i, T_STEP]) + 1
-        task[i, T_STEP] = k
-        x_true = _table_position(state[i], packed[i])
-        x_ref = refs[i, k, 0]
-        e_true = x_ref - x_true
-        refs[i, k, 3] = e_true
-        scale = task[i, T_ESCALE]
-        z = e_true / (scale if scale > 0.0 else ERROR_SCALE_M)
-        r_track = -min(z * z, consts[C_CAP])
-        a0 = min(1.0, max(-1.0, commanded[i, 0]))
-        a1 = min(1.0, max(-1.0, commanded[i, 1]))
-        d0, d1 = a0 - task[i, T_PACT_S], a1 - task[i, T_PACT_N]
-        r_eff = -0.5 * consts[C_EFFORT] * (a0 * a0 + a1 * a1)
-        r_rate = -0.5 * consts[C_RATE] * (d0 * d0 + d1 * d1)
-        w_n = state[i, L.S_OMEGA_N]
-        w_s = w_n + state[i, L.S_OMEGA_R]
-        reason = 0.0
-        if abs(x_true) > consts[C_TRAVEL]:
-            reason = 1.0
-        elif abs(w_s) > consts[C_SPEED] or abs(w_n) > consts[C_SPEED]:
-            reason = 2.0
-        elif abs(e_true) > consts[C_ERROR]:
-            reason = 3.0
-        elif state[i, L.S_T_NUT] > consts[C_TEMP] or state[i, L.S_T_HB] > consts[C_TEMP]:
-            reason = 4.0
-        r_term = consts[C_MIN_STEP] * (task[i, T_EPISODE] - k) if reason != 0.0 else 0.0
-        task[i, T_REASON] = reason
-        task[i, T_TERMINATED] = 1.0 if reason != 0.0 else 0.0
-        task[i, T_TRUNCATED] = 1.0 if (reason == 0.0 and k >= task[i, T_EPISODE]) else 0.0
-        task[i, T_R_TRACK], task[i, T_R_EFF], task[i, T_R_RATE], task[i, T_R_TERM] = r_track, r_eff, r_rate, r_term
-        task[i, T_REWARD] = r_track + r_eff + r_rate + r_term
-        task[i, T_PACT_S], task[i, T_PACT_N] = a0, a1
-        observe(i, state, packed, outputs, task, refs, obs, info)
     return 0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _finish_row(i, state, packed, outputs, task, refs, obs, info, consts, commanded) -> None:
+    # pragma: no cover - compiled
+    """Reward, termination, observation and info row of env ``i`` after its plant step (inactive: nothing)."""
+    if task[i, T_ACTIVE] == 0.0:
+        return
+    k = int(task[i, T_STEP]) + 1
+    task[i, T_STEP] = k
+    x_true = _table_position(state[i], packed[i])
+    x_ref = refs[i, k, 0]
+    e_true = x_ref - x_true
+    refs[i, k, 3] = e_true
+    scale = task[i, T_ESCALE]
+    z = e_true / (scale if scale > 0.0 else ERROR_SCALE_M)
+    r_track = -min(z * z, consts[C_CAP])
+    a0 = min(1.0, max(-1.0, commanded[i, 0]))
+    a1 = min(1.0, max(-1.0, commanded[i, 1]))
+    d0, d1 = a0 - task[i, T_PACT_S], a1 - task[i, T_PACT_N]
+    r_eff = -0.5 * consts[C_EFFORT] * (a0 * a0 + a1 * a1)
+    r_rate = -0.5 * consts[C_RATE] * (d0 * d0 + d1 * d1)
+    w_n = state[i, L.S_OMEGA_N]
+    w_s = w_n + state[i, L.S_OMEGA_R]
+    reason = 0.0
+    if abs(x_true) > consts[C_TRAVEL]:
+        reason = 1.0
+    elif abs(w_s) > consts[C_SPEED] or abs(w_n) > consts[C_SPEED]:
+        reason = 2.0
+    elif abs(e_true) > consts[C_ERROR]:
+        reason = 3.0
+    elif state[i, L.S_T_NUT] > consts[C_TEMP] or state[i, L.S_T_HB] > consts[C_TEMP]:
+        reason = 4.0
+    r_term = consts[C_MIN_STEP] * (task[i, T_EPISODE] - k) if reason != 0.0 else 0.0
+    task[i, T_REASON] = reason
+    task[i, T_TERMINATED] = 1.0 if reason != 0.0 else 0.0
+    task[i, T_TRUNCATED] = 1.0 if (reason == 0.0 and k >= task[i, T_EPISODE]) else 0.0
+    task[i, T_R_TRACK], task[i, T_R_EFF], task[i, T_R_RATE], task[i, T_R_TERM] = r_track, r_eff, r_rate, r_term
+    task[i, T_REWARD] = r_track + r_eff + r_rate + r_term
+    task[i, T_PACT_S], task[i, T_PACT_N] = a0, a1
+    observe(i, state, packed, outputs, task, refs, obs, info)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -323,6 +366,8 @@ class TaskBatch:
         self.limits = limits
         self.weights = weights
         self.plant = Plant(base_params, n=n, drive_mode=drive_mode)
+        #: numba threads that share the envs in :meth:`step` (1: the calling thread alone; same bits either way)
+        self.threads = 1
         self.dt = self.plant.dt
         self.settle_steps = max(0, round(settle_s / self.dt))
         self.capacity = 0
@@ -487,9 +532,13 @@ class TaskBatch:
             self._refill()
         plant = self.plant
         plant.inputs[:, :2] = actions  # (no cached view: views do not survive pickling)
-        code = env_step(plant.state, plant.packed, plant.packed_drivetrain, plant.command_queue, plant.compliant,
-                        plant.inputs, self._actions, plant.keys, plant.outputs, self.task, self.refs, self.obs,
-                        self.info, self.consts)
+        step = env_step
+        if self.threads > 1:
+            set_num_threads(self.threads)
+            step = env_step_threaded
+        code = step(plant.state, plant.packed, plant.packed_drivetrain, plant.command_queue, plant.compliant,
+                    plant.inputs, self._actions, plant.keys, plant.outputs, self.task, self.refs, self.obs, self.info,
+                    self.consts)
         if code:
             raise PlantInputError(f"action of env {code - 1}: non-finite value "
                                   f"{plant.inputs[code - 1, :2].tolist()}; no env was stepped")
@@ -531,8 +580,9 @@ class TaskBatch:
 
     def info_batch(self) -> dict[str, Any]:
         """The documented ``info`` of every env as arrays (for the vector env)."""
-        f, tk = self.info, self.task
-        col = lambda j: f[:, j].copy()  # noqa: E731
+        # one copy of the column-major rows, handed out as column views (each contiguous, none aliasing the batch)
+        f, tk = self.info.copy(order="F"), self.task
+        col = lambda j: f[:, j]  # noqa: E731
         friction = {"screw_bearings": col(I_F_BS), "guide": col(I_F_G), "nut_rolling": col(I_F_BN),
                     "thread_film": col(I_F_NUT), "nut_bearings": col(I_F_HB)}
         out = {
@@ -544,9 +594,9 @@ class TaskBatch:
             "reward_terms": {name: tk[:, T_R_TRACK + j].copy() for j, name in enumerate(REWARD_TERMS)},
         }
         if self.version == 1:
-            out["motor_torque_nm"], out["friction_torque_nm"] = f[:, I_TAU_S:I_TAU_N + 1].copy(), friction
+            out["motor_torque_nm"], out["friction_torque_nm"] = f[:, I_TAU_S:I_TAU_N + 1], friction
         else:
             friction.update(screw_motor_bearings=col(I_F_MS), nut_motor_bearings=col(I_F_MN))
-            out["motor_torque_n_m"], out["friction_torque_n_m"] = f[:, I_TAU_S:I_TAU_N + 1].copy(), friction
+            out["motor_torque_n_m"], out["friction_torque_n_m"] = f[:, I_TAU_S:I_TAU_N + 1], friction
             out["oil_temperature_c"]["supply"] = col(I_T_IN)
         return out

@@ -20,7 +20,7 @@ from ddhls_gym.envs.core import T_ESCALE
 from ddhls_gym.envs.residual_reward import residual_reward_terms
 from ddhls_gym.envs.residual_shadow import BaseShadow
 from ddhls_gym.envs.settings import ResidualEnvSettings
-from ddhls_gym.envs.vector import DDHLSVectorEnv
+from ddhls_gym.envs.vector import DDHLSVectorEnv, resolve_threads
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.observation import residual_bounds
 
@@ -28,14 +28,20 @@ __all__ = ["DDHLSResidualVectorEnv", "DDHLSResidualVectorEnvV1"]
 
 
 class DDHLSResidualVectorEnv(DDHLSVectorEnv):
-    """N ``DDHLSResidual-v1`` environments; arguments as ``DDHLSResidualEnv`` plus ``num_envs``."""
+    """N ``DDHLSResidual-v2`` (or ``-v1``) environments stepped by one batched kernel.
 
-    def __init__(self, num_envs: int = 1, **kwargs: Any) -> None:
+    Arguments as ``DDHLSResidualEnv`` plus ``num_envs`` and ``num_threads`` (as
+    :class:`~ddhls_gym.envs.vector.DDHLSVectorEnv`).
+    """
+
+    def __init__(self, num_envs: int = 1, *, num_threads: int = 1, **kwargs: Any) -> None:
+        threads = resolve_threads(num_threads)
         warmup = kwargs.get("base_warmup_s", 0.0)
         if warmup != 0.0:
             raise ConfigError(f"base_warmup_s = {warmup!r}: the vector entry point has no warm-up; "
                               "use gymnasium.make (one env) or make_vec with vectorization_mode='sync'")
         self._configure(num_envs, ResidualEnvSettings.from_kwargs(kwargs, self.version))
+        self.core.threads = threads
 
     def _configure(self, num_envs: int, settings: ResidualEnvSettings) -> None:  # type: ignore[override]
         """Build the batch and its base controllers from the validated settings."""

@@ -3,8 +3,10 @@
 One :class:`~ddhls_gym.envs.core.TaskBatch` steps all N plants in one numba call. Sub-environment i
 owns its generator, seeded ``seed + i`` on a seeded reset (Gymnasium's convention for vector envs),
 and draws its episodes exactly as a single ``DDHLSEnv`` with that seed does, so the vector env
-reproduces N single envs bit for bit. Autoreset follows ``AutoresetMode.NEXT_STEP``: the step after
-an episode ends resets that sub-environment (its action is ignored; reward 0, both flags False).
+reproduces N single envs bit for bit. ``num_threads`` shares the step among numba's threads; the
+sub-environments are independent, so the numbers are the same for any thread count. Autoreset
+follows ``AutoresetMode.NEXT_STEP``: the step after an episode ends resets that sub-environment (its
+action is ignored; reward 0, both flags False).
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numba
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
@@ -31,23 +34,46 @@ from ddhls_gym.envs.settings import EnvSettings
 from ddhls_gym.errors import ConfigError, PlantInputError
 from ddhls_gym.observation import OBS_HIGH, OBS_LOW
 
-__all__ = ["DDHLSVectorEnv", "DDHLSVectorEnvV1"]
+__all__ = ["DDHLSVectorEnv", "DDHLSVectorEnvV1", "resolve_threads"]
+
+
+def resolve_threads(num_threads: Any) -> int:
+    """The numba threads a vector env's step uses for ``num_threads`` (0: all that numba launches).
+
+    Raises
+    ------
+    ConfigError
+        ``num_threads`` is not an integer in ``0 … numba.config.NUMBA_NUM_THREADS``.
+    """
+    top = numba.config.NUMBA_NUM_THREADS
+    if isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer)) or not 0 <= num_threads <= top:
+        raise ConfigError(f"num_threads = {num_threads!r}: must be an integer from 0 (every thread) to {top} "
+                          "(numba.config.NUMBA_NUM_THREADS, set by the NUMBA_NUM_THREADS environment variable)")
+    return top if num_threads == 0 else int(num_threads)
 
 
 class DDHLSVectorEnv(VectorEnv):
     """N independent ``DDHLS-v2`` (or ``-v1``) environments stepped by one batched kernel.
 
     Accepts the keyword arguments of :class:`~ddhls_gym.envs.ddhls_env.DDHLSEnv` (shared by all
-    sub-environments) plus ``num_envs``. ``reset(seed=s)`` seeds sub-env i with ``s + i`` (or takes a
-    list of N seeds); ``options`` apply to every sub-env being reset.
+    sub-environments) plus ``num_envs`` and ``num_threads``. ``reset(seed=s)`` seeds sub-env i with
+    ``s + i`` (or takes a list of N seeds); ``options`` apply to every sub-env being reset.
+
+    ``num_threads`` (default 1: the calling thread alone) shares each step's plants and rows among
+    numba's threads, 0 taking all of them (``numba.config.NUMBA_NUM_THREADS``); the results are bit for
+    bit those of one thread. It pays from a few hundred sub-environments on. With more than one thread
+    numba's OpenMP layer (Linux) is not fork-safe: create such an env after forking worker processes, or
+    start them with ``spawn``.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
     #: The environment version (as :attr:`DDHLSEnv.version`).
     version = 2
 
-    def __init__(self, num_envs: int = 1, **kwargs: Any) -> None:
+    def __init__(self, num_envs: int = 1, *, num_threads: int = 1, **kwargs: Any) -> None:
+        threads = resolve_threads(num_threads)
         self._configure(num_envs, EnvSettings.from_kwargs(kwargs, self.version))
+        self.core.threads = threads
 
     def _configure(self, num_envs: int, settings: EnvSettings) -> None:
         """Build the batch from its validated settings (a subclass with more arguments extends this)."""

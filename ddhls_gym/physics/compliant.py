@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from ddhls_gym.physics.kernel import (
     _FM,
@@ -127,7 +127,7 @@ from ddhls_gym.physics.layout import (
     U_SCREW,
 )
 
-__all__ = ["step_batch_compliant"]
+__all__ = ["step_batch_compliant", "step_batch_compliant_threaded"]
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
@@ -364,5 +364,29 @@ def step_batch_compliant(state: np.ndarray, params: np.ndarray, drivetrain: np.n
             if not math.isfinite(inputs[i, j]):
                 return i + 1
     for i in range(n):
-        _step_one_compliant(state[i], params[i], drivetrain[i], inputs[i], keys[i], out[i])
+        _step_one_compliant_call(state[i], params[i], drivetrain[i], inputs[i], keys[i], out[i])
     return 0
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM, parallel=True)
+def step_batch_compliant_threaded(state: np.ndarray, params: np.ndarray, drivetrain: np.ndarray, inputs: np.ndarray,
+                                  keys: np.ndarray, out: np.ndarray) -> int:  # pragma: no cover - compiled
+    """:func:`step_batch_compliant` with the plants shared among numba's threads (same bits: plants are independent).
+
+    The input check runs first, on the calling thread, so a bad input still leaves every plant untouched.
+    """
+    n = state.shape[0]
+    for i in range(n):
+        for j in range(N_INPUT):
+            if not math.isfinite(inputs[i, j]):
+                return i + 1
+    for i in prange(n):
+        _step_one_compliant_call(state[i], params[i], drivetrain[i], inputs[i], keys[i], out[i])
+    return 0
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM, _nrt=False)
+def _step_one_compliant_call(st: np.ndarray, prm: np.ndarray, dtr: np.ndarray, u: np.ndarray, key: np.uint64,
+                             out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """:func:`_step_one_compliant` as a called function: one compiled body for the serial and the threaded batch."""
+    _step_one_compliant(st, prm, dtr, u, key, out)

@@ -56,7 +56,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from ddhls_gym.physics.layout import (
     L_COND,
@@ -444,8 +444,32 @@ def step_batch(state: np.ndarray, params: np.ndarray, inputs: np.ndarray, keys: 
             if not math.isfinite(inputs[i, j]):
                 return i + 1
     for i in range(n):
-        _step_one(state[i], params[i], inputs[i], keys[i], out[i])
+        _step_one_call(state[i], params[i], inputs[i], keys[i], out[i])
     return 0
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM, parallel=True)
+def step_batch_threaded(state: np.ndarray, params: np.ndarray, inputs: np.ndarray, keys: np.ndarray,
+                        out: np.ndarray) -> int:  # pragma: no cover - compiled
+    """:func:`step_batch` with the plants shared among numba's threads (same bits: plants are independent).
+
+    The input check runs first, on the calling thread, so a bad input still leaves every plant untouched.
+    """
+    n = state.shape[0]
+    for i in range(n):
+        for j in range(N_INPUT):
+            if not math.isfinite(inputs[i, j]):
+                return i + 1
+    for i in prange(n):
+        _step_one_call(state[i], params[i], inputs[i], keys[i], out[i])
+    return 0
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM, _nrt=False)
+def _step_one_call(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, out: np.ndarray) -> None:
+    # pragma: no cover - compiled
+    """:func:`_step_one` as a called function: one compiled body for the serial and the threaded batch."""
+    _step_one(st, prm, u, key, out)
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)

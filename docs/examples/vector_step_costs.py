@@ -1,12 +1,14 @@
 """Where the time of a ``DDHLS-v2`` vector step goes, over whole episodes of 1 024 sub-environments.
 
-    python docs/examples/vector_step_costs.py [steps]
+    python docs/examples/vector_step_costs.py [steps] [threads]
 
 Steps the vector entry point (N = 1 024, ``ddhls-gym bench``'s settings: the default task, the start's
 torques held) for ``steps`` vector steps (default 4 000: two episodes, so episode ends, resets and every
-extension of the reference pages are included) and prints, per vector step, the wall time and its parts:
+extension of the reference pages are included), on ``threads`` numba threads (``num_threads``, default 1),
+and prints, per vector step, the wall time and its parts:
 
-- the compiled step (plant, reward, observation and info rows: ``ddhls_gym.envs.core.env_step``);
+- the compiled step (plant, reward, observation and info rows: ``ddhls_gym.envs.core.env_step``, or
+  ``env_step_threaded`` on more than one thread);
 - the extension of the reference pages (``TaskBatch._refill``);
 - the resets of the sub-environments that ended (``DDHLSVectorEnv._reset_rows``);
 - the episode metrics of those that ended (``tracking_metrics`` inside ``TaskBatch.episode_metrics``);
@@ -40,11 +42,13 @@ def timed(spent: dict[str, float], key: str, fn):
     return wrapper
 
 
-def main(steps: int) -> None:
+def main(steps: int, threads: int = 1) -> None:
     """Print the per-step costs."""
     spent = dict.fromkeys(("compiled step", "reference extension", "resets", "episode metrics", "info arrays"), 0.0)
     core_module.env_step = timed(spent, "compiled step", core_module.env_step)
-    venv = gym.make_vec("ddhls_gym/DDHLS-v2", num_envs=1024, vectorization_mode="vector_entry_point")
+    core_module.env_step_threaded = timed(spent, "compiled step", core_module.env_step_threaded)
+    venv = gym.make_vec("ddhls_gym/DDHLS-v2", num_envs=1024, vectorization_mode="vector_entry_point",
+                        num_threads=threads)
     env = venv.unwrapped
     obs, _ = venv.reset(seed=0)
     core = env.core
@@ -61,7 +65,7 @@ def main(steps: int) -> None:
     for _ in range(steps):
         venv.step(hold)
     total = time.perf_counter() - t0
-    print(f"{steps} vector steps of 1024 sub-envs: {total / steps * 1e6:.1f} µs per step "
+    print(f"{steps} vector steps of 1024 sub-envs, {threads} thread(s): {total / steps * 1e6:.1f} µs per step "
           f"({steps * 1024 / total:,.0f} env-steps/s)")
     for key, value in spent.items():
         print(f"  {key:22s} {value / steps * 1e6:8.1f} µs per step")
@@ -78,4 +82,4 @@ def main(steps: int) -> None:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 4000)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 4000, int(sys.argv[2]) if len(sys.argv) > 2 else 1)
