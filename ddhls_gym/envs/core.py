@@ -30,8 +30,8 @@ from ddhls_gym.observation import (
 )
 from ddhls_gym.physics import layout as L
 from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_angle_at, bias_at
-from ddhls_gym.physics.compliant import step_batch_compliant, step_batch_compliant_threaded
-from ddhls_gym.physics.kernel import step_batch, step_batch_threaded
+from ddhls_gym.physics.compliant import step_batch_compliant, step_one_compliant
+from ddhls_gym.physics.kernel import first_bad_input, step_batch, step_one
 from ddhls_gym.physics.params import PlantParams
 from ddhls_gym.physics.plant import Plant
 from ddhls_gym.reference_kernel import N_COEFFICIENTS, fill_pages, fill_rows
@@ -141,19 +141,20 @@ def env_step_threaded(state, packed, drivetrain, queue, compliant, inputs, actio
     # pragma: no cover - compiled
     """:func:`env_step` with the envs shared among numba's threads, bit for bit the same (envs are independent).
 
-    The queues and the input check run first on the calling thread, so a bad action still moves nothing.
+    The queues and the input check run first on the calling thread, so a bad action still moves nothing;
+    then each thread steps its envs' plants (the same compiled plant step as the serial batch) and rows.
     """
     code = _queue_commands(queue, inputs, actions, task)
-    if code != 0:
-        return code
-    if compliant:
-        code = step_batch_compliant_threaded(state, packed, drivetrain, inputs, keys, outputs)
-    else:
-        code = step_batch_threaded(state, packed, inputs, keys, outputs)
+    if code == 0:
+        code = first_bad_input(inputs)
     if code != 0:
         return code
     commanded = actions if queue.shape[1] > 0 else inputs
     for i in prange(state.shape[0]):
+        if compliant:
+            step_one_compliant(state[i], packed[i], drivetrain[i], inputs[i], keys[i], outputs[i])
+        else:
+            step_one(state[i], packed[i], inputs[i], keys[i], outputs[i])
         _finish_row(i, state, packed, outputs, task, refs, obs, info, consts, commanded)
     return 0
 

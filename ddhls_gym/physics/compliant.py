@@ -21,10 +21,8 @@ Every plant of a batch runs the same machine code, so single and batched use agr
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ddhls_gym.physics.kernel import (
     _FM,
@@ -43,6 +41,7 @@ from ddhls_gym.physics.kernel import (
     _table_force,
     _thermal_step,
     _write_outputs,
+    first_bad_input,
     lugre_substep,
     table_with_growth,
 )
@@ -57,7 +56,6 @@ from ddhls_gym.physics.layout import (
     M_LAG_M,
     M_RIP,
     M_RIP_K,
-    N_INPUT,
     O_F_MN,
     O_F_MS,
     O_P_MN,
@@ -127,7 +125,7 @@ from ddhls_gym.physics.layout import (
     U_SCREW,
 )
 
-__all__ = ["step_batch_compliant", "step_batch_compliant_threaded"]
+__all__ = ["step_batch_compliant", "step_one_compliant"]
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
@@ -358,35 +356,16 @@ def _step_one_compliant(st: np.ndarray, prm: np.ndarray, dtr: np.ndarray, u: np.
 def step_batch_compliant(state: np.ndarray, params: np.ndarray, drivetrain: np.ndarray, inputs: np.ndarray,
                          keys: np.ndarray, out: np.ndarray) -> int:  # pragma: no cover - compiled
     """Advance every compliant plant one control period; return 0, or 1 + index of a plant with bad input."""
-    n = state.shape[0]
-    for i in range(n):
-        for j in range(N_INPUT):
-            if not math.isfinite(inputs[i, j]):
-                return i + 1
-    for i in range(n):
-        _step_one_compliant_call(state[i], params[i], drivetrain[i], inputs[i], keys[i], out[i])
-    return 0
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FM, parallel=True)
-def step_batch_compliant_threaded(state: np.ndarray, params: np.ndarray, drivetrain: np.ndarray, inputs: np.ndarray,
-                                  keys: np.ndarray, out: np.ndarray) -> int:  # pragma: no cover - compiled
-    """:func:`step_batch_compliant` with the plants shared among numba's threads (same bits: plants are independent).
-
-    The input check runs first, on the calling thread, so a bad input still leaves every plant untouched.
-    """
-    n = state.shape[0]
-    for i in range(n):
-        for j in range(N_INPUT):
-            if not math.isfinite(inputs[i, j]):
-                return i + 1
-    for i in prange(n):
-        _step_one_compliant_call(state[i], params[i], drivetrain[i], inputs[i], keys[i], out[i])
+    code = first_bad_input(inputs)
+    if code != 0:
+        return code
+    for i in range(state.shape[0]):
+        step_one_compliant(state[i], params[i], drivetrain[i], inputs[i], keys[i], out[i])
     return 0
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM, _nrt=False)
-def _step_one_compliant_call(st: np.ndarray, prm: np.ndarray, dtr: np.ndarray, u: np.ndarray, key: np.uint64,
-                             out: np.ndarray) -> None:  # pragma: no cover - compiled
-    """:func:`_step_one_compliant` as a called function: one compiled body for the serial and the threaded batch."""
+def step_one_compliant(st: np.ndarray, prm: np.ndarray, dtr: np.ndarray, u: np.ndarray, key: np.uint64,
+                       out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Advance one compliant plant one control period: one compiled body for every batch (serial or threaded)."""
     _step_one_compliant(st, prm, dtr, u, key, out)

@@ -56,7 +56,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ddhls_gym.physics.layout import (
     L_COND,
@@ -438,37 +438,28 @@ def _quantize(value: float, q: float, inv_q: float) -> float:  # pragma: no cove
 def step_batch(state: np.ndarray, params: np.ndarray, inputs: np.ndarray, keys: np.ndarray,
                out: np.ndarray) -> int:  # pragma: no cover - compiled
     """Advance every plant one control period in place; return 0, or 1 + index of a plant with bad input."""
-    n = state.shape[0]
-    for i in range(n):
-        for j in range(N_INPUT):
-            if not math.isfinite(inputs[i, j]):
-                return i + 1
-    for i in range(n):
-        _step_one_call(state[i], params[i], inputs[i], keys[i], out[i])
+    code = first_bad_input(inputs)
+    if code != 0:
+        return code
+    for i in range(state.shape[0]):
+        step_one(state[i], params[i], inputs[i], keys[i], out[i])
     return 0
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FM, parallel=True)
-def step_batch_threaded(state: np.ndarray, params: np.ndarray, inputs: np.ndarray, keys: np.ndarray,
-                        out: np.ndarray) -> int:  # pragma: no cover - compiled
-    """:func:`step_batch` with the plants shared among numba's threads (same bits: plants are independent).
-
-    The input check runs first, on the calling thread, so a bad input still leaves every plant untouched.
-    """
-    n = state.shape[0]
-    for i in range(n):
+@njit(cache=True, inline="always", error_model="numpy")
+def first_bad_input(inputs: np.ndarray) -> int:  # pragma: no cover - compiled
+    """0, or 1 + index of the first plant with a non-finite input (checked before any plant moves)."""
+    for i in range(inputs.shape[0]):
         for j in range(N_INPUT):
             if not math.isfinite(inputs[i, j]):
                 return i + 1
-    for i in prange(n):
-        _step_one_call(state[i], params[i], inputs[i], keys[i], out[i])
     return 0
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM, _nrt=False)
-def _step_one_call(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, out: np.ndarray) -> None:
+def step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, out: np.ndarray) -> None:
     # pragma: no cover - compiled
-    """:func:`_step_one` as a called function: one compiled body for the serial and the threaded batch."""
+    """Advance one rigid plant one control period: one compiled body for every batch (serial or threaded)."""
     _step_one(st, prm, u, key, out)
 
 
