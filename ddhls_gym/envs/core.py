@@ -142,19 +142,21 @@ def env_step_threaded(state, packed, drivetrain, queue, compliant, inputs, actio
     """:func:`env_step` with the envs shared among numba's threads, bit for bit the same (envs are independent).
 
     The queues and the input check run first on the calling thread, so a bad action still moves nothing;
-    then each thread steps its envs' plants (the same compiled plant step as the serial batch) and rows.
+    then the threads step the plants (the same compiled plant step as the serial batch), then the rows.
     """
     code = _queue_commands(queue, inputs, actions, task)
     if code == 0:
         code = first_bad_input(inputs)
     if code != 0:
         return code
-    commanded = actions if queue.shape[1] > 0 else inputs
-    for i in prange(state.shape[0]):
+    n = state.shape[0]
+    for i in prange(n):  # all plants, then all rows, as the serial step (one fused loop measured ~10 % slower)
         if compliant:
             step_one_compliant(state[i], packed[i], drivetrain[i], inputs[i], keys[i], outputs[i])
         else:
             step_one(state[i], packed[i], inputs[i], keys[i], outputs[i])
+    commanded = actions if queue.shape[1] > 0 else inputs
+    for i in prange(n):
         _finish_row(i, state, packed, outputs, task, refs, obs, info, consts, commanded)
     return 0
 
