@@ -512,9 +512,9 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ddhls-gym``."""
     parser = _Parser(prog="ddhls-gym", description="DDHLS micro-nano feed benchmark")
     parser.add_argument("--portable", action="store_true",
-                        help="compile the kernels for x86-64-v3 (AVX2, FMA) instead of this CPU, so that every "
-                        "x86-64-v3 CPU computes the same bits (docs/reproducibility.md); runs the command in a "
-                        "new process")
+                        help="compile the kernels for x86-64-v3 (AVX2, FMA) instead of this CPU, for the same "
+                        "bits on different CPU models (checked on an Intel Xeon and an AMD EPYC; "
+                        "docs/reproducibility.md); runs the command in a new process")
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser("simulate", help="closed-loop runs of the plant under a fixed-gain cascade, "
                          "dual vs single drive")

@@ -61,7 +61,8 @@ class DDHLSVectorEnv(VectorEnv):
 
     ``num_threads`` (default 1: the calling thread alone) shares each step's plants and rows among
     numba's threads, 0 taking all of them (``numba.config.NUMBA_NUM_THREADS``); the results are bit for
-    bit those of one thread. It pays from a few hundred sub-environments on. With more than one thread
+    bit those of one thread. It pays only for large batches on a free core (``docs/environment.md``,
+    "Speed"; with 8 sub-environments one thread is faster). With more than one thread
     numba's OpenMP layer (Linux) is not fork-safe: create such an env after forking worker processes, or
     start them with ``spawn``.
     """
