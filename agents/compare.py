@@ -8,6 +8,11 @@ models were trained for (all must agree), the newest when there are none. Residu
 grouped by algorithm; their training seeds are the runs of :func:`ddhls_gym.agents.stats.aggregate`.
 Outputs in ``OUT``: ``results.json``, ``results.md``, ``traces.png`` (error of AACA, PID and each
 algorithm's first model on representative cases) and ``learning_curves.png``.
+
+A residual whose zero output is not its base alone (``residual_action="harmonic_phased"``: a zero output is the
+loop model's adaptive law at half gain) gets one more member per environment configuration, the *untrained
+law* (``"law"``): that configuration with a zero output, what its models start from before any training. The
+report lists it beside the trained models, so that what training adds is measured, not assumed.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from ddhls_gym.agents.stats import aggregate
-from ddhls_gym.envs.residual_base import RESIDUAL_ACTIONS
+from ddhls_gym.envs.residual_base import null_action
 
 __all__ = ["HEADLINE_SUITES", "compare_version", "evaluate_batched", "evaluate_controller", "pretrained_models",
            "run_compare", "write_report"]
@@ -70,25 +75,68 @@ def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: li
                         plant: Any = None, version: int = 2) -> dict[str, Any]:
     """One registered controller (:mod:`ddhls_gym.controllers`) on every (case, seed) of version ``version``.
 
-    ``kind`` is ``"aaca"``, ``"aaca-cc"``, ``"pid"``, or ``"residual"`` with the model directory ``path``.
+    ``kind`` is ``"aaca"``, ``"aaca-cc"``, ``"pid"``, ``"residual"`` with the model directory ``path``, or
+    ``"law"``: the untrained law of the model in ``path`` (its environment configuration, zero output).
     Returns its label, metadata, JSON records and the traces of ``TRACE_CASES``.
     """
     from ddhls_gym.controllers import controller_factory
     from ddhls_gym.evaluate import design_plant, env_id_of, evaluate_cases
 
-    extra = {"env_id": env_id_of(version, residual=True)} if kind == "residual" else {}
-    make = controller_factory(kind, design_plant(plant, version), drive_mode=drive_mode, model=path, **extra)
+    env_id = env_id_of(version, residual=True)
+    if kind == "law":
+        kwargs = controller_factory("residual", model=path, env_id=env_id)().env_kwargs
+
+        def make() -> _ZeroOutput:
+            return _ZeroOutput(env_id, kwargs)
+    else:
+        extra = {"env_id": env_id} if kind == "residual" else {}
+        make = controller_factory(kind, design_plant(plant, version), drive_mode=drive_mode, model=path, **extra)
     label, meta = kind, {}
     if kind == "residual":
         policy = make()
-        base = "aaca-cc" if policy.env_kwargs.get("aaca_gains", {}).get("cogging_compensation") else "aaca"
         label, meta = policy.name, {"algo": policy.metadata["algo"], "group": policy.group,
-                                    "base": base, "seed": policy.metadata["seed"], "path": str(path),
-                                    "command": policy.metadata.get("command")}
+                                    "base": _base_of(policy.env_kwargs), "seed": policy.metadata["seed"],
+                                    "path": str(path), "command": policy.metadata.get("command")}
+    elif kind == "law":
+        label = _law_group(kwargs)
+        meta = {"algo": "law", "group": label, "base": _base_of(kwargs), "seed": 0, "path": str(path),
+                "command": None}
     runs = evaluate_cases(make, cases, seeds, plant=plant, drive_mode=drive_mode, version=version)
     traces = {r.case: (r.time_s, r.reference_m, r.error_m) for r in runs
               if r.case in TRACE_CASES and r.seed == seeds[0]}
     return {"label": label, "kind": kind, "meta": meta, "records": [r.record() for r in runs], "traces": traces}
+
+
+def _base_of(env_kwargs: dict[str, Any]) -> str:
+    """The base controller of a residual environment configuration."""
+    return "aaca-cc" if env_kwargs.get("aaca_gains", {}).get("cogging_compensation") else "aaca"
+
+
+def _law_group(env_kwargs: dict[str, Any]) -> str:
+    """The report's name of a configuration's untrained law: ``law`` on AACA, ``law_cc`` on AACA+CC."""
+    return "law_cc" if _base_of(env_kwargs) == "aaca-cc" else "law"
+
+
+def _has_law(env_kwargs: dict[str, Any]) -> bool:
+    """Whether a configuration's zero output differs from its base alone (an untrained law to report)."""
+    return bool(np.any(null_action(env_kwargs.get("residual_action", "torque")) != 0.0))
+
+
+class _ZeroOutput:
+    """A policy whose output is always zero, in the residual env of a configuration: its untrained law."""
+
+    def __init__(self, env_id: str, env_kwargs: dict[str, Any]) -> None:
+        self.env_id, self.env_kwargs = env_id, env_kwargs
+        self._zero = np.zeros_like(null_action(env_kwargs.get("residual_action", "torque")))
+
+    def reset(self, seed: int | None = None) -> None:
+        del seed
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        return self._zero.copy()
+
+    def act_batch(self, observations: np.ndarray) -> np.ndarray:
+        return np.zeros((len(observations), self._zero.size), dtype=np.float32)
 
 
 class _ZeroResidual:
@@ -101,16 +149,16 @@ class _ZeroResidual:
 
     def __init__(self, env_id: str, env_kwargs: dict[str, Any]) -> None:
         self.env_id, self.env_kwargs = env_id, env_kwargs
-        self._size = RESIDUAL_ACTIONS[env_kwargs.get("residual_action", "torque")]  # zero amplitudes: zero torque
+        self._null = null_action(env_kwargs.get("residual_action", "torque"))  # no residual torque
 
     def reset(self, seed: int | None = None) -> None:
         del seed
 
     def act(self, observation: np.ndarray) -> np.ndarray:
-        return np.zeros(self._size, dtype=np.float32)
+        return self._null.copy()
 
     def act_batch(self, observations: np.ndarray) -> np.ndarray:
-        return np.zeros((len(observations), self._size), dtype=np.float32)
+        return np.tile(self._null, (len(observations), 1))
 
 
 #: The residual env's ``aaca_gains`` whose zero residual is each baseline.
@@ -148,6 +196,8 @@ def evaluate_batched(members: list[tuple[str, str | None]], cases: list[str], se
     for kind, path in members:
         if kind == "residual":  # one stateless policy acts on all of its rows at once
             controllers += [policies[path]] * len(cases)
+        elif kind == "law" and policies:  # the configuration's untrained law: a zero output in the same env
+            controllers += [_ZeroOutput(env_id, env_kwargs)] * len(cases)
         elif policies:  # the group's base controller: a zero residual in the same env
             if env_kwargs is None or _ZERO_RESIDUAL_OF.get(kind) != env_kwargs.get("aaca_gains", {}):
                 raise ValueError(f"{kind} is not the base controller of residuals with {env_kwargs}")
@@ -168,15 +218,18 @@ def _batch_groups(model_kwargs: dict[str, dict[str, Any]]) -> list[list[tuple[st
     """Controllers that share one environment configuration, at most ``BATCH_MODELS`` residuals per batch.
 
     ``model_kwargs`` maps each residual model directory to its ``env_kwargs``. Residual models are grouped
-    by them; AACA and AACA+CC join the group they are the base of (as zero residuals), the other
-    baselines run together in ``DDHLS-vN``.
+    by them; AACA and AACA+CC join the group they are the base of (as zero residuals), and a group with an
+    untrained law (:func:`_has_law`) runs it as one more member; the other baselines run together in ``DDHLS-vN``.
     """
     groups: dict[str, list[tuple[str, str | None]]] = {}
     gains: dict[str, Any] = {}
+    laws: dict[str, str] = {}
     for m, kwargs in model_kwargs.items():
         key = json.dumps(kwargs, sort_keys=True)
         groups.setdefault(key, []).append(("residual", m))
         gains[key] = kwargs.get("aaca_gains", {})
+        if _has_law(kwargs):
+            laws.setdefault(key, m)
     homes = {kind: next((k for k, g in gains.items() if g == gain), None) for kind, gain in _ZERO_RESIDUAL_OF.items()}
     plain = [(kind, None) for kind in ("aaca", "pid", "aaca-cc") if homes.get(kind) is None]
     out = []
@@ -184,6 +237,8 @@ def _batch_groups(model_kwargs: dict[str, dict[str, Any]]) -> list[list[tuple[st
         chunks = [members[i:i + BATCH_MODELS] for i in range(0, len(members), BATCH_MODELS)]
         # each base runs once, in the smallest batch of the first group it is the base of
         chunks[-1] += [(kind, None) for kind, home in homes.items() if home == key]
+        if key in laws:
+            chunks[-1].append(("law", laws[key]))
         out += chunks
     out.sort(key=len, reverse=True)  # the largest batches first, so that the workers finish together
     return [*out, plain] if plain else out
@@ -191,6 +246,15 @@ def _batch_groups(model_kwargs: dict[str, dict[str, Any]]) -> list[list[tuple[st
 
 #: Most residual models in one batched job of the long cases (the two workers share several jobs).
 BATCH_MODELS = 8
+
+
+def _law_models(model_kwargs: dict[str, dict[str, Any]]) -> list[str]:
+    """One model directory per environment configuration with an untrained law (the first of each)."""
+    first: dict[str, str] = {}
+    for m, kwargs in model_kwargs.items():
+        if _has_law(kwargs):
+            first.setdefault(json.dumps(kwargs, sort_keys=True), m)
+    return list(first.values())
 
 
 def _score_matrix(records: list[dict[str, Any]], cases: list[str]) -> np.ndarray:
@@ -223,15 +287,19 @@ def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out:
     # fail fast on a bad model, before any long evaluation
     model_kwargs = {str(m): ResidualPolicy.load(m, env_id=env_id_of(version, residual=True)).env_kwargs
                     for m in models}
-    # long cases: the controllers of one environment configuration together (``evaluate_batched``),
-    # longest jobs first; short cases: one job per controller
+    # the controllers of one environment configuration run together (``evaluate_batched``): the long cases in
+    # one batch per group, the short ones in another (so that no row steps on long after its case ended); the
+    # cases whose traces are plotted run one job per controller, which also gives each controller's metadata
     long = [c for c in cases if case_duration_s(c, version) >= BATCH_MIN_S]
-    short = [c for c in cases if c not in long]
-    batches = _batch_groups(model_kwargs) if long else []
-    jobs: list[tuple[Any, ...]] = [("batch", members, long, list(seeds), drive_mode, plant, version)
-                                   for members in batches]
-    jobs += [(kind, None, short, list(seeds), drive_mode, plant, version) for kind in ("aaca", "pid", "aaca-cc")]
-    jobs += [("residual", str(m), short, list(seeds), drive_mode, plant, version) for m in models]
+    traced = [c for c in cases if c in TRACE_CASES and c not in long]
+    short = [c for c in cases if c not in long and c not in traced]
+    groups = _batch_groups(model_kwargs)
+    batches = [(members, part) for part in (long, short) if part for members in groups]
+    jobs: list[tuple[Any, ...]] = [("batch", members, part, list(seeds), drive_mode, plant, version)
+                                   for members, part in batches]
+    jobs += [(kind, None, traced, list(seeds), drive_mode, plant, version) for kind in ("aaca", "pid", "aaca-cc")]
+    jobs += [("residual", str(m), traced, list(seeds), drive_mode, plant, version) for m in models]
+    jobs += [("law", m, traced, list(seeds), drive_mode, plant, version) for m in _law_models(model_kwargs)]
     workers = workers or min(len(jobs), os.cpu_count() or 1, 2)
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
@@ -240,7 +308,7 @@ def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out:
         done = [_evaluate(j) for j in tqdm(jobs, desc="compare", disable=not progress)]
     results = done[len(batches):]
     by_member = {(r["kind"], r["meta"].get("path")): r for r in results}
-    for members, records in zip(batches, done[:len(batches)], strict=True):
+    for (members, _), records in zip(batches, done[:len(batches)], strict=True):
         for (kind, path), recs in zip(members, records, strict=True):
             by_member[(kind, path)]["records"] += recs
     order = {(c, s): i for i, (c, s) in enumerate((c, s) for c in cases for s in seeds)}
@@ -263,9 +331,9 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
     out.mkdir(parents=True, exist_ok=True)
     suite_cases = {s: [c.name for c in list_cases(s, version)] for s in suites}
     cases = [c for s in suites for c in suite_cases[s]]
-    baselines = {r["kind"]: r for r in results if r["kind"] != "residual"}
+    baselines = {r["kind"]: r for r in results if r["kind"] not in ("residual", "law")}
     aaca, pid, cc = baselines["aaca"], baselines["pid"], baselines.get("aaca-cc")
-    residuals = [r for r in results if r["kind"] == "residual"]
+    residuals = [r for r in results if r["kind"] in ("residual", "law")]
     seen: dict[str, int] = {}
     for r in residuals:  # unique labels (two directories may hold models of the same algo and seed)
         seen[r["label"]] = seen.get(r["label"], 0) + 1
@@ -313,6 +381,8 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
         from ddhls_gym.evaluate import env_id_of
 
         for members in algos.values():  # the first model of each algorithm
+            if members[0]["kind"] == "law":
+                continue
             policy = ResidualPolicy.load(members[0]["meta"]["path"], env_id=env_id_of(version, residual=True))
             analysis[members[0]["label"]] = cogging_analysis(policy)
     result = {"env_version": version, "suites": list(suites), "seeds": list(seeds), "drive_mode": drive_mode,
@@ -330,7 +400,8 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
     return result
 
 
-_LABELS = {"aaca": "AACA", "aaca-cc": "AACA+CC", "ppo_cc": "PPO on AACA+CC"}
+_LABELS = {"aaca": "AACA", "aaca-cc": "AACA+CC", "ppo_cc": "PPO on AACA+CC", "law": "untrained law on AACA",
+           "law_cc": "untrained law on AACA+CC"}
 
 
 def _ci(stat: dict[str, float], key: str, low: str, high: str, fmt: str) -> str:

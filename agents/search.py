@@ -728,7 +728,7 @@ def _print_summary(summary: dict[str, Any]) -> None:
 
 
 def aaca_validation_reward(config_path: str | Path | None = None) -> float:
-    """Mean validation episode reward of the zero residual (the base controller alone): the reference level.
+    """Mean validation episode reward of the null residual (the base controller alone): the reference level.
 
     Parameters
     ----------
@@ -738,13 +738,16 @@ def aaca_validation_reward(config_path: str | Path | None = None) -> float:
     """
     from ddhls_gym.agents.config import load_config
     from ddhls_gym.agents.train import make_validation_env
+    from ddhls_gym.envs.residual_base import null_action
 
-    env = make_validation_env(load_config(config_path, algo=None if config_path else "ppo"))
+    config = load_config(config_path, algo=None if config_path else "ppo")
+    env = make_validation_env(config)
     env.reset()
     n = env.num_envs
+    null = np.tile(null_action(config.env_kwargs.get("residual_action", "torque")), (n, 1))
     total, done = np.zeros(n), np.zeros(n, dtype=bool)
     while not done.all():
-        _, reward, dones, _ = env.step(np.zeros((n, 2), dtype=np.float32))
+        _, reward, dones, _ = env.step(null)
         total += np.where(done, 0.0, reward)
         done |= dones
     return float(total.mean())

@@ -345,6 +345,23 @@ class AACAController(Controller):
         self._out = np.zeros(2, dtype=np.float32)
         self.reset()
 
+    def shaft_loop(self) -> np.ndarray:
+        """Each shaft's linearised loop (2, 8): the columns of ``ddhls_gym.loop_model.LOOP_FIELDS``.
+
+        The design inertia, ``c1``, ``ki``, ``c2`` and ``wc`` of each shaft, the loop's lag ``(d + 1) dt``, the
+        motor's current-loop time constant and the highest frequency at which the rigid model's phase holds:
+        ``COGGING_MODE_FRACTION`` of the drive train's axial mode on a compliant design plant, else infinite
+        (``docs/aaca.md``, "The loop's phase").
+        """
+        lag = (self.params.integrator.computation_delay_periods + 1.0) * self.dt
+        w_max = math.inf
+        if self.params.drivetrain.model == "compliant":
+            mode_hz = axial_mode(self.params, "dual" if self.dual else "single")[0]
+            w_max = 2.0 * math.pi * COGGING_MODE_FRACTION * mode_hz
+        motors = (self.params.screw_motor, self.params.nut_motor)
+        return np.array([[self.j_nom[k], self.c1, self.ki, self.c2[k], self.wc[k], lag,
+                          motors[k].current_loop_time_constant_s, w_max] for k in range(2)])
+
     def match_bias(self, bias_rad_s: float, bias_schedule: Any = None) -> None:
         """Take the episode's bias speed ω0 and schedule (``env.unwrapped.episode``); re-initialise if they differ.
 

@@ -134,7 +134,7 @@ def run_cases_batched(make_controller: Callable[[], Any], cases: Sequence[str], 
     and the vector env steps each sub-env exactly as the single env would, so every case gives
     ``run_case``'s numbers bit for bit (``tests/test_evaluate.py``), in a fraction of the time for long
     cases: the plants step in one compiled call. A residual policy's warm-up (``base_warmup_s``) is run
-    as zero residuals for its steps, which is what the single env's warm-up does.
+    as null residuals for its steps (the base alone), which is what the single env's warm-up does.
     """
     return run_rows_batched([make_controller() for _ in cases], cases, seed, plant=plant, drive_mode=drive_mode,
                             env_id=env_id, env_kwargs=env_kwargs, version=version)
@@ -201,8 +201,12 @@ def run_rows_batched(controllers: Sequence[Any], cases: Sequence[str], seed: int
         ctrl.reset(seed)
     warmup = round(warmup_s / core.dt)
     runs: list[CaseRun | None] = [None] * n
-    # float64 holds a float32 or float64 command exactly, as the single env gets it
+    # float64 holds a float32 or float64 command exactly, as the single env gets it; the warm-up steps the residual
+    # env's null action (its base alone), as the single env's reset does
+    null = getattr(getattr(inner, "base", None), "null_action", None)
     actions = np.zeros((n, inner.single_action_space.shape[0]))
+    if null is not None:
+        actions[:] = null
     step = 0
     while any(r is None for r in runs):
         if step >= warmup:

@@ -30,6 +30,7 @@ LAYER_OF: tuple[tuple[str, str], ...] = (
     ("ddhls_gym.suites", "task"),
     ("ddhls_gym.metrics", "task"),
     ("ddhls_gym.observation", "task"),
+    ("ddhls_gym.loop_model", "task"),
     ("ddhls_gym.controllers", "task"),
     ("ddhls_gym.envs", "envs"),
     ("ddhls_gym.baselines", "baselines"),

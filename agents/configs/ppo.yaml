@@ -1,5 +1,8 @@
 # PPO residual on DDHLSResidual-v2 (rl-zoo3 style: one file per algorithm).
-# Chosen on the validation set (docs/benchmark.md, "Hyperparameter search"; the search: docs/search.md).
+# The residual acts through the loop-phased harmonic law (residual_action harmonic_phased, docs/environment.md),
+# chosen over the torque residual on the validation set (docs/benchmark.md, "Residual configurations"). The
+# hyperparameters are the torque residual's (chosen on the validation set: docs/search.md) but gamma, 0.995 as for
+# every adaptive-law residual: a gain acts on the error over hundreds of periods.
 algo: ppo
 env_id: ddhls_gym/DDHLSResidual-v2
 env_kwargs:
@@ -7,6 +10,8 @@ env_kwargs:
   episode_s: 1.0
   residual_scale: 0.01      # fraction of peak torque (0.04 N·m)
   info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
+  observe_bias_speed: true  # the loop's phase and the gain it allows depend on the harmonic's frequency
+  residual_action: harmonic_phased
 randomize: default        # DDHLS-v2 DEFAULT_SPEC_V2: friction, mass, inertia, motor class, phases, ambient, load, bias
 n_envs: 8
 normalize:
@@ -23,7 +28,7 @@ hyperparams:
   batch_size: 500
   n_epochs: 10
   learning_rate: 3.0e-4
-  gamma: 0.98
+  gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0

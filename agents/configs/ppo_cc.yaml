@@ -3,6 +3,9 @@
 # authority and exploration, reward weights scaled so that the tracking term (e/100 nm)^2 stays the
 # dominant one, and a 0.5 s warm-up of AACA+CC alone per episode. Chosen on DDHLSResidual-v1 (where
 # AACA+CC tracked at about 1 nm) over two attempts with ppo.yaml's settings by the validation set's RMS.
+# The residual acts through the loop-phased harmonic law on the motors' ripple alone (AACA+CC adapts the
+# cogging itself), chosen over the torque residual on the validation set (docs/benchmark.md, "Residual
+# configurations"); gamma 0.995, as for every adaptive-law residual.
 algo: ppo
 name: ppo_cc                # models are named ppo_cc_seed<k>; compare groups them apart from ppo
 env_id: ddhls_gym/DDHLSResidual-v2
@@ -18,6 +21,8 @@ env_kwargs:
   info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
   observe_bias_speed: true  # entry 27: a correction placed by shaft angle needs the bias speed to be placed in time
   relative_reward: true     # tracking scored against AACA alone on a replay of the episode (the benchmark's ratio)
+  residual_action: harmonic_phased
+  residual_harmonics: [ripple]
   aaca_gains:
     cogging_compensation: true
 randomize: default        # DDHLS-v2 DEFAULT_SPEC_V2: friction, mass, inertia, motor class, phases, ambient, load, bias
@@ -36,7 +41,7 @@ hyperparams:
   batch_size: 500
   n_epochs: 10
   learning_rate: 3.0e-4
-  gamma: 0.98
+  gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0

@@ -1,6 +1,8 @@
 # SAC residual on DDHLSResidual-v2 (rl-zoo3 style). No uniform random warm-up: until
 # learning_starts the zero-initialised policy acts (with its own small exploration noise).
-# Chosen on the validation set (docs/benchmark.md, "Hyperparameter search"; the search: docs/search.md).
+# The residual acts through the loop-phased harmonic law (residual_action harmonic_phased, docs/environment.md),
+# as PPO's. The hyperparameters are the torque residual's (docs/search.md) but gamma (0.99: a gain acts on the
+# error over hundreds of periods) and the target entropy (-8, sb3's default -dim for the 8 actions).
 algo: sac
 env_id: ddhls_gym/DDHLSResidual-v2
 env_kwargs:
@@ -8,6 +10,8 @@ env_kwargs:
   episode_s: 1.0
   residual_scale: 0.01
   info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
+  observe_bias_speed: true  # the loop's phase and the gain it allows depend on the harmonic's frequency
+  residual_action: harmonic_phased
 randomize: default        # DDHLS-v2 DEFAULT_SPEC_V2: friction, mass, inertia, motor class, phases, ambient, load, bias
 n_envs: 4                 # 4 transitions per gradient step: 4x the throughput of n_envs 1
 normalize:
@@ -24,11 +28,11 @@ hyperparams:
   learning_starts: 4000
   batch_size: 256
   tau: 0.01
-  gamma: 0.9
+  gamma: 0.99
   train_freq: 1
   gradient_steps: 1
   ent_coef: auto
-  target_entropy: -4.0
+  target_entropy: -8.0
 eval:
   freq: 10000
   checkpoint_freq: 25000

@@ -30,7 +30,7 @@ from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.params import PlantParams
 
 __all__ = ["DEFAULT_RESIDUAL_RATE_WEIGHT", "DEFAULT_RESIDUAL_SCALE", "RESIDUAL_ACTIONS", "RESIDUAL_OBS_NAMES",
-           "BaseControllers", "check_residual_scale", "check_weight"]
+           "BaseControllers", "check_residual_scale", "check_weight", "null_action"]
 
 #: The registered controller the residual is added to.
 BASE_CONTROLLER = "aaca"
@@ -45,7 +45,7 @@ table out of the nanometre regime in one step."""
 
 #: The residual's action kinds, with their action sizes: a torque per motor, or actions on the amplitudes of the
 #: motors' harmonics, as their targets or as an adaptive law's angle and gain (:mod:`ddhls_gym.envs.residual_harmonic`).
-RESIDUAL_ACTIONS: dict[str, int] = {"torque": 2, "harmonic": 8, "harmonic_adaptation": 8}
+RESIDUAL_ACTIONS: dict[str, int] = {"torque": 2, "harmonic": 8, "harmonic_adaptation": 8, "harmonic_phased": 8}
 
 DEFAULT_RESIDUAL_RATE_WEIGHT = 0.01
 """Weight of the residual-smoothness term ``−w |r − r_prev|²`` (residual units). A smooth correction at
@@ -53,6 +53,18 @@ the 36 Hz cogging frequency with amplitude 0.2 costs about 2e-5 per step; chatte
 Nyquist frequency costs up to 0.08 per step, as much as a 28 nm tracking error: the rigid plant model
 has no structural modes that would make a real machine punish such chatter, so the reward does."""
 
+
+
+def null_action(residual_action: str) -> np.ndarray:
+    """The action of ``residual_action`` that adds no residual torque: its base controller alone, bit for bit.
+
+    Zero for every kind but ``"harmonic_phased"``, whose gain actions are then −1 (hold the amplitudes at zero;
+    its zero action is the loop model's adaptation at half gain).
+    """
+    action = np.zeros(RESIDUAL_ACTIONS[residual_action], dtype=np.float32)
+    if residual_action == "harmonic_phased":
+        action[0::2] = -1.0
+    return action
 
 
 def check_weight(value: Any, key: str) -> float:
@@ -97,7 +109,7 @@ class BaseControllers:
         Append each episode's bias speed (in ``BIAS_SPEED_SCALE_RAD_S``) to the observation.
     observe_error_memory : bool
         Append each env's error memory (:meth:`update_memory`) to the observation.
-    residual_action : {"torque", "harmonic", "harmonic_adaptation"}
+    residual_action : {"torque", "harmonic", "harmonic_adaptation", "harmonic_phased"}
         What the agent's action is (:data:`RESIDUAL_ACTIONS`); a harmonic one keeps a
         :class:`~ddhls_gym.envs.residual_harmonic.HarmonicBank` on the nominal plant's motor harmonics.
     residual_scale : float
@@ -116,8 +128,8 @@ class BaseControllers:
         self.dt = float(control_period_s)
         factory = load_entry_point(controller_spec(BASE_CONTROLLER).entry_point)
         # the gains are validated once, here: the factory raises ConfigError for an unknown field
-        self.gains = factory(self.params, drive_mode=drive_mode, gains=dict(gains or {}),
-                             control_period_s=self.dt).gains
+        design = factory(self.params, drive_mode=drive_mode, gains=dict(gains or {}), control_period_s=self.dt)
+        self.gains = design.gains
         self._factory = factory
         self.controllers: list[Any] = [None] * n
         self.base = np.zeros((n, 2), dtype=np.float32)
@@ -130,11 +142,14 @@ class BaseControllers:
         self._alpha = 1.0 - math.exp(-self.dt / ERROR_MEMORY_TAU_S)
         #: The size of the agent's action.
         self.action_size = RESIDUAL_ACTIONS[residual_action]
+        #: The action that adds no residual (:func:`null_action`).
+        self.null_action = null_action(residual_action)
         #: The harmonic residual's state (a harmonic ``residual_action``), else None.
         self.harmonic = None
         if residual_action != "torque":
+            loop = design.shaft_loop() if residual_action == "harmonic_phased" else None
             self.harmonic = HarmonicBank(n, self.params, self.dt, adaptation=residual_action == "harmonic_adaptation",
-                                         residual_scale=residual_scale, kinds=tuple(residual_harmonics))
+                                         residual_scale=residual_scale, kinds=tuple(residual_harmonics), loop=loop)
         # the compiled controllers' states and constants side by side, so that one call steps several
         # (each controller's state is a view of its row; see ``advance_rows``)
         self._states: np.ndarray | None = None

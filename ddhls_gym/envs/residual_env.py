@@ -30,8 +30,9 @@ class DDHLSResidualEnv(DDHLSEnv):
 
     ``a = clip(a_base + residual_scale · clip(r, −1, 1), −1, 1)``
 
-    so a zero residual reproduces AACA's evaluation bit for bit, and an untrained policy whose output
-    is zero starts as AACA (residual policy learning, Silver et al. 2018; Johannink et al. 2019).
+    so a zero residual reproduces AACA's evaluation bit for bit, and an untrained torque policy whose output is
+    zero starts as AACA (residual policy learning, Silver et al. 2018; Johannink et al. 2019). With
+    ``"harmonic_phased"`` (below) the null action does that, and a zero output starts from a model-based law.
 
     ## Action Space
     ``Box(-1, 1, (2,), float32)``: the residual for the screw and nut motors in units of
@@ -50,6 +51,10 @@ class DDHLSResidualEnv(DDHLSEnv):
     harmonic's two actions (a, b) turn and scale the step of its amplitudes against its demodulated error D,
     ``A ← clip(A − g [[a, −b], [b, a]] D, −1, 1)``, g from ``HARMONIC_GAIN_N_M_S``; without an error at a
     harmonic its amplitudes stay where they are.
+    With ``residual_action="harmonic_phased"`` the law's angle comes from AACA's linearised loop
+    (``ddhls_gym.loop_model``) at each harmonic's frequency, and each harmonic's actions (u_g, u_ψ) set its gain
+    ``0.5 (1 + u_g)`` and a correction ``u_ψ × 30°`` of that angle; the null action (u_g = −1,
+    ``ddhls_gym.envs.residual_base.null_action``) holds the amplitudes at zero.
 
     ## Observation Space
     ``Box(low, high, (27,), float32)``: the 23 entries of the ``DDHLS-v2`` observation (same scales;
@@ -112,8 +117,8 @@ class DDHLSResidualEnv(DDHLSEnv):
       rejects it;
     - ``observe_bias_speed`` (False): append the episode's bias speed to the observation (entry 27);
     - ``observe_error_memory`` (False): append the five error-memory entries (above);
-    - ``residual_action`` (``"torque"``): ``"harmonic"`` or ``"harmonic_adaptation"`` for the harmonic
-      residuals (Action Space above; their 16 observation entries are appended).
+    - ``residual_action`` (``"torque"``): ``"harmonic"``, ``"harmonic_adaptation"`` or ``"harmonic_phased"`` for
+      the harmonic residuals (Action Space above; their 16 observation entries are appended).
       ``info["residual_action"]`` is then the residual torque, and the smoothness term applies to it;
     - ``residual_harmonics`` (``["cogging", "ripple"]``): the harmonics a harmonic residual uses; the
       others add no torque and their observation entries stay 0 (e.g. ``["ripple"]`` on AACA+CC, whose
@@ -168,9 +173,8 @@ class DDHLSResidualEnv(DDHLSEnv):
         if self.shadow is not None:  # the tracking term's scale: AACA's own RMS on this episode
             self.core.task[0, T_ESCALE] = self.shadow.error_scale(self.episode)
         self.base.start(0, self.episode.bias_rad_s, obs, self.episode.bias_schedule)
-        zero = np.zeros(self.base.action_size, dtype=np.float32)
         for k in range(round(self.base_warmup_s / self.core.dt)):  # the base controller alone
-            _, _, terminated, truncated, _ = self.step(zero)
+            _, _, terminated, truncated, _ = self.step(self.base.null_action)
             if terminated or truncated:
                 raise DDHLSError(f"base_warmup_s = {self.base_warmup_s}: the episode ended during the warm-up "
                                  f"(step {k + 1}, {'terminated' if terminated else 'truncated'})")

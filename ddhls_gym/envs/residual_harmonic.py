@@ -38,15 +38,23 @@ import math
 import numpy as np
 from numba import njit
 
+from ddhls_gym.loop_model import angle_response
 from ddhls_gym.observation import ERROR_MEMORY_TAU_S, HARMONIC_NAMES, Obs
 from ddhls_gym.physics.params import PlantParams
 
-__all__ = ["HARMONIC_GAIN_N_M_S", "HARMONIC_KINDS", "HARMONIC_TAU_S", "HarmonicBank", "harmonic_orders"]
+__all__ = ["HARMONIC_GAIN_N_M_S", "HARMONIC_KINDS", "HARMONIC_TAU_S", "PHASE_RANGE_RAD", "HarmonicBank",
+           "harmonic_orders"]
 
 #: Time constant of the amplitudes' low-pass [s] (3.2 Hz). A policy output that follows a harmonic's phase reaches
 #: its amplitude attenuated by ``|1 + j ω_h τ|``: 7.6× for the ripple (24 Hz) and 11× for the cogging (36 Hz) at
 #: 60 rpm, more at higher bias speeds; a zero output lets the amplitudes decay to zero.
 HARMONIC_TAU_S = 0.05
+
+#: ``"harmonic_phased"``: the largest correction [rad] a policy may add to the loop model's phase. The averaged
+#: update is a descent while the angle it is turned by is within 90° of the true phase. On the v2 plant the model's
+#: phase is within about 40° of the measured one from 30 to 240 Hz (``docs/examples/loop_phase.py``), so a
+#: correction of 30° the wrong way still leaves 20°, and one the right way removes most of the model's error.
+PHASE_RANGE_RAD = math.pi / 6
 
 #: Adaptation gain of ``"harmonic_adaptation"`` at full action: the amplitude's rate [N·m/s] per 100 nm of
 #: demodulated error.
@@ -72,7 +80,7 @@ def harmonic_orders(params: PlantParams, kinds: tuple[str, ...] = HARMONIC_KINDS
 
 @njit(cache=True, error_model="numpy")
 def _observe_rows(rows: np.ndarray, observations: np.ndarray, first: bool, orders: np.ndarray, lead: float,
-                  alpha: float, dt: float, angle: np.ndarray, demodulated: np.ndarray,
+                  alpha: float, dt: float, angle: np.ndarray, speed_out: np.ndarray, demodulated: np.ndarray,
                   basis: np.ndarray) -> None:  # pragma: no cover - compiled
     """New encoder angles, speeds, demodulated errors and carried-forward bases of the envs in ``rows``."""
     for r in range(rows.size):
@@ -87,6 +95,7 @@ def _observe_rows(rows: np.ndarray, observations: np.ndarray, first: bool, order
                 step -= 2.0 * math.pi * math.floor((step + math.pi) / (2.0 * math.pi))
                 speed = step / dt
             angle[i, m] = th
+            speed_out[i, m] = speed
             for h in range(2 * m, 2 * m + 2):
                 k = orders[h]
                 if k == 0.0:  # no harmonic of this order: it adds nothing
@@ -119,6 +128,25 @@ def _adapted_torques(actions: np.ndarray, gains: np.ndarray, amplitudes: np.ndar
 
 
 @njit(cache=True, error_model="numpy")
+def _phased_actions(actions: np.ndarray, speed: np.ndarray, orders: np.ndarray, loop: np.ndarray,
+                    out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """The adaptive law's (a, b) of each harmonic from the actions (gain, angle correction) and the loop's phase."""
+    for i in range(actions.shape[0]):
+        for m in range(2):
+            sign = -1.0 if m == 0 else 1.0  # z = x_d − x falls as the screw turns forward and rises with the nut
+            for h in range(2 * m, 2 * m + 2):
+                w = abs(orders[h] * speed[i, m])
+                gain = 0.5 * (1.0 + min(1.0, max(-1.0, actions[i, 2 * h])))  # -1 holds, 0 the loop model's half gain
+                if w == 0.0 or w > loop[m, 7]:  # no harmonic, or above the rigid model's range: hold
+                    gain = 0.0
+                re, im = angle_response(w if w > 0.0 else 1.0, loop[m, 0], loop[m, 1], loop[m, 2], loop[m, 3],
+                                        loop[m, 4], loop[m, 5], loop[m, 6])
+                psi = -math.atan2(sign * im, sign * re) + PHASE_RANGE_RAD * min(1.0, max(-1.0, actions[i, 2 * h + 1]))
+                out[i, 2 * h] = gain * math.cos(psi)
+                out[i, 2 * h + 1] = gain * math.sin(psi)
+
+
+@njit(cache=True, error_model="numpy")
 def _torques(actions: np.ndarray, beta: float, active: np.ndarray, amplitudes: np.ndarray, basis: np.ndarray,
              out: np.ndarray) -> None:  # pragma: no cover - compiled
     """Filter the actions into the amplitudes (those of harmonics not in use stay 0); the torques into ``out``."""
@@ -144,6 +172,10 @@ class HarmonicBank:
     control_period_s : float
     adaptation : bool
         The actions steer the adaptive law (``"harmonic_adaptation"``) instead of setting amplitude targets.
+    loop : ndarray or None
+        Each shaft's loop constants (2, 8), columns ``ddhls_gym.loop_model.LOOP_FIELDS`` (the base controller's
+        ``shaft_loop()``): the actions are then each harmonic's gain and the correction to the loop's phase
+        (``"harmonic_phased"``; implies ``adaptation``).
     residual_scale : float
         The residual's authority (fraction of peak torque): the adaptation gain is physical.
     kinds : tuple of str
@@ -151,9 +183,11 @@ class HarmonicBank:
     """
 
     def __init__(self, n: int, params: PlantParams, control_period_s: float, adaptation: bool = False,
-                 residual_scale: float = 0.01, kinds: tuple[str, ...] = HARMONIC_KINDS) -> None:
+                 residual_scale: float = 0.01, kinds: tuple[str, ...] = HARMONIC_KINDS,
+                 loop: np.ndarray | None = None) -> None:
         self.dt = float(control_period_s)
-        self.adaptation = adaptation
+        self.loop = None if loop is None else np.ascontiguousarray(loop, dtype=np.float64)
+        self.adaptation = adaptation or self.loop is not None
         peak = np.array([params.screw_motor.peak_torque_n_m, params.nut_motor.peak_torque_n_m])
         self._gains = HARMONIC_GAIN_N_M_S * self.dt / (residual_scale * peak)
         self.orders = harmonic_orders(params, kinds)
@@ -167,6 +201,7 @@ class HarmonicBank:
         #: Filtered ``z sin``, ``z cos`` of each harmonic at the measured angle (n, 2k), units of 100 nm.
         self.demodulated = np.zeros((n, 2 * k))
         self._angle = np.zeros((n, 2))  # the last encoder angles (screw, nut) [rad]
+        self._speed = np.zeros((n, 2))  # the encoder speeds of the last step (screw, nut) [rad/s]
         self._basis = np.zeros((n, 2 * k))  # sin, cos of each harmonic at the carried-forward angle
 
     def start(self, rows: np.ndarray, observations: np.ndarray) -> None:
@@ -183,6 +218,10 @@ class HarmonicBank:
         """Apply the (clipped) actions (n, 8) to the amplitudes; the residual torques (n, 2), in [-1, 1]."""
         out = np.empty((actions.shape[0], 2))
         u = np.ascontiguousarray(actions, dtype=np.float64)
+        if self.loop is not None:
+            turned = np.empty_like(u)
+            _phased_actions(u, self._speed, self.orders, self.loop, turned)
+            u = turned
         if self.adaptation:
             _adapted_torques(u, self._gains, self.amplitudes, self.demodulated, self._basis, out)
         else:
@@ -195,4 +234,5 @@ class HarmonicBank:
 
     def _observe(self, rows: np.ndarray, observations: np.ndarray, first: bool) -> None:
         _observe_rows(np.asarray(rows, dtype=np.int64), np.ascontiguousarray(observations, dtype=np.float32), first,
-                      self.orders, self._lead, self._alpha, self.dt, self._angle, self.demodulated, self._basis)
+                      self.orders, self._lead, self._alpha, self.dt, self._angle, self._speed, self.demodulated,
+                      self._basis)

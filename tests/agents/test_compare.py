@@ -16,12 +16,22 @@ from ddhls_gym.evaluate import design_plant, evaluate_cases, summarize
 from ddhls_gym.suites import list_cases
 
 
+def _torque_config(algo):
+    """The shipped config of ``algo`` with a torque residual: an untrained model is its base alone."""
+    from ddhls_gym.agents.config import config_from_mapping, set_dotted
+
+    data = load_config(algo=algo).to_mapping()
+    set_dotted(data, "env_kwargs.residual_action", "torque")
+    set_dotted(data, "env_kwargs.observe_bias_speed", False)
+    return config_from_mapping(data)
+
+
 @pytest.fixture(scope="module")
 def zero_models(tmp_path_factory):
     root = tmp_path_factory.mktemp("models")
     dirs = []
     for algo, seed in (("ppo", 0), ("ppo", 1)):
-        config = load_config(algo=algo)
+        config = _torque_config(algo)
         env = make_training_env(config, seed)
         model = build_model(config, env, seed)
         d = root / f"{algo}_seed{seed}"
@@ -117,7 +127,7 @@ def test_compare_with_long_cases_batched_across_controllers_gives_the_same_recor
     from ddhls_gym.agents.config import config_from_mapping, set_dotted
 
     data = load_config(algo="ppo").to_mapping()
-    set_dotted(data, "env_kwargs.observe_bias_speed", True)  # a third configuration, also on AACA
+    set_dotted(data, "env_kwargs.observe_bias_speed", False)  # a third configuration, also on AACA, with its law
     config = config_from_mapping(data)
     env = make_training_env(config, 5)
     _save(build_model(config, env, 5), env, tmp_path / "ppo_seed5", _metadata(config, 5, 0, "test", {}))
@@ -127,23 +137,32 @@ def test_compare_with_long_cases_batched_across_controllers_gives_the_same_recor
     calls = []
     monkeypatch.setattr(compare, "evaluate_batched", lambda *a: calls.append(a[0]) or evaluate_batched(*a))
     batched = run_compare(["reversal"], models, tmp_path / "batched", workers=1, progress=False)
-    # the PID; AACA+CC with its model; the zero models with AACA (each base once); the third configuration
-    assert sorted(len(members) for members in calls) == [1, 1, 2, 3]
+    # the long and the short cases of each group: the PID; the third configuration with its law; AACA+CC with its
+    # model and their law; the zero models with AACA (each base once)
+    assert sorted(len(members) for members in calls) == [1, 1, 2, 2, 3, 3, 3, 3]
     assert len(batched["controllers"]["aaca"]["cases"]) == len(plain["controllers"]["aaca"]["cases"]) == 5
     assert batched["controllers"] == plain["controllers"]
     assert batched["aggregates"] == plain["aggregates"]
+    # and a batched record is the single env's run (a residual with a warm-up)
+    from ddhls_gym.agents.policy import ResidualPolicy
+    from ddhls_gym.evaluate import run_case
+
+    policy = ResidualPolicy.load(models[2])
+    record = next(r for r in plain["controllers"][policy.name]["cases"] if r["case"] == "reversal/sine_100nm_2hz")
+    assert record["rms_error_nm"] == run_case(policy, case="reversal/sine_100nm_2hz").metrics["rms_error_nm"]
 
 
 @pytest.mark.parametrize(("options", "size", "last"), [
     ({"observe_bias_speed": True}, 28, "bias_speed"),
     ({"observe_bias_speed": True, "observe_error_memory": True}, 33, "error_memory_rms"),
-    ({"observe_bias_speed": True, "residual_action": "harmonic_adaptation"}, 44, "harmonic_error_cos_nut_ripple")])
+    ({"observe_bias_speed": True, "residual_action": "harmonic_adaptation"}, 44, "harmonic_error_cos_nut_ripple"),
+    ({"observe_bias_speed": True, "residual_action": "harmonic_phased"}, 44, "harmonic_error_cos_nut_ripple")])
 def test_a_model_trained_with_optional_entries_loads_with_them_and_evaluates(tmp_path, options, size, last):
     from ddhls_gym.agents.config import config_from_mapping, set_dotted
     from ddhls_gym.agents.policy import ModelMismatchError, ResidualPolicy
     from ddhls_gym.evaluate import run_case, run_cases_batched
 
-    data = load_config(algo="ppo").to_mapping()
+    data = _torque_config("ppo").to_mapping()
     for key, value in options.items():
         set_dotted(data, f"env_kwargs.{key}", value)
     config = config_from_mapping(data)
@@ -162,3 +181,28 @@ def test_a_model_trained_with_optional_entries_loads_with_them_and_evaluates(tmp
     (tmp_path / "m" / "metadata.json").write_text(json.dumps(meta))
     with pytest.raises(ModelMismatchError, match="observation layout differs"):
         ResidualPolicy.load(tmp_path / "m")
+
+
+def test_an_untrained_law_is_reported_beside_its_models(tmp_path):
+    """A ``harmonic_phased`` model's zero output is the loop model's law, not AACA: compare measures it as ``law``,
+    with the records of a zero output in that model's environment."""
+    from ddhls_gym.agents.compare import _ZeroOutput
+    from ddhls_gym.evaluate import run_case
+
+    config = load_config(algo="ppo")
+    assert config.env_kwargs["residual_action"] == "harmonic_phased"
+    env = make_training_env(config, 0)
+    model_dir = tmp_path / "ppo_seed0"
+    _save(build_model(config, env, 0), env, model_dir, _metadata(config, 0, 0, "test", {}))
+    result = run_compare(["micro-step"], [model_dir], tmp_path / "out", workers=1, progress=False)
+    law = result["controllers"]["law"]
+    assert law["kind"] == "law" and law["base"] == "aaca" and len(law["cases"]) == 4
+    from ddhls_gym.agents.policy import ResidualPolicy
+
+    kwargs = ResidualPolicy.load(model_dir).env_kwargs
+    run = run_case(_ZeroOutput("ddhls_gym/DDHLSResidual-v2", kwargs), case="micro-step/10nm")
+    assert law["cases"][0]["rms_error_nm"] == run.metrics["rms_error_nm"]
+    aaca = result["controllers"]["aaca"]["cases"][0]["rms_error_nm"]
+    assert law["cases"][0]["rms_error_nm"] < 0.5 * aaca  # the law cancels the 60 rpm cogging and ripple
+    assert "law" in result["do_no_harm"] and "| micro-step | untrained law on AACA | 1×4 |" in (
+        tmp_path / "out" / "results.md").read_text()

@@ -16,7 +16,11 @@ def test_shipped_configs_load_and_make_the_residual_env(algo):
     assert config.algo == algo
     env = gym.make(config.env_id, **config.env_kwargs_resolved())
     obs, _ = env.reset(seed=0)
-    assert obs.shape == (27,)
+    if algo == "td3":  # a torque residual
+        assert obs.shape == (27,) and env.action_space.shape == (2,)
+    else:  # the loop-phased harmonic law with the bias speed observed: 27 + 1 + 16 entries, 8 actions
+        assert config.env_kwargs["residual_action"] == "harmonic_phased"
+        assert obs.shape == (44,) and env.action_space.shape == (8,)
 
 
 @pytest.mark.parametrize(("text", "match"), [

@@ -19,7 +19,9 @@ def test_numpy_forward_equals_the_torch_policy(path):
         with torch.no_grad():
             ref = policy.model.policy._predict(torch.as_tensor(policy.normalize(obs)[None]), deterministic=True)
         ref = np.clip(ref.numpy()[0], -1.0, 1.0)
-        np.testing.assert_allclose(policy.act(obs), ref, rtol=0, atol=2e-6)
+        # float32 sums in another order than torch's and another tanh: measured at most 2.6e-7 (PPO) and 2.3e-6
+        # (SAC, whose output is squashed by one more tanh) on the shipped models
+        np.testing.assert_allclose(policy.act(obs), ref, rtol=0, atol=5e-6)
         np.testing.assert_array_equal(policy.act(obs), policy.act(obs))  # deterministic
 
 

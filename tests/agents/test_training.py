@@ -1,4 +1,5 @@
-"""Residual training: zero-initialised policies start as AACA, no random warm-up, save/load/evaluate."""
+"""Residual training: zero-initialised policies start as AACA, no random warm-up, save/load/evaluate; the shipped
+loop-phased configs train, save and load."""
 
 import json
 
@@ -16,8 +17,12 @@ from ddhls_gym.evaluate import design_plant, run_case
 CASE = "micro-step/20nm"
 
 
-def _tiny(algo, **extra):
+def _tiny(algo, phased=False, **extra):
+    """The shipped config of ``algo``, small; a torque residual (27 observations, 2 actions) unless ``phased``."""
     data = yaml.safe_load(default_config_path(algo).read_text(encoding="utf-8"))
+    if not phased:
+        data["env_kwargs"]["residual_action"] = "torque"
+        data["env_kwargs"].pop("observe_bias_speed", None)
     data["env_kwargs"]["episode_s"] = 0.2
     data["n_envs"] = 2
     data["eval"] = {"freq": 400, "checkpoint_freq": 400}
@@ -177,8 +182,8 @@ def test_info_level_does_not_change_training(tmp_path):
 
 
 def test_ppo_learns_to_beat_aaca_on_the_validation_set(tmp_path):
-    """End to end: 60 k steps of the shipped PPO config already beat AACA by far (on the v2 validation set:
-    measured −399 against AACA's −928)."""
+    """End to end: 60 k steps of the shipped PPO config beat AACA by far (on the v2 validation set: measured −89
+    against AACA's −928; the loop-phased law starts there)."""
     from ddhls_gym.agents.search import aaca_validation_reward
 
     data = yaml.safe_load(default_config_path("ppo").read_text(encoding="utf-8"))
@@ -190,3 +195,20 @@ def test_ppo_learns_to_beat_aaca_on_the_validation_set(tmp_path):
     aaca = aaca_validation_reward()
     assert aaca < -80.0
     assert best > 0.5 * aaca  # at least a 50 % lower validation cost than AACA's
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_the_shipped_loop_phased_configs_train_save_and_load(algo, tmp_path):
+    config = config_from_mapping(_tiny(algo, phased=True))
+    assert config.env_kwargs["residual_action"] == "harmonic_phased"
+    env = make_training_env(config, seed=0)
+    model = build_model(config, env, seed=0)
+    obs = np.random.default_rng(0).normal(0, 3, (4, 44)).astype(np.float32)
+    assert np.array_equal(model.predict(obs, deterministic=True)[0], np.zeros((4, 8), dtype=np.float32))
+    model.learn(300)
+    from ddhls_gym.agents.train import _metadata, _save
+
+    _save(model, env, tmp_path / "m", _metadata(config, 0, 300, "test", {}))
+    policy = ResidualPolicy.load(tmp_path / "m")
+    assert policy.metadata["action_dim"] == 8 and policy.env_kwargs["residual_action"] == "harmonic_phased"
+    assert policy.act(np.zeros(44, dtype=np.float32)).shape == (8,)

@@ -131,8 +131,9 @@ def test_the_zoo_builds_the_model_of_ddhls_gym_train(algo, tmp_path, monkeypatch
         if algo == "td3":
             assert np.array_equal(model.action_noise._sigma, reference.action_noise._sigma)
         assert [type(c) for c in manager.callbacks] == ([] if algo == "ppo" else [PolicyWarmup])
-        obs = np.random.default_rng(0).normal(0, 3, (16, 27)).astype(np.float32)
-        assert np.array_equal(model.predict(obs, deterministic=True)[0], np.zeros((16, 2), np.float32))
+        n_obs, n_act = venv.observation_space.shape[0], venv.action_space.shape[0]
+        obs = np.random.default_rng(0).normal(0, 3, (16, n_obs)).astype(np.float32)
+        assert np.array_equal(model.predict(obs, deterministic=True)[0], np.zeros((16, n_act), np.float32))
     finally:
         model.env.close()
         venv.close()
@@ -219,13 +220,15 @@ def test_zoo_train_saves_a_model_that_loads_and_acts(zoo_run):
         assert (run / name).is_file(), name
     model = PPO.load(run / f"{RUN}.zip", device="cpu")
     assert isinstance(model.policy, ResidualPPOPolicy) and model.num_timesteps == 4000
+    kwargs = load_config(algo="ppo").env_kwargs  # the shipped config's observation and action (the loop-phased law)
+    shape = {k: kwargs[k] for k in ("observe_bias_speed", "residual_action")}
     venv = VecNormalize.load(str(run / RUN / "vecnormalize.pkl"),
-                             DummyVecEnv([lambda: gym.make(ENV_ID, task="low-speed/1um_s", episode_s=0.05)]))
+                             DummyVecEnv([lambda: gym.make(ENV_ID, task="low-speed/1um_s", episode_s=0.05, **shape)]))
     venv.training, venv.norm_reward = False, False
     obs = venv.reset()
     for _ in range(60):  # through the end of the 50-step episode and the reset
         action, _ = model.predict(obs, deterministic=True)
-        assert action.shape == (1, 2) and np.all(np.abs(action) <= 1)
+        assert action.shape == (1, 8) and np.all(np.abs(action) <= 1)
         obs, reward, _, _ = venv.step(action)
         assert np.isfinite(reward).all()
     venv.close()

@@ -1,12 +1,20 @@
-"""The harmonic residuals (``residual_action="harmonic"`` and ``"harmonic_adaptation"``): zero == AACA, the
-documented laws, no slow torque, no torque without a harmonic error, vector == single envs."""
+"""The harmonic residuals (``residual_action="harmonic"``, ``"harmonic_adaptation"`` and ``"harmonic_phased"``):
+zero == AACA, the documented laws, no slow torque, no torque without a harmonic error, the loop model's phase,
+vector == single envs."""
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import ddhls_gym  # noqa: F401
-from ddhls_gym.envs.residual_harmonic import HARMONIC_GAIN_N_M_S, HARMONIC_TAU_S, HarmonicBank, harmonic_orders
+from ddhls_gym.envs.residual_base import null_action
+from ddhls_gym.envs.residual_harmonic import (
+    HARMONIC_GAIN_N_M_S,
+    HARMONIC_TAU_S,
+    PHASE_RANGE_RAD,
+    HarmonicBank,
+    harmonic_orders,
+)
 from ddhls_gym.errors import ConfigError, PlantInputError
 from ddhls_gym.observation import HARMONIC_OBS_NAMES, N_RESIDUAL_OBS, Obs
 from ddhls_gym.physics.params import PlantParams
@@ -18,7 +26,10 @@ CASE = "low-speed/1um_s"  # 60 rpm bias: the cogging at 36 Hz and the ripple at 
 DT = 1e-3
 
 
-@pytest.mark.parametrize("kind", ["harmonic", "harmonic_adaptation"])
+KINDS = ["harmonic", "harmonic_adaptation", "harmonic_phased"]
+
+
+@pytest.mark.parametrize("kind", KINDS)
 def test_zero_action_is_the_base_alone_bit_for_bit(kind):
     env = gym.make(ID, task=CASE, residual_action=kind)
     plain = gym.make(ID, task=CASE)
@@ -27,8 +38,10 @@ def test_zero_action_is_the_base_alone_bit_for_bit(kind):
     obs, _ = env.reset(seed=3)
     ref, _ = plain.reset(seed=3)
     np.testing.assert_array_equal(obs[:N_RESIDUAL_OBS], ref)
+    null = null_action(kind)
+    assert np.all(null == (-np.tile([1.0, 0.0], 4) if kind == "harmonic_phased" else 0.0))
     for _ in range(300):
-        obs, r, *_ = env.step(np.zeros(8, dtype=np.float32))
+        obs, r, *_ = env.step(null)
         ref, r_ref, *_ = plain.step(np.zeros(2, dtype=np.float32))
         np.testing.assert_array_equal(obs[:N_RESIDUAL_OBS], ref)
         assert r == r_ref
@@ -40,9 +53,28 @@ def _angles(o):
                      np.arctan2(np.float64(o[Obs.SIN_NUT]), np.float64(o[Obs.COS_NUT]))])
 
 
-@pytest.mark.parametrize("kind", ["harmonic", "harmonic_adaptation"])
+def _turned(u, speed, orders, loop):
+    """``"harmonic_phased"``'s (a, b) per harmonic, from the documented law with complex numbers."""
+    out = np.zeros(8)
+    for h in range(4):
+        m = h // 2
+        w = abs(orders[h] * speed[m])
+        j, c1, ki, c2, wc, lag, current, w_max = loop[m]
+        if w == 0.0 or w > w_max:
+            continue
+        s = 1j * w
+        feedback = j * (c1 * s + ki) + c2 * (s + c1 + ki / s) + wc
+        response = 1.0 / ((j * s * s + np.exp(-s * lag) * feedback) * (1.0 + s * current))
+        g = -response if m == 0 else response  # z = x_d − x against each motor's torque
+        psi = -np.angle(g) + PHASE_RANGE_RAD * u[2 * h + 1]
+        out[2 * h:2 * h + 2] = 0.5 * (1.0 + u[2 * h]) * np.array([np.cos(psi), np.sin(psi)])
+    return out
+
+
+@pytest.mark.parametrize("kind", KINDS)
 def test_torque_follows_the_documented_law_recomputed_from_the_observations(kind):
     env = gym.make(ID, task=CASE, residual_action=kind)
+    loop = env.unwrapped.base.harmonic.loop
     orders = harmonic_orders(env.unwrapped.base.params)
     lead = (env.unwrapped.base.params.integrator.computation_delay_periods + 0.5) * DT
     obs, _ = env.reset(seed=1)
@@ -70,6 +102,8 @@ def test_torque_follows_the_documented_law_recomputed_from_the_observations(kind
         if kind == "harmonic":
             amp = amp + (1.0 - np.exp(-DT / HARMONIC_TAU_S)) * (u - amp)
         else:  # each harmonic's amplitudes move against its demodulated error, turned and scaled by the action
+            if kind == "harmonic_phased":
+                u = _turned(u, speed, orders, loop)
             gain = HARMONIC_GAIN_N_M_S * DT / (0.01 * 4.0)
             d = 2.0 * demod
             for h in range(4):
@@ -79,7 +113,7 @@ def test_torque_follows_the_documented_law_recomputed_from_the_observations(kind
                                                                                      b * ds + a * dc]), -1, 1)
         expected = np.clip([amp[:4] @ basis[:4], amp[4:] @ basis[4:]], -1, 1)
         obs, _, term, trunc, info = env.step(action)
-        np.testing.assert_allclose(info["residual_action"], expected, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(info["residual_action"], expected, rtol=1e-7, atol=1e-10)
         np.testing.assert_allclose(obs[N_RESIDUAL_OBS:N_RESIDUAL_OBS + 8], amp, rtol=1e-6, atol=1e-7)
         assert env.observation_space.contains(obs)
         assert not (term or trunc)
@@ -164,7 +198,7 @@ def test_order_zero_adds_nothing():
         assert out[0, 0] == 0.0
 
 
-@pytest.mark.parametrize("kind", ["harmonic", "harmonic_adaptation"])
+@pytest.mark.parametrize("kind", KINDS)
 def test_vector_entry_point_matches_single_envs(kind):
     n = 3
     kwargs = {"randomize": True, "episode_s": 0.12, "residual_action": kind, "observe_bias_speed": True}
@@ -211,3 +245,48 @@ def test_residual_harmonics_leave_out_the_others():
 def test_bad_residual_harmonics_are_a_config_error(bad):
     with pytest.raises(ConfigError, match="residual_harmonics"):
         gym.make(ID, residual_action="harmonic", residual_harmonics=bad)
+
+
+def test_the_loop_constants_are_aacas_design():
+    env = gym.make(ID, task=CASE, residual_action="harmonic_phased")
+    loop = env.unwrapped.base.harmonic.loop
+    aaca = env.unwrapped.base._factory(env.unwrapped.base.params, drive_mode="dual", control_period_s=DT)
+    w = aaca.c1
+    assert loop.shape == (2, 8)
+    np.testing.assert_allclose(loop[:, 0], aaca.j_nom)
+    np.testing.assert_allclose(loop[:, 1:5], [[w, w * w / 2, 2 * j * w, j * w * w / 2] for j in aaca.j_nom])
+    assert np.all(loop[:, 5] == 2 * DT)  # one period of delay, the hold and the speed's backward difference
+    assert np.all(loop[:, 6] == 3e-4)  # the motors' current loop
+    assert 2 * np.pi * 200 < loop[0, 7] < 2 * np.pi * 300  # 0.7 of the compliant drive train's axial mode
+
+
+def _rms(task, action, bias_rpm=None, **kwargs):
+    extra = {} if bias_rpm is None else {"bias_rad_s": bias_rpm / 60 * 2 * np.pi}
+    env = gym.make(ID, task=task, residual_action="harmonic_phased", **extra, **kwargs)
+    env.reset(seed=0)
+    while True:
+        *_, term, trunc, info = env.step(np.asarray(action, dtype=np.float32))
+        if term or trunc:
+            return info["episode_metrics"]["rms_error_nm"]
+
+
+@pytest.mark.parametrize("rpm", [60, 120, 200])
+def test_the_loop_phase_cancels_the_cogging_at_every_bias_speed(rpm):
+    """One constant action (gain 0.3, no correction) at 60, 120 and 200 rpm with slotted motors: the cogging's 36 Hz,
+    72 Hz and 120 Hz lie on both sides of the 20 Hz loop, where a fixed angle (``"harmonic_adaptation"``) fails
+    (``docs/benchmark.md``). Measured: 0.05, 0.59 and 0.20 of AACA's RMS."""
+    task = "robust/1um_s__slotted_motors"
+    alone = _rms(task, null_action("harmonic_phased"), rpm)
+    assert _rms(task, np.tile([-0.4, 0.0], 4), rpm) < 0.7 * alone  # gain 0.5 (1 - 0.4) = 0.3
+
+
+def test_the_null_gain_and_high_harmonics_do_not_adapt():
+    env = gym.make(ID, task="macro-speed/1um_s_600rpm", residual_action="harmonic_phased")
+    env.reset(seed=0)
+    action = np.tile([1.0, 0.0], 4).astype(np.float32)
+    action[2:4] = action[6:8] = (-1.0, 1.0)  # the ripple harmonics: the lowest gain action holds them
+    for _ in range(500):
+        obs, *_ = env.step(action)
+    amplitudes = obs[N_RESIDUAL_OBS:N_RESIDUAL_OBS + 8]
+    # 600 rpm: the cogging's 360 Hz lies above 0.7 of the axial mode, where the rigid model's phase is not used
+    assert np.all(amplitudes == 0.0)

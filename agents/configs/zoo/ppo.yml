@@ -35,12 +35,14 @@ ddhls_gym/DDHLSResidual-v2:
     episode_s: 1.0
     residual_scale: 0.01
     info_level: minimal
+    observe_bias_speed: true
+    residual_action: harmonic_phased
     randomize: true
   n_steps: 500
   batch_size: 500
   n_epochs: 10
   learning_rate: 0.0003
-  gamma: 0.98
+  gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0

@@ -37,15 +37,17 @@ ddhls_gym/DDHLSResidual-v2:
     episode_s: 1.0
     residual_scale: 0.01
     info_level: minimal
+    observe_bias_speed: true
+    residual_action: harmonic_phased
     randomize: true
   learning_rate: 0.0003
   buffer_size: 200000
   learning_starts: 4000
   batch_size: 256
   tau: 0.01
-  gamma: 0.9
+  gamma: 0.99
   train_freq: 1
   gradient_steps: 1
   ent_coef: auto
-  target_entropy: -4.0
+  target_entropy: -8.0
   callback: ddhls_gym.agents.zoo.PolicyWarmup
