@@ -274,7 +274,7 @@ def _rms(task, action, bias_rpm=None, **kwargs):
 def test_the_loop_phase_cancels_the_cogging_at_every_bias_speed(rpm):
     """One constant action (gain 0.3, no correction) at 60, 120 and 200 rpm with slotted motors: the cogging's 36 Hz,
     72 Hz and 120 Hz lie on both sides of the 20 Hz loop, where a fixed angle (``"harmonic_adaptation"``) fails
-    (``docs/benchmark.md``). Measured: 0.05, 0.59 and 0.20 of AACA's RMS."""
+    (``docs/benchmark.md``). Measured: 0.032, 0.066 and 0.169 of AACA's RMS."""
     task = "robust/1um_s__slotted_motors"
     alone = _rms(task, null_action("harmonic_phased"), rpm)
     assert _rms(task, np.tile([-0.4, 0.0], 4), rpm) < 0.7 * alone  # gain 0.5 (1 - 0.4) = 0.3
