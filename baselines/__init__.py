@@ -10,14 +10,17 @@ Installed as ``ddhls_gym.baselines`` (the repository folder is ``baselines/``).
 - :class:`~ddhls_gym.baselines.aaca.AACAController`: all-component adaptive friction compensation, the
   paper's design, optionally with adaptive cogging compensation (``docs/aaca.md``).
 - :mod:`ddhls_gym.baselines.acrfim`: ACRFIM, the identification of every friction component.
+- :class:`~ddhls_gym.baselines.bias_rule.BiasRule`: the bias (macro) speed as a decision, the fastest bias
+  the oil's temperature limit allows (for the residual environment's ``bias_action``).
 
 The controllers are registered by name in :mod:`ddhls_gym.controllers` (``"pid"``, ``"aaca"``,
 ``"aaca-cc"``).
 """
 
 from ddhls_gym.baselines.aaca import AACAController, AACAGains, make_aaca
+from ddhls_gym.baselines.bias_rule import BiasRule
 from ddhls_gym.baselines.cascade import CascadeGains, FixedGainCascade
 from ddhls_gym.baselines.pid import PIDController, make_pid
 
-__all__ = ["AACAController", "AACAGains", "CascadeGains", "FixedGainCascade", "PIDController", "make_aaca",
-           "make_pid"]
+__all__ = ["AACAController", "AACAGains", "BiasRule", "CascadeGains", "FixedGainCascade", "PIDController",
+           "make_aaca", "make_pid"]

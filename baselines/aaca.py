@@ -41,7 +41,7 @@ from ddhls_gym.observation import (
     Obs,
     oil_temperature_c,
 )
-from ddhls_gym.physics.bias_schedule import bias_at, bias_rate_at, check_schedule, pack_schedule
+from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_at, bias_rate_at, check_schedule, pack_schedule
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.drivetrain import axial_mode
 from ddhls_gym.physics.params import LuGreParams, PlantParams
@@ -289,7 +289,8 @@ class AACAController(Controller):
         self.dual = drive_mode == "dual"
         self.bias = bias_rad_s if self.dual else 0.0
         self.bias_schedule = None if bias_schedule is None or not self.dual else check_schedule(bias_schedule)
-        self._schedule = pack_schedule(self.bias_schedule)
+        self._schedule0 = pack_schedule(self.bias_schedule)  # the episode's (zeros: a constant bias)
+        self._schedule = self._schedule0.copy()  # the one in use (``follow_bias`` rewrites it)
         self.dt = control_period_s
         tr = params.transmission
         self.p = p = params.lead_ratio
@@ -362,6 +363,28 @@ class AACAController(Controller):
         return np.array([[self.j_nom[k], self.c1, self.ki, self.c2[k], self.wc[k], lag,
                           motors[k].current_loop_time_constant_s, w_max] for k in range(2)])
 
+    def follow_bias(self, schedule: np.ndarray) -> None:
+        """Follow a packed bias schedule decided during the run, from the next period on.
+
+        ``schedule`` is the environment's (``ddhls_gym.physics.bias_schedule``, rewritten by
+        ``ddhls_gym.envs.residual_bias`` when its agent sets the bias speed), so the shaft-speed references
+        and their rate follow the same ω0 as the observation. :meth:`reset` returns to the episode's own
+        schedule or constant bias.
+
+        Raises
+        ------
+        ConfigError
+            In single-drive mode (no bias speed) or for a schedule of the wrong shape.
+        """
+        if not self.dual:
+            raise ConfigError("follow_bias: the single drive has no bias speed")
+        schedule = np.asarray(schedule, dtype=np.float64)
+        if schedule.shape != (SCHEDULE_SIZE,):
+            raise ConfigError(f"follow_bias: expected a packed schedule of shape ({SCHEDULE_SIZE},), "
+                              f"got {schedule.shape}")
+        self._schedule[:] = schedule
+        self._const[K.C_SCHED:K.C_SCHED + SCHEDULE_SIZE] = schedule
+
     def match_bias(self, bias_rad_s: float, bias_schedule: Any = None) -> None:
         """Take the episode's bias speed ω0 and schedule (``env.unwrapped.episode``); re-initialise if they differ.
 
@@ -397,6 +420,9 @@ class AACAController(Controller):
         st[K.S_ID_P:K.S_ID_P + K.N_ID * K.N_ID] = self._id["p"]
         self._cog = [0.0, 0.0, 0.0, 0.0]
         self._k = 0  # periods since reset (act_reference's clock of the bias schedule)
+        self._schedule[:] = self._schedule0  # the episode's own bias again (``follow_bias`` may have changed it)
+        if self.dual:
+            self._const[K.C_SCHED:K.C_SCHED + SCHEDULE_SIZE] = self._schedule0
 
     @property
     def c_hat(self) -> np.ndarray:
@@ -449,7 +475,7 @@ class AACAController(Controller):
         e1 = (-o[Obs.TABLE_ERROR] * ERROR_SCALE_M / p, -o[Obs.NUT_ERROR] * ERROR_SCALE_M / p)
         # screw and nut speed errors
         de1 = (-o[Obs.SCREW_SPEED_ERROR] * SPEED_SCALE_M_S / p, -o[Obs.NUT_SPEED_ERROR] * SPEED_SCALE_M_S / p)
-        scheduled = self.bias_schedule is not None
+        scheduled = self.dual and self._schedule[0] > 0.0
         if scheduled:  # the bias speed and its rate at this period's time
             t = float(self._k) * dt
             bias, alpha0 = bias_at(self._schedule, t), bias_rate_at(self._schedule, t)

@@ -22,6 +22,7 @@ def test_simulate_prints_a_table_and_writes_json(tmp_path, capsys):
     assert (tmp_path / "sim.png").stat().st_size > 1000
 
 
+@pytest.mark.slow  # runs every bench measurement (about 1.5 min); `ddhls-gym bench --quick` is the same
 def test_bench_quick_json_keys_positive_and_finite(tmp_path):
     out = tmp_path / "bench.json"
     assert main(["bench", "--quick", "--json", str(out)]) == 0

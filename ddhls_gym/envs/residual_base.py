@@ -116,13 +116,16 @@ class BaseControllers:
         The residual's authority (the harmonic adaptation's gain is physical).
     residual_harmonics : tuple of str
         The harmonics a harmonic residual uses (``HARMONIC_KINDS``).
+    bias_action : bool
+        The action ends with the bias-speed decision (``ddhls_gym.envs.residual_bias``): one more entry,
+        0 in the null action (hold the bias).
     """
 
     def __init__(self, n: int, drive_mode: str, params: PlantParams | Mapping[str, Any] | str | Path | None,
                  gains: Mapping[str, Any] | None, control_period_s: float, observe_bias_speed: bool = False,
                  observe_error_memory: bool = False, residual_action: str = "torque",
                  residual_scale: float = DEFAULT_RESIDUAL_SCALE,
-                 residual_harmonics: tuple[str, ...] = HARMONIC_KINDS) -> None:
+                 residual_harmonics: tuple[str, ...] = HARMONIC_KINDS, bias_action: bool = False) -> None:
         self.params = plant_params_from(params)
         self.drive_mode = drive_mode
         self.dt = float(control_period_s)
@@ -140,10 +143,16 @@ class BaseControllers:
         #: Each env's filtered products of the table error (float64; see :meth:`update_memory`).
         self.memory = np.zeros((n, len(ERROR_MEMORY_NAMES)))
         self._alpha = 1.0 - math.exp(-self.dt / ERROR_MEMORY_TAU_S)
+        #: The size of the residual part of the agent's action.
+        self.residual_size = RESIDUAL_ACTIONS[residual_action]
+        #: Whether the action ends with the bias-speed decision.
+        self.bias_action = bool(bias_action)
         #: The size of the agent's action.
-        self.action_size = RESIDUAL_ACTIONS[residual_action]
-        #: The action that adds no residual (:func:`null_action`).
+        self.action_size = self.residual_size + (1 if self.bias_action else 0)
+        #: The action that adds no residual (:func:`null_action`; a bias decision of 0 holds the bias).
         self.null_action = null_action(residual_action)
+        if self.bias_action:
+            self.null_action = np.append(self.null_action, np.float32(0.0))
         #: The harmonic residual's state (a harmonic ``residual_action``), else None.
         self.harmonic = None
         if residual_action != "torque":
@@ -195,8 +204,18 @@ class BaseControllers:
             self._states, self._consts = np.zeros((n, state.size)), np.zeros((n, const.size))
         self._states[i] = state
         self._consts[i] = const
-        ctrl._state = self._states[i]  # a view: the controller and the batch step the same state
+        ctrl._state = self._states[i]  # views: the controller and the batch step the same state, and see the
+        ctrl._const = self._consts[i]  # same constants (``follow_bias`` rewrites the bias schedule in them)
         self._shared[i] = True
+
+    def follow_bias(self, i: int, bias_rad_s: float, schedule: np.ndarray | None) -> None:
+        """Env ``i``'s bias speed is decided during the run: observe ``bias_rad_s`` (ω0 now), follow ``schedule``.
+
+        ``schedule``: the env's packed bias schedule when it was rewritten this step, else None.
+        """
+        self.bias_speed[i] = bias_rad_s / BIAS_SPEED_SCALE_RAD_S
+        if schedule is not None:
+            self.controllers[i].follow_bias(schedule)
 
     def advance(self, i: int, observation: np.ndarray) -> None:
         """Env ``i`` stepped: its controller's command for the new observation."""

@@ -7,13 +7,15 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from ddhls_gym.envs.core import T_ESCALE
+from ddhls_gym.envs.core import I_T_HB, I_T_NUT, T_BIAS, T_EPISODE, T_ESCALE, T_SCHED, T_STEP
 from ddhls_gym.envs.ddhls_env import DDHLSEnv
+from ddhls_gym.envs.residual_bias import BiasDecision
 from ddhls_gym.envs.residual_reward import residual_reward_terms
 from ddhls_gym.envs.residual_shadow import BaseShadow
 from ddhls_gym.envs.settings import ResidualEnvSettings
 from ddhls_gym.errors import DDHLSError, ResetNeededError
 from ddhls_gym.observation import residual_bounds
+from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE
 
 __all__ = ["DDHLSResidualEnv", "DDHLSResidualEnvV1"]
 
@@ -55,6 +57,8 @@ class DDHLSResidualEnv(DDHLSEnv):
     (``ddhls_gym.loop_model``) at each harmonic's frequency, and each harmonic's actions (u_g, u_ψ) set its gain
     ``0.5 (1 + u_g)`` and a correction ``u_ψ × 30°`` of that angle; the null action (u_g = −1,
     ``ddhls_gym.envs.residual_base.null_action``) holds the amplitudes at zero.
+    With ``bias_action`` the action has one more, last, entry ``u_b``: the bias speed's rate in units of
+    ``rate_rad_s2``, acting from the next period (``ddhls_gym.envs.residual_bias``); 0 holds the bias.
 
     ## Observation Space
     ``Box(low, high, (27,), float32)``: the 23 entries of the ``DDHLS-v2`` observation (same scales;
@@ -93,7 +97,10 @@ class DDHLSResidualEnv(DDHLSEnv):
     (8 is the largest ``|r − r_prev|²`` of clipped residuals).
     ``info["reward_terms"]["residual_rate"]`` holds the term (its termination part is in
     ``"termination"``). ``info["base_action"]`` is AACA's command of the step just taken,
-    ``info["residual_action"]`` the clipped residual.
+    ``info["residual_action"]`` the clipped residual. With ``bias_action`` the reward also gains the oil-heating
+    term ``−heating_weight · min(max(0, T_hot − oil_limit_c), 10)`` (T_hot the hotter film [°C];
+    ``info["reward_terms"]["oil_heating"]``; on termination its worst value for every remaining step), and
+    ``info["bias_speed_rad_s"]`` is the bias speed ω0 now.
 
     ## Starting State, Episode End
     As ``DDHLS-v2``. AACA is reset (nominal or file parameters, observers at the steady offset) at
@@ -129,7 +136,12 @@ class DDHLSResidualEnv(DDHLSEnv):
       run's RMS after the settling window (at least 1 nm) instead of 100 nm. A residual then gains as
       much for halving AACA's error where it is a few nanometres as where it is tens, and loses as much
       for doubling it. Each reset costs one episode of the base alone
-      (``ddhls_gym.envs.residual_shadow``).
+      (``ddhls_gym.envs.residual_shadow``);
+    - ``bias_action`` (None): a mapping of ``ddhls_gym.envs.residual_bias.BiasAction`` fields (``{}`` for the
+      defaults: 60–600 rpm, 60 rpm/s, oil limit 22 °C, heating weight 1) makes the bias speed the agent's
+      decision, rate-limited and traded against oil heating (the action's last entry, above). Needs
+      ``observe_bias_speed=True``, whose entry then shows ω0 now; dual drive and single envs only. A zero
+      decision throughout changes no other number.
 
     >>> import gymnasium as gym, ddhls_gym
     >>> env = gym.make("ddhls_gym/DDHLSResidual-v2", task="low-speed/1um_s")
@@ -141,7 +153,7 @@ class DDHLSResidualEnv(DDHLSEnv):
     - v2: the plant, suites and randomisation of ``DDHLS-v2``; AACA with the v2 plant's tuned constants and
       the phase-compensated cogging law; v0/v1 models do not load (``ModelMismatchError``). Added later,
       off by default so that every v2 number holds: ``observe_bias_speed``, ``relative_reward``,
-      ``observe_error_memory``, ``residual_action`` and ``residual_harmonics``.
+      ``observe_error_memory``, ``residual_action``, ``residual_harmonics`` and ``bias_action``.
     - v1 (deprecated): the plant of ``DDHLS-v1``; models trained on v0 load on v1 (same observation and action).
     - v0: initial version (``base_warmup_s`` added later, default 0: dynamics unchanged).
     """
@@ -158,6 +170,8 @@ class DDHLSResidualEnv(DDHLSEnv):
         self.residual_rate_weight = settings.residual_rate_weight
         self.base = settings.base_controllers(1, self.core.dt)
         self.shadow = BaseShadow(settings, self.core.dt) if settings.relative_reward else None
+        #: The bias-speed decision (``bias_action``), else None.
+        self.bias = None if settings.bias_action is None else BiasDecision(settings.bias_action, self.core.dt)
         low, high = residual_bounds(settings.observe_bias_speed, settings.observe_error_memory,
                                     settings.residual_action != "torque")
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -173,6 +187,8 @@ class DDHLSResidualEnv(DDHLSEnv):
         if self.shadow is not None:  # the tracking term's scale: AACA's own RMS on this episode
             self.core.task[0, T_ESCALE] = self.shadow.error_scale(self.episode)
         self.base.start(0, self.episode.bias_rad_s, obs, self.episode.bias_schedule)
+        if self.bias is not None:
+            self.bias.start()
         for k in range(round(self.base_warmup_s / self.core.dt)):  # the base controller alone
             _, _, terminated, truncated, _ = self.step(self.base.null_action)
             if terminated or truncated:
@@ -185,13 +201,20 @@ class DDHLSResidualEnv(DDHLSEnv):
         """Apply AACA's command plus the scaled residual for one control period."""
         if self._needs_reset:
             raise ResetNeededError("step() called after the episode ended (or before reset()); call reset()")
-        r = self.base.residual_torque(self.base.residual(action, (self.base.action_size,)))
+        a = self.base.residual(action, (self.base.action_size,))
+        if self.bias is not None:  # the last entry is the bias decision, the rest the residual
+            u_bias, a = float(a[-1]), a[:self.base.residual_size]
+        r = self.base.residual_torque(a)
         base = self.base.base[0].copy()
         obs, reward, terminated, truncated, info = self._advance(base.astype(np.float64) + self.residual_scale * r)
         prev = self.base.previous[0]
         rate, extra = residual_reward_terms(float(r[0] - prev[0]), float(r[1] - prev[1]), self.residual_rate_weight,
                                             terminated, self.core.task)
         prev[:] = r
+        heating = 0.0
+        if self.bias is not None:  # before the base's next command, which follows the decided bias
+            heating, end = self._decide_bias(u_bias, terminated)
+            extra += end
         self.base.advance(0, obs)
         if self.info_level == "full":
             terms = info["reward_terms"]
@@ -199,7 +222,23 @@ class DDHLSResidualEnv(DDHLSEnv):
             terms["termination"] += extra
             info["base_action"] = base
             info["residual_action"] = r
-        return self._observation(obs), reward + rate + extra, terminated, truncated, info
+            if self.bias is not None:
+                terms["oil_heating"] = heating
+                info["bias_speed_rad_s"] = float(self.core.task[0, T_BIAS])
+        return self._observation(obs), reward + rate + heating + extra, terminated, truncated, info
+
+    def _decide_bias(self, u: float, terminated: bool) -> tuple[float, float]:
+        """Apply the bias decision ``u`` from the period that has just begun; the heating term and its end charge."""
+        core, decision = self.core, self.bias
+        task = core.task[0]
+        k = int(task[T_STEP])
+        schedule = task[T_SCHED:T_SCHED + SCHEDULE_SIZE]  # a view: the env's own bias schedule
+        bias_now = float(task[T_BIAS])
+        changed = decision.decide(u, schedule, bias_now, k)
+        self.base.follow_bias(0, bias_now, schedule if changed else None)
+        heating = decision.heating((float(core.info[0, I_T_NUT]), float(core.info[0, I_T_HB])))
+        end = decision.termination(int(task[T_EPISODE] - task[T_STEP])) if terminated else 0.0
+        return heating, end
 
 
 class DDHLSResidualEnvV1(DDHLSResidualEnv):

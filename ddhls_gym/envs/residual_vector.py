@@ -40,6 +40,9 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         if warmup != 0.0:
             raise ConfigError(f"base_warmup_s = {warmup!r}: the vector entry point has no warm-up; "
                               "use gymnasium.make (one env) or make_vec with vectorization_mode='sync'")
+        if kwargs.get("bias_action") is not None:
+            raise ConfigError("bias_action: the vector entry point does not decide the bias speed; "
+                              "use gymnasium.make (one env) or make_vec with vectorization_mode='sync'")
         self._configure(num_envs, ResidualEnvSettings.from_kwargs(kwargs, self.version))
         self.core.threads = threads
 

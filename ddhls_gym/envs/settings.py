@@ -31,6 +31,7 @@ from ddhls_gym.envs.residual_base import (
     check_warmup,
     check_weight,
 )
+from ddhls_gym.envs.residual_bias import BiasAction, bias_action_from
 from ddhls_gym.envs.residual_harmonic import HARMONIC_KINDS
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.params import PlantParams
@@ -183,7 +184,8 @@ class ResidualEnvSettings(EnvSettings):
 
     The added fields, with their defaults, are documented in
     :class:`~ddhls_gym.envs.residual_env.DDHLSResidualEnv`; ``residual_scale``, ``residual_rate_weight`` and
-    ``base_warmup_s`` are stored as floats, ``residual_harmonics`` as a tuple. ``aaca_params`` and ``aaca_gains``
+    ``base_warmup_s`` are stored as floats, ``residual_harmonics`` as a tuple, ``bias_action`` as a
+    :class:`~ddhls_gym.envs.residual_bias.BiasAction` (or None). ``aaca_params`` and ``aaca_gains``
     are checked when :meth:`base_controllers` builds the controllers.
 
     Raises
@@ -202,9 +204,18 @@ class ResidualEnvSettings(EnvSettings):
     relative_reward: bool = False
     residual_action: str = "torque"
     residual_harmonics: tuple[str, ...] | list[str] = HARMONIC_KINDS
+    bias_action: Mapping[str, float] | BiasAction | None = None
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        bias = bias_action_from(self.bias_action)
+        if bias is not None:
+            if self.episode.drive_mode != "dual":
+                raise ConfigError("bias_action: the single drive has no bias speed; use drive_mode='dual'")
+            if self.observe_bias_speed is not True:
+                raise ConfigError("bias_action: set observe_bias_speed=True as well (the agent must see the bias "
+                                  "speed it sets)")
+        object.__setattr__(self, "bias_action", bias)
         for name in ("observe_bias_speed", "observe_error_memory", "relative_reward"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: must be True or False")
@@ -253,4 +264,4 @@ class ResidualEnvSettings(EnvSettings):
                                observe_bias_speed=self.observe_bias_speed,
                                observe_error_memory=self.observe_error_memory,
                                residual_action=self.residual_action, residual_scale=self.residual_scale,
-                               residual_harmonics=self.residual_harmonics)
+                               residual_harmonics=self.residual_harmonics, bias_action=self.bias_action is not None)

@@ -7,8 +7,10 @@ linear between knots and holds the last value after the last knot. The nut's ref
 the exact integral ``θ0(t) = ∫₀ᵗ ω0``. Both the environment (observation) and the AACA law (its
 shaft-speed references) evaluate the same packed schedule with the same compiled functions.
 
-Packed layout (float64, :data:`SCHEDULE_SIZE`): ``[n, t_0 … t_7, ω_0 … ω_7]``; ``n = 0`` means no
-schedule (a constant bias).
+Packed layout (float64, :data:`SCHEDULE_SIZE`): ``[n, t_0 … t_7, ω_0 … ω_7, θ_0]``; ``n = 0`` means no
+schedule (a constant bias). ``θ_0`` is the angle at the first knot (0 for a schedule from t = 0): when the
+bias is decided during the run (``ddhls_gym.envs.residual_bias``), :func:`ramp_to` rewrites the schedule as
+one ramp from the present time on, and θ0 carries on from the angle reached.
 """
 
 from __future__ import annotations
@@ -22,13 +24,15 @@ from numba import njit
 
 from ddhls_gym.errors import ConfigError
 
-__all__ = ["MAX_KNOTS", "SCHEDULE_SIZE", "bias_angle_at", "bias_at", "bias_rate_at", "check_schedule",
-           "pack_schedule"]
+__all__ = ["MAX_KNOTS", "SCHEDULE_SIZE", "S_ANGLE", "bias_angle_at", "bias_at", "bias_rate_at", "check_schedule",
+           "pack_schedule", "ramp_to"]
 
 #: Most knots in a schedule.
 MAX_KNOTS = 8
-#: Length of a packed schedule: the knot count, then the times, then the speeds.
-SCHEDULE_SIZE = 1 + 2 * MAX_KNOTS
+#: Length of a packed schedule: the knot count, the times, the speeds, then the angle at the first knot.
+SCHEDULE_SIZE = 2 + 2 * MAX_KNOTS
+#: Index of the angle at the first knot [rad] in a packed schedule.
+S_ANGLE = SCHEDULE_SIZE - 1
 #: Highest bias speed [rad/s] (as the environments' ``bias_rad_s``).
 MAX_BIAS_RAD_S = 300.0
 
@@ -103,10 +107,13 @@ def bias_rate_at(schedule, t):  # pragma: no cover - compiled
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def bias_angle_at(schedule, t):  # pragma: no cover - compiled
-    """θ0(t) = ∫₀ᵗ ω0 [rad] of a packed schedule (``n >= 1``): trapezoids over the passed segments."""
+    """θ0(t) [rad] of a packed schedule (``n >= 1``): θ_0 plus trapezoids over the segments passed since its first knot.
+
+    θ_0 = 0 and the first knot is at t = 0 for a schedule from :func:`pack_schedule`.
+    """
     n = int(schedule[0])
     w = 1 + MAX_KNOTS
-    angle = 0.0
+    angle = schedule[S_ANGLE]
     for j in range(1, n):
         t0, t1 = schedule[j], schedule[1 + j]
         w0, w1 = schedule[w + j - 1], schedule[w + j]
@@ -115,3 +122,21 @@ def bias_angle_at(schedule, t):  # pragma: no cover - compiled
             return angle + s * (w0 + 0.5 * (w1 - w0) * (s / (t1 - t0)))
         angle += 0.5 * (t1 - t0) * (w0 + w1)
     return angle + schedule[w + n - 1] * (t - schedule[n])
+
+
+def ramp_to(schedule: np.ndarray, bias_rad_s: float, t0: float, t1: float, target_rad_s: float) -> None:
+    """Rewrite a packed ``schedule`` in place as one ramp from its ω0 at ``t0`` to ``target_rad_s`` at ``t1``.
+
+    ω0 and θ0 stay continuous at ``t0``: the new first knot holds the old schedule's ω0 and θ0 there
+    (``bias_rad_s`` and ``bias_rad_s · t0`` for a constant bias, ``n = 0``, exactly as the environment's
+    observation computes them). After ``t1`` ω0 holds ``target_rad_s``.
+    """
+    if schedule[0] > 0.0:
+        w0, angle = bias_at(schedule, t0), bias_angle_at(schedule, t0)
+    else:
+        w0, angle = bias_rad_s, bias_rad_s * t0
+    schedule[:] = 0.0
+    schedule[0] = 2.0
+    schedule[1], schedule[2] = t0, t1
+    schedule[1 + MAX_KNOTS], schedule[2 + MAX_KNOTS] = w0, target_rad_s
+    schedule[S_ANGLE] = angle

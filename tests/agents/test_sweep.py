@@ -49,6 +49,7 @@ def test_local_sweep_writes_the_compare_report(local_report):
     assert report["sweep"]["errors"] == {}
 
 
+@pytest.mark.slow  # a Ray cluster for four trials (about 50 s); the relative-out test below runs the Ray backend too
 def test_ray_backend_gives_identical_numbers(local_report, tmp_path):
     pytest.importorskip("ray")
     _, local = local_report
