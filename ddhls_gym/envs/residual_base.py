@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from ddhls_gym.controllers import controller_spec, load_entry_point
 from ddhls_gym.envs.residual_harmonic import HARMONIC_KINDS, HarmonicBank
@@ -53,6 +54,17 @@ the 36 Hz cogging frequency with amplitude 0.2 costs about 2e-5 per step; chatte
 Nyquist frequency costs up to 0.08 per step, as much as a 28 nm tracking error: the rigid plant model
 has no structural modes that would make a real machine punish such chatter, so the reward does."""
 
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _clip_finite(src: np.ndarray, out: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """``out = clip(src, −1, 1)`` (1-D float64); False, with ``out`` partly written, if an entry is not finite."""
+    for j in range(src.shape[0]):
+        v = src[j]
+        if not math.isfinite(v):
+            return False
+        out[j] = min(1.0, max(-1.0, v))
+    return True
 
 
 def null_action(residual_action: str) -> np.ndarray:
@@ -314,6 +326,7 @@ class BaseControllers:
             raise PlantInputError(f"residual action: expected {shape} numbers, got {action!r}") from exc
         if r.shape != shape:
             raise PlantInputError(f"residual action: expected shape {shape}, got {r.shape}")
-        if not np.all(np.isfinite(r)):
+        out = np.empty(shape)
+        if not _clip_finite(r.reshape(-1), out.reshape(-1)):  # one compiled pass: check and clip
             raise PlantInputError(f"residual action: non-finite value {r.tolist()}; nothing was stepped")
-        return np.clip(r, -1.0, 1.0)
+        return out
