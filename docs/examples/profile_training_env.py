@@ -25,7 +25,7 @@ config = load_config(algo="ppo")
 kwargs = {**config.env_kwargs_resolved(), "info_level": args.info_level}
 venv = VecNormalize(make_vec_env(config.env_id, n_envs=8, seed=0, env_kwargs=kwargs))
 venv.reset()
-action = np.zeros((8, 2), np.float32)
+action = np.zeros((8, *venv.action_space.shape), np.float32)  # the shipped config's null output
 for _ in range(200):
     venv.step(action)
 t0 = time.perf_counter()
