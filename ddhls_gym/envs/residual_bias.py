@@ -27,16 +27,14 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Any
 
 import numpy as np
 
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.bias_schedule import MAX_BIAS_RAD_S, ramp_to
 
-__all__ = ["HEATING_CAP_K", "BiasAction", "BiasDecision", "bias_action_from"]
+__all__ = ["HEATING_CAP_K", "BiasAction", "BiasDecision"]
 
 #: Largest temperature excess [K] the heating term counts per step (bounds the reward; 10 K above any
 #: sensible limit the oil film is outside its design range anyway).
@@ -82,25 +80,6 @@ class BiasAction:
             raise ConfigError(f"bias_action.oil_limit_c = {self.oil_limit_c!r}: must be in [-20, 100] °C")
         if self.heating_weight < 0.0:
             raise ConfigError(f"bias_action.heating_weight = {self.heating_weight!r}: must be >= 0")
-
-
-def bias_action_from(spec: Any) -> BiasAction | None:
-    """The validated ``bias_action`` argument: None (off) or a :class:`BiasAction`.
-
-    Raises
-    ------
-    ConfigError
-        For a value that is neither None nor a mapping, an unknown key (naming it) or an invalid value.
-    """
-    if spec is None or isinstance(spec, BiasAction):
-        return spec
-    names = [f.name for f in fields(BiasAction)]
-    if not isinstance(spec, Mapping):
-        raise ConfigError(f"bias_action: expected None or a mapping of {names}, got {type(spec).__name__}")
-    unknown = sorted(set(spec) - set(names), key=str)
-    if unknown:
-        raise ConfigError(f"bias_action: unknown key(s) {unknown}; allowed: {names}")
-    return BiasAction(**spec)
 
 
 class BiasDecision:

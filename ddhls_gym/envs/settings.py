@@ -31,7 +31,7 @@ from ddhls_gym.envs.residual_base import (
     check_warmup,
     check_weight,
 )
-from ddhls_gym.envs.residual_bias import BiasAction, bias_action_from
+from ddhls_gym.envs.residual_bias import BiasAction
 from ddhls_gym.envs.residual_harmonic import HARMONIC_KINDS
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.params import PlantParams
@@ -45,7 +45,7 @@ INFO_LEVELS = ("full", "minimal")
 RENDER_MODES = ("rgb_array",)
 
 _Settings = TypeVar("_Settings", bound="EnvSettings")
-_Weights = TypeVar("_Weights", TaskLimits, RewardWeights)
+_Weights = TypeVar("_Weights", TaskLimits, RewardWeights, BiasAction)
 
 
 def _overrides(cls: type[_Weights], spec: Mapping[str, Any] | None, key: str) -> _Weights:
@@ -208,7 +208,9 @@ class ResidualEnvSettings(EnvSettings):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        bias = bias_action_from(self.bias_action)
+        bias = self.bias_action  # None: off; a mapping: BiasAction's fields (unknown keys raise ConfigError)
+        if bias is not None and not isinstance(bias, BiasAction):
+            bias = _overrides(BiasAction, bias, "bias_action")
         if bias is not None:
             if self.episode.drive_mode != "dual":
                 raise ConfigError("bias_action: the single drive has no bias speed; use drive_mode='dual'")

@@ -173,7 +173,8 @@ def test_the_heating_term_counts_the_hotter_films_excess_capped():
     ({"bias_action": {"max_rad_s": 400.0}}, "max_rad_s = 400.0"),
     ({"bias_action": {"heating_weight": -1}}, "heating_weight = -1"),
     ({"bias_action": {"rate_rad_s2": 0}}, "rate_rad_s2 = 0"),
-    ({"bias_action": [1, 2]}, "expected None or a mapping"),
+    ({"bias_action": [1, 2]}, "bias_action: expected a mapping"),
+    ({"bias_action": {"heating_weight": True}}, r"bias_action.heating_weight = True"),
     ({"bias_action": {}, "observe_bias_speed": False}, "observe_bias_speed=True"),
     ({"bias_action": {}, "drive_mode": "single"}, "single drive"),
 ])
