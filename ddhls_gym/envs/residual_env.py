@@ -70,7 +70,7 @@ class DDHLSResidualEnv(DDHLSEnv):
     | 24 | AACA's nut command for this step, a_base[1] | peak torque | ±1 |
     | 25 | previous (clipped) screw residual r_prev[0] | residual units | ±1 |
     | 26 | previous (clipped) nut residual r_prev[1] | residual units | ±1 |
-    | 27 | the episode's bias (macro) speed ω0, only with ``observe_bias_speed`` | 20π rad/s (600 rpm) | ±10 |
+    | 27 | bias (macro) speed ω0, ``observe_bias_speed`` only: the episode's (``bias_action``: now) | 20π rad/s | ±10 |
     | m+0, m+1 | error memory (``observe_error_memory``): 2·LPF(z sin Nθ_s), 2·LPF(z cos Nθ_s) | 100 nm | ±2000 |
     | m+2, m+3 | error memory: 2·LPF(z sin Nθ_n), 2·LPF(z cos Nθ_n) | 100 nm | ±2000 |
     | m+4 | error memory: √LPF(z²), the recent RMS table error | 100 nm | ±2000 |
