@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["percentile_linear", "tracking_metrics", "velocity_cov"]
+__all__ = ["percentile_linear", "tracking_metrics", "tracking_metrics_windows", "velocity_cov"]
 
 
 def percentile_linear(values: np.ndarray, q: float) -> float:
@@ -128,6 +128,38 @@ def tracking_metrics(error_m: np.ndarray) -> dict[str, float]:
     rms, peak, mean, p95 = _abs_error_stats(err)
     return {"rms_error_nm": float(rms * 1e9), "max_abs_error_nm": float(peak * 1e9),
             "mean_abs_error_nm": float(mean * 1e9), "p95_abs_error_nm": float(p95 * 1e9)}
+
+
+#: The keys of :func:`tracking_metrics`, in order: the columns of :func:`tracking_metrics_windows`.
+METRIC_KEYS = ("rms_error_nm", "max_abs_error_nm", "mean_abs_error_nm", "p95_abs_error_nm")
+
+
+@njit(cache=True)
+def _window_stats(pages: np.ndarray, rows: np.ndarray, starts: np.ndarray, stops: np.ndarray, column: int,
+                  out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """``out[j] = _abs_error_stats`` of a contiguous copy of ``pages[rows[j], starts[j]:stops[j], column]``."""
+    for j in range(rows.shape[0]):
+        err = np.empty(stops[j] - starts[j])
+        err[:] = pages[rows[j], starts[j]:stops[j], column]
+        out[j, 0], out[j, 1], out[j, 2], out[j, 3] = _abs_error_stats(err)
+
+
+def tracking_metrics_windows(pages: np.ndarray, rows: np.ndarray, starts: np.ndarray, stops: np.ndarray,
+                             column: int = 3) -> np.ndarray:
+    """:func:`tracking_metrics` of several windows in one compiled call, as an (m, 4) array [nm].
+
+    Row j holds the metrics of ``pages[rows[j], starts[j]:stops[j], column]`` in the order of
+    :data:`METRIC_KEYS`, each equal bit for bit to the value :func:`tracking_metrics` gives for that
+    window (the same compiled statistics on the same contiguous values, scaled by 1e9 alike).
+    """
+    rows = np.asarray(rows, dtype=np.int64)
+    starts = np.asarray(starts, dtype=np.int64)
+    stops = np.asarray(stops, dtype=np.int64)
+    if np.any(stops <= starts):
+        raise ValueError("tracking_metrics_windows: a window without error samples")
+    out = np.empty((rows.size, 4))
+    _window_stats(pages, rows, starts, stops, int(column), out)
+    return out * 1e9
 
 
 def velocity_cov(time_s: np.ndarray, position_m: np.ndarray, window_s: float = 0.01) -> float:

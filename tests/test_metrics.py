@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ddhls_gym.metrics import percentile_linear, tracking_metrics
+from ddhls_gym.metrics import METRIC_KEYS, percentile_linear, tracking_metrics, tracking_metrics_windows
 
 
 @pytest.mark.parametrize("q", [95, 50, 5, 99.9, 0, 100])
@@ -48,3 +48,24 @@ def test_a_nan_error_gives_nan_metrics_as_numpy_does():
     err = np.array([1e-9, np.nan, 3e-9, 2e-9] * 10)
     ours, numpys = tracking_metrics(err), _numpy_metrics(err)
     assert set(ours) == set(numpys) and all(np.isnan(ours[k]) and np.isnan(numpys[k]) for k in ours)
+
+
+def test_windows_equal_tracking_metrics_of_each_window_bit_for_bit():
+    rng = np.random.default_rng(7)
+    pages = rng.normal(0.0, 1e-8, (5, 3000, 4))
+    pages[2, 100, 3] = np.nan
+    rows = np.array([0, 3, 1, 1, 4, 2])
+    starts = np.array([0, 501, 10, 0, 2999, 50])
+    stops = np.array([1, 3000, 11, 2048, 3000, 200])
+    out = tracking_metrics_windows(pages, rows, starts, stops)
+    assert out.shape == (6, 4)
+    for j, (i, a, b) in enumerate(zip(rows, starts, stops, strict=True)):
+        expected = tracking_metrics(pages[i, a:b, 3])
+        got = dict(zip(METRIC_KEYS, out[j].tolist(), strict=True))
+        assert got.keys() == expected.keys()
+        assert all(got[k] == expected[k] or (np.isnan(got[k]) and np.isnan(expected[k])) for k in got), j
+
+
+def test_a_window_without_samples_raises():
+    with pytest.raises(ValueError, match="without error samples"):
+        tracking_metrics_windows(np.zeros((1, 10, 4)), [0], [5], [5])

@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit, prange, set_num_threads
 
 from ddhls_gym.errors import ConfigError, PlantInputError
-from ddhls_gym.metrics import tracking_metrics
+from ddhls_gym.metrics import tracking_metrics, tracking_metrics_windows
 from ddhls_gym.observation import (
     ACCEL_SCALE_M_S2,
     ERROR_SCALE_M,
@@ -102,6 +102,10 @@ def _compiled_kind(reference: Reference) -> bool:
     """Whether ``reference`` is sampled by the compiled kernel (an analytic kind, neither method overridden)."""
     kind = type(reference)
     return reference.CODE is not None and kind._eval is Reference._eval and kind.sample is Reference.sample
+
+
+#: The kind code of each reference class met so far (−1: sampled in Python), by :func:`_compiled_kind`.
+_COMPILED_KINDS: dict[type, int] = {}
 
 
 def episode_steps(reference: Reference, dt: float) -> int:
@@ -413,31 +417,52 @@ class TaskBatch:
         chunks that double) as the episode reaches them, so an episode that ends early never pays for
         the rest. A chunk holds exactly the values of one ``reference.sample`` of the whole episode.
         """
-        steps = episode_steps(reference, self.dt)
-        self._ensure_capacity(steps + 2 + PREVIEW)  # the last step's preview reads row steps + 1 + PREVIEW
+        dt = self.dt
+        steps = episode_steps(reference, dt)
+        needed = steps + 2 + PREVIEW  # the last step's preview reads row steps + 1 + PREVIEW
+        if needed > self.capacity:
+            self._ensure_capacity(needed)
         w0 = bias_rad_s if self.drive_mode == "dual" else 0.0
-        self._open_page(i, reference, steps)
-        self._fill(i, FIRST_CHUNK)
-        w_s = w0 + self.refs[i, 0, 1] / params.lead_ratio
+        code = self._open_page(i, reference, steps)
+        if code >= 0:  # an analytic kind: its first chunk straight into the page (as ``_fill``)
+            filled = min(needed, FIRST_CHUNK)
+            fill_rows(code, self._coefficients[i], dt, 0, filled, self.refs[i])
+            self.filled[i] = filled
+        else:
+            self._fill(i, FIRST_CHUNK)
+            filled = int(self.filled[i])
+        w_s = w0 + float(self.refs[i, 0, 1]) / params.lead_ratio
         plant = self.plant
         plant.reset_one(i, omega_screw=w_s, omega_nut=w0, position_m=0.0, oil_temperature_c=oil_temperature_c,
                         steady=True, noise_key=noise_key, params=params)
         plant.inputs[i, L.U_FORCE] = table_force_n
         schedule = bias_schedule if bias_schedule is not None and self.drive_mode == "dual" else _NO_SCHEDULE
-        start_task(i, steps, w0, w_s, self.dt, schedule, plant.state, plant.packed, plant.outputs, self.task,
+        start_task(i, steps, w0, w_s, dt, schedule, plant.state, plant.packed, plant.outputs, self.task,
                    self.refs, self.obs, self.info)
-        self._countdown = min(self._countdown, self._steps_left(i))
+        left = _ALL_FILLED if filled >= needed else filled - PREVIEW - 1  # ``_steps_left_rows`` at step 0
+        if left < self._countdown:
+            self._countdown = left
 
-    def _open_page(self, i: int, reference: Reference, steps: int) -> None:
-        """Give env ``i`` the reference of an episode of ``steps`` periods, no row sampled yet."""
+    def _open_page(self, i: int, reference: Reference, steps: int) -> int:
+        """Give env ``i`` the reference of an episode of ``steps`` periods, no row sampled yet; its kind code.
+
+        The code is the compiled kind's (its coefficients written to the page's row), or −1 for a
+        reference sampled in Python.
+        """
         self.references[i] = reference
         self.needed[i] = steps + 2 + PREVIEW
         self.filled[i] = 0
-        if _compiled_kind(reference):
-            self._codes[i] = reference.CODE
-            self._coefficients[i] = reference.coefficients
-        else:
-            self._codes[i] = -1
+        kind = type(reference)
+        code = _COMPILED_KINDS.get(kind)
+        if code is None:
+            code = _COMPILED_KINDS[kind] = reference.CODE if _compiled_kind(reference) else -1
+        self._codes[i] = code
+        if code >= 0:  # the values of ``reference.coefficients``, without building that array
+            values = reference._coefficients()
+            row = self._coefficients[i]
+            row[:len(values)] = values
+            row[len(values):] = 0.0
+        return code
 
     def reset_envs(self, rows: Sequence[int], references: Sequence[Reference], params: Sequence[PlantParams], *,
                    bias_rad_s: Sequence[float], oil_temperature_c: Sequence[float | None],
@@ -502,14 +527,8 @@ class TaskBatch:
         fill_pages(rows, self._codes[rows], self._coefficients[rows], self.dt, starts, stops, self.refs)
         self.filled[rows] = stops
 
-    def _steps_left(self, i: int) -> int:
-        """Steps env ``i`` can take before it needs more reference rows (a large number when it has all)."""
-        if self.filled[i] >= self.needed[i]:
-            return _ALL_FILLED
-        return int(self.filled[i] - self.task[i, T_STEP]) - PREVIEW - 1
-
     def _steps_left_rows(self, rows: np.ndarray) -> np.ndarray:
-        """:meth:`_steps_left` of every env in ``rows`` (int64 array); the scalar form serves one env's reset."""
+        """Steps each env in ``rows`` can take before it needs more reference rows (a large number when it has all)."""
         left = self.filled[rows] - self.task[rows, T_STEP].astype(np.int64) - (PREVIEW + 1)
         return np.where(self.filled[rows] >= self.needed[rows], _ALL_FILLED, left)
 
@@ -554,6 +573,18 @@ class TaskBatch:
         start = min(self.settle_steps + 1, k)
         return {**tracking_metrics(self.refs[i, start:k + 1, 3]), "terminated": bool(self.task[i, T_TERMINATED]),
                 "termination_reason": TERMINATION_REASONS[int(self.task[i, T_REASON])], "steps": k}
+
+    def episode_metrics_rows(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`episode_metrics` of the envs in ``rows`` at once, as arrays (the metrics in one compiled call).
+
+        Returns the (m, 4) tracking metrics [nm] (columns as ``metrics.METRIC_KEYS``), whether each env
+        terminated, its termination reason's index in ``TERMINATION_REASONS`` and its step count; every
+        value equals :meth:`episode_metrics`'s for that env.
+        """
+        task = self.task[rows]
+        k = task[:, T_STEP].astype(np.int64)
+        metrics = tracking_metrics_windows(self.refs, rows, np.minimum(self.settle_steps + 1, k), k + 1)
+        return metrics, task[:, T_TERMINATED] != 0.0, task[:, T_REASON].astype(np.int64), k
 
     def info_dict(self, i: int) -> dict[str, Any]:
         """The documented ``info`` of env ``i`` (Python floats, SI units)."""

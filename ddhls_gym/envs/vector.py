@@ -28,10 +28,12 @@ from ddhls_gym.envs.core import (
     T_REWARD,
     T_TERMINATED,
     T_TRUNCATED,
+    TERMINATION_REASONS,
 )
 from ddhls_gym.envs.episode import draw_episode
 from ddhls_gym.envs.settings import EnvSettings
 from ddhls_gym.errors import ConfigError, PlantInputError
+from ddhls_gym.metrics import METRIC_KEYS
 from ddhls_gym.observation import OBS_HIGH, OBS_LOW
 
 __all__ = ["DDHLSVectorEnv", "DDHLSVectorEnvV1", "resolve_threads"]
@@ -152,12 +154,16 @@ class DDHLSVectorEnv(VectorEnv):
 
         Each array has the dtype ``np.array`` gives the list of all sub-envs' entries.
         """
-        metrics = [self.core.episode_metrics(int(i)) for i in ended]
+        metrics, terminated, reasons, steps = self.core.episode_metrics_rows(ended)
+        out: dict[str, np.ndarray] = {}
+        for j, key in enumerate(METRIC_KEYS):  # floats: float64 with or without the zeros
+            column = np.zeros(self.num_envs)
+            column[ended] = metrics[:, j]
+            out[key] = column
         some_running = ended.size < self.num_envs
-        out = {}
-        for key in metrics[0]:
-            values = [m[key] for m in metrics]
-            default = "" if key == "termination_reason" else 0
+        for key, values, default in (("terminated", terminated.tolist(), 0),
+                                     ("termination_reason", [TERMINATION_REASONS[r] for r in reasons.tolist()], ""),
+                                     ("steps", steps.tolist(), 0)):
             dtype = np.array([*values, default] if some_running else values).dtype
             column = np.full(self.num_envs, default, dtype=dtype)
             column[ended] = values

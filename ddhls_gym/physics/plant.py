@@ -172,9 +172,11 @@ class Plant:
 
         Arguments as in :meth:`reset`, for one plant. New ``params`` must keep the batch's control period.
         """
-        self.reset_rows([index], omega_screw=[omega_screw], omega_nut=[omega_nut], position_m=[position_m],
-                        oil_temperature_c=[oil_temperature_c], steady=steady, noise_keys=[noise_key],
-                        params=[params])
+        self._check_row(index, omega_screw, omega_nut, position_m, oil_temperature_c, params)
+        k = int(index)
+        hit = self._start_row(k, omega_screw, omega_nut, position_m, oil_temperature_c, steady, noise_key, params)
+        if hit is not None:
+            self.state[k], self.outputs[k], self.command_queue[k] = hit[1], hit[2], hit[3]
 
     def reset_rows(self, rows: Sequence[int], *, omega_screw: Sequence[float], omega_nut: Sequence[float],
                    position_m: Sequence[float], oil_temperature_c: Sequence[float | None], steady: bool = True,
@@ -186,46 +188,61 @@ class Plant:
         set in one array assignment.
         """
         for j, index in enumerate(rows):  # every argument first: a bad one leaves every plant as it was
-            if not 0 <= int(index) < self.n:
-                raise ConfigError(f"index = {index}: must be in [0, {self.n})")
-            if params[j] is not None and params[j] is not self.params_list[int(index)]:
-                self._check_params(params[j])
-            ws, wn, x0, temp = omega_screw[j], omega_nut[j], position_m[j], oil_temperature_c[j]
-            if not (math.isfinite(ws) and math.isfinite(wn) and math.isfinite(x0)
-                    and (temp is None or math.isfinite(temp))):
-                for name, value in (("omega_screw", ws), ("omega_nut", wn), ("position_m", x0),
-                                    ("oil_temperature_c", temp)):
-                    if not math.isfinite(value):
-                        raise ConfigError(f"{name} = {value!r}: must be finite")
-        same_start: dict[tuple, tuple[tuple, list[int]]] = {}  # start -> (its cached rows, the plants to get them)
+            self._check_row(index, omega_screw[j], omega_nut[j], position_m[j], oil_temperature_c[j], params[j])
+        same_start: dict[int, tuple[tuple, list[int]]] = {}  # cached start -> (it, the plants to get it)
         for j, index in enumerate(rows):
             k = int(index)
-            prm = params[j]
-            if prm is not None and prm is not self.params_list[k]:  # (the same object: packed already)
-                self.params_list[k] = prm
-                self.packed[k] = L.pack_params(prm, self.drive_mode)
-                self.packed_drivetrain[k] = L.pack_drivetrain(prm, self.drive_mode)
-            prm = self.params_list[k]
-            ws, x0, temp = float(omega_screw[j]), float(position_m[j]), oil_temperature_c[j]
-            wn = 0.0 if self.drive_mode == "single" else float(omega_nut[j])
-            temp = prm.disturbances.ambient_temperature_c if temp is None else float(temp)
-            key = (id(prm), ws, wn, x0, temp, bool(steady))
-            hit = self._start_cache.get(key)
-            if hit is None or hit[0] is not prm:
-                self._start(k, prm, ws, wn, x0, temp, bool(steady))
-                if len(self._start_cache) >= _START_CACHE_SIZE:
-                    self._start_cache.clear()
-                self._start_cache[key] = (prm, self.state[k].copy(), self.outputs[k].copy(),
-                                          self.command_queue[k].copy())
-            else:
-                same_start.setdefault(key, (hit, []))[1].append(k)
-            self.keys[k] = np.uint64(k if noise_keys[j] is None else noise_keys[j])
-            self.inputs[k] = 0.0
+            hit = self._start_row(k, omega_screw[j], omega_nut[j], position_m[j], oil_temperature_c[j], steady,
+                                  noise_keys[j], params[j])
+            if hit is not None:
+                same_start.setdefault(id(hit), (hit, []))[1].append(k)
         for (_, state, outputs, queue), ks in same_start.values():
             if len(ks) == 1:
                 self.state[ks[0]], self.outputs[ks[0]], self.command_queue[ks[0]] = state, outputs, queue
             else:
                 self.state[ks], self.outputs[ks], self.command_queue[ks] = state, outputs, queue
+
+    def _check_row(self, index: int, ws: float, wn: float, x0: float, temp: float | None,
+                   params: PlantParams | None) -> None:
+        """Raise `ConfigError` unless plant ``index`` can start with these arguments (nothing changes)."""
+        if not 0 <= int(index) < self.n:
+            raise ConfigError(f"index = {index}: must be in [0, {self.n})")
+        if params is not None and params is not self.params_list[int(index)]:
+            self._check_params(params)
+        if not (math.isfinite(ws) and math.isfinite(wn) and math.isfinite(x0)
+                and (temp is None or math.isfinite(temp))):
+            for name, value in (("omega_screw", ws), ("omega_nut", wn), ("position_m", x0),
+                                ("oil_temperature_c", temp)):
+                if not math.isfinite(value):
+                    raise ConfigError(f"{name} = {value!r}: must be finite")
+
+    def _start_row(self, k: int, ws: float, wn: float, x0: float, temp: float | None, steady: bool,
+                   noise_key: int | None, params: PlantParams | None) -> tuple | None:
+        """Start plant ``k`` (checked arguments): computed into its rows, or the cached start to copy there.
+
+        Returns None when the start was computed (and cached), else the cache entry ``(params, state,
+        outputs, queue)`` whose rows the caller copies. The noise key and the input row are set either way.
+        """
+        prm = params
+        if prm is not None and prm is not self.params_list[k]:  # (the same object: packed already)
+            self.params_list[k] = prm
+            self.packed[k] = L.pack_params(prm, self.drive_mode)
+            self.packed_drivetrain[k] = L.pack_drivetrain(prm, self.drive_mode)
+        prm = self.params_list[k]
+        ws, x0 = float(ws), float(x0)
+        wn = 0.0 if self.drive_mode == "single" else float(wn)
+        temp = prm.disturbances.ambient_temperature_c if temp is None else float(temp)
+        key = (id(prm), ws, wn, x0, temp, bool(steady))
+        hit = self._start_cache.get(key)
+        if hit is None or hit[0] is not prm:
+            self._start(k, prm, ws, wn, x0, temp, bool(steady))
+            if len(self._start_cache) >= _START_CACHE_SIZE:
+                self._start_cache.clear()
+            self._start_cache[key] = (prm, self.state[k].copy(), self.outputs[k].copy(), self.command_queue[k].copy())
+            hit = None
+        self.keys[k] = np.uint64(k if noise_key is None else noise_key)
+        self.inputs[k] = 0.0
+        return hit
 
     def _check_params(self, params: PlantParams) -> None:
         """Raise `ConfigError` unless ``params`` can join the batch (its control period and drive train)."""

@@ -58,24 +58,30 @@ def test_vector_bad_actions_raise():
         np.testing.assert_array_equal(state, venv.unwrapped.core.plant.state)
 
 
-def test_episode_metrics_of_a_step_are_per_sub_env_arrays_with_zero_where_none_ended():
+@pytest.mark.parametrize("spread", [0.0, 0.05])
+def test_episode_metrics_of_a_step_are_per_sub_env_arrays_with_zero_where_none_ended(spread):
+    """Each column equals the sub-envs' own ``episode_metrics``: when all end at once (zero actions) and when
+    some run on (small random actions end episodes at different steps), which changes the columns' dtypes."""
     n = 64
     venv = gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point", task="random")
     venv.reset(seed=0)
     core = venv.unwrapped.core
-    steps_with_ends = 0
+    rng = np.random.default_rng(0)
+    steps_with_ends, partial = 0, 0
     for _ in range(120):
-        _, _, term, trunc, info = venv.step(np.zeros((n, 2)))
+        _, _, term, trunc, info = venv.step(rng.uniform(-spread, spread, (n, 2)))
         done = term | trunc
         if not done.any():
             continue
         steps_with_ends += 1
+        partial += not done.all()
         metrics = [core.episode_metrics(i) if done[i] else None for i in range(n)]
         for key, column in info["episode_metrics"].items():
             default = "" if key == "termination_reason" else 0
             expected = np.array([m[key] if m else default for m in metrics])
             assert column.dtype == expected.dtype and np.array_equal(column, expected), key
-    assert steps_with_ends >= 2  # zero actions end episodes on the error limit within a few dozen steps
+    assert steps_with_ends >= 2  # these actions end episodes on the error limit within a few dozen steps
+    assert (partial > 0) == (spread > 0)
 
 
 def test_batched_refills_give_every_page_the_whole_sample():
