@@ -60,7 +60,7 @@ def main(steps: int, threads: int = 1, failing: bool = False) -> None:
     env._reset_rows = timed(spent, "resets", env._reset_rows)
     env._infos = timed(spent, "info arrays", env._infos)
     hold = np.zeros((1024, 2)) if failing else obs[:, PREVIOUS_ACTION].copy()
-    for _ in range(10):  # compile and warm up
+    for _ in range(60 if failing else 10):  # compile and warm up (failing: past the first episode ends)
         venv.step(hold)
     for key in spent:
         spent[key] = 0.0
