@@ -82,10 +82,15 @@ class Reference:
     @cached_property
     def coefficients(self) -> np.ndarray:
         """The compiled kind's coefficient vector (``ddhls_gym.reference_kernel``)."""
-        out = np.zeros(N_COEFFICIENTS)
+        out = np.empty(N_COEFFICIENTS)
+        self.write_coefficients(out)
+        return out
+
+    def write_coefficients(self, out: np.ndarray) -> None:
+        """Write :attr:`coefficients` into ``out`` (length ``N_COEFFICIENTS``) without building the array."""
         values = self._coefficients()
         out[:len(values)] = values
-        return out
+        out[len(values):] = 0.0
 
     def _coefficients(self) -> tuple[float, ...]:
         raise NotImplementedError

@@ -423,14 +423,8 @@ class TaskBatch:
         if needed > self.capacity:
             self._ensure_capacity(needed)
         w0 = bias_rad_s if self.drive_mode == "dual" else 0.0
-        code = self._open_page(i, reference, steps)
-        if code >= 0:  # an analytic kind: its first chunk straight into the page (as ``_fill``)
-            filled = min(needed, FIRST_CHUNK)
-            fill_rows(code, self._coefficients[i], dt, 0, filled, self.refs[i])
-            self.filled[i] = filled
-        else:
-            self._fill(i, FIRST_CHUNK)
-            filled = int(self.filled[i])
+        self._open_page(i, reference, steps)
+        filled = self._fill(i, FIRST_CHUNK)
         w_s = w0 + float(self.refs[i, 0, 1]) / params.lead_ratio
         plant = self.plant
         plant.reset_one(i, omega_screw=w_s, omega_nut=w0, position_m=0.0, oil_temperature_c=oil_temperature_c,
@@ -457,11 +451,8 @@ class TaskBatch:
         if code is None:
             code = _COMPILED_KINDS[kind] = reference.CODE if _compiled_kind(reference) else -1
         self._codes[i] = code
-        if code >= 0:  # the values of ``reference.coefficients``, without building that array
-            values = reference._coefficients()
-            row = self._coefficients[i]
-            row[:len(values)] = values
-            row[len(values):] = 0.0
+        if code >= 0:
+            reference.write_coefficients(self._coefficients[i])
         return code
 
     def reset_envs(self, rows: Sequence[int], references: Sequence[Reference], params: Sequence[PlantParams], *,
@@ -499,24 +490,32 @@ class TaskBatch:
                     plant.packed, plant.outputs, self.task, self.refs, self.obs, self.info)
         self._countdown = min(self._countdown, int(self._steps_left_rows(rows_arr).min()))
 
-    def _fill(self, i: int, rows: int) -> None:
-        """Make at least ``rows`` reference rows of env ``i`` valid (all of them for a ``sample`` override)."""
-        reference, start, n = self.references[i], int(self.filled[i]), int(self.needed[i])
+    def _fill(self, i: int, rows: int) -> int:
+        """Make at least ``rows`` reference rows of env ``i`` valid (all of them for a ``sample`` override).
+
+        Returns the number of valid rows.
+        """
+        code, start, n = int(self._codes[i]), int(self.filled[i]), int(self.needed[i])
+        if code >= 0:  # an analytic kind: compiled, straight into the page
+            stop = min(n, max(rows, 2 * start))
+            if stop > start:
+                fill_rows(code, self._coefficients[i], self.dt, start, stop, self.refs[i])
+                self.filled[i] = stop
+            return max(start, stop)
+        reference = self.references[i]
         own_sample = type(reference).sample is not Reference.sample
         stop = n if own_sample else min(n, max(rows, 2 * start))
         if stop <= start:
-            return
-        if self._codes[i] >= 0:  # an analytic kind: compiled, straight into the page
-            fill_rows(self._codes[i], self._coefficients[i], self.dt, start, stop, self.refs[i])
+            return start
+        if own_sample:  # samples that depend on their neighbours (a CSV's differences): the whole episode
+            x, v, a = reference.sample(self.dt, n)
         else:
-            if own_sample:  # samples that depend on their neighbours (a CSV's differences): the whole episode
-                x, v, a = reference.sample(self.dt, n)
-            else:
-                x, v, a = reference.sample_range(self.dt, start, stop)
-            block = self.refs[i, start:stop]
-            block[:, 0], block[:, 1], block[:, 2] = x[-(stop - start):], v[-(stop - start):], a[-(stop - start):]
-            block[:, 3] = 0.0
+            x, v, a = reference.sample_range(self.dt, start, stop)
+        block = self.refs[i, start:stop]
+        block[:, 0], block[:, 1], block[:, 2] = x[-(stop - start):], v[-(stop - start):], a[-(stop - start):]
+        block[:, 3] = 0.0
         self.filled[i] = stop
+        return stop
 
     def _fill_compiled(self, rows: np.ndarray, minimum: int) -> None:
         """:meth:`_fill` ``(i, minimum)`` of every env in ``rows`` (analytic kinds only) in one compiled call."""
