@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["percentile_linear", "tracking_metrics", "tracking_metrics_windows", "velocity_cov"]
+__all__ = ["METRIC_KEYS", "percentile_linear", "tracking_metrics", "tracking_metrics_windows", "velocity_cov"]
 
 
 def percentile_linear(values: np.ndarray, q: float) -> float:
