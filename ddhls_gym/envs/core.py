@@ -437,10 +437,10 @@ class TaskBatch:
         if left < self._countdown:
             self._countdown = left
 
-    def _open_page(self, i: int, reference: Reference, steps: int) -> int:
-        """Give env ``i`` the reference of an episode of ``steps`` periods, no row sampled yet; its kind code.
+    def _open_page(self, i: int, reference: Reference, steps: int) -> None:
+        """Give env ``i`` the reference of an episode of ``steps`` periods, no row sampled yet.
 
-        The code is the compiled kind's (its coefficients written to the page's row), or −1 for a
+        Its kind code is the compiled kind's (its coefficients written to the page's row), or −1 for a
         reference sampled in Python.
         """
         self.references[i] = reference
@@ -453,7 +453,6 @@ class TaskBatch:
         self._codes[i] = code
         if code >= 0:
             reference.write_coefficients(self._coefficients[i])
-        return code
 
     def reset_envs(self, rows: Sequence[int], references: Sequence[Reference], params: Sequence[PlantParams], *,
                    bias_rad_s: Sequence[float], oil_temperature_c: Sequence[float | None],
