@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit, prange, set_num_threads
 
 from ddhls_gym.errors import ConfigError, PlantInputError
-from ddhls_gym.metrics import tracking_metrics, tracking_metrics_windows
+from ddhls_gym.metrics import METRIC_KEYS, tracking_metrics_windows
 from ddhls_gym.observation import (
     ACCEL_SCALE_M_S2,
     ERROR_SCALE_M,
@@ -567,17 +567,16 @@ class TaskBatch:
     # ------------------------------------------------------------------ reporting
     def episode_metrics(self, i: int) -> dict[str, Any]:
         """Section-5 metrics of env ``i``'s episode so far (true error after the settling window)."""
-        k = int(self.task[i, T_STEP])
-        start = min(self.settle_steps + 1, k)
-        return {**tracking_metrics(self.refs[i, start:k + 1, 3]), "terminated": bool(self.task[i, T_TERMINATED]),
-                "termination_reason": TERMINATION_REASONS[int(self.task[i, T_REASON])], "steps": k}
+        metrics, terminated, reasons, steps = self.episode_metrics_rows(np.array([i]))
+        return {**dict(zip(METRIC_KEYS, metrics[0].tolist(), strict=True)), "terminated": bool(terminated[0]),
+                "termination_reason": TERMINATION_REASONS[int(reasons[0])], "steps": int(steps[0])}
 
     def episode_metrics_rows(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`episode_metrics` of the envs in ``rows`` at once, as arrays (the metrics in one compiled call).
 
-        Returns the (m, 4) tracking metrics [nm] (columns as ``metrics.METRIC_KEYS``), whether each env
-        terminated, its termination reason's index in ``TERMINATION_REASONS`` and its step count; every
-        value equals :meth:`episode_metrics`'s for that env.
+        Returns the (m, 4) tracking metrics [nm] (columns as ``metrics.METRIC_KEYS``; each equal bit for bit
+        to ``tracking_metrics`` of the env's true error from the step after the settling window on), whether
+        each env terminated, its termination reason's index in ``TERMINATION_REASONS`` and its step count.
         """
         task = self.task[rows]
         k = task[:, T_STEP].astype(np.int64)

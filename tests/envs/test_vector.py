@@ -6,6 +6,7 @@ import pytest
 
 import ddhls_gym  # noqa: F401
 from ddhls_gym.errors import PlantInputError
+from ddhls_gym.metrics import METRIC_KEYS, tracking_metrics
 from ddhls_gym.observation import N_OBS, PREVIOUS_ACTION
 
 from .rollout import assert_vector_matches_singles
@@ -76,6 +77,10 @@ def test_episode_metrics_of_a_step_are_per_sub_env_arrays_with_zero_where_none_e
         steps_with_ends += 1
         partial += not done.all()
         metrics = [core.episode_metrics(i) if done[i] else None for i in range(n)]
+        for i in np.flatnonzero(done):  # the settling window's rule, against the metrics' own function
+            k = metrics[i]["steps"]
+            window = core.refs[i, min(core.settle_steps + 1, k):k + 1, 3]
+            assert {key: metrics[i][key] for key in METRIC_KEYS} == tracking_metrics(window)
         for key, column in info["episode_metrics"].items():
             default = "" if key == "termination_reason" else 0
             expected = np.array([m[key] if m else default for m in metrics])
