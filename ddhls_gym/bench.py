@@ -298,7 +298,7 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None,
     result["residual_vector_env_steps_per_s"] = _median_rate(
         _vector_loop(rvenv, np.zeros((n, 2), np.float32)), max(2, vsteps // 6), repeats, min_s) * n
 
-    # both vector envs again with each step shared among every numba thread (bit for bit the same numbers)
+    # the vector envs again with each step shared among every numba thread (bit for bit the same numbers)
     result["vector_env_threads"] = numba.config.NUMBA_NUM_THREADS
     tvenv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", num_threads=0, **kwargs)
     obs, _ = tvenv.reset(seed=0)
@@ -307,6 +307,9 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None,
     trvenv = gym.make_vec(residual_id, num_envs=n, vectorization_mode="vector_entry_point", num_threads=0, **kwargs)
     result["residual_vector_env_threaded_steps_per_s"] = _median_rate(
         _vector_loop(trvenv, np.zeros((n, 2), np.float32)), max(2, vsteps // 6), repeats, min_s) * n
+    tfvenv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", num_threads=0, task="random")
+    result["failing_policy_vector_env_threaded_steps_per_s"] = _median_rate(
+        _vector_loop(tfvenv, np.zeros((n, 2), np.float32)), max(2, vsteps // 6), repeats, min_s) * n
 
     result["cold_start_s"] = cold_start(first_ever=False, env_id=env_id)
     result["cold_start_first_ever_s"] = cold_start(first_ever=True, env_id=env_id)

@@ -25,8 +25,8 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["CONSTANT", "N_COEFFICIENTS", "SCURVE", "SINUSOID", "STAIRCASE", "TRIANGLE", "evaluate_points", "fill_pages",
-           "fill_rows"]
+__all__ = ["CONSTANT", "N_COEFFICIENTS", "SCURVE", "SINUSOID", "STAIRCASE", "TRIANGLE", "evaluate_points", "fill_page",
+           "fill_pages", "fill_rows"]
 
 CONSTANT, SINUSOID, TRIANGLE, STAIRCASE, SCURVE = 0, 1, 2, 3, 4
 #: Length of every coefficient vector (each kind's own entries first, zeros after).
@@ -143,6 +143,13 @@ def fill_rows(code: int, c: np.ndarray, dt: float, start: int, stop: int, rows: 
     for k in range(start, stop):
         x, v, a = _point(code, c, float(k) * dt)
         rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3] = x, v, a, 0.0
+
+
+@njit(cache=True, _nrt=False)
+def fill_page(i: int, code: int, coefficients: np.ndarray, dt: float, start: int, stop: int,
+              pages: np.ndarray) -> None:  # pragma: no cover - compiled
+    """:func:`fill_rows` of ``pages[i]`` with ``coefficients[i]`` (no row views built by the caller)."""
+    fill_rows(code, coefficients[i], dt, start, stop, pages[i])
 
 
 @njit(cache=True, _nrt=False)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import csv
 import math
+import struct
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from functools import cached_property
@@ -51,6 +52,10 @@ __all__ = [
 ]
 
 ArrayOrFloat = Any
+_PACK_COEFFICIENTS = struct.Struct(f"={N_COEFFICIENTS}d")
+_ZERO_COEFFICIENTS = (0.0,) * N_COEFFICIENTS
+_COEFFICIENT_SHAPE = (N_COEFFICIENTS,)
+_FLOAT64 = np.dtype(np.float64)
 
 
 class Reference:
@@ -87,10 +92,15 @@ class Reference:
         return out
 
     def write_coefficients(self, out: np.ndarray) -> None:
-        """Write :attr:`coefficients` into ``out`` (length ``N_COEFFICIENTS``) without building the array."""
+        """Write :attr:`coefficients` into ``out`` (contiguous float64, length ``N_COEFFICIENTS``), no array built.
+
+        Raises ``ValueError`` for another shape or dtype (and numpy's for a non-contiguous ``out``).
+        """
+        if out.shape != _COEFFICIENT_SHAPE or (out.dtype is not _FLOAT64 and out.dtype != _FLOAT64):
+            raise ValueError(f"out: expected a contiguous float64 array of shape ({N_COEFFICIENTS},), "
+                             f"got {out.dtype} {out.shape}")
         values = self._coefficients()
-        out[:len(values)] = values
-        out[len(values):] = 0.0
+        _PACK_COEFFICIENTS.pack_into(out, 0, *values, *_ZERO_COEFFICIENTS[len(values):])  # one C call, exact doubles
 
     def _coefficients(self) -> tuple[float, ...]:
         raise NotImplementedError
@@ -120,6 +130,17 @@ class Reference:
     def to_mapping(self) -> dict[str, Any]:
         """Plain mapping with a ``kind`` key (inverse of :func:`reference_from_mapping`)."""
         return {"kind": self.KIND, **asdict(self)}  # type: ignore[call-overload]
+
+    @classmethod
+    def _valid(cls, fields: dict[str, float]) -> Any:
+        """An instance of ``cls`` with ``fields`` (every field, each known valid), the constructor's checks skipped.
+
+        For draws valid by construction (``envs.tasks.random_reference``; its test compares each draw with
+        the checked constructor's instance), where the checks would be most of a reset's reference cost.
+        """
+        obj = object.__new__(cls)
+        obj.__dict__.update(fields)
+        return obj
 
     def _check(self, positive: tuple[str, ...] = (), nonnegative: tuple[str, ...] = ()) -> None:
         for name, value in vars(self).items():  # the fields (``__post_init__`` runs before anything else is set)

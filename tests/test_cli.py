@@ -34,7 +34,7 @@ def test_bench_quick_json_keys_positive_and_finite(tmp_path):
                 "ppo_train_steps_per_s", "pendulum_ppo_train_steps_per_s", "ppo_train_vs_pendulum",
                 "reset_us", "failing_policy_env_steps_per_s", "failing_policy_vector_env_steps_per_s",
                 "cartpole_random_steps_per_s", "failing_policy_env_vs_pendulum", "vector_env_threaded_steps_per_s",
-                "residual_vector_env_threaded_steps_per_s"):
+                "residual_vector_env_threaded_steps_per_s", "failing_policy_vector_env_threaded_steps_per_s"):
         assert data[key] > 0 and math.isfinite(data[key])
     assert data["cpu_count"] >= 1 and data["cpu_model"] and data["vector_env_threads"] >= 1
     assert data["env_id"] == "ddhls_gym/DDHLS-v2"

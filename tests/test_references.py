@@ -69,3 +69,85 @@ def test_velocity_and_acceleration_are_the_derivatives_of_position(references):
         v_ok = np.abs((x_p - x_m) / (2 * h) - v) <= 1e-4 * v_scale
         a_ok = np.abs((v_p - v_m) / (2 * h) - a) <= 1e-3 * a_scale
         assert v_ok.mean() >= 0.98 and a_ok.mean() >= 0.98, (ref, v_ok.mean(), a_ok.mean())
+
+
+def _documented_draw(rng, episode_s):
+    """The training distribution of ``envs.tasks`` drawn with numpy's own methods (choice, uniform)."""
+    from ddhls_gym.envs.tasks import KIND_PROBABILITIES
+    from ddhls_gym.references import ConstantFeed, SCurve, Sinusoid, Staircase, Triangle
+
+    def log_uniform(lo, hi):
+        return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+
+    kind = int(rng.choice(5, p=KIND_PROBABILITIES))
+    sign = 1.0 if rng.random() < 0.5 else -1.0
+    if kind == 0:
+        return ConstantFeed(sign * log_uniform(100e-9, 10e-6), duration_s=episode_s,
+                            ramp_s=float(rng.uniform(0.2, 0.5)))
+    if kind == 1:
+        return Sinusoid(sign * log_uniform(50e-9, 5e-6), log_uniform(0.2, 2.0), duration_s=episode_s, ramp_s=0.3)
+    if kind == 2:
+        speed = log_uniform(200e-9, 10e-6)
+        return Triangle(max(log_uniform(100e-9, 5e-6), speed * 0.1), speed, duration_s=episode_s, blend_s=0.1)
+    if kind == 3:
+        return Staircase(sign * float(rng.uniform(10e-9, 100e-9)), float(rng.uniform(0.2, 0.6)),
+                         duration_s=episode_s, rise_s=0.05)
+    speed = log_uniform(1e-6, 10e-6)
+    return SCurve(sign * max(log_uniform(1e-6, 10e-6), speed * 0.35), speed, duration_s=episode_s)
+
+
+def test_random_references_are_the_documented_draws_with_the_same_generator_state():
+    for seed in range(40):
+        rng, twin = np.random.default_rng(seed), np.random.default_rng(seed)
+        for _ in range(50):
+            drawn, documented = random_reference(rng, 2.0), _documented_draw(twin, 2.0)
+            assert type(drawn) is type(documented) and drawn == documented
+            np.testing.assert_array_equal(drawn.coefficients, documented.coefficients)
+        assert rng.bit_generator.state == twin.bit_generator.state
+
+
+class _Doubles:
+    """A stand-in generator whose ``random(4)`` returns the given doubles."""
+
+    def __init__(self, doubles):
+        self.doubles = np.array(doubles)
+
+    def random(self, size):
+        assert size == 4
+        return self.doubles
+
+
+@pytest.mark.parametrize("u_kind", [0.1, 0.4, 0.6, 0.75, 0.95])
+def test_every_draw_at_the_bounds_passes_the_constructor_checks(u_kind):
+    """Draws skip the constructor's checks; at each corner of every kind's parameter box they would pass."""
+    top = 1.0 - 2.0**-53  # the largest double ``random`` returns
+    kinds = set()
+    for u_sign, u1, u2 in itertools.product((0.25, 0.75), (0.0, 0.5, top), (0.0, 0.5, top)):
+        for duration in (1e-3, 2.0, 3600.0):
+            drawn = random_reference(_Doubles([u_kind, u_sign, u1, u2]), duration)
+            fields = drawn.to_mapping()
+            assert reference_from_mapping(fields) == drawn  # the checked constructor accepts the same fields
+            kinds.add(fields["kind"])
+    assert len(kinds) == 1
+
+
+@pytest.mark.parametrize("episode_s", [0.0, -1.0, float("nan"), float("inf"), 4000.0, True, "2"])
+def test_a_bad_episode_length_of_a_random_reference_raises(episode_s):
+    from ddhls_gym.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="episode_s"):
+        random_reference(np.random.default_rng(0), episode_s)
+
+
+def test_write_coefficients_fills_a_row_and_refuses_another_shape_or_dtype(references):
+    pages = np.full((3, 16), np.nan)
+    for ref in references[:40]:
+        ref.write_coefficients(pages[1])
+        np.testing.assert_array_equal(pages[1], ref.coefficients)
+        assert np.isnan(pages[[0, 2]]).all()
+    ref = references[0]
+    for bad in (np.zeros(16, np.float32), np.zeros(15), np.zeros((16, 1))):
+        with pytest.raises(ValueError, match="out"):
+            ref.write_coefficients(bad)
+    with pytest.raises((ValueError, TypeError)):
+        ref.write_coefficients(np.zeros(32)[::2])  # not contiguous: numpy refuses the buffer

@@ -34,7 +34,7 @@ from ddhls_gym.physics.compliant import step_batch_compliant, step_one_compliant
 from ddhls_gym.physics.kernel import first_bad_input, step_batch, step_one
 from ddhls_gym.physics.params import PlantParams
 from ddhls_gym.physics.plant import Plant
-from ddhls_gym.reference_kernel import N_COEFFICIENTS, fill_pages, fill_rows
+from ddhls_gym.reference_kernel import N_COEFFICIENTS, fill_page, fill_pages
 from ddhls_gym.references import Reference
 
 __all__ = ["RewardWeights", "TaskBatch", "TaskLimits", "episode_steps"]
@@ -498,7 +498,7 @@ class TaskBatch:
         if code >= 0:  # an analytic kind: compiled, straight into the page
             stop = min(n, max(rows, 2 * start))
             if stop > start:
-                fill_rows(code, self._coefficients[i], self.dt, start, stop, self.refs[i])
+                fill_page(i, code, self._coefficients, self.dt, start, stop, self.refs)
                 self.filled[i] = stop
             return max(start, stop)
         reference = self.references[i]

@@ -203,6 +203,5 @@ def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mappi
         bias = bias_speed(reference, params.lead_ratio)
         if "bias_rad_s" in extras:  # never below the rule: neither shaft may reverse
             bias = max(bias, extras["bias_rad_s"])
-    return Episode(reference=reference, params=params, bias_rad_s=bias,
-                   table_force_n=float(extras.get("table_force_n", 0.0)), noise_key=noise_key,
-                   oil_temperature_c=temp, bias_schedule=schedule)
+    # positional, in the fields' order (reference, params, bias, table force, noise key, oil temperature, schedule)
+    return Episode(reference, params, bias, float(extras.get("table_force_n", 0.0)), noise_key, temp, schedule)

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from ddhls_gym.envs.draws import uniform
+from ddhls_gym.errors import ConfigError
 from ddhls_gym.references import (
     ConstantFeed,
     Reference,
@@ -65,27 +65,50 @@ KIND_PROBABILITIES = (0.35, 0.2, 0.15, 0.15, 0.15)
 _KIND_CDF = (np.cumsum(KIND_PROBABILITIES) / np.cumsum(KIND_PROBABILITIES)[-1]).tolist()
 
 
-def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
-    return math.exp(uniform(rng, math.log(lo), math.log(hi)))
+def _log_bounds(lo: float, hi: float) -> tuple[float, float]:
+    """``(log lo, log hi − log lo)``: the start and span of a log-uniform draw in [lo, hi]."""
+    return math.log(lo), math.log(hi) - math.log(lo)
+
+
+def _log_between(u: float, bounds: tuple[float, float]) -> float:
+    """The log-uniform draw of the uniform double ``u``: ``exp(uniform(log lo, log hi))`` as numpy forms it."""
+    return math.exp(bounds[0] + bounds[1] * u)
+
+
+_FEED_SPEED = _log_bounds(100e-9, 10e-6)
+_SINE_AMPLITUDE, _SINE_FREQUENCY = _log_bounds(50e-9, 5e-6), _log_bounds(0.2, 2.0)
+_TRIANGLE_SPEED, _TRIANGLE_STROKE = _log_bounds(200e-9, 10e-6), _log_bounds(100e-9, 5e-6)
+_SCURVE_SPEED = _SCURVE_DISTANCE = _log_bounds(1e-6, 10e-6)
 
 
 def random_reference(rng: np.random.Generator, episode_s: float = 2.0) -> Reference:
-    """One draw of the training distribution (see the module docstring)."""
-    kind = bisect.bisect_right(_KIND_CDF, rng.random())  # = rng.choice(5, p=KIND_PROBABILITIES), faster
-    sign = 1.0 if rng.random() < 0.5 else -1.0
+    """One draw of the training distribution (see the module docstring).
+
+    Every kind takes four doubles of ``rng`` (kind, sign, then its two parameters), drawn at once. The
+    parameters are valid by construction (each kind's bounds keep its constraints), so the reference is
+    built without its constructor's checks; ``tests/test_references.py`` compares draws with checked ones.
+    """
+    if isinstance(episode_s, bool) or not (isinstance(episode_s, (int, float)) and 0 < episode_s <= 3600):
+        raise ConfigError(f"episode_s = {episode_s!r}: must be in (0, 3600] s")
+    u_kind, u_sign, u1, u2 = rng.random(4).tolist()  # = four rng.random() calls, values and state
+    kind = bisect.bisect_right(_KIND_CDF, u_kind)  # = rng.choice(5, p=KIND_PROBABILITIES), faster
+    sign = 1.0 if u_sign < 0.5 else -1.0
+    duration = float(episode_s)
     if kind == 0:
-        return ConstantFeed(sign * _log_uniform(rng, 100e-9, 10e-6), duration_s=episode_s,
-                            ramp_s=uniform(rng, 0.2, 0.5))
+        return ConstantFeed._valid({"velocity_m_s": sign * _log_between(u1, _FEED_SPEED), "duration_s": duration,
+                                    "ramp_s": 0.2 + (0.5 - 0.2) * u2})
     if kind == 1:
-        return Sinusoid(sign * _log_uniform(rng, 50e-9, 5e-6), _log_uniform(rng, 0.2, 2.0), duration_s=episode_s,
-                        ramp_s=0.3)
+        return Sinusoid._valid({"amplitude_m": sign * _log_between(u1, _SINE_AMPLITUDE),
+                                "frequency_hz": _log_between(u2, _SINE_FREQUENCY), "duration_s": duration,
+                                "ramp_s": 0.3})
     if kind == 2:
-        speed = _log_uniform(rng, 200e-9, 10e-6)
-        stroke = max(_log_uniform(rng, 100e-9, 5e-6), speed * 0.1)
-        return Triangle(stroke, speed, duration_s=episode_s, blend_s=0.1)
+        speed = _log_between(u1, _TRIANGLE_SPEED)
+        stroke = max(_log_between(u2, _TRIANGLE_STROKE), speed * 0.1)  # ≥ the reversals' V T_b 2/π
+        return Triangle._valid({"stroke_m": stroke, "speed_m_s": speed, "duration_s": duration, "blend_s": 0.1})
     if kind == 3:
-        return Staircase(sign * uniform(rng, 10e-9, 100e-9), uniform(rng, 0.2, 0.6),
-                         duration_s=episode_s, rise_s=0.05)
-    speed = _log_uniform(rng, 1e-6, 10e-6)
-    distance = max(_log_uniform(rng, 1e-6, 10e-6), speed * 0.35)
-    return SCurve(sign * distance, speed, duration_s=episode_s, accel_time_s=0.3, start_s=0.2)
+        return Staircase._valid({"step_m": sign * (10e-9 + (100e-9 - 10e-9) * u1),
+                                 "dwell_s": 0.2 + (0.6 - 0.2) * u2, "duration_s": duration, "rise_s": 0.05})
+    speed = _log_between(u1, _SCURVE_SPEED)
+    distance = max(_log_between(u2, _SCURVE_DISTANCE), speed * 0.35)  # a cruise of ≥ 0.05 s after T_a = 0.3 s
+    return SCurve._valid({"distance_m": sign * distance, "speed_m_s": speed, "duration_s": duration,
+                          "accel_time_s": 0.3, "start_s": 0.2})

@@ -240,7 +240,7 @@ class Plant:
                 self._start_cache.clear()
             self._start_cache[key] = (prm, self.state[k].copy(), self.outputs[k].copy(), self.command_queue[k].copy())
             hit = None
-        self.keys[k] = np.uint64(k if noise_key is None else noise_key)
+        self.keys[k] = k if noise_key is None else noise_key  # (an int in [0, 2**64): stored exactly)
         self.inputs[k] = 0.0
         return hit
 
