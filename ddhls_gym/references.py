@@ -24,7 +24,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 
@@ -52,6 +52,7 @@ __all__ = [
 ]
 
 ArrayOrFloat = Any
+_R = TypeVar("_R", bound="Reference")
 _PACK_COEFFICIENTS = struct.Struct(f"={N_COEFFICIENTS}d")
 _ZERO_COEFFICIENTS = (0.0,) * N_COEFFICIENTS
 _COEFFICIENT_SHAPE = (N_COEFFICIENTS,)
@@ -132,7 +133,7 @@ class Reference:
         return {"kind": self.KIND, **asdict(self)}  # type: ignore[call-overload]
 
     @classmethod
-    def _valid(cls, fields: dict[str, float]) -> Any:
+    def _valid(cls: type[_R], fields: dict[str, float]) -> _R:
         """An instance of ``cls`` with ``fields`` (every field, each known valid), the constructor's checks skipped.
 
         For draws valid by construction (``envs.tasks.random_reference``; its test compares each draw with

@@ -15,14 +15,19 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["integer_below", "uniform"]
+__all__ = ["between", "integer_below", "uniform"]
 
 _MASK64 = (1 << 64) - 1
 
 
+def between(u: float, low: float, high: float) -> float:
+    """The uniform draw in [low, high) of the double ``u`` in [0, 1), as ``Generator.uniform`` forms it."""
+    return low + (high - low) * u
+
+
 def uniform(rng: np.random.Generator, low: float, high: float) -> float:
     """``float(rng.uniform(low, high))`` for finite scalar bounds."""
-    return low + (high - low) * rng.random()
+    return between(rng.random(), low, high)
 
 
 def integer_below(rng: np.random.Generator, n: int) -> int:

@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from ddhls_gym.envs.draws import between
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.references import (
     ConstantFeed,
@@ -66,13 +67,13 @@ _KIND_CDF = (np.cumsum(KIND_PROBABILITIES) / np.cumsum(KIND_PROBABILITIES)[-1]).
 
 
 def _log_bounds(lo: float, hi: float) -> tuple[float, float]:
-    """``(log lo, log hi − log lo)``: the start and span of a log-uniform draw in [lo, hi]."""
-    return math.log(lo), math.log(hi) - math.log(lo)
+    """``(log lo, log hi)``: the bounds of a log-uniform draw in [lo, hi]."""
+    return math.log(lo), math.log(hi)
 
 
 def _log_between(u: float, bounds: tuple[float, float]) -> float:
-    """The log-uniform draw of the uniform double ``u``: ``exp(uniform(log lo, log hi))`` as numpy forms it."""
-    return math.exp(bounds[0] + bounds[1] * u)
+    """The log-uniform draw of the uniform double ``u``: ``exp(uniform(log lo, log hi))``."""
+    return math.exp(between(u, bounds[0], bounds[1]))
 
 
 _FEED_SPEED = _log_bounds(100e-9, 10e-6)
@@ -96,7 +97,7 @@ def random_reference(rng: np.random.Generator, episode_s: float = 2.0) -> Refere
     duration = float(episode_s)
     if kind == 0:
         return ConstantFeed._valid({"velocity_m_s": sign * _log_between(u1, _FEED_SPEED), "duration_s": duration,
-                                    "ramp_s": 0.2 + (0.5 - 0.2) * u2})
+                                    "ramp_s": between(u2, 0.2, 0.5)})
     if kind == 1:
         return Sinusoid._valid({"amplitude_m": sign * _log_between(u1, _SINE_AMPLITUDE),
                                 "frequency_hz": _log_between(u2, _SINE_FREQUENCY), "duration_s": duration,
@@ -106,8 +107,8 @@ def random_reference(rng: np.random.Generator, episode_s: float = 2.0) -> Refere
         stroke = max(_log_between(u2, _TRIANGLE_STROKE), speed * 0.1)  # ≥ the reversals' V T_b 2/π
         return Triangle._valid({"stroke_m": stroke, "speed_m_s": speed, "duration_s": duration, "blend_s": 0.1})
     if kind == 3:
-        return Staircase._valid({"step_m": sign * (10e-9 + (100e-9 - 10e-9) * u1),
-                                 "dwell_s": 0.2 + (0.6 - 0.2) * u2, "duration_s": duration, "rise_s": 0.05})
+        return Staircase._valid({"step_m": sign * between(u1, 10e-9, 100e-9),
+                                 "dwell_s": between(u2, 0.2, 0.6), "duration_s": duration, "rise_s": 0.05})
     speed = _log_between(u1, _SCURVE_SPEED)
     distance = max(_log_between(u2, _SCURVE_DISTANCE), speed * 0.35)  # a cruise of ≥ 0.05 s after T_a = 0.3 s
     return SCurve._valid({"distance_m": sign * distance, "speed_m_s": speed, "duration_s": duration,
