@@ -17,7 +17,7 @@ import numpy as np
 
 from ddhls_gym.envs.draws import integer_below
 from ddhls_gym.envs.randomization import sample_randomization, validate_spec
-from ddhls_gym.envs.tasks import bias_speed, random_reference
+from ddhls_gym.envs.tasks import bias_speed, check_episode_length, random_reference
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.bias_schedule import check_schedule, pack_schedule
 from ddhls_gym.physics.config import plant_params_from
@@ -120,8 +120,7 @@ class EpisodeConfig:
                 raise ConfigError("bias_rad_s and bias_schedule: give one of them (the schedule starts at its "
                                   "first knot's speed)")
             bias_schedule = check_schedule(bias_schedule)
-        if not (isinstance(episode_s, (int, float)) and math.isfinite(episode_s) and 0 < episode_s <= 3600):
-            raise ConfigError(f"episode_s = {episode_s!r}: must be in (0, 3600] s")
+        episode_s = check_episode_length(episode_s)
         spec = None if randomize is False or randomize is None else validate_spec(randomize, version)
         params = env_plant(plant, version)
         if control_period_s is not None:

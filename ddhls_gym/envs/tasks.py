@@ -36,7 +36,7 @@ from ddhls_gym.references import (
     Triangle,
 )
 
-__all__ = ["bias_speed", "random_reference"]
+__all__ = ["bias_speed", "check_episode_length", "random_reference"]
 
 #: Minimum bias speed [rad/s] (60 rpm): ≥ 100× the rolling bearings' Stribeck speed of 0.05 rad/s.
 MIN_BIAS_RAD_S = 2 * math.pi
@@ -82,6 +82,13 @@ _TRIANGLE_SPEED, _TRIANGLE_STROKE = _log_bounds(200e-9, 10e-6), _log_bounds(100e
 _SCURVE_SPEED = _SCURVE_DISTANCE = _log_bounds(1e-6, 10e-6)
 
 
+def check_episode_length(episode_s: float) -> float:
+    """``episode_s`` as a float if it is a length of episode in (0, 3600] s, else `ConfigError` naming it."""
+    if isinstance(episode_s, bool) or not (isinstance(episode_s, (int, float)) and 0 < episode_s <= 3600):
+        raise ConfigError(f"episode_s = {episode_s!r}: must be in (0, 3600] s")
+    return float(episode_s)
+
+
 def random_reference(rng: np.random.Generator, episode_s: float = 2.0) -> Reference:
     """One draw of the training distribution (see the module docstring).
 
@@ -89,12 +96,10 @@ def random_reference(rng: np.random.Generator, episode_s: float = 2.0) -> Refere
     parameters are valid by construction (each kind's bounds keep its constraints), so the reference is
     built without its constructor's checks; ``tests/test_references.py`` compares draws with checked ones.
     """
-    if isinstance(episode_s, bool) or not (isinstance(episode_s, (int, float)) and 0 < episode_s <= 3600):
-        raise ConfigError(f"episode_s = {episode_s!r}: must be in (0, 3600] s")
+    duration = check_episode_length(episode_s)
     u_kind, u_sign, u1, u2 = rng.random(4).tolist()  # = four rng.random() calls, values and state
     kind = bisect.bisect_right(_KIND_CDF, u_kind)  # = rng.choice(5, p=KIND_PROBABILITIES), faster
     sign = 1.0 if u_sign < 0.5 else -1.0
-    duration = float(episode_s)
     if kind == 0:
         return ConstantFeed._valid({"velocity_m_s": sign * _log_between(u1, _FEED_SPEED), "duration_s": duration,
                                     "ramp_s": between(u2, 0.2, 0.5)})

@@ -59,6 +59,8 @@ def test_render_rgb_array():
     ({"randomize": {"guide.sigma0": {"scale": [0.0, 1.1]}}}, "factors must be > 0"),
     ({"plant": {"guide": {"coulomb": -1.0}}}, r"guide\.coulomb"),
     ({"bias_rad_s": float("nan")}, "bias_rad_s"),
+    ({"episode_s": float("nan")}, "episode_s"),
+    ({"episode_s": True}, "episode_s"),
     ({"limits": {"travel_m": -1.0}}, "travel_m"),
     ({"reference": {"kind": "spiral"}}, "spiral"),
 ])
