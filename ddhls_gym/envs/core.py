@@ -423,8 +423,7 @@ class TaskBatch:
         if needed > self.capacity:
             self._ensure_capacity(needed)
         w0 = bias_rad_s if self.drive_mode == "dual" else 0.0
-        self._open_page(i, reference, steps)
-        filled = self._fill(i, FIRST_CHUNK)
+        filled = self._open_page(i, reference, steps, fill_compiled=True)
         w_s = w0 + float(self.refs[i, 0, 1]) / params.lead_ratio
         plant = self.plant
         plant.reset_one(i, omega_screw=w_s, omega_nut=w0, position_m=0.0, oil_temperature_c=oil_temperature_c,
@@ -437,22 +436,30 @@ class TaskBatch:
         if left < self._countdown:
             self._countdown = left
 
-    def _open_page(self, i: int, reference: Reference, steps: int) -> None:
-        """Give env ``i`` the reference of an episode of ``steps`` periods, no row sampled yet.
+    def _open_page(self, i: int, reference: Reference, steps: int, fill_compiled: bool) -> int:
+        """Give env ``i`` the reference of an episode of ``steps`` periods and sample its first chunk.
 
         Its kind code is the compiled kind's (its coefficients written to the page's row), or −1 for a
-        reference sampled in Python.
+        reference sampled in Python. A compiled kind's first chunk is left to the caller unless
+        ``fill_compiled`` (``reset_envs`` samples them all in one call). Returns the number of valid rows.
         """
+        needed = steps + 2 + PREVIEW
         self.references[i] = reference
-        self.needed[i] = steps + 2 + PREVIEW
-        self.filled[i] = 0
+        self.needed[i] = needed
         kind = type(reference)
         code = _COMPILED_KINDS.get(kind)
         if code is None:
             code = _COMPILED_KINDS[kind] = reference.CODE if _compiled_kind(reference) else -1
         self._codes[i] = code
-        if code >= 0:
-            reference.write_coefficients(self._coefficients[i])
+        if code < 0:
+            self.filled[i] = 0
+            return self._fill(i, FIRST_CHUNK)
+        reference.write_coefficients(self._coefficients[i])
+        stop = min(needed, FIRST_CHUNK) if fill_compiled else 0  # = ``_fill(i, FIRST_CHUNK)`` of an empty page
+        if stop:
+            fill_page(i, code, self._coefficients, self.dt, 0, stop, self.refs)
+        self.filled[i] = stop
+        return stop
 
     def reset_envs(self, rows: Sequence[int], references: Sequence[Reference], params: Sequence[PlantParams], *,
                    bias_rad_s: Sequence[float], oil_temperature_c: Sequence[float | None],
@@ -470,9 +477,7 @@ class TaskBatch:
         rows_arr = np.fromiter(rows, np.int64, count)
         # the pages: the first chunks of the analytic kinds in one compiled call, the others one by one
         for j, i in enumerate(rows):
-            self._open_page(i, references[j], steps[j])
-            if self._codes[i] < 0:
-                self._fill(i, FIRST_CHUNK)
+            self._open_page(i, references[j], steps[j], fill_compiled=False)
         self._fill_compiled(rows_arr[self._codes[rows_arr] >= 0], FIRST_CHUNK)
         w0 = np.array(bias_rad_s, dtype=np.float64) if dual else np.zeros(count)
         w_s = w0 + self.refs[rows_arr, 0, 1] / np.array([prm.lead_ratio for prm in params])
@@ -600,7 +605,7 @@ class TaskBatch:
         if self.version == 1:
             out["motor_torque_nm"], out["friction_torque_nm"] = np.array([tau_s, tau_n]), friction
         else:
-            friction.update(screw_motor_bearings=f_ms, nut_motor_bearings=f_mn)
+            friction["screw_motor_bearings"], friction["nut_motor_bearings"] = f_ms, f_mn
             out["motor_torque_n_m"], out["friction_torque_n_m"] = np.array([tau_s, tau_n]), friction
             out["oil_temperature_c"]["supply"] = t_in
         return out

@@ -17,7 +17,7 @@ import numpy as np
 
 from ddhls_gym.envs.draws import integer_below
 from ddhls_gym.envs.randomization import sample_randomization, validate_spec
-from ddhls_gym.envs.tasks import bias_speed, check_episode_length, random_reference
+from ddhls_gym.envs.tasks import bias_speed, check_episode_length, draw_random_reference
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.bias_schedule import check_schedule, pack_schedule
 from ddhls_gym.physics.config import plant_params_from
@@ -170,7 +170,7 @@ def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mappi
         if task is None:
             reference = config.reference
         elif task == "random":
-            reference = random_reference(rng, config.episode_s)
+            reference = draw_random_reference(rng, config.episode_s)
         else:
             case = get_case(task, config.version)
             reference = reference_from_mapping(case.reference)
@@ -189,9 +189,12 @@ def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mappi
         params, drawn = sample_randomization(config.randomize, params, rng)
         extras.update(drawn)
     noise_key = integer_below(rng, 2**63 - 1)  # = int(rng.integers(0, 2**63 - 1))
-    default_temp = case.oil_temperature_c if case is not None and case.oil_temperature_c is not None else (
-        config.oil_temperature_c)
-    temp = _check_temperature(options.get("oil_temperature_c", default_temp), "oil_temperature_c")
+    if "oil_temperature_c" in options:
+        temp = _check_temperature(options["oil_temperature_c"], "oil_temperature_c")
+    elif case is not None and case.oil_temperature_c is not None:
+        temp = _check_temperature(case.oil_temperature_c, "oil_temperature_c")
+    else:
+        temp = config.oil_temperature_c  # (checked when the environment was built)
     # the env's argument (a speed or a schedule), else the case's, else a randomised one, else the rule
     bias, schedule = config.bias_rad_s, config.bias_schedule
     if bias is None and schedule is None and case is not None:

@@ -36,7 +36,7 @@ from ddhls_gym.references import (
     Triangle,
 )
 
-__all__ = ["bias_speed", "check_episode_length", "random_reference"]
+__all__ = ["bias_speed", "check_episode_length", "draw_random_reference", "random_reference"]
 
 #: Minimum bias speed [rad/s] (60 rpm): ≥ 100× the rolling bearings' Stribeck speed of 0.05 rad/s.
 MIN_BIAS_RAD_S = 2 * math.pi
@@ -95,8 +95,16 @@ def random_reference(rng: np.random.Generator, episode_s: float = 2.0) -> Refere
     Every kind takes four doubles of ``rng`` (kind, sign, then its two parameters), drawn at once. The
     parameters are valid by construction (each kind's bounds keep its constraints), so the reference is
     built without its constructor's checks; ``tests/test_references.py`` compares draws with checked ones.
+    A bad ``episode_s`` raises `ConfigError` naming it.
     """
-    duration = check_episode_length(episode_s)
+    return draw_random_reference(rng, check_episode_length(episode_s))
+
+
+def draw_random_reference(rng: np.random.Generator, duration: float) -> Reference:
+    """:func:`random_reference` of an episode length already checked (``check_episode_length``'s float).
+
+    The environments draw through this at every reset: their length was checked when they were built.
+    """
     u_kind, u_sign, u1, u2 = rng.random(4).tolist()  # = four rng.random() calls, values and state
     kind = bisect.bisect_right(_KIND_CDF, u_kind)  # = rng.choice(5, p=KIND_PROBABILITIES), faster
     sign = 1.0 if u_sign < 0.5 else -1.0

@@ -19,6 +19,7 @@ import difflib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, ClassVar
 
 from ddhls_gym.errors import ConfigError
@@ -661,9 +662,9 @@ class PlantParams:
             raise ConfigError(f"unknown key '{dotted}'") from None
 
     # ------------------------------------------------------------------ derived values
-    @property
+    @cached_property
     def lead_ratio(self) -> float:
-        """P = P_h / (2π) [m/rad]."""
+        """P = P_h / (2π) [m/rad] (computed once: every reset reads it)."""
         return self.transmission.lead_m / (2.0 * math.pi)
 
     def viscous_coefficients(self, temperature_c: float | None = None) -> dict[str, float]:

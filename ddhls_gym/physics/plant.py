@@ -51,6 +51,22 @@ def _push_command(queue: np.ndarray, new: np.ndarray) -> None:  # pragma: no cov
         queue[i, d - 1, 1] = new[i, 1]
 
 
+@njit(cache=True, _nrt=False)
+def _place_start(k: int, state: np.ndarray, outputs: np.ndarray, queue: np.ndarray, inputs: np.ndarray,
+                 start_state: np.ndarray, start_outputs: np.ndarray, start_queue: np.ndarray) -> None:
+    # pragma: no cover - compiled
+    """Copy a cached start into plant ``k``'s rows and zero its inputs (one call instead of four assignments)."""
+    for j in range(start_state.shape[0]):
+        state[k, j] = start_state[j]
+    for j in range(start_outputs.shape[0]):
+        outputs[k, j] = start_outputs[j]
+    for j in range(start_queue.shape[0]):
+        queue[k, j, 0] = start_queue[j, 0]
+        queue[k, j, 1] = start_queue[j, 1]
+    for j in range(inputs.shape[1]):
+        inputs[k, j] = 0.0
+
+
 class Plant:
     """N independent DDHLS plants stepped together.
 
@@ -176,7 +192,7 @@ class Plant:
         k = int(index)
         hit = self._start_row(k, omega_screw, omega_nut, position_m, oil_temperature_c, steady, noise_key, params)
         if hit is not None:
-            self.state[k], self.outputs[k], self.command_queue[k] = hit[1], hit[2], hit[3]
+            _place_start(k, self.state, self.outputs, self.command_queue, self.inputs, hit[1], hit[2], hit[3])
 
     def reset_rows(self, rows: Sequence[int], *, omega_screw: Sequence[float], omega_nut: Sequence[float],
                    position_m: Sequence[float], oil_temperature_c: Sequence[float | None], steady: bool = True,
@@ -198,9 +214,10 @@ class Plant:
                 same_start.setdefault(id(hit), (hit, []))[1].append(k)
         for (_, state, outputs, queue), ks in same_start.values():
             if len(ks) == 1:
-                self.state[ks[0]], self.outputs[ks[0]], self.command_queue[ks[0]] = state, outputs, queue
+                _place_start(ks[0], self.state, self.outputs, self.command_queue, self.inputs, state, outputs, queue)
             else:
                 self.state[ks], self.outputs[ks], self.command_queue[ks] = state, outputs, queue
+                self.inputs[ks] = 0.0
 
     def _check_row(self, index: int, ws: float, wn: float, x0: float, temp: float | None,
                    params: PlantParams | None) -> None:
@@ -220,8 +237,9 @@ class Plant:
                    noise_key: int | None, params: PlantParams | None) -> tuple | None:
         """Start plant ``k`` (checked arguments): computed into its rows, or the cached start to copy there.
 
-        Returns None when the start was computed (and cached), else the cache entry ``(params, state,
-        outputs, queue)`` whose rows the caller copies. The noise key and the input row are set either way.
+        Returns None when the start was computed (and cached; the input row zeroed), else the cache entry
+        ``(params, state, outputs, queue)`` whose rows the caller copies (and zeroes the input row). The
+        noise key is set either way.
         """
         prm = params
         if prm is not None and prm is not self.params_list[k]:  # (the same object: packed already)
@@ -239,9 +257,9 @@ class Plant:
             if len(self._start_cache) >= _START_CACHE_SIZE:
                 self._start_cache.clear()
             self._start_cache[key] = (prm, self.state[k].copy(), self.outputs[k].copy(), self.command_queue[k].copy())
+            self.inputs[k] = 0.0
             hit = None
         self.keys[k] = k if noise_key is None else noise_key  # (an int in [0, 2**64): stored exactly)
-        self.inputs[k] = 0.0
         return hit
 
     def _check_params(self, params: PlantParams) -> None:

@@ -7,9 +7,10 @@ number of instructions a reset executes does not. This runs a child process twic
 ``valgrind --tool=callgrind``: once making ``DDHLS-v2(task="random")`` and resetting it once, once with
 ``resets`` more resets (default 2 000), and prints the difference per reset of the calling thread's
 instructions (the other threads, OpenBLAS's workers, spin idle for a while after a matrix call at
-start-up, which counts by time, not by work). Needs ``valgrind`` on the PATH. A warm-up run comes
-first: the first run ever under valgrind compiles numba's kernels for valgrind's CPU model (several
-minutes); later runs take about three minutes.
+start-up, which counts by time, not by work). Needs ``valgrind`` on the PATH. A warm-up run of 20
+resets comes first: the first run ever under valgrind compiles numba's kernels for valgrind's CPU
+model (several minutes), including those that only a second reset calls; later runs take about
+three minutes.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ def counts(resets: int, out_dir: str) -> int:
 def main(resets: int) -> None:
     """Print the instructions per reset."""
     with tempfile.TemporaryDirectory() as tmp:
-        counts(0, tmp)  # a warm-up: compiles numba's kernels for valgrind's CPU model if its cache lacks them
+        counts(20, tmp)  # a warm-up: compiles numba's kernels (those of later resets too) for valgrind's CPU model
         before, after = counts(0, tmp), counts(resets, tmp)
     print(f"{(after - before) / resets:,.0f} instructions per reset of the calling thread ({resets} resets)")
 

@@ -1,5 +1,6 @@
 """API conformance: Gymnasium's and SB3's checkers pass without warnings; spaces, options, rendering."""
 
+import math
 import warnings
 
 import gymnasium as gym
@@ -88,6 +89,19 @@ def test_reset_options_are_honoured_and_validated(tmp_path):
     assert env.core.plant.state[0, L.S_T_NUT] == 25.0
     with pytest.raises(ConfigError, match="unknown key"):
         env.reset(seed=0, options={"refrence": str(csv)})
+
+
+@pytest.mark.parametrize("value", [math.nan, 150.0, "hot", True])
+def test_a_bad_oil_temperature_option_raises_and_the_cases_and_envs_temperatures_apply(value):
+    env = DDHLSEnv(oil_temperature_c=24.0)
+    with pytest.raises(ConfigError, match="oil_temperature_c"):
+        env.reset(seed=0, options={"oil_temperature_c": value})
+    env.reset(seed=0)
+    assert env.core.plant.state[0, L.S_T_NUT] == 24.0
+    env.reset(seed=0, options={"task": "thermal/cold_start"})  # the case's start temperature
+    assert env.core.plant.state[0, L.S_T_NUT] == 15.0
+    env.reset(seed=0, options={"task": "thermal/cold_start", "oil_temperature_c": None})  # the plant's ambient
+    assert env.core.plant.state[0, L.S_T_NUT] == env.core.plant.params_list[0].disturbances.ambient_temperature_c
 
 
 def test_reference_csv_errors(tmp_path):

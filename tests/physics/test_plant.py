@@ -260,7 +260,7 @@ def test_no_nan_or_inf_from_admissible_states_and_inputs(u, w_s, w_n, force, tem
 
 
 def _rows(plant: Plant) -> tuple[np.ndarray, ...]:
-    return plant.state.copy(), plant.outputs.copy(), plant.command_queue.copy(), plant.keys.copy()
+    return plant.state.copy(), plant.outputs.copy(), plant.command_queue.copy(), plant.keys.copy(), plant.inputs.copy()
 
 
 def test_a_repeated_start_is_copied_with_the_numbers_it_was_computed_with():
@@ -274,7 +274,7 @@ def test_a_repeated_start_is_copied_with_the_numbers_it_was_computed_with():
     n = len(starts)
     batch = Plant(params, n=n)
     for _ in range(2):  # the second time every start comes from the cache
-        batch.step(np.full((n, 2), 0.01))
+        batch.step(np.full((n, 2), 0.01), table_force_n=3.0)  # inputs that the reset must clear
         batch.reset_rows(range(n), omega_screw=[s[0] for s in starts], omega_nut=[s[1] for s in starts],
                          position_m=[s[2] for s in starts], oil_temperature_c=[s[3] for s in starts],
                          noise_keys=list(range(5, 5 + n)), params=[params] * n)
@@ -284,6 +284,20 @@ def test_a_repeated_start_is_copied_with_the_numbers_it_was_computed_with():
                             noise_key=5 + k)
             for got, want in zip(_rows(batch), _rows(fresh), strict=True):
                 np.testing.assert_array_equal(got[k], want[0])
+
+
+def test_a_start_from_the_cache_of_reset_one_equals_a_fresh_plants():
+    """reset_one's second start of the same arguments is copied from its cache: rows (inputs cleared) as computed."""
+    from ddhls_gym.physics.presets import plant_preset
+
+    params = plant_preset("v2")
+    plant, fresh = Plant(params, n=2), Plant(params, n=1)
+    fresh.reset_one(0, omega_screw=6.3, omega_nut=6.2, noise_key=9)
+    for _ in range(2):
+        plant.step(np.full((2, 2), 0.01), table_force_n=3.0)
+        plant.reset_one(1, omega_screw=6.3, omega_nut=6.2, noise_key=9)
+        for got, want in zip(_rows(plant), _rows(fresh), strict=True):
+            np.testing.assert_array_equal(got[1], want[0])
 
 
 @pytest.mark.parametrize("field, value", [("omega_screw", math.nan), ("oil_temperature_c", math.inf),
