@@ -4,13 +4,13 @@
 
 Wall-clock figures (``ddhls-gym bench``'s ``reset_us``) move by a factor of two on a shared machine; the
 number of instructions a reset executes does not. This runs a child process twice under
-``valgrind --tool=callgrind``: once making ``DDHLS-v2(task="random")`` and resetting it once, once with
-``resets`` more resets (default 2 000), and prints the difference per reset of the calling thread's
-instructions (the other threads, OpenBLAS's workers, spin idle for a while after a matrix call at
-start-up, which counts by time, not by work). Needs ``valgrind`` on the PATH. A warm-up run of 20
-resets comes first: the first run ever under valgrind compiles numba's kernels for valgrind's CPU
-model (several minutes), including those that only a second reset calls; later runs take about
-three minutes.
+``valgrind --tool=callgrind``: once making ``DDHLS-v2(task="random")`` and resetting it twice (numba
+loads a cached kernel at its first call, and the second reset is the first to copy a cached plant
+start), once with ``resets`` more resets (default 2 000), and prints the difference per reset of the
+calling thread's instructions (the other threads, OpenBLAS's workers, spin idle for a while after a
+matrix call at start-up, which counts by time, not by work). Needs ``valgrind`` on the PATH. A warm-up
+run of 20 resets comes first: the first run ever under valgrind compiles numba's kernels for
+valgrind's CPU model (several minutes); later runs take about three minutes.
 """
 
 from __future__ import annotations
@@ -23,13 +23,14 @@ import tempfile
 
 
 def child(resets: int) -> None:
-    """Make the env, reset it once, then ``resets`` more times."""
+    """Make the env, reset it twice (every compiled function of a reset loaded), then ``resets`` more times."""
     import gymnasium as gym
 
     import ddhls_gym  # noqa: F401  (registers the IDs)
 
     env = gym.make("ddhls_gym/DDHLS-v2", task="random")
     env.reset(seed=0)
+    env.reset()  # the first reset computes its plant's start, later ones copy it: load that path too
     for _ in range(resets):
         env.reset()
 
