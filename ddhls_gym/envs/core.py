@@ -455,11 +455,10 @@ class TaskBatch:
             self.filled[i] = 0
             return self._fill(i, FIRST_CHUNK)
         reference.write_coefficients(self._coefficients[i])
-        stop = min(needed, FIRST_CHUNK) if fill_compiled else 0  # = ``_fill(i, FIRST_CHUNK)`` of an empty page
-        if stop:
-            fill_page(i, code, self._coefficients, self.dt, 0, stop, self.refs)
-        self.filled[i] = stop
-        return stop
+        if fill_compiled:
+            return self._fill_analytic(i, code, 0, needed, FIRST_CHUNK)
+        self.filled[i] = 0
+        return 0
 
     def reset_envs(self, rows: Sequence[int], references: Sequence[Reference], params: Sequence[PlantParams], *,
                    bias_rad_s: Sequence[float], oil_temperature_c: Sequence[float | None],
@@ -500,12 +499,8 @@ class TaskBatch:
         Returns the number of valid rows.
         """
         code, start, n = int(self._codes[i]), int(self.filled[i]), int(self.needed[i])
-        if code >= 0:  # an analytic kind: compiled, straight into the page
-            stop = min(n, max(rows, 2 * start))
-            if stop > start:
-                fill_page(i, code, self._coefficients, self.dt, start, stop, self.refs)
-                self.filled[i] = stop
-            return max(start, stop)
+        if code >= 0:
+            return self._fill_analytic(i, code, start, n, rows)
         reference = self.references[i]
         own_sample = type(reference).sample is not Reference.sample
         stop = n if own_sample else min(n, max(rows, 2 * start))
@@ -520,6 +515,14 @@ class TaskBatch:
         block[:, 3] = 0.0
         self.filled[i] = stop
         return stop
+
+    def _fill_analytic(self, i: int, code: int, start: int, n: int, rows: int) -> int:
+        """:meth:`_fill` of an analytic kind (code ``code``, ``start`` rows valid of ``n``): compiled, into the page."""
+        stop = min(n, max(rows, 2 * start))
+        if stop > start:
+            fill_page(i, code, self._coefficients, self.dt, start, stop, self.refs)
+            self.filled[i] = stop
+        return max(start, stop)
 
     def _fill_compiled(self, rows: np.ndarray, minimum: int) -> None:
         """:meth:`_fill` ``(i, minimum)`` of every env in ``rows`` (analytic kinds only) in one compiled call."""
