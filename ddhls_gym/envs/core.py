@@ -30,7 +30,7 @@ from ddhls_gym.observation import (
 )
 from ddhls_gym.physics import layout as L
 from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_angle_at, bias_at
-from ddhls_gym.physics.compliant import step_batch_compliant, step_one_compliant
+from ddhls_gym.physics.compliant import step_batch_compliant, step_range_compliant
 from ddhls_gym.physics.kernel import first_bad_input, step_batch, step_one
 from ddhls_gym.physics.params import PlantParams
 from ddhls_gym.physics.plant import Plant
@@ -95,6 +95,8 @@ N_INFO = 21
 
 #: Reference rows sampled at reset; later chunks double (see ``TaskBatch.reset_env``).
 FIRST_CHUNK = 64
+#: Plants per task of the threaded step (a multiple of the lanes' block; the split never changes a number).
+_CHUNK = 64
 _ALL_FILLED = 1 << 62  # steps left of an env that holds its whole reference
 
 
@@ -154,11 +156,14 @@ def env_step_threaded(state, packed, drivetrain, queue, compliant, inputs, actio
     if code != 0:
         return code
     n = state.shape[0]
-    for i in prange(n):  # all plants, then all rows, as the serial step (one fused loop measured ~10 % slower)
+    for c in prange((n + _CHUNK - 1) // _CHUNK):  # all plants, then all rows (one fused loop measured ~10 % slower)
+        lo = c * _CHUNK
+        hi = min(n, lo + _CHUNK)
         if compliant:
-            step_one_compliant(state[i], packed[i], drivetrain[i], inputs[i], keys[i], outputs[i])
+            step_range_compliant(state, packed, drivetrain, inputs, keys, outputs, lo, hi)
         else:
-            step_one(state[i], packed[i], inputs[i], keys[i], outputs[i])
+            for i in range(lo, hi):
+                step_one(state[i], packed[i], inputs[i], keys[i], outputs[i])
     commanded = actions if queue.shape[1] > 0 else inputs
     for i in prange(n):
         _finish_row(i, state, packed, outputs, task, refs, obs, info, consts, commanded)

@@ -16,7 +16,9 @@ sub-step of length h (torque commands held):
 5. *Thermal nodes* and *sensors* as in the rigid kernel; the grating reads the table ``x = p φ − δ``,
    the encoders the motor angles.
 
-Every plant of a batch runs the same machine code, so single and batched use agree bit for bit.
+The batch step runs plants of the common configuration in blocks vectorised across SIMD lanes
+(:mod:`ddhls_gym.physics.lanes`) and every other plant by the scalar step below. Which path a plant
+takes, and its numbers, depend only on that plant, so single, batched and threaded use agree bit for bit.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ from ddhls_gym.physics.kernel import (
     lugre_substep,
     table_with_growth,
 )
+from ddhls_gym.physics.lanes import LANES, Buffer, lane_eligible, run_block, stack_buffer
 from ddhls_gym.physics.layout import (
     D_GAM,
     D_PHI,
@@ -125,7 +128,7 @@ from ddhls_gym.physics.layout import (
     U_SCREW,
 )
 
-__all__ = ["step_batch_compliant", "step_one_compliant"]
+__all__ = ["step_batch_compliant", "step_one_compliant", "step_range_compliant"]
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
@@ -359,13 +362,55 @@ def step_batch_compliant(state: np.ndarray, params: np.ndarray, drivetrain: np.n
     code = first_bad_input(inputs)
     if code != 0:
         return code
-    for i in range(state.shape[0]):
-        step_one_compliant(state[i], params[i], drivetrain[i], inputs[i], keys[i], out[i])
+    step_range_compliant(state, params, drivetrain, inputs, keys, out, 0, state.shape[0])
     return 0
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
+def _lane_block(state: np.ndarray, params: np.ndarray, drivetrain: np.ndarray, inputs: np.ndarray, keys: np.ndarray,
+                out: np.ndarray, index: Buffer, count: int, nsub: int) -> None:
+    # pragma: no cover - compiled
+    """One block on the lanes; the plants it hands back (phase advance too large) take the scalar step."""
+    if run_block(state, params, drivetrain, inputs, keys, out, index, count, nsub) > 0:
+        for ln in range(count):
+            if index[ln] >= 0.0:
+                j = int(index[ln])
+                step_one_compliant(state[j], params[j], drivetrain[j], inputs[j], keys[j], out[j])
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM, _nrt=False)
+def step_range_compliant(state: np.ndarray, params: np.ndarray, drivetrain: np.ndarray, inputs: np.ndarray,
+                         keys: np.ndarray, out: np.ndarray, lo: int, hi: int) -> None:  # pragma: no cover - compiled
+    """Advance the plants ``lo … hi − 1`` one control period (inputs already checked).
+
+    Plants of the lanes' configuration (:func:`ddhls_gym.physics.lanes.lane_eligible`) go in blocks of
+    ``LANES`` with the same sub-step count, in index order; the others take the scalar step. A plant's
+    numbers depend only on that plant, so any split of a batch into ranges (threads) gives the same bits.
+    """
+    index = stack_buffer(8)  # the block's plant indices (as float64); LANES = 8, checked at import
+    count = 0
+    nsub = -1
+    for i in range(lo, hi):
+        prm = params[i]
+        if not lane_eligible(prm):
+            step_one_compliant(state[i], prm, drivetrain[i], inputs[i], keys[i], out[i])
+            continue
+        ns = int(prm[P_NSUB])
+        if count > 0 and ns != nsub:
+            _lane_block(state, params, drivetrain, inputs, keys, out, index, count, nsub)
+            count = 0
+        index[count] = i
+        nsub = ns
+        count += 1
+        if count == LANES:
+            _lane_block(state, params, drivetrain, inputs, keys, out, index, count, nsub)
+            count = 0
+    if count > 0:
+        _lane_block(state, params, drivetrain, inputs, keys, out, index, count, nsub)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM, _nrt=False)
 def step_one_compliant(st: np.ndarray, prm: np.ndarray, dtr: np.ndarray, u: np.ndarray, key: np.uint64,
                        out: np.ndarray) -> None:  # pragma: no cover - compiled
-    """Advance one compliant plant one control period: one compiled body for every batch (serial or threaded)."""
+    """Advance one compliant plant one control period by the scalar step (any configuration)."""
     _step_one_compliant(st, prm, dtr, u, key, out)
