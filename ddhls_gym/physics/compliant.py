@@ -38,8 +38,8 @@ from ddhls_gym.physics.kernel import (
     _lag,
     _lugre_constants,
     _lugre_factors,
+    _motor_bearings_end,
     _renormalise,
-    _rolling_node,
     _table_force,
     _thermal_step,
     _write_outputs,
@@ -59,16 +59,10 @@ from ddhls_gym.physics.layout import (
     M_LAG_M,
     M_RIP,
     M_RIP_K,
-    O_F_MN,
-    O_F_MS,
-    O_P_MN,
-    O_P_MS,
     P_DT,
     P_DUAL,
     P_DWELL,
     P_H,
-    P_INV_DT,
-    P_INV_NSUB,
     P_LEAD,
     P_LUGRE_BN,
     P_LUGRE_BS,
@@ -154,22 +148,6 @@ def _linear_step(d: np.ndarray, r0: float, r1: float, r2: float, r3: float, u0: 
     dth = _row4(d, D_POS_R, r0, r1, r2, r3) + _row3(d, D_POS_U, u0, u1, u2)
     dphi = _row4(d, D_POS_R + 4, r0, r1, r2, r3) + _row3(d, D_POS_U + 3, u0, u1, u2)
     return n0, n1, n2, n3, dth, dphi
-
-
-@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
-def _motor_bearings_end(st: np.ndarray, prm: np.ndarray, out: np.ndarray, mbf_s: bool, mbf_n: bool, z_ms: float,
-                        z_mn: float, f_ms: float, f_mn: float, e_ms: float, e_mn: float, sum_f_ms: float,
-                        sum_f_mn: float, t_amb: float) -> None:  # pragma: no cover - compiled
-    """The motors' bearing friction after a period: bristles, friction memory, node temperatures, outputs."""
-    if mbf_s:
-        st[S_Z_MS], st[S_F_MS] = z_ms, f_ms
-        st[S_T_MS] = _rolling_node(prm, P_LUGRE_MS, st[S_T_MS], e_ms, t_amb)
-    if mbf_n:
-        st[S_Z_MN], st[S_F_MN] = z_mn, f_mn
-        st[S_T_MN] = _rolling_node(prm, P_LUGRE_MN, st[S_T_MN], e_mn, t_amb)
-    inv_n, inv_dt = prm[P_INV_NSUB], prm[P_INV_DT]
-    out[O_F_MS], out[O_F_MN] = sum_f_ms * inv_n, sum_f_mn * inv_n
-    out[O_P_MS], out[O_P_MN] = e_ms * inv_dt, e_mn * inv_dt
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)

@@ -95,6 +95,8 @@ from ddhls_gym.physics.layout import (
     O_F_BS,
     O_F_G,
     O_F_HB,
+    O_F_MN,
+    O_F_MS,
     O_F_NUT,
     O_GRATING,
     O_MU_HB,
@@ -103,6 +105,8 @@ from ddhls_gym.physics.layout import (
     O_P_BS,
     O_P_G,
     O_P_HB,
+    O_P_MN,
+    O_P_MS,
     O_P_NUT,
     O_T_AMB,
     O_TAU_N,
@@ -156,6 +160,8 @@ from ddhls_gym.physics.layout import (
     P_LUGRE_BN,
     P_LUGRE_BS,
     P_LUGRE_G,
+    P_LUGRE_MN,
+    P_LUGRE_MS,
     P_MASS,
     P_MOTOR_N,
     P_MOTOR_S,
@@ -189,6 +195,8 @@ from ddhls_gym.physics.layout import (
     S_F_BN,
     S_F_BS,
     S_F_G,
+    S_F_MN,
+    S_F_MS,
     S_OMEGA_N,
     S_OMEGA_R,
     S_PHI,
@@ -204,6 +212,8 @@ from ddhls_gym.physics.layout import (
     S_T_G,
     S_T_HB,
     S_T_IN,
+    S_T_MN,
+    S_T_MS,
     S_T_NUT,
     S_THETA_N,
     S_TM_N,
@@ -211,6 +221,8 @@ from ddhls_gym.physics.layout import (
     S_Z_BN,
     S_Z_BS,
     S_Z_G,
+    S_Z_MN,
+    S_Z_MS,
     U_FORCE,
     U_NUT,
     U_SCREW,
@@ -599,6 +611,22 @@ def _film_node_flow(eta: float, ps: float, q: float, rho_cp: float, temp: float,
 def _rolling_node(prm: np.ndarray, off: int, temp: float, energy: float, t_amb: float) -> float:  # pragma: no cover
     """Temperature [°C] of a rolling node after one period: T + E/C − G (T − T_amb) dt/C."""
     return temp + (energy * prm[off + L_INV_CAP] - prm[off + L_COND] * (temp - t_amb) * prm[off + L_DT_CAP])
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
+def _motor_bearings_end(st: np.ndarray, prm: np.ndarray, out: np.ndarray, mbf_s: bool, mbf_n: bool, z_ms: float,
+                        z_mn: float, f_ms: float, f_mn: float, e_ms: float, e_mn: float, sum_f_ms: float,
+                        sum_f_mn: float, t_amb: float) -> None:  # pragma: no cover - compiled
+    """The motors' bearing friction after a period: bristles, friction memory, node temperatures, outputs."""
+    if mbf_s:
+        st[S_Z_MS], st[S_F_MS] = z_ms, f_ms
+        st[S_T_MS] = _rolling_node(prm, P_LUGRE_MS, st[S_T_MS], e_ms, t_amb)
+    if mbf_n:
+        st[S_Z_MN], st[S_F_MN] = z_mn, f_mn
+        st[S_T_MN] = _rolling_node(prm, P_LUGRE_MN, st[S_T_MN], e_mn, t_amb)
+    inv_n, inv_dt = prm[P_INV_NSUB], prm[P_INV_DT]
+    out[O_F_MS], out[O_F_MN] = sum_f_ms * inv_n, sum_f_mn * inv_n
+    out[O_P_MS], out[O_P_MN] = e_ms * inv_dt, e_mn * inv_dt
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)

@@ -40,8 +40,8 @@ from ddhls_gym.physics.kernel import (
     _film_coefficients,
     _lag,
     _lugre_factors,
+    _motor_bearings_end,
     _renormalise,
-    _rolling_node,
     _thermal_step,
     _write_outputs,
     table_with_growth,
@@ -61,16 +61,10 @@ from ddhls_gym.physics.layout import (
     M_LAG_M,
     M_RIP,
     M_RIP_K,
-    O_F_MN,
-    O_F_MS,
-    O_P_MN,
-    O_P_MS,
     P_DT,
     P_DUAL,
     P_DWELL,
     P_H,
-    P_INV_DT,
-    P_INV_NSUB,
     P_LEAD,
     P_LUGRE_BN,
     P_LUGRE_BS,
@@ -500,14 +494,9 @@ def _finish_lane(state: np.ndarray, params: np.ndarray, keys: np.ndarray, out: n
     e_nut = xb[X_ENUT * LANES + lane]
     e_hb = xb[X_EHB * LANES + lane]
     t_amb = _thermal_step(st, prm, t0, e_bs, e_g, e_bn, e_nut, e_hb)
-    e_ms, e_mn = xb[X_EMS * LANES + lane], xb[X_EMN * LANES + lane]
-    st[S_Z_MS], st[S_F_MS] = xb[X_ZMS * LANES + lane], xb[X_FMS * LANES + lane]
-    st[S_T_MS] = _rolling_node(prm, P_LUGRE_MS, st[S_T_MS], e_ms, t_amb)
-    st[S_Z_MN], st[S_F_MN] = xb[X_ZMN * LANES + lane], xb[X_FMN * LANES + lane]
-    st[S_T_MN] = _rolling_node(prm, P_LUGRE_MN, st[S_T_MN], e_mn, t_amb)
-    inv_n, inv_dt = prm[P_INV_NSUB], prm[P_INV_DT]
-    o[O_F_MS], o[O_F_MN] = xb[X_SFMS * LANES + lane] * inv_n, xb[X_SFMN * LANES + lane] * inv_n
-    o[O_P_MS], o[O_P_MN] = e_ms * inv_dt, e_mn * inv_dt
+    _motor_bearings_end(st, prm, o, True, True, xb[X_ZMS * LANES + lane], xb[X_ZMN * LANES + lane],
+                        xb[X_FMS * LANES + lane], xb[X_FMN * LANES + lane], xb[X_EMS * LANES + lane],
+                        xb[X_EMN * LANES + lane], xb[X_SFMS * LANES + lane], xb[X_SFMN * LANES + lane], t_amb)
     th_n, phi, defl = xb[X_THN * LANES + lane], xb[X_PHI * LANES + lane], xb[X_DEFL * LANES + lane]
     if prm[P_DWELL] != 0.0:  # contact ages, from each component's displacement over the period
         d_th, d_phi = th_n - st[S_THETA_N], phi - st[S_PHI]
