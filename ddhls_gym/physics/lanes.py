@@ -19,7 +19,7 @@ their own harmonics on both motors); any other plant, and any plant whose phase 
 that plant alone, never on its neighbours in the batch or on its lane, so single, batched and threaded use
 agree bit for bit: the lanes are compiled without reassociation, so the vector body and the scalar
 remainder of a lane loop evaluate the same expressions. The two paths are two discretisations of the same
-equations; they agree to rounding (about 1e-15 relative over hundreds of periods), not bit for bit.
+equations; they agree to rounding (within 1e-13 relative after 300 periods, ``tests/physics/test_lanes.py``).
 """
 
 from __future__ import annotations
@@ -125,7 +125,7 @@ __all__ = ["LANES", "MAX_ADVANCE", "Buffer", "lane_eligible", "run_block", "stac
 
 #: A float64 buffer on the stack (numba ``CPointer(float64)``; row ``j``, lane ``l`` at ``j * LANES + l``).
 Buffer = Any
-#: Plants per block: two AVX2 registers of float64 (measured faster than one; sixteen gained nothing more).
+#: Plants per block: two AVX2 registers of float64.
 LANES = 8
 #: Largest phase advance per sub-step [rad] the lanes' rotation series covers (truncation < 2e-16).
 MAX_ADVANCE = 0.3
