@@ -6,7 +6,7 @@ the environment modules themselves load only when an env is made. The physics co
 (``ddhls_gym.physics``) contains no gymnasium, torch or stable-baselines3 code.
 """
 
-__version__ = "0.12.0"
+__version__ = "0.12.1"
 
 
 def _register() -> None:

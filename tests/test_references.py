@@ -1,6 +1,7 @@
 """References: pieces of a sample equal the whole sample; speed bounds bound the sampled speed."""
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -72,12 +73,16 @@ def test_velocity_and_acceleration_are_the_derivatives_of_position(references):
 
 
 def _documented_draw(rng, episode_s):
-    """The training distribution of ``envs.tasks`` drawn with numpy's own methods (choice, uniform)."""
+    """The training distribution of ``envs.tasks`` drawn with numpy's own methods (choice, uniform).
+
+    The logarithms and exponentials are libm's (``math``), as in ``envs.tasks``: numpy's own ``exp`` and
+    ``log`` pick a SIMD variant per CPU (AVX-512 on some) that can differ from libm in the last bit.
+    """
     from ddhls_gym.envs.tasks import KIND_PROBABILITIES
     from ddhls_gym.references import ConstantFeed, SCurve, Sinusoid, Staircase, Triangle
 
     def log_uniform(lo, hi):
-        return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+        return math.exp(rng.uniform(math.log(lo), math.log(hi)))
 
     kind = int(rng.choice(5, p=KIND_PROBABILITIES))
     sign = 1.0 if rng.random() < 0.5 else -1.0

@@ -147,6 +147,16 @@ def _phased_actions(actions: np.ndarray, speed: np.ndarray, orders: np.ndarray, 
 
 
 @njit(cache=True, error_model="numpy")
+def _phased_torques(actions: np.ndarray, speed: np.ndarray, orders: np.ndarray, loop: np.ndarray, gains: np.ndarray,
+                    amplitudes: np.ndarray, demodulated: np.ndarray, basis: np.ndarray, out: np.ndarray) -> None:
+    # pragma: no cover - compiled
+    """:func:`_phased_actions`, then :func:`_adapted_torques` of the law's (a, b): the torques into ``out``."""
+    turned = np.empty_like(actions)
+    _phased_actions(actions, speed, orders, loop, turned)
+    _adapted_torques(turned, gains, amplitudes, demodulated, basis, out)
+
+
+@njit(cache=True, error_model="numpy")
 def _torques(actions: np.ndarray, beta: float, active: np.ndarray, amplitudes: np.ndarray, basis: np.ndarray,
              out: np.ndarray) -> None:  # pragma: no cover - compiled
     """Filter the actions into the amplitudes (those of harmonics not in use stay 0); the torques into ``out``."""
@@ -218,11 +228,10 @@ class HarmonicBank:
         """Apply the (clipped) actions (n, 8) to the amplitudes; the residual torques (n, 2), in [-1, 1]."""
         out = np.empty((actions.shape[0], 2))
         u = np.ascontiguousarray(actions, dtype=np.float64)
-        if self.loop is not None:
-            turned = np.empty_like(u)
-            _phased_actions(u, self._speed, self.orders, self.loop, turned)
-            u = turned
-        if self.adaptation:
+        if self.loop is not None:  # one compiled call: the loop-phased law, then the adaptation
+            _phased_torques(u, self._speed, self.orders, self.loop, self._gains, self.amplitudes, self.demodulated,
+                            self._basis, out)
+        elif self.adaptation:
             _adapted_torques(u, self._gains, self.amplitudes, self.demodulated, self._basis, out)
         else:
             _torques(u, self._beta, self._active, self.amplitudes, self._basis, out)

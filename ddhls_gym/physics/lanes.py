@@ -3,8 +3,9 @@
 The same model and sub-step scheme as :func:`ddhls_gym.physics.compliant.step_one_compliant`, written so that
 LLVM runs ``LANES`` plants side by side in vector registers:
 
-* per plant, the period's coefficients (commands, film coefficients, LuGre levels, drive-train propagators)
-  and the carried state are copied into two stack buffers of constant shape, one column per lane;
+* per plant, the period's coefficients (commands, film coefficients, drive-train propagators) and the
+  carried state are copied into stack buffers of constant shape, one column per lane; the LuGre levels
+  at their temperature and load factors are then computed side by side (:func:`_lugre_levels`);
 * the sub-steps run with the lane loop innermost and no branches (a block of fewer plants runs the same
   loop over fewer lanes): the exact LuGre update evaluates both of its forms (series for small ``x = a h``,
   closed form otherwise) and selects, ``exp`` is an inline polynomial (:func:`_exp_neg`, no libm call),
@@ -52,9 +53,17 @@ from ddhls_gym.physics.layout import (
     D_POS_R,
     D_POS_U,
     L_DELTA,
+    L_FC,
+    L_FS,
+    L_INV_LOAD,
     L_INV_VS,
+    L_KAPPA,
+    L_LAMG,
+    L_NPRE,
     L_SIG0,
     L_SIG1,
+    L_SIG2,
+    L_T0,
     M_COG_A,
     M_COG_K,
     M_LAG_E,
@@ -141,7 +150,9 @@ NW = W_D + 44
  X_FHB, X_DMAX, X_EBS, X_EG, X_EBN, X_EMS, X_EMN, X_ENUT, X_EHB, X_WMOT, X_WEXT, X_STS, X_STN, X_SFNUT, X_SFHB,
  X_SFBS, X_SFG, X_SFBN, X_SFMS, X_SFMN) = range(54)
 NX = 54
-assert (NW * LANES, NX * LANES, LANES) == (760, 432, 8), "literal buffer sizes of run_block, step_range_compliant"
+F_ROWS = 3  # per LuGre component, the arguments of its factors (F): −κ ΔT, −λ ΔT and the load factor
+assert (NW * LANES, NX * LANES, 5 * F_ROWS * LANES, LANES) == (760, 432, 120, 8), \
+    "literal buffer sizes of run_block, step_range_compliant"
 _LUGRE_OFFSETS = (P_LUGRE_BS, P_LUGRE_G, P_LUGRE_BN, P_LUGRE_MS, P_LUGRE_MN)
 
 #: Fast-math flags of the lanes: no reassociation, so every lane (vector body or scalar remainder) evaluates
@@ -273,8 +284,55 @@ def lane_eligible(prm: np.ndarray) -> bool:  # pragma: no cover - compiled
 
 
 @njit(cache=True, inline="always", fastmath=_FM_LANES, error_model="numpy")
+def _exp_small(x: float) -> float:  # pragma: no cover - compiled
+    """:func:`ddhls_gym.physics.kernel._exp_moderate` without its branch (valid for |x| ≤ 8; callers check)."""
+    y = x * 0.0625
+    e = 1.0 + y * (1.0 + y * (1.0 / 2.0 + y * (1.0 / 6.0 + y * (1.0 / 24.0 + y * (1.0 / 120.0 + y * (
+        1.0 / 720.0 + y * (1.0 / 5040.0 + y * (1.0 / 40320.0 + y * (1.0 / 362880.0 + y * (
+            1.0 / 3628800.0 + y * (1.0 / 39916800.0 + y * (1.0 / 479001600.0 + y * (1.0 / 6227020800.0)))))))))))))
+    e = e * e
+    e = e * e
+    e = e * e
+    return e * e
+
+
+@njit(cache=True, inline="always", fastmath=_FM_LANES, error_model="numpy")
+def _lugre_levels(state: np.ndarray, params: np.ndarray, index: Buffer, wb: Buffer, fb: Buffer, count: int) -> None:
+    # pragma: no cover - compiled
+    """The five LuGre components' Fc, Fs and σ2 at their temperature and load factors, lanes side by side.
+
+    :func:`ddhls_gym.physics.kernel._lugre_factors` term by term: a lane whose exponent lies beyond the
+    inline exponential's range (|x| > 8) takes that function itself; the contact ages' rise of Fs follows.
+    """
+    for c in range(5):
+        b = (W_LU + 6 * c) * LANES
+        f = (F_ROWS * c) * LANES
+        for ln in range(count):
+            scale = _exp_small(fb[f + ln]) * fb[f + 2 * LANES + ln]
+            wb[b + ln] = wb[b + ln] * scale
+            wb[b + LANES + ln] = wb[b + LANES + ln] * scale
+            wb[b + 2 * LANES + ln] = wb[b + 2 * LANES + ln] * _exp_small(fb[f + LANES + ln])
+    for ln in range(count):
+        i = int(index[ln])
+        st = state[i]
+        prm = params[i]
+        temps = (st[S_T_BS], st[S_T_G], st[S_T_BN], st[S_T_MS], st[S_T_MN])
+        for c in range(5):
+            f = (F_ROWS * c) * LANES + ln
+            if abs(fb[f]) > 8.0 or abs(fb[f + LANES]) > 8.0:
+                load = abs(wb[W_FEXT * LANES + ln]) if c == 0 else (prm[P_NORMAL_LOAD] if c == 1 else 0.0)
+                b = (W_LU + 6 * c) * LANES + ln
+                wb[b], wb[b + LANES], wb[b + 2 * LANES] = _lugre_factors(prm, _LUGRE_OFFSETS[c], temps[c], load)
+        if prm[P_DWELL] != 0.0:
+            ages = (st[S_AGE_BS], st[S_AGE_G], st[S_AGE_BN])
+            for c in range(3):
+                b = (W_LU + 6 * c) * LANES + ln
+                wb[b + LANES] = _dwell_static(prm, _LUGRE_OFFSETS[c], wb[b + LANES], ages[c])
+
+
+@njit(cache=True, inline="always", fastmath=_FM_LANES, error_model="numpy")
 def _fill_lane(state: np.ndarray, params: np.ndarray, dtr: np.ndarray, inputs: np.ndarray, i: int, wb: Buffer,
-               xb: Buffer, lane: int) -> None:  # pragma: no cover - compiled
+               xb: Buffer, fb: Buffer, lane: int) -> None:  # pragma: no cover - compiled
     """Copy plant ``i``'s period coefficients and carried state into column ``lane`` of the block buffers."""
     st = state[i]
     prm = params[i]
@@ -289,16 +347,16 @@ def _fill_lane(state: np.ndarray, params: np.ndarray, dtr: np.ndarray, inputs: n
     wb[W_MUN * LANES + lane] = mu_nut
     wb[W_MUH * LANES + lane] = mu_hb
     temps = (st[S_T_BS], st[S_T_G], st[S_T_BN], st[S_T_MS], st[S_T_MN])
-    ages = (st[S_AGE_BS], st[S_AGE_G], st[S_AGE_BN], 0.0, 0.0)
     loads = (abs(f_ext), prm[P_NORMAL_LOAD], 0.0, 0.0, 0.0)
-    dwell = prm[P_DWELL] != 0.0
-    for c in range(5):
+    for c in range(5):  # the factors' arguments, for _lugre_levels (the lanes compute them side by side)
         off = _LUGRE_OFFSETS[c]
-        fc, fs, s2 = _lugre_factors(prm, off, temps[c], loads[c])
-        if c < 3 and dwell:
-            fs = _dwell_static(prm, off, fs, ages[c])
+        dtemp = temps[c] - prm[off + L_T0]
+        f = (F_ROWS * c) * LANES + lane
+        fb[f] = -prm[off + L_KAPPA] * dtemp
+        fb[f + LANES] = -prm[off + L_LAMG] * dtemp
+        fb[f + 2 * LANES] = (loads[c] + prm[off + L_NPRE]) * prm[off + L_INV_LOAD]
         b = (W_LU + 6 * c) * LANES + lane
-        wb[b], wb[b + LANES], wb[b + 2 * LANES] = fc, fs, s2
+        wb[b], wb[b + LANES], wb[b + 2 * LANES] = prm[off + L_FC], prm[off + L_FS], prm[off + L_SIG2]
         wb[b + 3 * LANES] = prm[off + L_SIG0]
         wb[b + 4 * LANES] = prm[off + L_SIG1]
         wb[b + 5 * LANES] = prm[off + L_INV_VS]
@@ -539,8 +597,10 @@ def run_block(state: np.ndarray, params: np.ndarray, dtr: np.ndarray, inputs: np
     # the sizes are literals (an alloca's size is fixed at compile time); checked against the layout at import
     wb = stack_buffer(760)
     xb = stack_buffer(432)
+    fb = stack_buffer(120)
     for ln in range(count):
-        _fill_lane(state, params, dtr, inputs, int(index[ln]), wb, xb, ln)
+        _fill_lane(state, params, dtr, inputs, int(index[ln]), wb, xb, fb, ln)
+    _lugre_levels(state, params, index, wb, fb, count)
     _substeps(wb, xb, nsub, count)
     redo = 0
     for ln in range(count):

@@ -13,7 +13,15 @@ from numba import njit
 from ddhls_gym.physics import Plant
 from ddhls_gym.physics import layout as L
 from ddhls_gym.physics.compliant import step_batch_compliant, step_one_compliant, step_range_compliant
-from ddhls_gym.physics.lanes import LANES, lane_eligible
+from ddhls_gym.physics.kernel import _dwell_static, _lugre_factors
+from ddhls_gym.physics.lanes import (
+    LANES,
+    W_LU,
+    _fill_lane,
+    _lugre_levels,
+    lane_eligible,
+    stack_buffer,
+)
 from ddhls_gym.physics.presets import plant_preset
 
 BIAS = 2 * np.pi  # 60 rpm
@@ -28,6 +36,36 @@ def _eligible(packed: np.ndarray) -> np.ndarray:
 def _scalar_batch(state, packed, drivetrain, inputs, keys, out) -> None:
     for i in range(state.shape[0]):
         step_one_compliant(state[i], packed[i], drivetrain[i], inputs[i], keys[i], out[i])
+
+
+@njit(cache=True)
+def _lane_levels(state, packed, drivetrain, inputs, rows, out) -> None:
+    """The lanes' (Fc, Fs, σ2) of the five LuGre components of the plants ``rows`` (one block)."""
+    wb, xb, fb, index = stack_buffer(760), stack_buffer(432), stack_buffer(120), stack_buffer(8)
+    for ln in range(rows.size):
+        index[ln] = rows[ln]
+        _fill_lane(state, packed, drivetrain, inputs, rows[ln], wb, xb, fb, ln)
+    _lugre_levels(state, packed, index, wb, fb, rows.size)
+    for ln in range(rows.size):
+        for c in range(5):
+            for j in range(3):
+                out[ln, c, j] = wb[(W_LU + 6 * c + j) * LANES + ln]
+
+
+@njit(cache=True)
+def _kernel_levels(state, packed, inputs, out) -> None:
+    """The scalar kernel's (Fc, Fs, σ2) of each plant: ``_lugre_factors``, then the contact ages' rise of Fs."""
+    offsets = (L.P_LUGRE_BS, L.P_LUGRE_G, L.P_LUGRE_BN, L.P_LUGRE_MS, L.P_LUGRE_MN)
+    for i in range(state.shape[0]):
+        st, prm = state[i], packed[i]
+        temps = (st[L.S_T_BS], st[L.S_T_G], st[L.S_T_BN], st[L.S_T_MS], st[L.S_T_MN])
+        ages = (st[L.S_AGE_BS], st[L.S_AGE_G], st[L.S_AGE_BN], 0.0, 0.0)
+        loads = (abs(inputs[i, L.U_FORCE]), prm[L.P_NORMAL_LOAD], 0.0, 0.0, 0.0)
+        for c in range(5):
+            fc, fs, s2 = _lugre_factors(prm, offsets[c], temps[c], loads[c])
+            if c < 3 and prm[L.P_DWELL] != 0.0:
+                fs = _dwell_static(prm, offsets[c], fs, ages[c])
+            out[i, c, 0], out[i, c, 1], out[i, c, 2] = fc, fs, s2
 
 
 def _v2_plant(n: int, drive_mode: str = "dual", omega: float = BIAS, **extra) -> Plant:
@@ -82,6 +120,40 @@ def test_lanes_agree_with_the_scalar_step_to_rounding():
     assert np.max(np.abs(x_a - x_b)) < 1e-15  # metres: well below a picometre
     q = a.packed[0, L.P_GRAT_Q]
     assert np.max(np.abs(a.outputs[:, L.O_GRATING] - b.outputs[:, L.O_GRATING])) <= q * (1 + 1e-9)
+
+
+def test_the_lanes_friction_levels_are_the_kernels_bits_in_and_beyond_the_inline_exponentials_range():
+    """Fc, Fs and σ2 at the temperature, load and contact-age factors, computed side by side on the lanes,
+    equal the scalar kernel's bit for bit; a lane whose exponent passes |κ ΔT| or |λ ΔT| = 8 takes the
+    kernel's own function (libm's exp), its neighbours stay on the inline one."""
+    plant = _v2_plant(LANES)
+    plant.inputs[:, 2] = np.linspace(-40.0, 40.0, LANES)  # table force: the screw bearings' load factor
+    plant.state[:, L.S_AGE_G] = np.linspace(0.0, 2.0, LANES)
+    plant.state[2, L.S_T_BS] += 9.0 / plant.packed[2, L.P_LUGRE_BS + L.L_KAPPA]  # κ ΔT = 9: exp(−9)
+    plant.state[5, L.S_T_G] -= 9.0 / plant.packed[5, L.P_LUGRE_G + L.L_LAMG]  # λ ΔT = −9: exp(9)
+    plant.state[6, L.S_T_MN] += 300.0  # κ ΔT = 3, λ ΔT = 10.8
+    lanes, kernel = np.zeros((LANES, 5, 3)), np.zeros((LANES, 5, 3))
+    _lane_levels(plant.state, plant.packed, plant.packed_drivetrain, plant.inputs, np.arange(LANES), lanes)
+    _kernel_levels(plant.state, plant.packed, plant.inputs, kernel)
+    np.testing.assert_array_equal(lanes, kernel)
+    assert lanes[5, 1, 2] > 1e3 * lanes[4, 1, 2]  # the beyond-range lanes really left the inline range
+
+
+def test_the_lanes_sensor_noise_is_the_kernels_in_the_tails_too():
+    """With the sensors' quantisation made negligible, every reading of the lanes equals the scalar step's
+    to the states' rounding in every period: the same normal on each channel, central or tail (Acklam's
+    tails, about one sample in twenty, take the kernel's own sampler)."""
+    fine = {"sensors.grating_resolution_m": 1e-18, "sensors.temperature_resolution_k": 1e-15}
+    a, b = _v2_plant(LANES + 3, **fine), _v2_plant(LANES + 3, **fine)
+    sa, sb = _arrays(a), _arrays(b)
+    channels = {L.O_GRATING: 0.3e-9, L.O_TORQUE_S: 1e-3, L.O_TORQUE_N: 1e-3, L.O_TEMP_NUT: 0.005,
+                L.O_TEMP_HB: 0.005}
+    for k in range(200):
+        a.inputs[:, :2] = b.inputs[:, :2] = _commands(a, k)
+        _scalar_batch(*sa)
+        assert step_batch_compliant(*sb) == 0
+        for col, sigma in channels.items():
+            assert np.max(np.abs(a.outputs[:, col] - b.outputs[:, col])) < 1e-6 * sigma, (k, col)
 
 
 def test_a_plant_gets_the_same_bits_alone_in_a_mixed_batch_and_in_any_split():
