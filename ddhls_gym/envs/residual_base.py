@@ -300,33 +300,6 @@ class BaseControllers:
             parts.append(self.harmonic.observation())
         return np.concatenate(parts, axis=1)
 
-    def observation_row(self, obs: np.ndarray, i: int) -> np.ndarray:
-        """Env ``i``'s observation alone, (N_OBS,): row ``i`` of :meth:`observation`, without batch arrays."""
-        k = obs.shape[0]
-        size = k + 4 + (1 if self.observe_bias_speed else 0) + (self.memory.shape[1] if self.observe_error_memory
-                                                                 else 0)
-        bank = self.harmonic
-        if bank is not None:
-            size += 2 * bank.amplitudes.shape[1]
-        out = np.empty(size, dtype=np.float32)
-        out[:k] = obs
-        out[k:k + 2] = self.base[i]
-        out[k + 2:k + 4] = self.previous[i]  # float64 to float32, as ``astype`` rounds
-        k += 4
-        if self.observe_bias_speed:
-            out[k] = self.bias_speed[i, 0]
-            k += 1
-        if self.observe_error_memory:
-            m = self.memory[i]
-            out[k:k + m.size - 1] = 2.0 * m[:-1]
-            out[k + m.size - 1] = math.sqrt(m[-1])
-            k += m.size
-        if bank is not None:
-            a = bank.amplitudes.shape[1]
-            out[k:k + a] = bank.amplitudes[i]
-            out[k + a:k + 2 * a] = 2.0 * bank.demodulated[i]
-        return out
-
     def residual_torque(self, residual: np.ndarray) -> np.ndarray:
         """The residual torques, (2,) or (n, 2), of validated actions, (action_size,) or (n, action_size).
 
@@ -354,7 +327,6 @@ class BaseControllers:
         if r.shape != shape:
             raise PlantInputError(f"residual action: expected shape {shape}, got {r.shape}")
         out = np.empty(shape)
-        flat = r.ndim == 1
-        if not _clip_finite(r if flat else r.reshape(-1), out if flat else out.reshape(-1)):  # check and clip
+        if not _clip_finite(r.reshape(-1), out.reshape(-1)):  # one compiled pass: check and clip
             raise PlantInputError(f"residual action: non-finite value {r.tolist()}; nothing was stepped")
         return out

@@ -178,7 +178,7 @@ class DDHLSResidualEnv(DDHLSEnv):
         self.action_space = spaces.Box(-1.0, 1.0, (self.base.action_size,), dtype=np.float32)
 
     def _observation(self, obs: np.ndarray) -> np.ndarray:
-        return self.base.observation_row(obs, 0)
+        return self.base.observation(obs[None])[0]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:

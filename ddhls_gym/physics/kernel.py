@@ -310,6 +310,12 @@ def _exp_moderate(x: float) -> float:  # pragma: no cover - compiled
     """
     if abs(x) > 8.0:
         return math.exp(x)
+    return exp_series(x)
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
+def exp_series(x: float) -> float:  # pragma: no cover - compiled
+    """:func:`_exp_moderate`'s series without its branch, for |x| ≤ 8 (callers check; SIMD lanes use it)."""
     y = x * 0.0625
     e = 1.0 + y * (1.0 + y * (1.0 / 2.0 + y * (1.0 / 6.0 + y * (1.0 / 24.0 + y * (1.0 / 120.0 + y * (
         1.0 / 720.0 + y * (1.0 / 5040.0 + y * (1.0 / 40320.0 + y * (1.0 / 362880.0 + y * (

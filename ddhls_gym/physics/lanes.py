@@ -45,6 +45,7 @@ from ddhls_gym.physics.kernel import (
     _renormalise,
     _thermal_step,
     _write_outputs,
+    exp_series,
     table_with_growth,
 )
 from ddhls_gym.physics.layout import (
@@ -284,19 +285,6 @@ def lane_eligible(prm: np.ndarray) -> bool:  # pragma: no cover - compiled
 
 
 @njit(cache=True, inline="always", fastmath=_FM_LANES, error_model="numpy")
-def _exp_small(x: float) -> float:  # pragma: no cover - compiled
-    """:func:`ddhls_gym.physics.kernel._exp_moderate` without its branch (valid for |x| ≤ 8; callers check)."""
-    y = x * 0.0625
-    e = 1.0 + y * (1.0 + y * (1.0 / 2.0 + y * (1.0 / 6.0 + y * (1.0 / 24.0 + y * (1.0 / 120.0 + y * (
-        1.0 / 720.0 + y * (1.0 / 5040.0 + y * (1.0 / 40320.0 + y * (1.0 / 362880.0 + y * (
-            1.0 / 3628800.0 + y * (1.0 / 39916800.0 + y * (1.0 / 479001600.0 + y * (1.0 / 6227020800.0)))))))))))))
-    e = e * e
-    e = e * e
-    e = e * e
-    return e * e
-
-
-@njit(cache=True, inline="always", fastmath=_FM_LANES, error_model="numpy")
 def _lugre_levels(state: np.ndarray, params: np.ndarray, index: Buffer, wb: Buffer, fb: Buffer, count: int) -> None:
     # pragma: no cover - compiled
     """The five LuGre components' Fc, Fs and σ2 at their temperature and load factors, lanes side by side.
@@ -308,18 +296,18 @@ def _lugre_levels(state: np.ndarray, params: np.ndarray, index: Buffer, wb: Buff
         b = (W_LU + 6 * c) * LANES
         f = (F_ROWS * c) * LANES
         for ln in range(count):
-            scale = _exp_small(fb[f + ln]) * fb[f + 2 * LANES + ln]
+            scale = exp_series(fb[f + ln]) * fb[f + 2 * LANES + ln]
             wb[b + ln] = wb[b + ln] * scale
             wb[b + LANES + ln] = wb[b + LANES + ln] * scale
-            wb[b + 2 * LANES + ln] = wb[b + 2 * LANES + ln] * _exp_small(fb[f + LANES + ln])
+            wb[b + 2 * LANES + ln] = wb[b + 2 * LANES + ln] * exp_series(fb[f + LANES + ln])
     for ln in range(count):
         i = int(index[ln])
         st = state[i]
         prm = params[i]
-        temps = (st[S_T_BS], st[S_T_G], st[S_T_BN], st[S_T_MS], st[S_T_MN])
         for c in range(5):
             f = (F_ROWS * c) * LANES + ln
             if abs(fb[f]) > 8.0 or abs(fb[f + LANES]) > 8.0:
+                temps = (st[S_T_BS], st[S_T_G], st[S_T_BN], st[S_T_MS], st[S_T_MN])
                 load = abs(wb[W_FEXT * LANES + ln]) if c == 0 else (prm[P_NORMAL_LOAD] if c == 1 else 0.0)
                 b = (W_LU + 6 * c) * LANES + ln
                 wb[b], wb[b + LANES], wb[b + 2 * LANES] = _lugre_factors(prm, _LUGRE_OFFSETS[c], temps[c], load)
