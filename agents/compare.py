@@ -7,7 +7,8 @@ AACA is the AACA baseline, so a zero residual scores exactly AACA). The version 
 models were trained for (all must agree), the newest when there are none. Residual models are
 grouped by algorithm; their training seeds are the runs of :func:`ddhls_gym.agents.stats.aggregate`.
 Outputs in ``OUT``: ``results.json``, ``results.md``, ``traces.png`` (error of AACA, PID and each
-algorithm's first model on representative cases) and ``learning_curves.png``.
+algorithm's first model on representative cases) and ``learning_curves.png``, built in a directory beside
+``OUT`` and swapped in whole when complete: an interrupted comparison leaves an earlier one as it was.
 
 A residual whose zero output is not its base alone (``residual_action="harmonic_phased"``: a zero output is the
 loop model's adaptive law at half gain) gets one more member per environment configuration, the *untrained
@@ -20,18 +21,23 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ddhls_gym.agents.stats import aggregate
+from ddhls_gym.atomic import replace_directory, staging_directory, write_json, write_text
 from ddhls_gym.envs.residual_base import null_action
+from ddhls_gym.errors import ConfigError
+from ddhls_gym.workers import map_in_workers
 
-__all__ = ["HEADLINE_SUITES", "compare_version", "evaluate_batched", "evaluate_controller", "pretrained_models",
-           "run_compare", "write_report"]
+__all__ = ["HEADLINE_SUITES", "REPORT_FILES", "check_output_directory", "compare_version", "evaluate_batched",
+           "evaluate_controller", "pretrained_models", "run_compare", "write_report"]
 
+#: The files of a comparison's output directory.
+REPORT_FILES = ("results.json", "results.md", "traces.png", "learning_curves.png")
 #: The suites of the benchmark's headline question (reported together).
 HEADLINE_SUITES = ("low-speed", "reversal", "thermal")
 TRACE_CASES = ("low-speed/100nm_s", "reversal/sine_1um_0p5hz", "micro-step/20nm")
@@ -274,6 +280,7 @@ def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out:
     """
     from tqdm import tqdm
 
+    from ddhls_gym.agents.model_files import read_learning_curve
     from ddhls_gym.agents.policy import ResidualPolicy
     from ddhls_gym.evaluate import BATCH_MIN_S, case_duration_s, env_id_of
     from ddhls_gym.suites import list_cases, suites_for
@@ -281,12 +288,14 @@ def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out:
     version = compare_version(models, version)
     suites = list(suites_for(version)) if suites is None else list(suites)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    check_output_directory(out)
     suite_cases = {s: [c.name for c in list_cases(s, version)] for s in suites}
     cases = [c for s in suites for c in suite_cases[s]]
-    # fail fast on a bad model, before any long evaluation
+    # fail fast on a bad model (or learning curve), before any long evaluation
     model_kwargs = {str(m): ResidualPolicy.load(m, env_id=env_id_of(version, residual=True)).env_kwargs
                     for m in models}
+    for m in models:
+        read_learning_curve(Path(m))
     # the controllers of one environment configuration run together (``evaluate_batched``): the long cases in
     # one batch per group, the short ones in another (so that no row steps on long after its case ended); the
     # cases whose traces are plotted run one job per controller, which also gives each controller's metadata
@@ -301,11 +310,8 @@ def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out:
     jobs += [("residual", str(m), traced, list(seeds), drive_mode, plant, version) for m in models]
     jobs += [("law", m, traced, list(seeds), drive_mode, plant, version) for m in _law_models(model_kwargs)]
     workers = workers or min(len(jobs), os.cpu_count() or 1, 2)
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            done = list(tqdm(pool.map(_evaluate, jobs), total=len(jobs), desc="compare", disable=not progress))
-    else:
-        done = [_evaluate(j) for j in tqdm(jobs, desc="compare", disable=not progress)]
+    done = map_in_workers(_evaluate, jobs, workers,
+                          partial(tqdm, total=len(jobs), desc="compare", disable=not progress))
     results = done[len(batches):]
     by_member = {(r["kind"], r["meta"].get("path")): r for r in results}
     for (members, _), records in zip(batches, done[:len(batches)], strict=True):
@@ -314,8 +320,30 @@ def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out:
     order = {(c, s): i for i, (c, s) in enumerate((c, s) for c in cases for s in seeds)}
     for r in results:  # the records in case order, then seed, whichever job ran them
         r["records"].sort(key=lambda rec: order[(rec["case"], rec["seed"])])
-    return write_report(results, list(suites), out, list(seeds), drive_mode, plant, [str(m) for m in models],
-                        version=version)
+    with staging_directory(out) as stage:
+        report = write_report(results, list(suites), stage, list(seeds), drive_mode, plant,
+                              [str(m) for m in models], version=version)
+        replace_directory(stage, out)
+    return report
+
+
+def check_output_directory(out: Path) -> None:
+    """``out`` must be new, empty, or a previous comparison's (it is replaced whole when the new one is done).
+
+    Raises
+    ------
+    ConfigError
+        ``out`` is a file, or a directory holding files that ``compare`` does not write.
+    """
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise ConfigError(f"--out {out}: a file, not a directory")
+    foreign = sorted(p.name for p in out.iterdir() if p.name not in REPORT_FILES)
+    if foreign:
+        raise ConfigError(f"--out {out}: holds {', '.join(foreign[:5])}{' …' if len(foreign) > 5 else ''}, which "
+                          "compare does not write; the comparison replaces its directory whole, so give a new, "
+                          "empty or earlier comparison's directory")
 
 
 def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, seeds: list[int], drive_mode: str,
@@ -390,8 +418,8 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
               "controllers": {r["label"]: {"kind": r["kind"], **r["meta"], "cases": r["records"]} for r in results},
               "aggregates": table, "against_aaca_cc": against_cc, "do_no_harm": per_case,
               "cogging_analysis": analysis}
-    (out / "results.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-    (out / "results.md").write_text(markdown_table(result), encoding="utf-8")
+    write_json(out / "results.json", result)
+    write_text(out / "results.md", markdown_table(result))
     from ddhls_gym.agents.report_plots import plot_learning_curves, plot_traces
 
     shown = [aaca, pid] + ([cc] if cc is not None else []) + [m[0] for m in algos.values()]

@@ -1,15 +1,17 @@
-"""A trained residual policy on disk: model, frozen observation statistics, metadata checked on load.
+"""A trained residual policy on disk, loaded from weights and metadata alone (no code in a file runs).
 
-A model directory holds ``model.zip`` (sb3), ``normalization.npz`` (the observation mean and
-variance of sb3's ``VecNormalize`` at save time, frozen for evaluation) and ``metadata.json``
-(environment ID and version, observation layout, residual scale, algorithm, seed, config, the
-command that produced it, library versions). :meth:`ResidualPolicy.load` refuses a model whose
-environment or observation layout differs from the installed one, with a message saying which.
+A model directory (:mod:`ddhls_gym.agents.model_files`, ``docs/trust.md``) holds ``metadata.json``
+(environment ID and version, observation layout, action size, residual scale, algorithm, seed, config,
+the command that produced it, library versions), ``policy.pth`` (tensors, read with
+``weights_only=True``) and ``normalization.npz`` (the observation mean and variance of sb3's
+``VecNormalize`` at save time, frozen for evaluation; read with ``allow_pickle=False``). sb3's
+``model.zip`` may sit beside them for training; it is never unpickled here. :meth:`ResidualPolicy.load`
+refuses a model whose environment, observation layout, action size or files differ from what the
+installed environment expects, with a message saying which.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -17,7 +19,15 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from ddhls_gym.errors import DDHLSError
+from ddhls_gym.agents.model_files import (
+    METADATA_FORMAT,
+    ModelFileError,
+    actor_spec,
+    read_metadata,
+    read_normalization,
+    read_weights,
+    resolve_layers,
+)
 from ddhls_gym.observation import (
     BIAS_SPEED_NAME,
     ERROR_MEMORY_NAMES,
@@ -29,10 +39,11 @@ from ddhls_gym.observation import (
 __all__ = [
     "COMPATIBLE_ENVS",
     "DEFAULT_ENV_ID",
+    "KNOWN_ENVS",
     "METADATA_FORMAT",
+    "ModelFileError",
     "ModelMismatchError",
     "ResidualPolicy",
-    "actor_layers",
     "load_residual_policy",
     "mlp_forward",
     "model_env_version",
@@ -42,7 +53,6 @@ __all__ = [
     "save_normalization",
 ]
 
-METADATA_FORMAT = 1
 #: Env versions whose models load on a newer one: same observation layout (checked separately), action and
 #: reward; only the plant kernel changed (``docs/environment.md``, version history).
 COMPATIBLE_ENVS: dict[str, tuple[str, ...]] = {
@@ -53,27 +63,28 @@ COMPATIBLE_ENVS: dict[str, tuple[str, ...]] = {
 DEFAULT_ENV_ID = "ddhls_gym/DDHLSResidual-v2"
 
 
+#: Every residual env ID a model may name (a newer env loads the older IDs listed in `COMPATIBLE_ENVS`).
+KNOWN_ENVS = frozenset([*COMPATIBLE_ENVS, *(v for olds in COMPATIBLE_ENVS.values() for v in olds)])
+
+
+class ModelMismatchError(ModelFileError):
+    """A saved model does not fit the environment it is loaded for (ID, version or observation layout)."""
+
+
 def model_env_version(path: str | Path) -> int:
     """The residual environment version a model directory was trained for (v0 models count as 1).
 
     Raises
     ------
     ModelMismatchError
-        No or malformed ``metadata.json``, or an env ID that is not a ``DDHLSResidual`` version.
+        No or malformed ``metadata.json``, or an env ID that is not a known ``DDHLSResidual`` version.
     """
     meta_path = Path(path) / "metadata.json"
-    try:
-        env_id = json.loads(meta_path.read_text(encoding="utf-8")).get("env_id", "")
-    except (OSError, json.JSONDecodeError, AttributeError) as exc:
-        raise ModelMismatchError(f"{meta_path}: no readable metadata ({exc})") from None
-    prefix = "ddhls_gym/DDHLSResidual-v"
-    if not isinstance(env_id, str) or not env_id.startswith(prefix) or not env_id[len(prefix):].isdigit():
-        raise ModelMismatchError(f"{meta_path}: env_id {env_id!r} is not a DDHLSResidual version")
-    return max(1, int(env_id[len(prefix):]))
-
-
-class ModelMismatchError(DDHLSError, ValueError):
-    """A saved model does not fit the environment it is loaded for (ID, version or observation layout)."""
+    env_id = read_metadata(Path(path)).get("env_id", "")
+    if not isinstance(env_id, str) or env_id not in KNOWN_ENVS:
+        raise ModelMismatchError(f"{meta_path}: env_id {env_id!r} is not a known DDHLSResidual version "
+                                 f"(one of {sorted(KNOWN_ENVS)})")
+    return max(1, int(env_id.rsplit("-v", 1)[1]))
 
 
 def observation_names(observe_bias_speed: bool = False, observe_error_memory: bool = False,
@@ -93,29 +104,71 @@ def observation_names_of(env_kwargs: dict[str, Any]) -> list[str]:
                              env_kwargs.get("residual_action", "torque") != "torque")
 
 
+def _finite_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check_env_kwargs(kwargs: Any, where: str) -> dict[str, Any]:
+    """The recorded ``env_kwargs`` with the types :attr:`ResidualPolicy.env_kwargs` relies on checked."""
+    from ddhls_gym.envs.residual_base import RESIDUAL_ACTIONS
+
+    if not isinstance(kwargs, dict):
+        raise ModelMismatchError(f"{where}: env_kwargs = {kwargs!r}: must be a mapping")
+    scale = kwargs.get("residual_scale", 0.01)
+    if not _finite_number(scale) or not 0 < scale <= 1:
+        raise ModelMismatchError(f"{where}: env_kwargs.residual_scale = {scale!r}: must be a number in (0, 1]")
+    if "base_warmup_s" in kwargs and kwargs["base_warmup_s"] is not None and (
+            not _finite_number(kwargs["base_warmup_s"]) or kwargs["base_warmup_s"] < 0):
+        raise ModelMismatchError(f"{where}: env_kwargs.base_warmup_s = {kwargs['base_warmup_s']!r}: "
+                                 "must be a non-negative number")
+    if kwargs.get("aaca_gains") is not None and not isinstance(kwargs["aaca_gains"], dict):
+        raise ModelMismatchError(f"{where}: env_kwargs.aaca_gains = {kwargs['aaca_gains']!r}: must be a mapping")
+    action = kwargs.get("residual_action", "torque")
+    if action not in RESIDUAL_ACTIONS:
+        raise ModelMismatchError(f"{where}: env_kwargs.residual_action = {action!r}: must be one of "
+                                 f"{sorted(RESIDUAL_ACTIONS)}")
+    harmonics = kwargs.get("residual_harmonics")
+    if harmonics is not None and (not isinstance(harmonics, list) or not all(isinstance(h, str) for h in harmonics)):
+        raise ModelMismatchError(f"{where}: env_kwargs.residual_harmonics = {harmonics!r}: must be a list of names")
+    for flag in ("observe_bias_speed", "observe_error_memory"):
+        if flag in kwargs and not isinstance(kwargs[flag], bool):
+            raise ModelMismatchError(f"{where}: env_kwargs.{flag} = {kwargs[flag]!r}: must be true or false")
+    return kwargs
+
+
 def save_normalization(vecnormalize: Any, path: Path) -> None:
-    """Write ``VecNormalize``'s observation statistics (what evaluation needs, frozen)."""
+    """Write ``VecNormalize``'s observation statistics (what evaluation needs, frozen), atomically."""
+    from ddhls_gym.atomic import write_with
+
     rms = vecnormalize.obs_rms
-    np.savez(path, mean=rms.mean, var=rms.var, count=np.float64(rms.count), clip_obs=np.float64(vecnormalize.clip_obs),
-             epsilon=np.float64(vecnormalize.epsilon), norm_obs=np.bool_(vecnormalize.norm_obs))
+    write_with(path, lambda fh: np.savez(
+        fh, mean=rms.mean, var=rms.var, count=np.float64(rms.count), clip_obs=np.float64(vecnormalize.clip_obs),
+        epsilon=np.float64(vecnormalize.epsilon), norm_obs=np.bool_(vecnormalize.norm_obs)))
 
 
 class ResidualPolicy:
     """A loaded residual policy: ``act(obs)`` returns the deterministic residual for one observation.
 
-    Offers ``reset(seed)``/``act(obs)`` (the baselines' interface) and an sb3-style ``predict``.
+    Offers ``reset(seed)``/``act(obs)`` (the baselines' interface) and an sb3-style ``predict``. It holds
+    the actor's weights as arrays and runs them compiled (:func:`mlp_forward`); no torch module is built.
     """
 
-    def __init__(self, model: Any, mean: np.ndarray, var: np.ndarray, clip_obs: float, epsilon: float,
-                 norm_obs: bool, metadata: dict[str, Any], path: Path | None = None) -> None:
-        self.model = model
+    def __init__(self, layers: list[tuple[str, Any, Any]], squash_output: bool, mean: np.ndarray,
+                 var: np.ndarray, clip_obs: float, epsilon: float, norm_obs: bool, metadata: dict[str, Any],
+                 path: Path | None = None, weights: dict[str, np.ndarray] | None = None) -> None:
+        self.layers = layers
+        self.squash_output = squash_output
         self.mean, self.std = mean, np.sqrt(var + epsilon)
         self.clip_obs = clip_obs
         self.norm_obs = norm_obs
         self.metadata = metadata
         self.path = path
-        self._layers: list[tuple[str, Any, Any]] | None = None  # the actor as numpy layers, built on first use
-        self._packed: tuple[np.ndarray, ...] | None = None  # the same, packed for mlp_forward
+        #: Every tensor of the model's ``policy.pth`` (critic included), as float arrays.
+        self.weights = weights or {}
+        self._packed = pack_layers(layers)
+        n_act = next(w.shape[0] for k, w, _ in reversed(layers) if k == "linear")
+        self.action_low = np.full(n_act, -1.0, dtype=np.float32)
+        self.action_high = np.full(n_act, 1.0, dtype=np.float32)
         #: The environment the policy acts in (evaluation makes this env with :attr:`env_kwargs`).
         self.env_id = DEFAULT_ENV_ID
 
@@ -151,7 +204,9 @@ class ResidualPolicy:
     @property
     def group(self) -> str:
         """The training configuration's ``name`` (``ppo_cc``, …), or the algorithm for unnamed ones."""
-        return str(self.metadata.get("config", {}).get("name") or self.metadata["algo"])
+        config = self.metadata.get("config")
+        name = config.get("name") if isinstance(config, dict) else None
+        return str(name or self.metadata["algo"])
 
     @property
     def name(self) -> str:
@@ -160,41 +215,53 @@ class ResidualPolicy:
 
     @classmethod
     def load(cls, path: str | Path, env_id: str = DEFAULT_ENV_ID) -> ResidualPolicy:
-        """Load a model directory; raise `ModelMismatchError` if it was saved for another env or layout."""
-        import torch
+        """Load a model directory from its metadata, weights and normalisation statistics alone.
 
-        from ddhls_gym.agents.algorithms import ALGORITHM_CLASSES
+        Nothing in the directory is unpickled beyond tensors (``policy.pth`` with ``weights_only=True``)
+        and ``model.zip``'s ``data`` entry is never read, so a file from elsewhere cannot run code.
 
+        Raises
+        ------
+        ModelMismatchError
+            The model was saved for another env, version, observation layout or action size.
+        ModelFileError
+            A file is missing, malformed, too large, pickles an object, or disagrees with the metadata.
+        """
         path = Path(path)
         meta_path = path / "metadata.json"
-        if not meta_path.is_file():
-            raise ModelMismatchError(f"{path}: not a residual model directory (no metadata.json)")
-        try:
-            meta = json.loads(meta_path.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise ModelMismatchError(f"{meta_path}: malformed metadata ({exc})") from None
+        meta = read_metadata(path)
         if meta.get("format") != METADATA_FORMAT:
             raise ModelMismatchError(f"{meta_path}: metadata format {meta.get('format')!r}, expected {METADATA_FORMAT}")
         if meta.get("env_id") != env_id and meta.get("env_id") not in COMPATIBLE_ENVS.get(env_id, ()):
             raise ModelMismatchError(f"{path}: trained for env {meta.get('env_id')!r}, not {env_id!r}; "
                                      "retrain it for this environment")
-        kwargs = meta.get("env_kwargs") if isinstance(meta.get("env_kwargs"), dict) else {}
+        kwargs = _check_env_kwargs(meta.get("env_kwargs", {}), str(meta_path))
         names = observation_names_of(kwargs)
         if meta.get("observation_names") != names:
-            saved = meta.get("observation_names") or []
+            saved = meta.get("observation_names") if isinstance(meta.get("observation_names"), list) else []
             diff = next((i for i, (a, b) in enumerate(zip(saved, names, strict=False)) if a != b),
                         min(len(saved), len(names)))
             raise ModelMismatchError(f"{path}: observation layout differs from the installed {env_id} "
                                      f"({len(saved)} vs {len(names)} entries, first difference at index {diff}); "
                                      "the environment changed since the model was saved: retrain it")
-        algo = meta.get("algo")
-        if algo not in ALGORITHM_CLASSES:
-            raise ModelMismatchError(f"{meta_path}: unknown algo {algo!r}")
-        torch.set_num_threads(1)  # deterministic, and no oversubscription beside the env
-        model = ALGORITHM_CLASSES[algo].load(path / "model.zip", device="cpu")
-        stats = np.load(path / "normalization.npz")
-        policy = cls(model, stats["mean"], stats["var"], float(stats["clip_obs"]), float(stats["epsilon"]),
-                     bool(stats["norm_obs"]), meta, path)
+        from ddhls_gym.envs.residual_base import RESIDUAL_ACTIONS
+
+        n_act = RESIDUAL_ACTIONS[kwargs.get("residual_action", "torque")]
+        if meta.get("action_dim", n_act) != n_act:
+            raise ModelMismatchError(f"{meta_path}: action_dim {meta.get('action_dim')!r}, but the recorded "
+                                     f"residual_action takes {n_act}")
+        if not isinstance(meta.get("algo"), str):
+            raise ModelFileError(f"{meta_path}: algo {meta.get('algo')!r}: must be a name")
+        meta = {**meta, "env_kwargs": kwargs}
+        weights = read_weights(path)
+        spec = actor_spec(meta, weights, str(path))
+        layers = resolve_layers(spec, weights, len(names), n_act, str(path))
+        stats = read_normalization(path, len(names))
+        if stats is None:
+            raise ModelFileError(f"{path / 'normalization.npz'}: missing (a model directory needs it; "
+                                 "write norm_obs = False for a policy without observation normalisation)")
+        policy = cls(layers, spec.squash_output, stats["mean"], stats["var"], stats["clip_obs"], stats["epsilon"],
+                     stats["norm_obs"], meta, path, weights)
         policy.env_id = env_id
         return policy
 
@@ -208,64 +275,45 @@ class ResidualPolicy:
         """Memoryless policy: nothing to reset."""
         del seed
 
+    def _to_action(self, raw: np.ndarray) -> np.ndarray:
+        """sb3's mapping of the network output to the action: unscale a squashed one, else clip to the bounds."""
+        low, high = self.action_low, self.action_high
+        if self.squash_output:
+            return low + (0.5 * (raw + 1.0) * (high - low))
+        return np.clip(raw, low, high)
+
     def act(self, observation: np.ndarray) -> np.ndarray:
         """The deterministic residual (in [-1, 1]) for one observation.
 
         The operations of sb3's ``BasePolicy.predict`` (network forward pass, then unscaling of a
         squashed output or clipping to the action space) without its per-call conversions. The
-        forward pass is compiled (:func:`mlp_forward`, float32, on the actor's weights from
-        :func:`actor_layers`), tens of times faster than a torch call for one observation; it equals
-        torch's to float32 rounding (``tests/agents/test_policy_forward.py``). A network of another
-        shape runs in torch.
+        forward pass is compiled (:func:`mlp_forward`, float32, on the actor's weights), tens of times
+        faster than a torch call for one observation; it equals torch's to float32 rounding
+        (``tests/agents/test_policy_forward.py``).
         """
-        policy = self.model.policy
-        if self._layers is None:
-            self._layers = actor_layers(policy) or []
-            self._packed = pack_layers(self._layers) if self._layers else None
-        if self._packed is not None:
-            raw = np.asarray(observation, dtype=np.float32).reshape(1, -1)
-            action = mlp_forward(raw, self.mean, self.std, self.clip_obs, self.norm_obs, *self._packed)[0]
-        else:  # pragma: no cover - networks other than sb3's MLP actors
-            import torch
-
-            obs = self.normalize(np.asarray(observation, dtype=np.float32))
-            with torch.no_grad():
-                action = policy._predict(torch.as_tensor(obs[None]), deterministic=True).numpy()[0]
-        low, high = policy.action_space.low, policy.action_space.high
-        if policy.squash_output:
-            return low + (0.5 * (action + 1.0) * (high - low))
-        return np.clip(action, low, high)
+        raw = np.asarray(observation, dtype=np.float32).reshape(1, -1)
+        return self._to_action(mlp_forward(raw, self.mean, self.std, self.clip_obs, self.norm_obs, *self._packed)[0])
 
     def act_batch(self, observations: np.ndarray) -> np.ndarray:
-        """:meth:`act` of each row of ``observations`` (n, d), in one compiled call: row i equals ``act(row i)``.
-
-        Falls back to one :meth:`act` per row for a network that runs in torch.
-        """
+        """:meth:`act` of each row of ``observations`` (n, d), in one compiled call: row i equals ``act(row i)``."""
         obs = np.asarray(observations, dtype=np.float32)
-        if self._layers is None:
-            self.act(obs[0])  # builds the packed layers
-        if self._packed is None:  # pragma: no cover - networks other than sb3's MLP actors
-            return np.stack([self.act(row) for row in obs])
-        action = mlp_forward(obs, self.mean, self.std, self.clip_obs, self.norm_obs, *self._packed)
-        space = self.model.policy.action_space
-        low, high = space.low, space.high
-        if self.model.policy.squash_output:
-            return low + (0.5 * (action + 1.0) * (high - low))
-        return np.clip(action, low, high)
+        return self._to_action(mlp_forward(obs, self.mean, self.std, self.clip_obs, self.norm_obs, *self._packed))
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        """sb3-style ``predict`` on raw (unnormalised) observations."""
+        """sb3-style ``predict`` on raw (unnormalised) observations: one row or a batch of rows."""
         del episode_start
-        action, _ = self.model.predict(self.normalize(np.asarray(observation)), deterministic=deterministic)
-        return action, state
+        if not deterministic:
+            raise ValueError("ResidualPolicy.predict: only the deterministic action is available")
+        obs = np.asarray(observation, dtype=np.float32)
+        return (self.act(obs) if obs.ndim == 1 else self.act_batch(obs)), state
 
 
 _KINDS = {"linear": 0, "tanh": 1, "relu": 2}
 
 
 def pack_layers(layers: list[tuple[str, Any, Any]]) -> tuple[np.ndarray, ...]:
-    """(kinds, offsets, shapes, weights) of :func:`actor_layers`' layers for :func:`mlp_forward`."""
+    """(kinds, offsets, shapes, weights) of ``(kind, W, b)`` layers for :func:`mlp_forward`."""
     kinds = np.array([_KINDS[k] for k, _, _ in layers], dtype=np.int64)
     offsets, shapes, chunks, at = [], [], [], 0
     for kind, w, b in layers:
@@ -347,49 +395,6 @@ def mlp_forward(x, mean, std, clip, norm, kinds, offsets, shapes, weights):  # p
         for i in range(size):
             out[r, i] = cur[i]
     return out[:, :size]
-
-
-def actor_layers(policy: Any) -> list[tuple[str, Any, Any]] | None:
-    """The deterministic actor of an sb3 MLP policy as numpy layers, or None for another network.
-
-    PPO/A2C (``ActorCriticPolicy`` without a shared trunk): ``mlp_extractor.policy_net`` then
-    ``action_net``; SAC: ``actor.latent_pi``, ``actor.mu`` and the tanh squashing of the deterministic
-    action; TD3: ``actor.mu`` (ending in tanh). Each layer is ``("linear", W, b)`` (float32),
-    ``("tanh", None, None)`` or ``("relu", None, None)``; the observation must be the flat float32 vector.
-    """
-    import torch.nn as nn
-
-    def layers(modules: Any) -> list[tuple[str, Any, Any]] | None:
-        out: list[tuple[str, Any, Any]] = []
-        for m in modules:
-            if isinstance(m, nn.Linear):
-                out.append(("linear", m.weight.detach().numpy().astype(np.float32).copy(),
-                            m.bias.detach().numpy().astype(np.float32).copy()))
-            elif isinstance(m, nn.Tanh):
-                out.append(("tanh", None, None))
-            elif isinstance(m, nn.ReLU):
-                out.append(("relu", None, None))
-            elif not isinstance(m, (nn.Flatten, nn.Identity)):
-                return None
-        return out
-
-    extractor = getattr(policy, "features_extractor", None)
-    if extractor is not None and type(extractor).__name__ != "FlattenExtractor":
-        return None
-    if hasattr(policy, "mlp_extractor") and hasattr(policy, "action_net"):  # PPO, A2C
-        if getattr(policy.mlp_extractor, "shared_net", None) is not None and len(policy.mlp_extractor.shared_net):
-            return None
-        trunk, head = layers(policy.mlp_extractor.policy_net), layers([policy.action_net])
-        return None if trunk is None or head is None else trunk + head
-    actor = getattr(policy, "actor", None)
-    if actor is not None and hasattr(actor, "latent_pi") and hasattr(actor, "mu"):  # SAC
-        if getattr(actor, "use_sde", False):
-            return None
-        trunk, head = layers(actor.latent_pi), layers([actor.mu])
-        return None if trunk is None or head is None else trunk + head + [("tanh", None, None)]
-    if actor is not None and isinstance(getattr(actor, "mu", None), nn.Sequential):  # TD3
-        return layers(actor.mu)
-    return None
 
 
 def load_residual_policy(params: Any = None, *, drive_mode: str = "dual", model: str | Path,

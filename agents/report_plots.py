@@ -8,6 +8,9 @@ from typing import Any
 
 import numpy as np
 
+from ddhls_gym.agents.model_files import read_learning_curve
+from ddhls_gym.atomic import save_figure
+
 __all__ = ["VALIDATION_EPISODE_STEPS", "plot_learning_curves", "plot_traces"]
 
 #: Steps of one validation episode (1.5 s at 1 ms), to turn mean episode reward into an RMS scale.
@@ -40,7 +43,7 @@ def plot_traces(traces: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray, 
         ax.legend(fontsize=7, loc="upper right", ncol=3)
     axes[-1, 0].set_xlabel("time [s]")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -54,12 +57,12 @@ def plot_learning_curves(models: Sequence[str | Path], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 4))
     drawn = False
     for m in models:
-        f = Path(m) / "evaluations.npz"
-        if not f.exists():
+        curve = read_learning_curve(Path(m))
+        if curve is None:
             continue
-        d = np.load(f)
-        rms = 100.0 * np.sqrt(np.maximum(-d["results"].mean(axis=1), 0.0) / VALIDATION_EPISODE_STEPS)
-        ax.plot(d["timesteps"], rms, lw=1, label=Path(m).name)
+        timesteps, results = curve
+        rms = 100.0 * np.sqrt(np.maximum(-results.mean(axis=1), 0.0) / VALIDATION_EPISODE_STEPS)
+        ax.plot(timesteps, rms, lw=1, label=Path(m).name)
         drawn = True
     ax.set_xlabel("environment steps")
     ax.set_ylabel("validation RMS-equivalent [nm]")
@@ -67,5 +70,5 @@ def plot_learning_curves(models: Sequence[str | Path], path: Path) -> None:
     if drawn:
         ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)

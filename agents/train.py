@@ -9,10 +9,17 @@ when tensorboard is installed; a progress bar.
 
 Output directory::
 
-    OUT/best/      model.zip, normalization.npz, metadata.json   (best validation reward: the policy)
+    OUT/best/      metadata.json, policy.pth, normalization.npz, model.zip   (best validation reward: the policy)
     OUT/final/     the same at the end of training
     OUT/checkpoints/<algo>_seed<k>_<steps>_steps/   the same format, every ``eval.checkpoint_freq`` steps
     OUT/evaluations.npz (the learning curve), OUT/tb/ (TensorBoard)
+
+A run is built in ``OUT/.partial-run.<random>/`` and its entries are swapped into ``OUT`` only when
+training has finished: an interrupted run leaves the previous run's results as they were (and its own
+partial directory, which may be deleted). Every model directory appears whole (built beside its target
+and swapped in, :mod:`ddhls_gym.atomic`). ``policy.pth``, ``normalization.npz`` and ``metadata.json``
+are the safe model format (:mod:`ddhls_gym.agents.model_files`); ``model.zip`` is sb3's archive, kept
+for training and for users who want the sb3 object.
 """
 
 from __future__ import annotations
@@ -21,15 +28,16 @@ import importlib.util
 import json
 import platform
 import shlex
-import shutil
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from ddhls_gym.agents.config import TrainConfig, load_config
-from ddhls_gym.agents.policy import METADATA_FORMAT, observation_names_of, save_normalization
+from ddhls_gym.agents.model_files import METADATA_FORMAT
+from ddhls_gym.agents.policy import observation_names_of, save_normalization
 from ddhls_gym.agents.validation import VALIDATION_CASES
+from ddhls_gym.atomic import replace_directory, staging_directory, write_bytes, write_json, write_with
 from ddhls_gym.envs.residual_base import RESIDUAL_ACTIONS
 from ddhls_gym.errors import ConfigError
 
@@ -84,11 +92,19 @@ def _metadata(config: TrainConfig, seed: int, timesteps: int, command: str, extr
                          "torch": torch.__version__, "python": platform.python_version()}, **extra}
 
 
-def _save(model: Any, venv: Any, directory: Path, meta: dict[str, Any]) -> None:
-    directory.mkdir(parents=True, exist_ok=True)
-    model.save(directory / "model.zip", exclude=["replay_buffer"])
-    save_normalization(venv, directory / "normalization.npz")
-    (directory / "metadata.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+def _save(model: Any, venv: Any, directory: Path, meta: dict[str, Any], curve: Path | None = None) -> None:
+    """Write a whole model directory (and the learning curve ``curve`` if given), swapped in at once."""
+    import torch
+
+    with staging_directory(directory) as stage:
+        model.save(stage / "model.zip", exclude=["replay_buffer"])
+        state = {k: v.detach().cpu() for k, v in model.policy.state_dict().items()}
+        write_with(stage / "policy.pth", lambda fh: torch.save(state, fh))
+        save_normalization(venv, stage / "normalization.npz")
+        write_json(stage / "metadata.json", meta)
+        if curve is not None and curve.exists():
+            write_bytes(stage / "evaluations.npz", curve.read_bytes())
+        replace_directory(stage, directory)
 
 
 def _check_arguments(timesteps: Any, seed: Any) -> None:
@@ -111,7 +127,8 @@ def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: st
     seed : int
         Seeds sb3 (torch, numpy inside sb3) and the training envs (``seed + i``).
     out : path
-        Output directory (created; an existing ``best``/``final`` is replaced).
+        Output directory (created). A previous run's ``best``, ``final``, ``checkpoints``, learning curve
+        and logs there are replaced only once this run has finished.
     config_path : path, optional
         A YAML config; default ``agents/configs/<algo>.yaml``.
 
@@ -122,7 +139,6 @@ def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: st
         training starts).
     """
     import torch
-    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
 
     from ddhls_gym.agents.algorithms import build_model
 
@@ -134,14 +150,28 @@ def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: st
     command = command or shlex.join(["ddhls-gym", "train", "--algo", algo, "--timesteps", str(timesteps),
                                      "--seed", str(seed), "--out", str(out)]
                                     + (["--config", str(config_path)] if config_path else []))
+    with staging_directory(out / "run") as stage:
+        elapsed = _train_into(stage, config, algo, timesteps, seed, command, progress, build_model)
+        for name in ("checkpoints", "tb", "evaluations.npz", "final", "best"):  # the policy last
+            if (stage / name).exists():
+                replace_directory(stage / name, out / name)
+    best_dir = out / "best"
+    print(f"trained {algo} seed {seed}: {timesteps} steps in {elapsed:.0f} s "
+          f"({timesteps / elapsed:.0f} steps/s); best model in {best_dir}", file=sys.stderr)
+    return best_dir
+
+
+def _train_into(stage: Path, config: TrainConfig, algo: str, timesteps: int, seed: int, command: str,
+                progress: bool, build_model: Any) -> float:
+    """Train with every output under ``stage``; return the wall time of training [s]."""
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
+
     venv = make_training_env(config, seed)
     eval_env = make_validation_env(config)
-    tb = str(out / "tb") if importlib.util.find_spec("tensorboard") else None
+    tb = str(stage / "tb") if importlib.util.find_spec("tensorboard") else None
     model = build_model(config, venv, seed, tensorboard_log=tb)
     started = time.perf_counter()
-    best_dir = out / "best"
-    for d in (best_dir, out / "final"):
-        shutil.rmtree(d, ignore_errors=True)
+    best_dir = stage / "best"
 
     class SaveBest(BaseCallback):
         """On a new best validation reward: save model, normalisation statistics and metadata."""
@@ -155,8 +185,9 @@ def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: st
     n = config.n_envs
     freq = max(1, int(config.eval.get("freq", 20000)) // n)
     evaluation = EvalCallback(eval_env, n_eval_episodes=len(VALIDATION_CASES), eval_freq=freq,
-                              log_path=str(out), best_model_save_path=None, deterministic=True,
+                              log_path=str(stage), best_model_save_path=None, deterministic=True,
                               callback_on_new_best=SaveBest(), verbose=0)
+
     class Checkpoints(CheckpointCallback):
         """sb3's checkpoint schedule, each saved as a model directory (metadata and normalisation included)."""
 
@@ -167,24 +198,24 @@ def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: st
             return True
 
     checkpoints = Checkpoints(max(1, int(config.eval.get("checkpoint_freq", 50000)) // n),
-                              str(out / "checkpoints"), name_prefix=f"{algo}_seed{seed}")
+                              str(stage / "checkpoints"), name_prefix=f"{algo}_seed{seed}")
     model.learn(total_timesteps=timesteps, callback=CallbackList([evaluation, checkpoints]),
                 progress_bar=progress and importlib.util.find_spec("rich") is not None,
                 tb_log_name=f"{algo}_seed{seed}")
     elapsed = time.perf_counter() - started
     final_meta = _metadata(config, seed, timesteps, command, {"train_seconds": elapsed,
                                                               "train_steps_per_s": timesteps / elapsed})
-    _save(model, venv, out / "final", final_meta)
+    curve = stage / "evaluations.npz"
+    _save(model, venv, stage / "final", final_meta)
     if not (best_dir / "metadata.json").exists():  # no validation run happened (very short training)
-        _save(model, venv, best_dir, final_meta)
+        _save(model, venv, best_dir, final_meta, curve)
     else:
         meta = json.loads((best_dir / "metadata.json").read_text(encoding="utf-8"))
         meta.update({"train_seconds": elapsed, "train_steps_per_s": timesteps / elapsed,
                      "timesteps_total": timesteps})
-        (best_dir / "metadata.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
-    curve = out / "evaluations.npz"
-    if curve.exists():
-        shutil.copy(curve, best_dir / "evaluations.npz")
-    print(f"trained {algo} seed {seed}: {timesteps} steps in {elapsed:.0f} s "
-          f"({timesteps / elapsed:.0f} steps/s); best model in {best_dir}", file=sys.stderr)
-    return best_dir
+        write_json(best_dir / "metadata.json", meta)
+        if curve.exists():
+            write_bytes(best_dir / "evaluations.npz", curve.read_bytes())
+    venv.close()
+    eval_env.close()
+    return elapsed

@@ -46,6 +46,7 @@ from stable_baselines3.td3.policies import TD3Policy
 
 from ddhls_gym.agents.algorithms import ALGORITHM_CLASSES, ResidualSAC, ResidualTD3, zero_last_layer
 from ddhls_gym.agents.config import ALGOS, TrainConfig, load_config
+from ddhls_gym.atomic import write_text
 
 __all__ = ["N_TIMESTEPS", "POLICIES", "PolicyWarmup", "ResidualPPOPolicy", "ResidualSACPolicy", "ResidualTD3Policy",
            "check_zoo_files", "main", "render_zoo_file", "write_zoo_files", "zoo_config_path", "zoo_hyperparams",
@@ -264,7 +265,7 @@ def write_zoo_files(algos: Sequence[str] = ALGOS) -> list[Path]:
     for algo in algos:
         path = zoo_config_path(algo)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(_shipped_text(algo), encoding="utf-8")
+        write_text(path, _shipped_text(algo))
         paths.append(path)
     return paths
 
@@ -313,7 +314,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.out is None:
         sys.stdout.write(text)
     else:
-        Path(args.out).write_text(text, encoding="utf-8")
+        write_text(args.out, text)
     return 0
 
 

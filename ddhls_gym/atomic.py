@@ -22,8 +22,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_open", "replace_directory", "staging_directory", "write_bytes", "write_json", "write_text",
-           "write_with"]
+__all__ = ["atomic_open", "replace_directory", "save_figure", "staging_directory", "write_bytes", "write_json",
+           "write_text", "write_with"]
 
 _STAGING_PREFIX = ".partial-"
 
@@ -47,6 +47,10 @@ def atomic_open(path: str | Path, mode: str = "w", encoding: str | None = "utf-8
     if mode not in ("w", "wb"):
         raise ValueError(f"mode {mode!r}: atomic_open writes ('w' or 'wb')")
     target = Path(path)
+    if not target.parent.is_dir():
+        raise FileNotFoundError(errno.ENOENT, "no such directory to write into", str(target.parent))
+    if target.is_dir():
+        raise IsADirectoryError(errno.EISDIR, "a directory, not a file", str(target))
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     try:
         with os.fdopen(fd, mode, encoding=None if "b" in mode else encoding) as fh:
@@ -88,6 +92,12 @@ def write_with(path: str | Path, writer: Callable[[IO[bytes]], None]) -> None:
         writer(fh)
 
 
+def save_figure(fig: Any, path: str | Path, **savefig_kwargs: Any) -> None:
+    """``fig.savefig(path, **savefig_kwargs)`` atomically, the format taken from the suffix (PNG without one)."""
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    write_with(path, lambda fh: fig.savefig(fh, format=fmt, **savefig_kwargs))
+
+
 @contextlib.contextmanager
 def staging_directory(target: str | Path) -> Iterator[Path]:
     """A fresh temporary directory beside ``target`` to build a multi-file output in; removed on failure.
@@ -127,14 +137,16 @@ def _exchange(a: Path, b: Path) -> bool:
 
 
 def replace_directory(staging: str | Path, target: str | Path) -> None:
-    """Swap the complete directory ``staging`` in for ``target`` (which may exist), then remove the old one.
+    """Swap the complete directory (or file) ``staging`` in for ``target`` (which may exist), then remove the old one.
+
+    A file is renamed onto ``target`` in one atomic step (``os.replace``).
 
     On Linux the two are exchanged in one atomic step, so ``target`` always names a complete version.
     Elsewhere the previous ``target`` is renamed aside first (to a ``.partial-`` name, kept until the new
     one is in place), so a kill between the two renames leaves both complete versions on disk.
     """
     staging, target = Path(staging), Path(target)
-    if not target.exists():
+    if not target.exists() or not staging.is_dir():
         os.replace(staging, target)
         return
     if _exchange(staging, target):

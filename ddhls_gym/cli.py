@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import json
 import math
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -13,8 +13,10 @@ from typing import NoReturn
 
 import numpy as np
 
+from ddhls_gym.atomic import write_json
 from ddhls_gym.controllers import controller_names
 from ddhls_gym.errors import DDHLSError
+from ddhls_gym.workers import Interrupted, stop_on_signals
 
 FEEDS = {"100nm_s": 100e-9, "200nm_s": 200e-9, "500nm_s": 500e-9, "1um_s": 1e-6, "2um_s": 2e-6, "5um_s": 5e-6,
          "10um_s": 10e-6, "30um_s": 30e-6, "100um_s": 100e-6, "300um_s": 300e-6}
@@ -71,8 +73,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"{r['feed_m_s'] * 1e9:>7.0f}nm/s {r['drive_mode']:>6} {r['rms_error_nm']:>13.2f} "
               f"{r['max_abs_error_nm']:>13.2f} {r['velocity_cov']:>9.3f}")
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump({"gains": args.gains, "no_cogging": args.no_cogging, "runs": rows}, fh, indent=2)
+        write_json(args.json, {"gains": args.gains, "no_cogging": args.no_cogging, "runs": rows})
     if args.plot:
         from ddhls_gym.plotting import plot_closed_loop
 
@@ -106,8 +107,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     for key, value in result.items():
         print(f"{key:>34}: {value:.4g}" if isinstance(value, float) else f"{key:>34}: {value}")
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(result, fh, indent=2)
+        write_json(args.json, result)
     return 0
 
 
@@ -143,8 +143,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
                   "cases": rows,
                   "self_convergence": {"feed_m_s": 1e-6, "substeps": list(conv_subs), "reference_substeps": 128,
                                        "rms_error_nm": [e * 1e9 for e in errors], "observed_orders": orders}}
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(report, fh, indent=2)
+        write_json(args.json, report)
     return 0
 
 
@@ -169,8 +168,7 @@ def _cmd_mechanisms(args: argparse.Namespace) -> int:
               f"{r['start_max_abs_error_nm']:>10.1f} {r['reversal_max_abs_error_nm']:>13.1f} "
               f"{r['sinusoid_rms_error_nm']:>9.1f}")
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(report, fh, indent=2)
+        write_json(args.json, report)
     return 0
 
 
@@ -202,8 +200,7 @@ def _cmd_regime_map(args: argparse.Namespace) -> int:
     wins = sum(r["winner"] == "dual" for r in summary)
     print(f"dual drive wins {wins} of {len(summary)} conditions")
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump({"env_id": "ddhls_gym/DDHLS-v2", "rows": rows, "summary": summary}, fh, indent=2)
+        write_json(args.json, {"env_id": "ddhls_gym/DDHLS-v2", "rows": rows, "summary": summary})
     if args.plot:
         plot_regime_map(rows, args.plot)
         print(f"heat map written to {args.plot}")
@@ -228,8 +225,7 @@ def _cmd_suites(args: argparse.Namespace) -> int:
         data = {"suites_version": label, "env_version": args.env_version,
                 "suites": {suite: [c.name for c in cases] for suite, cases in sets.items()
                            if not args.suite or suite == args.suite}}
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(data, fh, indent=2)
+        write_json(args.json, data)
     return 0
 
 
@@ -266,8 +262,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     print(f"summary: mean RMS {result['summary']['rms_error_nm']:.2f} nm, "
           f"largest max {result['summary']['max_abs_error_nm']:.2f} nm")
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(result, fh, indent=2)
+        write_json(args.json, result)
     if args.plot:
         from ddhls_gym.plotting import plot_cases
 
@@ -328,8 +323,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         results = identify_perturbed_plants(seed=args.seed, quick=args.quick, progress=not args.quiet)
         print(accuracy_markdown(results))
         if args.json:
-            with open(args.json, "w", encoding="utf-8") as fh:
-                json.dump({n: r.to_json_dict() for n, r in results.items()}, fh, indent=2)
+            write_json(args.json, {n: r.to_json_dict() for n, r in results.items()})
         return 0
     params = plant_params_from(args.plant)
     if args.aaca:
@@ -343,8 +337,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
             print(f"| {name} | {s['rms_error_nm']:.2f} | {s['max_abs_error_nm']:.1f} | "
                   f"{s['rms_error_nm'] / summary['true']['rms_error_nm']:.3f} |")
         if args.json:
-            with open(args.json, "w", encoding="utf-8") as fh:
-                json.dump(summary, fh, indent=2)
+            write_json(args.json, summary)
         return 0
     from ddhls_gym.baselines.acrfim.identify import identify
 
@@ -691,8 +684,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     A user error (a bad argument, a malformed or out-of-range config or plant value, an unknown key,
     a missing or unreadable file, a bad model directory) prints one line ``ddhls-gym: error: ...``
-    naming the key, value or file on stderr and returns 2. Any other exception propagates with its
-    traceback.
+    naming the key, value or file on stderr and returns 2. SIGINT or SIGTERM stops the command and its
+    worker processes, keeps every complete earlier output, and returns 128 + the signal number (a
+    second signal exits at once). Any other exception propagates with its traceback.
     """
     try:
         args = build_parser().parse_args(argv)
@@ -701,10 +695,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.portable and not _portable_here():
         return _run_portable(list(sys.argv[1:] if argv is None else argv))
     try:
-        return int(args.func(args))
+        with stop_on_signals():
+            return int(args.func(args))
     except _user_error_types() as exc:
         print(f"ddhls-gym: error: {_describe_user_error(exc)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as exc:  # SIGINT or SIGTERM: workers are stopped, no output is half-written
+        signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+        print(f"ddhls-gym: stopped by {signal.Signals(signum).name}; complete earlier outputs are kept",
+              file=sys.stderr)
+        return 128 + signum
 
 
 if __name__ == "__main__":  # pragma: no cover

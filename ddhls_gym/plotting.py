@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from ddhls_gym.atomic import save_figure
+
 __all__ = ["plot_cases", "plot_closed_loop"]
 
 
@@ -26,7 +28,7 @@ def plot_closed_loop(traces: Mapping[tuple[float, str], Any], path: str) -> None
         ax.legend(fontsize=8, loc="upper right")
     axes[-1, 0].set_xlabel("time [s]")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -50,5 +52,5 @@ def plot_cases(runs, path: str) -> None:
     axes[-1, 0].set_xlabel("time [s]")
     axes[-1, 1].set_xlabel("time [s]")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)

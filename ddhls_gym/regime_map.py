@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from ddhls_gym.atomic import save_figure
+
 __all__ = ["BIAS_SPEEDS_RPM", "CONTROLLERS", "FEEDS_M_S", "MOTOR_CLASS_NAMES", "condition_plant", "plot_regime_map",
            "reference_for", "regime_rows", "run_condition", "summarize_regimes"]
 
@@ -143,5 +145,5 @@ def plot_regime_map(rows: Sequence[dict[str, Any]], path: str) -> None:
     fig.suptitle("dual RMS / single RMS (blue: dual drive wins)", fontsize=9)
     if image is not None:
         fig.colorbar(image, ax=axes, shrink=0.8, label="log10 ratio")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)

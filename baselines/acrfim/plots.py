@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from ddhls_gym.atomic import save_figure
+
 __all__ = ["plot_stribeck"]
 
 
@@ -95,5 +97,5 @@ def plot_stribeck(result: Any, path: str | Path) -> None:
     fig.suptitle("ACRFIM: measured versus fitted steady-state friction (room "
                  f"{room:g} °C, no load; hydrostatic panel: all temperatures)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)

@@ -7,13 +7,13 @@ plant derives from geometry and viscosity: ``thread_film.c_ref`` and ``nut_beari
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ddhls_gym.atomic import write_json
 from ddhls_gym.baselines.acrfim.fitting import ROLLING, PreslidingFit, StaticFit
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.params import PlantParams
@@ -154,7 +154,7 @@ class IdentificationResult:
 
     def write_json(self, path: str | Path) -> None:
         """Write :meth:`to_json_dict` to ``path``."""
-        Path(path).write_text(json.dumps(self.to_json_dict(), indent=2) + "\n", encoding="utf-8")
+        write_json(path, self.to_json_dict())
 
     @classmethod
     def from_json_dict(cls, data: Mapping[str, Any]) -> IdentificationResult:

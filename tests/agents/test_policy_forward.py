@@ -1,32 +1,27 @@
-"""ResidualPolicy.act's numpy forward pass equals sb3's torch policy to float32 rounding."""
+"""ResidualPolicy.act's compiled forward pass, rebuilt from weights and metadata, equals sb3's torch policy."""
 
 import numpy as np
 import pytest
 import torch
 
 from ddhls_gym.agents.compare import pretrained_models
-from ddhls_gym.agents.policy import ResidualPolicy, actor_layers, model_env_version
+from ddhls_gym.agents.model_files import load_sb3_model
+from ddhls_gym.agents.policy import ResidualPolicy, model_env_version
 from ddhls_gym.evaluate import env_id_of
 
 
 @pytest.mark.parametrize("path", pretrained_models()[::3], ids=lambda p: p.name)
 def test_numpy_forward_equals_the_torch_policy(path):
     policy = ResidualPolicy.load(path, env_id=env_id_of(model_env_version(path), residual=True))
-    assert actor_layers(policy.model.policy)  # the shipped networks run in numpy
+    sb3 = load_sb3_model(path, trust_pickled_code=True)  # the shipped archive, trusted here to build the reference
     rng = np.random.default_rng(0)
     for _ in range(100):
         obs = (3.0 * rng.normal(size=policy.mean.shape)).astype(np.float32)
         with torch.no_grad():
-            ref = policy.model.policy._predict(torch.as_tensor(policy.normalize(obs)[None]), deterministic=True)
+            ref = sb3.policy._predict(torch.as_tensor(policy.normalize(obs)[None]), deterministic=True)
         ref = np.clip(ref.numpy()[0], -1.0, 1.0)
         # float32 sums in another order than torch's and another tanh: measured at most 2.6e-7 (PPO) and 2.3e-6
         # (SAC, whose output is squashed by one more tanh) on the shipped models
         np.testing.assert_allclose(policy.act(obs), ref, rtol=0, atol=5e-6)
         np.testing.assert_array_equal(policy.act(obs), policy.act(obs))  # deterministic
-
-
-def test_an_unsupported_network_is_left_to_torch():
-    class Other(torch.nn.Module):
-        features_extractor = torch.nn.Conv1d(1, 1, 1)
-
-    assert actor_layers(Other()) is None
+        np.testing.assert_array_equal(policy.predict(obs)[0], policy.act(obs))

@@ -9,7 +9,7 @@ import yaml
 
 from ddhls_gym.agents.algorithms import ResidualSAC, build_model
 from ddhls_gym.agents.config import config_from_mapping, default_config_path, load_config
-from ddhls_gym.agents.policy import ModelMismatchError, ResidualPolicy
+from ddhls_gym.agents.policy import ModelFileError, ModelMismatchError, ResidualPolicy
 from ddhls_gym.agents.train import make_training_env, train
 from ddhls_gym.controllers import make_controller
 from ddhls_gym.evaluate import design_plant, run_case
@@ -153,23 +153,19 @@ def test_a_model_of_a_compatible_earlier_version_loads_and_an_older_plants_model
 
 
 def test_not_a_model_directory(tmp_path):
-    with pytest.raises(ModelMismatchError, match=r"no metadata\.json"):
+    with pytest.raises(ModelFileError, match=r"no metadata\.json"):
         ResidualPolicy.load(tmp_path)
 
 
 def test_training_is_deterministic_for_a_seed(tmp_path, trained):
-    import torch
-
     out, _ = trained
     again = train("ppo", 1024, 3, tmp_path / "again", out / "tiny.yaml", progress=False)
-    a = ResidualPolicy.load(out / "final").model.policy.state_dict()
-    b = ResidualPolicy.load(again.parent / "final").model.policy.state_dict()
-    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    a = ResidualPolicy.load(out / "final").weights
+    b = ResidualPolicy.load(again.parent / "final").weights
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
 
 
 def test_info_level_does_not_change_training(tmp_path):
-    import torch
-
     models = []
     for level in ("full", "minimal"):
         data = _tiny("ppo")
@@ -177,8 +173,8 @@ def test_info_level_does_not_change_training(tmp_path):
         cfg = tmp_path / f"{level}.yaml"
         cfg.write_text(yaml.safe_dump(data), encoding="utf-8")
         train("ppo", 512, 1, tmp_path / level, cfg, progress=False)
-        models.append(ResidualPolicy.load(tmp_path / level / "final").model.policy.state_dict())
-    assert all(torch.equal(models[0][k], models[1][k]) for k in models[0])
+        models.append(ResidualPolicy.load(tmp_path / level / "final").weights)
+    assert all(np.array_equal(models[0][k], models[1][k]) for k in models[0])
 
 
 def test_ppo_learns_to_beat_aaca_on_the_validation_set(tmp_path):
