@@ -25,6 +25,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 LAYER_OF: tuple[tuple[str, str], ...] = (
     ("ddhls_gym.errors", "core"),
     ("ddhls_gym.atomic", "core"),
+    ("ddhls_gym.workers", "core"),
     ("ddhls_gym.physics", "core"),
     ("ddhls_gym.references", "task"),
     ("ddhls_gym.reference_kernel", "task"),
