@@ -21,8 +21,9 @@ The linear part places the rigid closed loop's three poles at −ω_c (``c1 = ω
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -44,7 +45,7 @@ from ddhls_gym.observation import (
 from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_at, bias_rate_at, check_schedule, pack_schedule
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.drivetrain import axial_mode
-from ddhls_gym.physics.params import LuGreParams, PlantParams
+from ddhls_gym.physics.params import LuGreParams, PlantParams, real_number, show_value
 from ddhls_gym.physics.presets import plant_preset
 
 __all__ = ["AACAController", "AACAGains", "make_aaca", "tuned_gains"]
@@ -81,6 +82,24 @@ def _ahead(s: float, c: float, phi: float) -> tuple[float, float]:
     return s * cp + c * sp, c * cp - s * sp
 
 
+#: Largest magnitude of an AACA gain, rate or bound: far beyond any useful value, and the compiled law's
+#: arithmetic (squares of the design constants) stays finite.
+MAX_GAIN = 1e12
+#: Highest design bandwidth [Hz]: far above any feed drive's closed loop (tens of hertz) and its control rate.
+MAX_BANDWIDTH_HZ = 1e4
+_GAIN_FLAGS = ("identifier", "cogging_compensation", "cogging_phase_compensation")
+#: (low, low excluded, high) of the numeric fields that are not >= 0 and <= MAX_GAIN.
+_GAIN_RANGES = {
+    "bandwidth_hz": (0.0, True, MAX_BANDWIDTH_HZ),
+    "identifier_bandwidth_hz": (0.0, True, MAX_BANDWIDTH_HZ),
+    "observer_k0": (-MAX_GAIN, False, MAX_GAIN),
+    "observer_k1": (-MAX_GAIN, False, MAX_GAIN),
+    "reference_error_rad_s": (0.0, True, MAX_GAIN),
+    "identifier_forgetting_s": (0.0, True, MAX_GAIN),
+    "identifier_noise_n_m": (0.0, True, MAX_GAIN),
+}
+
+
 @dataclass(frozen=True)
 class AACAGains:
     """Design constants of AACA (fixed before any suite is run; see docs/aaca.md)."""
@@ -106,6 +125,33 @@ class AACAGains:
     # rotated by the closed loop's phase at the cogging frequency (docs/aaca.md, "Cogging compensation");
     # None: on, except on the v1 plant (its published design)
     cogging_phase_compensation: bool | None = None
+
+    def __post_init__(self) -> None:
+        """Check every field (`ConfigError` naming ``aaca_gains.<field>``); the bound pairs become tuples."""
+        for f in dataclasses.fields(self):
+            value, key = getattr(self, f.name), f"aaca_gains.{f.name}"
+            if f.name in _GAIN_FLAGS:
+                if not isinstance(value, bool) and not (value is None and f.name == "cogging_phase_compensation"):
+                    raise ConfigError(f"{key} = {show_value(value)}: must be true or false"
+                                      + (" (or None)" if f.name == "cogging_phase_compensation" else ""))
+            elif f.name in ("bounds", "inertia_bounds"):
+                if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
+                    raise ConfigError(f"{key} = {show_value(value)}: must be a pair [low, high] of multiples of "
+                                      "nominal")
+                lo, hi = (real_number(v, key) for v in value)
+                if not 0.0 < lo <= hi <= MAX_GAIN:
+                    raise ConfigError(f"{key} = {show_value(value)}: need 0 < low <= high <= {MAX_GAIN:g}")
+                object.__setattr__(self, f.name, (value[0], value[1]))
+            elif f.name == "identifier_min_samples":
+                if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_GAIN:
+                    raise ConfigError(f"{key} = {show_value(value)}: must be an integer in [0, {MAX_GAIN:g}]")
+            else:
+                number = real_number(value, key)
+                low, open_low, high = _GAIN_RANGES.get(f.name, (0.0, False, MAX_GAIN))
+                if number > high or number < low or (open_low and number == low):
+                    op = ">" if open_low else ">="
+                    raise ConfigError(f"{key} = {show_value(value)}: must be {op} {low:g} and <= {high:g} "
+                                      "(beyond any useful gain; the compiled law's arithmetic stays finite)")
 
 
 class _Identifier:
@@ -572,15 +618,16 @@ class AACAController(Controller):
 def tuned_gains(params: PlantParams, **overrides: Any) -> AACAGains:
     """AACA's gains for a controller designed on ``params``: its plant generation's tuned bandwidth and rates.
 
-    ``overrides`` are :class:`AACAGains` fields (an unknown one raises ``ConfigError`` naming it).
+    ``overrides`` are :class:`AACAGains` fields (an unknown one or a bad value raises ``ConfigError`` naming it).
     """
     tuned = tuned_constants(params)
     base = {"bandwidth_hz": tuned.bandwidth_hz, "adaptation_rate": tuned.adaptation_rate,
             "cogging_rate": tuned.cogging_rate}
-    try:
-        return AACAGains(**{**base, **overrides})
-    except TypeError as exc:
-        raise ConfigError(f"aaca_gains: {exc}") from None
+    names = [f.name for f in dataclasses.fields(AACAGains)]
+    unknown = [k for k in overrides if k not in names]
+    if unknown:
+        raise ConfigError(f"aaca_gains: unknown field(s) {unknown}; AACAGains has {names}")
+    return AACAGains(**{**base, **overrides})
 
 
 def make_aaca(params: PlantParams | Any = None, *, drive_mode: str = "dual",

@@ -6,7 +6,7 @@ Every error subclasses a built-in (python-control pattern), so callers may catch
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "DDHLSError", "PlantInputError", "ResetNeededError"]
+__all__ = ["ConfigError", "DDHLSError", "InvalidActionError", "PlantInputError", "ResetNeededError"]
 
 
 class DDHLSError(Exception):
@@ -28,5 +28,13 @@ class PlantInputError(DDHLSError, ValueError):
     """
 
 
+class InvalidActionError(PlantInputError):
+    """An environment's action is not an array of real numbers of the action space's shape, or is non-finite.
+
+    Complex, boolean, string and object arrays, ragged sequences, a wrong shape, NaN and ±inf are refused
+    (nothing is cast or dropped). Raised before any state changes. A `PlantInputError`, so a ``ValueError``.
+    """
+
+
 class ResetNeededError(DDHLSError, RuntimeError):
-    """``step`` was called after the episode ended (terminated or truncated) without a ``reset``."""
+    """``step`` was called before the first ``reset``, or after the episode ended (terminated or truncated)."""

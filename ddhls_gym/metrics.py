@@ -5,7 +5,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["METRIC_KEYS", "percentile_linear", "tracking_metrics", "tracking_metrics_windows", "velocity_cov"]
+__all__ = ["METRIC_KEYS", "SETTLE_S", "percentile_linear", "tracking_metrics", "tracking_metrics_windows",
+           "velocity_cov"]
+
+#: The settling window [s]: the benchmark's metrics start after it (the environments' default ``settle_s``;
+#: the references' smooth starts last up to 0.5 s, and the loop settles from its steady start in that time).
+SETTLE_S = 0.5
 
 
 def percentile_linear(values: np.ndarray, q: float) -> float:

@@ -13,11 +13,22 @@ Kinds
 ``Staircase``      micro-steps of a given height and dwell, each a smooth (cycloidal) rise.
 ``CsvReference``   a user file ``time_s,position_m``, resampled by linear interpolation of position
                    (velocity and acceleration by differences of the resampled samples).
+
+Admissible values
+-----------------
+Every field is a finite number (not a boolean or a string). A reference lasts at most
+:data:`MAX_DURATION_S` (the longest episode; an environment holds a page of samples for the whole
+episode); positions stay within :data:`MAX_POSITION_M`, speeds within :data:`MAX_SPEED_M_S`,
+frequencies within :data:`MAX_FREQUENCY_HZ`; a ramp, blend, rise or dwell that is not zero lasts at
+least :data:`MIN_TIME_S`. A CSV file has at most :data:`MAX_CSV_ROWS` samples, at least
+:data:`MIN_CSV_DURATION_S` of them in time, and samples at least :data:`MIN_TIME_S` apart. Anything
+else raises `ConfigError` naming the field, or the file and line.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import struct
 from collections.abc import Mapping
@@ -29,6 +40,8 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 
 from ddhls_gym.errors import ConfigError
+from ddhls_gym.metrics import SETTLE_S
+from ddhls_gym.physics.params import real_number, show_value
 from ddhls_gym.reference_kernel import (
     CONSTANT,
     N_COEFFICIENTS,
@@ -40,6 +53,13 @@ from ddhls_gym.reference_kernel import (
 )
 
 __all__ = [
+    "MAX_CSV_ROWS",
+    "MAX_DURATION_S",
+    "MAX_FREQUENCY_HZ",
+    "MAX_POSITION_M",
+    "MAX_SPEED_M_S",
+    "MIN_CSV_DURATION_S",
+    "MIN_TIME_S",
     "REFERENCE_KINDS",
     "ConstantFeed",
     "CsvReference",
@@ -57,6 +77,36 @@ _PACK_COEFFICIENTS = struct.Struct(f"={N_COEFFICIENTS}d")
 _ZERO_COEFFICIENTS = (0.0,) * N_COEFFICIENTS
 _COEFFICIENT_SHAPE = (N_COEFFICIENTS,)
 _FLOAT64 = np.dtype(np.float64)
+
+#: Longest reference [s]: an hour, the longest episode (``episode_s``). An environment keeps the whole
+#: episode's samples (32 bytes per control period: 115 MB for an hour at 1 ms), so the duration bounds memory.
+MAX_DURATION_S = 3600.0
+#: Largest |position| [m]: longer than any feed axis (the environments' default travel limit is 50 mm).
+MAX_POSITION_M = 10.0
+#: Largest |speed| [m/s]: ten times the rapid traverse of the fastest feed drives.
+MAX_SPEED_M_S = 10.0
+#: Smallest speed [m/s] of a kind that divides by it (triangle, S-curve): a picometre per second.
+MIN_SPEED_M_S = 1e-12
+#: Largest frequency [Hz]: far above any feed drive's bandwidth (some hundred hertz) and its control rate.
+MAX_FREQUENCY_HZ = 1e4
+#: Shortest ramp, blend, rise, dwell or CSV sample spacing [s]: below any control period (at least 10 µs).
+MIN_TIME_S = 1e-6
+#: Most samples of a CSV file: an hour sampled every millisecond is 3.6 million rows. The environments
+#: resample at their control period, so finer rows add memory and reading time, not information.
+MAX_CSV_ROWS = 4_000_000
+#: Time the metrics need after the settling window (``metrics.SETTLE_S``): 100 periods at 1 ms.
+MIN_SCORED_S = 0.1
+#: Shortest CSV reference [s]: the metrics start after the settling window, so a shorter file would be
+#: scored on its last sample alone.
+MIN_CSV_DURATION_S = SETTLE_S + MIN_SCORED_S
+
+
+_POSITION_LIMIT = (0.0, MAX_POSITION_M, "longer than any feed axis")
+_SPEED_LIMIT = (0.0, MAX_SPEED_M_S, "ten times the fastest feed drive's rapid traverse")
+_DIVISOR_SPEED_LIMIT = (MIN_SPEED_M_S, MAX_SPEED_M_S, "a picometre per second to ten times the fastest rapid "
+                        "traverse")
+_FREQUENCY_LIMIT = (0.0, MAX_FREQUENCY_HZ, "far above any feed drive's bandwidth")
+_TIME_LIMIT = (MIN_TIME_S, MAX_DURATION_S, "1 µs, below any control period, to the longest episode")
 
 
 class Reference:
@@ -143,16 +193,30 @@ class Reference:
         obj.__dict__.update(fields)
         return obj
 
-    def _check(self, positive: tuple[str, ...] = (), nonnegative: tuple[str, ...] = ()) -> None:
+    def _check(self, positive: tuple[str, ...] = (), nonnegative: tuple[str, ...] = (),
+               limits: Mapping[str, tuple[float, float, str]] | None = None) -> None:
+        """Check every field: a finite number, ``positive`` ones > 0, ``nonnegative`` ones >= 0, all within limits.
+
+        ``limits`` maps a field to ``(low, high, why)`` for its magnitude (``low`` applies unless the
+        field is 0 where 0 is allowed); ``duration_s`` is always in (0, :data:`MAX_DURATION_S`].
+        """
+        cls = type(self).__name__
         for name, value in vars(self).items():  # the fields (``__post_init__`` runs before anything else is set)
-            if isinstance(value, (int, float)) and not math.isfinite(value):
-                raise ConfigError(f"{type(self).__name__}.{name} = {value!r}: must be finite")
+            real_number(value, f"{cls}.{name}")
         for name in ("duration_s", *positive):
             if getattr(self, name) <= 0:
-                raise ConfigError(f"{type(self).__name__}.{name} = {getattr(self, name)!r}: must be > 0")
+                raise ConfigError(f"{cls}.{name} = {getattr(self, name)!r}: must be > 0")
         for name in nonnegative:
             if getattr(self, name) < 0:
-                raise ConfigError(f"{type(self).__name__}.{name} = {getattr(self, name)!r}: must be >= 0")
+                raise ConfigError(f"{cls}.{name} = {getattr(self, name)!r}: must be >= 0")
+        bounds = {"duration_s": (0.0, MAX_DURATION_S, "the longest episode; an environment keeps every sample of "
+                                 "it"), **(limits or {})}
+        for name, (low, high, why) in bounds.items():
+            value = abs(getattr(self, name))
+            if value > high or (value != 0.0 and value < low) or (value == 0.0 and name in positive):
+                low_text = f"{low:g} to " if low > 0 else "at most "
+                raise ConfigError(f"{cls}.{name} = {getattr(self, name)!r}: its magnitude must be {low_text}{high:g} "
+                                  f"({why})")
 
 
 @dataclass(frozen=True)
@@ -166,7 +230,7 @@ class ConstantFeed(Reference):
     ramp_s: float = 0.5
 
     def __post_init__(self) -> None:
-        self._check(nonnegative=("ramp_s",))
+        self._check(nonnegative=("ramp_s",), limits={"velocity_m_s": _SPEED_LIMIT, "ramp_s": _TIME_LIMIT})
 
     def speed_bound(self) -> float:
         """|v0|: the start pulse rises monotonically to the feed."""
@@ -191,7 +255,8 @@ class Sinusoid(Reference):
     ramp_s: float = 0.5
 
     def __post_init__(self) -> None:
-        self._check(positive=("frequency_hz",), nonnegative=("ramp_s",))
+        self._check(positive=("frequency_hz",), nonnegative=("ramp_s",),
+                    limits={"amplitude_m": _POSITION_LIMIT, "frequency_hz": _FREQUENCY_LIMIT, "ramp_s": _TIME_LIMIT})
 
     def speed_bound(self) -> float:
         """|A|(ω + π/T_ramp): |s'| ≤ π/(2 T_ramp) times |f| ≤ 2|A|, plus |f'| ≤ |A|ω."""
@@ -220,7 +285,8 @@ class Triangle(Reference):
     blend_s: float = 0.1
 
     def __post_init__(self) -> None:
-        self._check(positive=("stroke_m", "speed_m_s", "blend_s"))
+        self._check(positive=("stroke_m", "speed_m_s", "blend_s"),
+                    limits={"stroke_m": _POSITION_LIMIT, "speed_m_s": _DIVISOR_SPEED_LIMIT, "blend_s": _TIME_LIMIT})
         if self.speed_m_s * self.blend_s * 2 / math.pi > self.stroke_m:
             raise ConfigError(f"Triangle.blend_s = {self.blend_s}: the reversals do not fit in the stroke")
 
@@ -251,7 +317,8 @@ class Staircase(Reference):
     rise_s: float = 0.05
 
     def __post_init__(self) -> None:
-        self._check(positive=("dwell_s", "rise_s"))
+        self._check(positive=("dwell_s", "rise_s"),
+                    limits={"step_m": _POSITION_LIMIT, "dwell_s": _TIME_LIMIT, "rise_s": _TIME_LIMIT})
         if self.rise_s > self.dwell_s:
             raise ConfigError(f"Staircase.rise_s = {self.rise_s}: must not exceed dwell_s = {self.dwell_s}")
 
@@ -278,7 +345,9 @@ class SCurve(Reference):
     start_s: float = 0.2
 
     def __post_init__(self) -> None:
-        self._check(positive=("speed_m_s", "accel_time_s"), nonnegative=("start_s",))
+        self._check(positive=("speed_m_s", "accel_time_s"), nonnegative=("start_s",),
+                    limits={"distance_m": _POSITION_LIMIT, "speed_m_s": _DIVISOR_SPEED_LIMIT,
+                            "accel_time_s": _TIME_LIMIT, "start_s": (0.0, MAX_DURATION_S, "the longest episode")})
         cruise = abs(self.distance_m) / self.speed_m_s - self.accel_time_s
         if cruise < 0:
             raise ConfigError(f"SCurve: distance_m = {self.distance_m} is too short for speed_m_s = "
@@ -309,6 +378,8 @@ class CsvReference(Reference):
     duration_s: float = 0.0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.path, (str, Path)):
+            raise ConfigError(f"CsvReference.path = {show_value(self.path)}: must be the path of a CSV file")
         times, positions = _read_reference_csv(self.path)
         object.__setattr__(self, "duration_s", float(times[-1]))
         object.__setattr__(self, "_times", times)
@@ -335,37 +406,79 @@ class CsvReference(Reference):
 
 
 def _read_reference_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Times and positions of a reference CSV (header ``time_s,position_m``), checked row by row.
+
+    The file is read as UTF-8 (a byte-order mark is skipped) and streamed, so a file of more than
+    :data:`MAX_CSV_ROWS` rows is refused without being read whole.
+    """
     path = Path(path)
+    times: list[float] = []
+    positions: list[float] = []
+    lineno = 0
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read reference CSV ({exc})") from exc
-    rows = list(csv.reader(text.splitlines()))
-    if not rows or [c.strip() for c in rows[0]] != ["time_s", "position_m"]:
-        raise ConfigError(f"{path}: the header must be exactly 'time_s,position_m'")
-    times, positions = [], []
-    for lineno, row in enumerate(rows[1:], start=2):
-        if not row or all(not c.strip() for c in row):
-            continue
-        if len(row) != 2:
-            raise ConfigError(f"{path}:{lineno}: expected 2 columns, got {len(row)}")
-        try:
-            t, x = float(row[0]), float(row[1])
-        except ValueError:
-            raise ConfigError(f"{path}:{lineno}: not a number: {row!r}") from None
-        if not (math.isfinite(t) and math.isfinite(x)):
-            raise ConfigError(f"{path}:{lineno}: non-finite value {row!r}")
-        times.append(t)
-        positions.append(x)
+        with path.open(encoding="utf-8-sig", newline="") as handle:
+            reader = csv.reader(handle)
+            header = next(reader, None)
+            lineno = 1
+            if header is None:
+                raise ConfigError(f"{path}: the file is empty; expected the header 'time_s,position_m' and rows")
+            if [c.strip() for c in header] != ["time_s", "position_m"]:
+                raise ConfigError(f"{path}: the header must be exactly 'time_s,position_m', got "
+                                  f"{show_value(','.join(header))}")
+            for row in reader:
+                lineno = reader.line_num
+                if not row or all(not c.strip() for c in row):
+                    continue
+                if len(times) >= MAX_CSV_ROWS:
+                    raise ConfigError(f"{path}:{lineno}: more than {MAX_CSV_ROWS} samples (an hour every millisecond "
+                                      "is 3.6 million; the environment resamples at its control period)")
+                t, x = _csv_row(path, lineno, row)
+                if times and t <= times[-1]:
+                    raise ConfigError(f"{path}:{lineno}: time_s must strictly increase ({t!r} after {times[-1]!r})")
+                if times and t - times[-1] < MIN_TIME_S:
+                    raise ConfigError(f"{path}:{lineno}: samples {t - times[-1]:.3g} s apart; they must be at least "
+                                      f"{MIN_TIME_S:g} s apart (below any control period)")
+                times.append(t)
+                positions.append(x)
+    except ConfigError:
+        raise
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read reference CSV ({exc.strerror or exc})") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: cannot read reference CSV (not UTF-8 text: {exc.reason})") from exc
+    except csv.Error as exc:
+        raise ConfigError(f"{path}:{lineno + 1}: malformed CSV ({exc})") from exc
+    except ValueError as exc:  # e.g. a NUL character in the path
+        raise ConfigError(f"{path!r}: cannot read reference CSV ({exc})") from exc
     if len(times) < 2:
         raise ConfigError(f"{path}: needs at least two samples")
     ta = np.array(times)
     if ta[0] != 0.0:
         raise ConfigError(f"{path}: time_s must start at 0, starts at {ta[0]}")
-    if np.any(np.diff(ta) <= 0):
-        bad = int(np.argmax(np.diff(ta) <= 0)) + 3
-        raise ConfigError(f"{path}:{bad}: time_s must strictly increase")
+    if ta[-1] < MIN_CSV_DURATION_S:
+        raise ConfigError(f"{path}: lasts {ta[-1]:g} s; a reference must last at least {MIN_CSV_DURATION_S:g} s: the "
+                          f"metrics start after the {SETTLE_S:g} s settling window and need {MIN_SCORED_S:g} s after "
+                          "it (a shorter file would be scored on its last sample alone)")
     return ta, np.array(positions)
+
+
+def _csv_row(path: Path, lineno: int, row: list[str]) -> tuple[float, float]:
+    """The (time, position) of one data row, or `ConfigError` naming the file and line."""
+    if len(row) != 2:
+        raise ConfigError(f"{path}:{lineno}: expected 2 columns, got {len(row)}")
+    try:
+        t, x = float(row[0]), float(row[1])
+    except ValueError:
+        raise ConfigError(f"{path}:{lineno}: not a number: {show_value(row)}") from None
+    if not (math.isfinite(t) and math.isfinite(x)):
+        raise ConfigError(f"{path}:{lineno}: non-finite value {show_value(row)} (NaN, inf, or beyond the float range)")
+    if t > MAX_DURATION_S:
+        raise ConfigError(f"{path}:{lineno}: time_s = {t!r} beyond {MAX_DURATION_S:g} s (the longest episode; an "
+                          "environment keeps every sample of it)")
+    if abs(x) > MAX_POSITION_M:
+        raise ConfigError(f"{path}:{lineno}: position_m = {x!r}: its magnitude must be at most {MAX_POSITION_M:g} m "
+                          "(longer than any feed axis)")
+    return t, x
 
 
 REFERENCE_KINDS: dict[str, type[Reference]] = {
@@ -376,13 +489,18 @@ REFERENCE_KINDS: dict[str, type[Reference]] = {
 def reference_from_mapping(data: Mapping[str, Any]) -> Reference:
     """Build a reference from ``{"kind": ..., <fields>}``; unknown kinds or fields raise `ConfigError`."""
     if not isinstance(data, Mapping) or "kind" not in data:
-        raise ConfigError(f"reference: expected a mapping with a 'kind' key, got {data!r}")
+        raise ConfigError(f"reference: expected a mapping with a 'kind' key, got {show_value(data)}")
     kind = data["kind"]
-    if kind not in REFERENCE_KINDS:
-        raise ConfigError(f"reference.kind = {kind!r}: must be one of {sorted(REFERENCE_KINDS)}")
+    if not isinstance(kind, str) or kind not in REFERENCE_KINDS:
+        raise ConfigError(f"reference.kind = {show_value(kind)}: must be one of {sorted(REFERENCE_KINDS)}")
     cls = REFERENCE_KINDS[kind]
     fields = {k: v for k, v in data.items() if k != "kind"}
+    names = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
+    unknown = [k for k in fields if k not in names]
+    if unknown:
+        raise ConfigError(f"reference ({kind}): unknown field(s) {sorted(unknown, key=str)}; its fields are "
+                          f"{names}")
     try:
         return cls(**fields)
     except TypeError as exc:
-        raise ConfigError(f"reference ({kind}): {exc}") from exc
+        raise ConfigError(f"reference ({kind}): {exc}; its fields are {names}") from exc

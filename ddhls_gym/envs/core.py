@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 from numba import njit, prange, set_num_threads
 
-from ddhls_gym.errors import ConfigError, PlantInputError
-from ddhls_gym.metrics import METRIC_KEYS, tracking_metrics_windows
+from ddhls_gym.errors import ConfigError, InvalidActionError
+from ddhls_gym.metrics import METRIC_KEYS, SETTLE_S, tracking_metrics_windows
 from ddhls_gym.observation import (
     ACCEL_SCALE_M_S2,
     ERROR_SCALE_M,
@@ -32,16 +32,66 @@ from ddhls_gym.physics import layout as L
 from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_angle_at, bias_at
 from ddhls_gym.physics.compliant import step_batch_compliant, step_range_compliant
 from ddhls_gym.physics.kernel import first_bad_input, step_batch, step_one
-from ddhls_gym.physics.params import PlantParams
+from ddhls_gym.physics.params import PlantParams, real_number, show_value
 from ddhls_gym.physics.plant import Plant
 from ddhls_gym.reference_kernel import N_COEFFICIENTS, fill_page, fill_pages
 from ddhls_gym.references import Reference
 
-__all__ = ["RewardWeights", "TaskBatch", "TaskLimits", "episode_steps"]
+__all__ = ["RewardWeights", "TaskBatch", "TaskLimits", "check_action", "episode_steps"]
 
 REWARD_TERMS = ("tracking", "effort", "rate", "termination")
 # termination-reason codes
 TERMINATION_REASONS = ("", "travel", "overspeed", "tracking_error", "oil_temperature")
+
+
+#: Largest reward weight: the termination penalty (the worst step reward times the steps left) stays finite.
+MAX_REWARD_WEIGHT = 1e12
+#: Kinds of numpy dtype an action may have: real numbers (float, signed and unsigned integer).
+_REAL_KINDS = "fiu"
+
+
+def check_action(action: Any, shape: tuple[int, ...], what: str = "action") -> np.ndarray:
+    """An environment's action as a float64 array of ``shape``, or `InvalidActionError`.
+
+    Real numbers only: a complex, boolean, string or object array, a ragged sequence or another shape is
+    refused, never cast (a complex action would lose its imaginary part). Non-finite values are checked
+    where the action is used (the compiled step), also before anything changes.
+
+    Parameters
+    ----------
+    action : array_like
+        The agent's action.
+    shape : tuple of int
+        The action space's shape.
+    what : str
+        Its name in the message.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``action`` itself when it is already float64, else a float64 copy.
+
+    Raises
+    ------
+    InvalidActionError
+    """
+    if type(action) is np.ndarray:
+        a = action
+    else:
+        try:
+            a = np.asarray(action)
+        except (TypeError, ValueError) as exc:  # a ragged sequence, an object numpy cannot hold
+            raise InvalidActionError(f"{what}: expected an array of real numbers of shape {shape}, got "
+                                     f"{show_value(action)}") from exc
+    if a.dtype.kind not in _REAL_KINDS:
+        raise InvalidActionError(f"{what}: expected real numbers (float or integer) of shape {shape}, got an array of "
+                                 f"dtype {a.dtype} ({show_value(action)}); nothing was stepped")
+    if a.shape != shape:
+        raise InvalidActionError(f"{what}: expected shape {shape}, got {a.shape}; nothing was stepped")
+    return a if a.dtype is _FLOAT64 else a.astype(np.float64)
+
+
+_FLOAT64 = np.dtype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -56,7 +106,7 @@ class TaskLimits:
     def __post_init__(self) -> None:
         for name in ("travel_m", "max_speed_rad_s", "max_error_m", "max_oil_temperature_c"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
+            if not (real_number(value, f"limits.{name}") > 0):
                 raise ConfigError(f"limits.{name} = {value!r}: must be finite and > 0")
 
 
@@ -71,8 +121,12 @@ class RewardWeights:
     def __post_init__(self) -> None:
         for name in ("cap", "effort", "rate"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
+            value = real_number(value, f"reward.{name}")
+            if not value >= 0:
                 raise ConfigError(f"reward.{name} = {value!r}: must be finite and >= 0")
+            if value > MAX_REWARD_WEIGHT:
+                raise ConfigError(f"reward.{name} = {value!r}: must be <= {MAX_REWARD_WEIGHT:g} (the termination "
+                                  "penalty, the worst step reward times the steps left, must stay finite)")
 
     @property
     def min_step_reward(self) -> float:
@@ -371,7 +425,7 @@ class TaskBatch:
     """
 
     def __init__(self, n: int, drive_mode: str, base_params: PlantParams, limits: TaskLimits,
-                 weights: RewardWeights, settle_s: float = 0.5, version: int = 2) -> None:
+                 weights: RewardWeights, settle_s: float = SETTLE_S, version: int = 2) -> None:
         self.n = n
         self.version = version
         self.drive_mode = drive_mode
@@ -573,7 +627,7 @@ class TaskBatch:
                     plant.inputs, self._actions, plant.keys, plant.outputs, self.task, self.refs, self.obs, self.info,
                     self.consts)
         if code:
-            raise PlantInputError(f"action of env {code - 1}: non-finite value "
+            raise InvalidActionError(f"action of env {code - 1}: non-finite value "
                                   f"{plant.inputs[code - 1, :2].tolist()}; no env was stepped")
         self._countdown -= 1
 

@@ -8,13 +8,15 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ddhls_gym.envs.core import T_REWARD, T_STEP, T_TERMINATED, T_TRUNCATED
-from ddhls_gym.envs.episode import draw_episode
+from ddhls_gym.envs.core import T_REWARD, T_STEP, T_TERMINATED, T_TRUNCATED, check_action
+from ddhls_gym.envs.episode import check_seed, draw_episode, prepare_options
 from ddhls_gym.envs.settings import INFO_LEVELS, RENDER_MODES, EnvSettings
-from ddhls_gym.errors import PlantInputError, ResetNeededError
+from ddhls_gym.errors import ResetNeededError
 from ddhls_gym.observation import OBS_HIGH, OBS_LOW
 
 __all__ = ["INFO_LEVELS", "DDHLSEnv", "DDHLSEnvV1"]
+
+_ACTION_SHAPE = (2,)
 
 
 class DDHLSEnv(gym.Env):
@@ -51,8 +53,9 @@ class DDHLSEnv(gym.Env):
     | 1 | nut motor torque / peak (ignored in single drive) | -1 | 1 |
 
     Finite values outside [-1, 1] saturate at the bound, as a real drive does (the step equals the
-    step with the clipped action, bit for bit). NaN/inf or a shape other than (2,) raise
-    ``PlantInputError`` (a ``ValueError``) before any state changes (the delay queue included). With the
+    step with the clipped action, bit for bit). NaN/inf, a shape other than (2,), or anything but real
+    numbers (a complex, boolean, string or object array) raise ``InvalidActionError`` (a
+    ``PlantInputError``, so a ``ValueError``) before any state changes (the delay queue included). With the
     v2 plant's delay the action is applied one period later; reward, observation entries 21–22 and
     ``info`` refer to the action commanded.
 
@@ -132,8 +135,10 @@ class DDHLSEnv(gym.Env):
       training configs use ``"minimal"``. Observations, rewards and dynamics do not depend on it.
     - ``control_period_s``: the control period (default 1 ms, the plant file's); the physics sub-steps
       scale with it so their length stays 125 µs.
-    - ``reset(seed=..., options=...)``: options may carry ``reference``, ``plant``, ``task``,
-      ``oil_temperature_c`` for that episode; unknown keys raise ``ConfigError``.
+    - ``reset(seed=..., options=...)``: options (a mapping or None) may carry ``reference``, ``plant``,
+      ``task``, ``oil_temperature_c`` for that episode; anything else, or a seed that is not None or a
+      non-negative integer, raises ``ConfigError``. Both are checked before anything changes, so a
+      refused reset leaves the environment (its generator included) as it was.
     - Every argument is checked at construction; an invalid one raises ``ConfigError`` (a
       ``ValueError``) naming it (``limits.travel_m``, ``reward.cap``, ``render_mode``, ...).
 
@@ -180,14 +185,39 @@ class DDHLSEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Start an episode; see the class docstring for ``options``."""
+        """Start an episode; see the class docstring for ``options``.
+
+        The seed and the options are checked before anything changes: a reset refused for either
+        (``ConfigError``) leaves the environment, its generator included, as it was.
+        """
+        prepared = prepare_options(self.config, options)
+        seed = check_seed(seed)
+        saved = self._np_random, self._np_random_seed
+        # (a seeded reset replaces the generator and leaves the old one untouched; an unseeded one draws from it)
+        state = saved[0].bit_generator.state if seed is None and saved[0] is not None else None
         super().reset(seed=seed)
-        self.episode = episode = draw_episode(self.config, self.np_random, options)
-        self.core.reset_env(0, episode.reference, episode.params, bias_rad_s=episode.bias_rad_s,
-                            oil_temperature_c=episode.oil_temperature_c, table_force_n=episode.table_force_n,
-                            noise_key=episode.noise_key, bias_schedule=episode.packed_schedule)
+        try:
+            episode = draw_episode(self.config, self.np_random, prepared)
+        except BaseException:  # a draw refused (e.g. a randomised plant outside its range): undo the draws
+            self._restore_generator(saved, state)
+            raise
+        try:
+            self.core.reset_env(0, episode.reference, episode.params, bias_rad_s=episode.bias_rad_s,
+                                oil_temperature_c=episode.oil_temperature_c, table_force_n=episode.table_force_n,
+                                noise_key=episode.noise_key, bias_schedule=episode.packed_schedule)
+        except BaseException:  # e.g. no steady start: the episode's page is gone, so only a reset may follow
+            self._restore_generator(saved, state)
+            self._needs_reset = True
+            raise
+        self.episode = episode
         self._needs_reset = False
         return self.core.obs[0].copy(), self._info()
+
+    def _restore_generator(self, saved: tuple[Any, Any], state: Any) -> None:
+        """Put back the generator (and its state) that a refused reset replaced or drew from."""
+        self._np_random, self._np_random_seed = saved
+        if state is not None:
+            saved[0].bit_generator.state = state
 
     def _info(self) -> dict[str, Any]:
         return self.core.info_dict(0) if self.info_level == "full" else self.core.info_minimal(0)
@@ -196,18 +226,12 @@ class DDHLSEnv(gym.Env):
         """Advance one control period."""
         if self._needs_reset:
             raise ResetNeededError("step() called after the episode ended (or before reset()); call reset()")
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise PlantInputError(f"action: expected 2 numbers, got {action!r}") from exc
-        if a.shape != (2,):
-            raise PlantInputError(f"action: expected shape (2,), got {a.shape}")
-        return self._advance(a)
+        return self._advance(check_action(action, _ACTION_SHAPE))
 
     def _advance(self, command: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Step the core with a validated (2,) float64 command; the step's five return values."""
         core = self.core
-        core.step(command)  # raises PlantInputError for NaN/inf before anything moves
+        core.step(command)  # raises InvalidActionError for NaN/inf before anything moves
         task = core.task[0]
         terminated, truncated = task[T_TERMINATED] != 0.0, task[T_TRUNCATED] != 0.0
         info = self._info()

@@ -3,11 +3,14 @@
 Both the single and the vector environment call :func:`draw_episode` with the episode's own
 generator (``env.np_random``; sub-environment i of a vector env is seeded ``seed + i``), so a vector
 env reproduces N single envs exactly. Draw order: task (random reference), randomisation, noise key.
+
+A reset's options are checked by :func:`prepare_options` first, without the generator: the
+environments call it before they reseed, so a reset refused for a bad option leaves the
+environment (its generator included) exactly as it was.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,21 +19,49 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ddhls_gym.envs.draws import integer_below
-from ddhls_gym.envs.randomization import sample_randomization, validate_spec
+from ddhls_gym.envs.randomization import check_spec_ranges, sample_randomization, validate_spec
 from ddhls_gym.envs.tasks import bias_speed, check_episode_length, draw_random_reference
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.bias_schedule import check_schedule, pack_schedule
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.layout import DRIVE_MODES
-from ddhls_gym.physics.params import PlantParams
+from ddhls_gym.physics.params import PlantParams, check_parameter, real_number, show_value
 from ddhls_gym.physics.presets import plant_preset
 from ddhls_gym.references import CsvReference, Reference, reference_from_mapping
 from ddhls_gym.suites import get_case
 
-__all__ = ["RESET_OPTIONS", "Episode", "EpisodeConfig", "draw_episode"]
+__all__ = ["MAX_EPISODE_STEPS", "RESET_OPTIONS", "Episode", "EpisodeConfig", "EpisodeOptions", "check_seed",
+           "draw_episode", "prepare_options"]
 
 RESET_OPTIONS = ("reference", "plant", "task", "oil_temperature_c")
 _NO_OPTIONS: Mapping[str, Any] = {}
+#: Most control periods of an episode: an hour at the default 1 ms period. An environment keeps a page of
+#: 32 bytes per period for the whole episode (115 MB per sub-environment at the limit).
+MAX_EPISODE_STEPS = 3_600_000
+
+
+def check_seed(seed: Any, key: str = "seed") -> int | None:
+    """A reset's generator seed: None or a non-negative integer (a numpy integer is converted).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``key``: a boolean, a float, a string or a negative integer.
+    """
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ConfigError(f"{key} = {show_value(seed)}: must be None or a non-negative integer")
+    return int(seed)
+
+
+def _check_steps(reference: Reference, dt: float, key: str) -> None:
+    """Refuse an episode of more than :data:`MAX_EPISODE_STEPS` control periods (its page would not fit)."""
+    steps = reference.duration_s / dt
+    if steps > MAX_EPISODE_STEPS + 0.5:
+        raise ConfigError(f"{key}: {reference.duration_s:g} s at the control period {dt:g} s is {steps:.4g} periods; "
+                          f"an episode has at most {MAX_EPISODE_STEPS} (an hour at 1 ms: the environment keeps every "
+                          "period's reference and error)")
 
 
 def _reference_from(spec: Any) -> Reference:
@@ -55,7 +86,7 @@ def _check_temperature(value: Any, key: str) -> float | None:
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (-20.0 <= value <= 100.0):
-        raise ConfigError(f"{key} = {value!r}: must be a temperature in [-20, 100] °C or None")
+        raise ConfigError(f"{key} = {show_value(value)}: must be a temperature in [-20, 100] °C or None")
     return float(value)
 
 
@@ -110,31 +141,41 @@ class EpisodeConfig:
         physics step stays that of the default (1 ms / 8). ``version`` is the environment's: its plant
         preset and its suites.
         """
-        if drive_mode not in DRIVE_MODES:
-            raise ConfigError(f"drive_mode = {drive_mode!r}: must be one of {list(DRIVE_MODES)}")
-        if bias_rad_s is not None and not (isinstance(bias_rad_s, (int, float)) and math.isfinite(bias_rad_s)
-                                           and 0 < bias_rad_s <= 300):
-            raise ConfigError(f"bias_rad_s = {bias_rad_s!r}: must be in (0, 300] rad/s or None")
+        if not isinstance(drive_mode, str) or drive_mode not in DRIVE_MODES:
+            raise ConfigError(f"drive_mode = {show_value(drive_mode)}: must be one of {list(DRIVE_MODES)}")
+        if bias_rad_s is not None:
+            bias = real_number(bias_rad_s, "bias_rad_s", " (rad/s) or None")
+            if not 0 < bias <= 300:
+                raise ConfigError(f"bias_rad_s = {bias_rad_s!r}: must be in (0, 300] rad/s or None")
         if bias_schedule is not None:
             if bias_rad_s is not None:
                 raise ConfigError("bias_rad_s and bias_schedule: give one of them (the schedule starts at its "
                                   "first knot's speed)")
-            bias_schedule = check_schedule(bias_schedule)
+            bias_schedule = _checked_schedule(bias_schedule)
         episode_s = check_episode_length(episode_s)
         spec = None if randomize is False or randomize is None else validate_spec(randomize, version)
         params = env_plant(plant, version)
         if control_period_s is not None:
-            if not (isinstance(control_period_s, (int, float)) and math.isfinite(control_period_s)):
-                raise ConfigError(f"control_period_s = {control_period_s!r}: must be a number of seconds")
+            period = real_number(control_period_s, "control_period_s", " (s)")
+            check_parameter("integrator.control_period_s", period)  # its range, before the sub-steps scale with it
             base = params.integrator
-            sub = max(1, round(base.substeps * control_period_s / base.control_period_s))
-            params = params.replace(**{"integrator.control_period_s": float(control_period_s),
-                                       "integrator.substeps": sub})
-        return cls(task=_check_task(task, version), reference=None if reference is None else _reference_from(reference),
-                   plant=params, drive_mode=drive_mode, randomize=spec,
-                   bias_rad_s=None if bias_rad_s is None else float(bias_rad_s), episode_s=float(episode_s),
-                   oil_temperature_c=_check_temperature(oil_temperature_c, "oil_temperature_c"), version=version,
-                   bias_schedule=bias_schedule)
+            sub = max(1, round(base.substeps * period / base.control_period_s))
+            params = params.replace(**{"integrator.control_period_s": period, "integrator.substeps": sub})
+        if spec is not None:
+            check_spec_ranges(spec, params)
+        config = cls(task=_check_task(task, version),
+                     reference=None if reference is None else _reference_from(reference), plant=params,
+                     drive_mode=drive_mode, randomize=spec,
+                     bias_rad_s=None if bias_rad_s is None else float(bias_rad_s), episode_s=float(episode_s),
+                     oil_temperature_c=_check_temperature(oil_temperature_c, "oil_temperature_c"), version=version,
+                     bias_schedule=bias_schedule)
+        dt = params.integrator.control_period_s
+        if config.reference is not None:
+            _check_steps(config.reference, dt, "reference")
+        elif config.task == "random" and episode_s / dt > MAX_EPISODE_STEPS + 0.5:
+            raise ConfigError(f"episode_s = {episode_s!r}: at the control period {dt:g} s that is "
+                              f"{episode_s / dt:.4g} periods; an episode has at most {MAX_EPISODE_STEPS}")
+        return config
 
 
 class Episode(NamedTuple):
@@ -155,13 +196,60 @@ class Episode(NamedTuple):
         return None if self.bias_schedule is None else pack_schedule(self.bias_schedule)
 
 
-def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mapping[str, Any] | None) -> Episode:
-    """Choose the episode's reference and plant from ``config``, ``options`` and ``rng``."""
-    options = dict(options) if options else _NO_OPTIONS
-    unknown = sorted(set(options) - set(RESET_OPTIONS)) if options else None
-    if unknown:
-        raise ConfigError(f"reset options: unknown key(s) {unknown}; allowed: {list(RESET_OPTIONS)}")
+def _checked_schedule(knots: Any) -> tuple[tuple[float, float], ...]:
+    """``check_schedule`` of ``knots``, an integer too large for a float refused as it refuses a non-finite value."""
+    try:
+        return check_schedule(knots)
+    except OverflowError:
+        raise ConfigError(f"bias_schedule = {show_value(knots)}: must be 1 to 8 [time_s, bias_rad_s] knots of finite "
+                          "numbers (a value is beyond the float range)") from None
+
+
+class EpisodeOptions(NamedTuple):
+    """A reset's options, checked and resolved (:func:`prepare_options`): everything but the seeded draws."""
+
+    #: The episode's reference, or None to draw one of the training distribution.
+    reference: Reference | None
+    #: The benchmark case (its table force, temperature and bias), or None.
+    case: Any
+    #: The plant before the randomisation: the env's, the option's, with the case's condition.
+    params: PlantParams
+    #: The oil temperature at the start [°C] (None: the plant's ambient).
+    oil_temperature_c: float | None
+
+
+def prepare_options(config: EpisodeConfig, options: Any) -> EpisodeOptions:
+    """Check and resolve a reset's ``options`` without touching any generator.
+
+    Parameters
+    ----------
+    config : EpisodeConfig
+        The environment's validated arguments.
+    options : mapping or None
+        ``reset(options=...)``: keys from :data:`RESET_OPTIONS`.
+
+    Returns
+    -------
+    EpisodeOptions
+
+    Raises
+    ------
+    ConfigError
+        ``options`` is not a mapping, has an unknown key, or a value is invalid (naming the key); also a
+        reference longer than :data:`MAX_EPISODE_STEPS` control periods.
+    """
+    if options is None:
+        options = _NO_OPTIONS
+    elif not isinstance(options, Mapping):
+        raise ConfigError(f"reset options = {show_value(options)}: expected a mapping (dict) with keys from "
+                          f"{list(RESET_OPTIONS)}, or None")
+    elif options:
+        unknown = [k for k in options if not isinstance(k, str) or k not in RESET_OPTIONS]
+        if unknown:
+            raise ConfigError(f"reset options: unknown key(s) {sorted(unknown, key=str)}; allowed: "
+                              f"{list(RESET_OPTIONS)}")
     case = None
+    reference: Reference | None
     if options.get("reference") is not None:
         reference = _reference_from(options["reference"])
     else:
@@ -170,7 +258,7 @@ def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mappi
         if task is None:
             reference = config.reference
         elif task == "random":
-            reference = draw_random_reference(rng, config.episode_s)
+            reference = None  # drawn from the generator
         else:
             case = get_case(task, config.version)
             reference = reference_from_mapping(case.reference)
@@ -184,17 +272,33 @@ def draw_episode(config: EpisodeConfig, rng: np.random.Generator, options: Mappi
             integrator.control_period_s, integrator.substeps):
         params = params.replace(**{"integrator.control_period_s": integrator.control_period_s,
                                    "integrator.substeps": integrator.substeps})
-    extras: dict[str, float] = {"table_force_n": case.table_force_n} if case is not None else {}
-    if config.randomize:
-        params, drawn = sample_randomization(config.randomize, params, rng)
-        extras.update(drawn)
-    noise_key = integer_below(rng, 2**63 - 1)  # = int(rng.integers(0, 2**63 - 1))
+    if reference is not None and reference is not config.reference:
+        _check_steps(reference, integrator.control_period_s, "reference")
     if "oil_temperature_c" in options:
         temp = _check_temperature(options["oil_temperature_c"], "oil_temperature_c")
     elif case is not None and case.oil_temperature_c is not None:
         temp = _check_temperature(case.oil_temperature_c, "oil_temperature_c")
     else:
         temp = config.oil_temperature_c  # (checked when the environment was built)
+    return EpisodeOptions(reference, case, params, temp)
+
+
+def draw_episode(config: EpisodeConfig, rng: np.random.Generator,
+                 options: EpisodeOptions | Mapping[str, Any] | None) -> Episode:
+    """Choose the episode's reference and plant from ``config``, ``options`` and ``rng``.
+
+    ``options`` is a reset's options, or those already checked by :func:`prepare_options` (which a raw
+    mapping goes through first, so no option is checked after the generator has been drawn from).
+    """
+    prepared = options if isinstance(options, EpisodeOptions) else prepare_options(config, options)
+    reference, case, params, temp = prepared
+    if reference is None:
+        reference = draw_random_reference(rng, config.episode_s)
+    extras: dict[str, float] = {"table_force_n": case.table_force_n} if case is not None else {}
+    if config.randomize:
+        params, drawn = sample_randomization(config.randomize, params, rng)
+        extras.update(drawn)
+    noise_key = integer_below(rng, 2**63 - 1)  # = int(rng.integers(0, 2**63 - 1))
     # the env's argument (a speed or a schedule), else the case's, else a randomised one, else the rule
     bias, schedule = config.bias_rad_s, config.bias_schedule
     if bias is None and schedule is None and case is not None:

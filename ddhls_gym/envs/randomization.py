@@ -14,6 +14,7 @@ shared factor when both keys use the same ``scale`` range (``coupled`` below), k
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -21,9 +22,10 @@ import numpy as np
 
 from ddhls_gym.envs.draws import uniform
 from ddhls_gym.errors import ConfigError
-from ddhls_gym.physics.params import PlantParams
+from ddhls_gym.physics.params import PlantParams, check_parameter, real_number, show_value
 
-__all__ = ["DEFAULT_SPEC", "DEFAULT_SPECS", "DEFAULT_SPEC_V2", "EXTRA_KEYS", "sample_randomization", "validate_spec"]
+__all__ = ["DEFAULT_SPEC", "DEFAULT_SPECS", "DEFAULT_SPEC_V2", "EXTRA_KEYS", "check_spec_ranges",
+           "sample_randomization", "validate_spec"]
 
 _LUGRE = ("screw_bearings", "guide", "nut_rolling")
 DEFAULT_SPEC: dict[str, dict[str, list[float]]] = {
@@ -67,21 +69,25 @@ def validate_spec(spec: Any, version: int = 2) -> dict[str, tuple[str, float, fl
     if spec is True:
         spec = DEFAULT_SPECS[version]
     if not isinstance(spec, Mapping):
-        raise ConfigError(f"randomize: expected False, True or a mapping, got {spec!r}")
+        raise ConfigError(f"randomize: expected False, True or a mapping, got {show_value(spec)}")
     base = PlantParams()
     out: dict[str, tuple[str, float, float]] = {}
     for key, draw in spec.items():
+        if not isinstance(key, str):
+            raise ConfigError(f"randomize: key {show_value(key)} must be a dotted plant key 'section.name' or one of "
+                              f"{list(EXTRA_KEYS)}")
         if key not in EXTRA_KEYS:
-            base.get(key)  # raises ConfigError for unknown keys
+            value = base.get(key)  # raises ConfigError for unknown keys
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"randomize['{key}']: only numeric keys are drawn ({key} is {show_value(value)})")
         if not isinstance(draw, Mapping) or len(draw) != 1 or next(iter(draw)) not in ("scale", "uniform"):
             raise ConfigError(f"randomize['{key}']: expected {{'scale': [lo, hi]}} or {{'uniform': [lo, hi]}}")
         kind, bounds = next(iter(draw.items()))
-        try:
-            lo, hi = (float(b) for b in bounds)
-        except (TypeError, ValueError):
-            raise ConfigError(f"randomize['{key}'].{kind} = {bounds!r}: expected [low, high]") from None
-        if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
-            raise ConfigError(f"randomize['{key}'].{kind} = {bounds!r}: need finite low <= high")
+        if isinstance(bounds, (str, bytes)) or not isinstance(bounds, (list, tuple)) or len(bounds) != 2:
+            raise ConfigError(f"randomize['{key}'].{kind} = {show_value(bounds)}: expected [low, high]")
+        lo, hi = (real_number(b, f"randomize['{key}'].{kind}") for b in bounds)
+        if not lo <= hi:
+            raise ConfigError(f"randomize['{key}'].{kind} = {show_value(bounds)}: need finite low <= high")
         if kind == "scale" and lo <= 0:
             raise ConfigError(f"randomize['{key}'].scale = {bounds!r}: factors must be > 0")
         if key == "bias_rad_s" and not (kind == "uniform" and lo > 0 and hi <= 300):
@@ -89,6 +95,33 @@ def validate_spec(spec: Any, version: int = 2) -> dict[str, tuple[str, float, fl
                               "within (0, 300] rad/s")
         out[str(key)] = (kind, lo, hi)
     return out
+
+
+def check_spec_ranges(spec: Mapping[str, tuple[str, float, float]], base: PlantParams) -> None:
+    """Refuse a validated spec whose draws on ``base`` could leave a key's admissible range.
+
+    Each key's extreme draws (``base`` value times the factors of a ``scale``, the bounds of a
+    ``uniform``) are checked against its own range (``PlantParams``); the rules across keys are checked
+    at each draw.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``randomize['<key>']`` and the extreme value.
+    """
+    for key, (kind, lo, hi) in spec.items():
+        if key in EXTRA_KEYS:
+            continue
+        value = base.get(key)
+        for bound in (lo, hi):
+            drawn = value * bound if kind == "scale" else bound
+            try:
+                if isinstance(value, int) and math.isfinite(drawn):
+                    drawn = round(drawn)
+                check_parameter(key, drawn)
+            except ConfigError as exc:
+                raise ConfigError(f"randomize['{key}'] = {{'{kind}': [{lo:g}, {hi:g}]}}: draws reach {drawn!r}, "
+                                  f"outside the key's range ({exc})") from None
 
 
 def sample_randomization(spec: Mapping[str, tuple[str, float, float]], base: PlantParams,

@@ -18,8 +18,9 @@ import numpy as np
 from numba import njit
 
 from ddhls_gym.controllers import controller_spec, load_entry_point
+from ddhls_gym.envs.core import check_action
 from ddhls_gym.envs.residual_harmonic import HARMONIC_KINDS, HarmonicBank
-from ddhls_gym.errors import ConfigError, PlantInputError
+from ddhls_gym.errors import ConfigError, InvalidActionError
 from ddhls_gym.observation import (
     BIAS_SPEED_SCALE_RAD_S,
     ERROR_MEMORY_NAMES,
@@ -28,7 +29,7 @@ from ddhls_gym.observation import (
     Obs,
 )
 from ddhls_gym.physics.config import plant_params_from
-from ddhls_gym.physics.params import PlantParams
+from ddhls_gym.physics.params import PlantParams, show_value
 
 __all__ = ["DEFAULT_RESIDUAL_RATE_WEIGHT", "DEFAULT_RESIDUAL_SCALE", "RESIDUAL_ACTIONS", "RESIDUAL_OBS_NAMES",
            "BaseControllers", "check_residual_scale", "check_weight", "null_action"]
@@ -79,17 +80,31 @@ def null_action(residual_action: str) -> np.ndarray:
     return action
 
 
+def _finite(value: Any) -> bool:
+    """Whether ``value`` is an int or float (not a bool) with a finite float value."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer beyond the float range
+        return False
+
+
+#: Largest reward weight (as ``envs.core.MAX_REWARD_WEIGHT``): the termination charge stays finite.
+MAX_WEIGHT = 1e12
+
+
 def check_weight(value: Any, key: str) -> float:
-    """A reward weight: finite and >= 0."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-        raise ConfigError(f"{key} = {value!r}: must be a finite weight >= 0")
+    """A reward weight: finite, >= 0 and at most ``MAX_WEIGHT``."""
+    if not _finite(value) or not 0 <= value <= MAX_WEIGHT:
+        raise ConfigError(f"{key} = {show_value(value)}: must be a finite weight in [0, {MAX_WEIGHT:g}]")
     return float(value)
 
 
 def check_warmup(value: Any, episode_s: Any) -> float:
     """``base_warmup_s``: finite, >= 0 and below the episode length."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-        raise ConfigError(f"base_warmup_s = {value!r}: must be a finite time >= 0 [s]")
+    if not _finite(value) or value < 0:
+        raise ConfigError(f"base_warmup_s = {show_value(value)}: must be a finite time >= 0 [s]")
     if isinstance(episode_s, (int, float)) and value >= episode_s:
         raise ConfigError(f"base_warmup_s = {value!r}: must be below episode_s = {episode_s!r}")
     return float(value)
@@ -97,9 +112,8 @@ def check_warmup(value: Any, episode_s: Any) -> float:
 
 def check_residual_scale(value: Any) -> float:
     """``residual_scale`` must be a finite fraction of peak torque in (0, 1]."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or not (
-            0.0 < value <= 1.0):
-        raise ConfigError(f"residual_scale = {value!r}: must be a fraction of peak torque in (0, 1]")
+    if not _finite(value) or not (0.0 < value <= 1.0):
+        raise ConfigError(f"residual_scale = {show_value(value)}: must be a fraction of peak torque in (0, 1]")
     return float(value)
 
 
@@ -138,6 +152,8 @@ class BaseControllers:
                  observe_error_memory: bool = False, residual_action: str = "torque",
                  residual_scale: float = DEFAULT_RESIDUAL_SCALE,
                  residual_harmonics: tuple[str, ...] = HARMONIC_KINDS, bias_action: bool = False) -> None:
+        if gains is not None and not isinstance(gains, Mapping):
+            raise ConfigError(f"aaca_gains = {show_value(gains)}: expected a mapping of AACAGains fields or None")
         self.params = plant_params_from(params)
         self.drive_mode = drive_mode
         self.dt = float(control_period_s)
@@ -314,19 +330,20 @@ class BaseControllers:
 
     @staticmethod
     def residual(action: Any, shape: tuple[int, ...]) -> np.ndarray:
-        """Validated residual as float64: finite, of ``shape``, clipped to [-1, 1]."""
+        """Validated residual as float64: real numbers (``check_action``), finite, of ``shape``, clipped to [-1, 1].
+
+        Raises
+        ------
+        InvalidActionError
+            Before anything changes.
+        """
         if shape == (2,) and type(action) is np.ndarray and action.shape == (2,) and action.dtype.kind == "f":
             r0, r1 = float(action[0]), float(action[1])  # fast path of the single env (plain floats)
             if not (math.isfinite(r0) and math.isfinite(r1)):
-                raise PlantInputError(f"residual action: non-finite value {[r0, r1]}; nothing was stepped")
+                raise InvalidActionError(f"residual action: non-finite value {[r0, r1]}; nothing was stepped")
             return np.array([min(1.0, max(-1.0, r0)), min(1.0, max(-1.0, r1))])
-        try:
-            r = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise PlantInputError(f"residual action: expected {shape} numbers, got {action!r}") from exc
-        if r.shape != shape:
-            raise PlantInputError(f"residual action: expected shape {shape}, got {r.shape}")
+        r = check_action(action, shape, "residual action")
         out = np.empty(shape)
-        if not _clip_finite(r.reshape(-1), out.reshape(-1)):  # one compiled pass: check and clip
-            raise PlantInputError(f"residual action: non-finite value {r.tolist()}; nothing was stepped")
+        if not _clip_finite(np.ascontiguousarray(r).reshape(-1), out.reshape(-1)):  # one compiled pass: check, clip
+            raise InvalidActionError(f"residual action: non-finite value {r.tolist()}; nothing was stepped")
         return out

@@ -33,12 +33,25 @@ import numpy as np
 
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.bias_schedule import MAX_BIAS_RAD_S, ramp_to
+from ddhls_gym.physics.params import show_value
 
 __all__ = ["HEATING_CAP_K", "BiasAction", "BiasDecision"]
 
 #: Largest temperature excess [K] the heating term counts per step (bounds the reward; 10 K above any
 #: sensible limit the oil film is outside its design range anyway).
 HEATING_CAP_K = 10.0
+
+
+#: Largest ``heating_weight`` (as the reward weights' bound).
+MAX_HEATING_WEIGHT = 1e12
+
+
+def _finite(value: numbers.Real) -> bool:
+    """``math.isfinite`` of a real number; False for an integer beyond the float range."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 @dataclass(frozen=True)
@@ -68,8 +81,8 @@ class BiasAction:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-                raise ConfigError(f"bias_action.{f.name} = {value!r}: must be a finite number")
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not _finite(value):
+                raise ConfigError(f"bias_action.{f.name} = {show_value(value)}: must be a finite number")
             object.__setattr__(self, f.name, float(value))
         if not 0.0 < self.min_rad_s < self.max_rad_s <= MAX_BIAS_RAD_S:
             raise ConfigError(f"bias_action: min_rad_s = {self.min_rad_s!r}, max_rad_s = {self.max_rad_s!r}: need "
@@ -78,8 +91,10 @@ class BiasAction:
             raise ConfigError(f"bias_action.rate_rad_s2 = {self.rate_rad_s2!r}: must be > 0")
         if not -20.0 <= self.oil_limit_c <= 100.0:
             raise ConfigError(f"bias_action.oil_limit_c = {self.oil_limit_c!r}: must be in [-20, 100] °C")
-        if self.heating_weight < 0.0:
-            raise ConfigError(f"bias_action.heating_weight = {self.heating_weight!r}: must be >= 0")
+        if not 0.0 <= self.heating_weight <= MAX_HEATING_WEIGHT:
+            raise ConfigError(f"bias_action.heating_weight = {self.heating_weight!r}: must be in [0, "
+                              f"{MAX_HEATING_WEIGHT:g}] (the termination charge, its worst value times the steps "
+                              "left, must stay finite)")
 
 
 class BiasDecision:

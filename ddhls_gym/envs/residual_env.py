@@ -40,7 +40,8 @@ class DDHLSResidualEnv(DDHLSEnv):
     ``Box(-1, 1, (2,), float32)``: the residual for the screw and nut motors in units of
     ``residual_scale`` × peak torque (default 0.01 × 4 N·m = 0.04 N·m). Finite values outside
     [-1, 1] saturate at the bound; the sum saturates at the motors' peak torque, as a real drive
-    does. NaN/inf or a shape other than (2,) raise ``PlantInputError`` before anything changes.
+    does. NaN/inf, another shape or anything but real numbers raise ``InvalidActionError`` (a
+    ``PlantInputError``) before anything changes.
 
     With ``residual_action="harmonic"``: ``Box(-1, 1, (8,), float32)``, the targets of the in-phase and
     quadrature amplitudes of each motor's cogging and ripple harmonics (screw cogging sin, cos, screw

@@ -21,7 +21,7 @@ from ddhls_gym.envs.residual_reward import residual_reward_terms
 from ddhls_gym.envs.residual_shadow import BaseShadow
 from ddhls_gym.envs.settings import ResidualEnvSettings
 from ddhls_gym.envs.vector import DDHLSVectorEnv, resolve_threads
-from ddhls_gym.errors import ConfigError
+from ddhls_gym.errors import ConfigError, ResetNeededError
 from ddhls_gym.observation import residual_bounds
 
 __all__ = ["DDHLSResidualVectorEnv", "DDHLSResidualVectorEnvV1"]
@@ -60,8 +60,9 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         self.single_action_space = spaces.Box(-1.0, 1.0, (self.base.action_size,), dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, num_envs)
 
-    def _reset_rows(self, rows: Sequence[int], options: Sequence[Mapping[str, Any] | None]) -> None:
-        super()._reset_rows(rows, options)
+    def _start_rows(self, rows: Sequence[int], episodes: Sequence[Any]) -> None:
+        """Start the sub-envs in ``rows`` on their ``episodes``, and their AACA controllers."""
+        super()._start_rows(rows, episodes)
         for i in rows:
             if self.shadow is not None:  # the tracking term's scale: AACA's own RMS on this episode
                 self.core.task[i, T_ESCALE] = self.shadow.error_scale(self.episodes[i])
@@ -85,7 +86,7 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """AACA's commands plus the scaled residuals for every sub-environment."""
         if not self._was_reset:
-            raise RuntimeError("reset() must be called before step()")
+            raise ResetNeededError("step() called before reset() (or after a refused reset); call reset() first")
         r = self.base.residual_torque(self.base.residual(actions, (self.num_envs, self.base.action_size)))
         base = self.base.base.copy()
         resetting = self._autoreset.copy()

@@ -13,7 +13,6 @@ with :meth:`EnvSettings.from_kwargs`, which rejects unknown ones.
 
 from __future__ import annotations
 
-import math
 import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
@@ -34,8 +33,9 @@ from ddhls_gym.envs.residual_base import (
 from ddhls_gym.envs.residual_bias import BiasAction
 from ddhls_gym.envs.residual_harmonic import HARMONIC_KINDS
 from ddhls_gym.errors import ConfigError
-from ddhls_gym.physics.params import PlantParams
-from ddhls_gym.references import Reference
+from ddhls_gym.metrics import SETTLE_S
+from ddhls_gym.physics.params import PlantParams, show_value
+from ddhls_gym.references import MAX_DURATION_S, Reference
 
 __all__ = ["INFO_LEVELS", "RENDER_MODES", "EnvSettings", "ResidualEnvSettings"]
 
@@ -97,7 +97,7 @@ class EnvSettings:
     bias_rad_s: float | None = None
     bias_schedule: Sequence[Sequence[float]] | None = None
     episode_s: float = 2.0
-    settle_s: float = 0.5
+    settle_s: float = SETTLE_S
     oil_temperature_c: float | None = None
     limits: Mapping[str, float] | None = None
     reward: Mapping[str, float] | None = None
@@ -114,9 +114,9 @@ class EnvSettings:
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
             raise ConfigError(f"render_mode = {self.render_mode!r}: must be None or one of {list(RENDER_MODES)}")
         settle = self.settle_s
-        if isinstance(settle, bool) or not isinstance(settle, numbers.Real) or not (
-                math.isfinite(settle) and settle >= 0):
-            raise ConfigError(f"settle_s = {settle!r}: must be a finite time >= 0 [s]")
+        if isinstance(settle, bool) or not isinstance(settle, numbers.Real) or not 0 <= settle <= MAX_DURATION_S:
+            raise ConfigError(f"settle_s = {show_value(settle)}: must be a time in [0, {MAX_DURATION_S:g}] s (at most "
+                              "the longest episode)")
         episode = EpisodeConfig.build(task=self.task, reference=self.reference, plant=self.plant,
                                       drive_mode=self.drive_mode, randomize=self.randomize,
                                       bias_rad_s=self.bias_rad_s, episode_s=self.episode_s,
@@ -224,8 +224,9 @@ class ResidualEnvSettings(EnvSettings):
         if not isinstance(self.residual_action, str) or self.residual_action not in RESIDUAL_ACTIONS:
             raise ConfigError(f"residual_action = {self.residual_action!r}: must be one of {list(RESIDUAL_ACTIONS)}")
         kinds = self.residual_harmonics
-        if (not isinstance(kinds, (tuple, list)) or not kinds or len(set(kinds)) != len(kinds)
-                or any(not isinstance(k, str) or k not in HARMONIC_KINDS for k in kinds)):
+        if (not isinstance(kinds, (tuple, list)) or not kinds
+                or any(not isinstance(k, str) or k not in HARMONIC_KINDS for k in kinds)
+                or len(set(kinds)) != len(kinds)):
             raise ConfigError(f"residual_harmonics = {kinds!r}: must be a non-empty list of distinct names from "
                               f"{list(HARMONIC_KINDS)}")
         object.__setattr__(self, "residual_harmonics", tuple(kinds))

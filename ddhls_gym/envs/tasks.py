@@ -27,7 +27,9 @@ import numpy as np
 
 from ddhls_gym.envs.draws import between
 from ddhls_gym.errors import ConfigError
+from ddhls_gym.physics.params import show_value
 from ddhls_gym.references import (
+    MAX_DURATION_S,
     ConstantFeed,
     Reference,
     SCurve,
@@ -83,9 +85,12 @@ _SCURVE_SPEED = _SCURVE_DISTANCE = _log_bounds(1e-6, 10e-6)
 
 
 def check_episode_length(episode_s: float) -> float:
-    """``episode_s`` as a float if it is a length of episode in (0, 3600] s, else `ConfigError` naming it."""
-    if isinstance(episode_s, bool) or not (isinstance(episode_s, (int, float)) and 0 < episode_s <= 3600):
-        raise ConfigError(f"episode_s = {episode_s!r}: must be in (0, 3600] s")
+    """``episode_s`` as a float if it is a length of episode in (0, 3600] s, else `ConfigError` naming it.
+
+    3600 s is :data:`~ddhls_gym.references.MAX_DURATION_S`, the longest reference.
+    """
+    if isinstance(episode_s, bool) or not (isinstance(episode_s, (int, float)) and 0 < episode_s <= MAX_DURATION_S):
+        raise ConfigError(f"episode_s = {show_value(episode_s)}: must be in (0, {MAX_DURATION_S:g}] s")
     return float(episode_s)
 
 

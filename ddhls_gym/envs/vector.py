@@ -29,12 +29,14 @@ from ddhls_gym.envs.core import (
     T_TERMINATED,
     T_TRUNCATED,
     TERMINATION_REASONS,
+    check_action,
 )
-from ddhls_gym.envs.episode import draw_episode
+from ddhls_gym.envs.episode import EpisodeOptions, check_seed, draw_episode, prepare_options
 from ddhls_gym.envs.settings import EnvSettings
-from ddhls_gym.errors import ConfigError, PlantInputError
+from ddhls_gym.errors import ConfigError, ResetNeededError
 from ddhls_gym.metrics import METRIC_KEYS
 from ddhls_gym.observation import OBS_HIGH, OBS_LOW
+from ddhls_gym.physics.params import show_value
 
 __all__ = ["DDHLSVectorEnv", "DDHLSVectorEnvV1", "resolve_threads"]
 
@@ -54,6 +56,11 @@ def resolve_threads(num_threads: Any) -> int:
     return top if num_threads == 0 else int(num_threads)
 
 
+def _no_seed(i: int) -> int:
+    """A seed may not be None inside a sequence of seeds (each sub-env needs one)."""
+    raise ConfigError(f"seed[{i}] = None: a sequence of seeds needs a non-negative integer for every sub-environment")
+
+
 class DDHLSVectorEnv(VectorEnv):
     """N independent ``DDHLS-v2`` (or ``-v1``) environments stepped by one batched kernel.
 
@@ -67,6 +74,10 @@ class DDHLSVectorEnv(VectorEnv):
     "Speed"; with 8 sub-environments one thread is faster). With more than one thread
     numba's OpenMP layer (Linux) is not fork-safe: create such an env after forking worker processes, or
     start them with ``spawn``.
+
+    ``step`` before ``reset`` raises ``ResetNeededError`` (a ``RuntimeError``); actions that are not an
+    (N, 2) array of real numbers, or hold NaN/±inf, raise ``InvalidActionError`` before anything moves. A
+    reset checks its seed and options before it reseeds: a refused one (``ConfigError``) changes nothing.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -105,12 +116,21 @@ class DDHLSVectorEnv(VectorEnv):
         """The generator of each sub-environment."""
         return self._generators
 
-    def _reset_rows(self, rows: Sequence[int], options: Sequence[Mapping[str, Any] | None]) -> None:
+    def _reset_rows(self, rows: Sequence[int],
+                    options: Sequence[EpisodeOptions | Mapping[str, Any] | None]) -> None:
         """Draw the next episode of each sub-env in ``rows`` (``options[j]`` for ``rows[j]``) and start them all.
 
         Every draw comes first, from each sub-env's own generator, so an invalid option resets none.
         """
-        episodes = [draw_episode(self.config, self._generators[i], options[j]) for j, i in enumerate(rows)]
+        self._start_rows(rows, self._draw_rows(rows, options))
+
+    def _draw_rows(self, rows: Sequence[int], options: Sequence[EpisodeOptions | Mapping[str, Any] | None]
+                   ) -> list[Any]:
+        """The next episode of each sub-env in ``rows``, drawn from its own generator (nothing else changes)."""
+        return [draw_episode(self.config, self._generators[i], options[j]) for j, i in enumerate(rows)]
+
+    def _start_rows(self, rows: Sequence[int], episodes: Sequence[Any]) -> None:
+        """Start the sub-envs in ``rows`` on their drawn ``episodes`` (a subclass also starts what it adds)."""
         for i, episode in zip(rows, episodes, strict=True):
             self.episodes[i] = episode
         self.core.reset_envs(rows, [e.reference for e in episodes], [e.params for e in episodes],
@@ -120,17 +140,59 @@ class DDHLSVectorEnv(VectorEnv):
                              noise_key=[e.noise_key for e in episodes],
                              bias_schedule=[e.packed_schedule for e in episodes])
 
-    def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
-              ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Reset every sub-environment."""
-        if seed is not None:
-            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, (int, np.integer)) else list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seeds)}")
-            self._generators = [seeding.np_random(int(s))[0] for s in seeds]
-        self._reset_rows(range(self.num_envs), [options] * self.num_envs)
+    def _seeds(self, seed: Any) -> list[int] | None:
+        """The sub-environments' seeds of ``reset(seed=...)``: ``seed + i``, or a sequence of N; ConfigError else."""
+        if seed is None:
+            return None
+        if isinstance(seed, np.ndarray) and seed.ndim == 1 and seed.dtype.kind in "iu":
+            seed = seed.tolist()
+        if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer, Sequence)) or isinstance(
+                seed, (str, bytes)):
+            raise ConfigError(f"seed = {show_value(seed)}: must be None, a non-negative integer or a sequence of "
+                              f"{self.num_envs} of them")
+        if isinstance(seed, Sequence):
+            if len(seed) != self.num_envs:
+                raise ConfigError(f"seed: expected {self.num_envs} seeds, got {len(seed)}")
+            return [check_seed(s, f"seed[{i}]") if s is not None else _no_seed(i) for i, s in enumerate(seed)]
+        first = check_seed(seed)
+        return [first + i for i in range(self.num_envs)]
+
+    def _restart(self, seeds: list[int] | None, options: Sequence[EpisodeOptions]) -> None:
+        """Reseed (``seeds``, if given) and reset every sub-env; a refused draw or start puts the generators back.
+
+        A refused draw (e.g. a randomised plant outside its range) changes nothing; a refused start may leave
+        the batch half-started, so only a reset may follow it.
+        """
+        saved = list(self._generators)
+        states = None if seeds is not None else [g.bit_generator.state for g in saved]
+        if seeds is not None:
+            self._generators = [seeding.np_random(s)[0] for s in seeds]
+        rows = range(self.num_envs)
+        started = False
+        try:
+            episodes = self._draw_rows(rows, options)
+            started = True
+            self._start_rows(rows, episodes)
+        except BaseException:
+            self._generators = saved
+            if states is not None:
+                for g, state in zip(saved, states, strict=True):
+                    g.bit_generator.state = state
+            if started:
+                self._was_reset = False
+            raise
         self._autoreset[:] = False
         self._was_reset = True
+
+    def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every sub-environment.
+
+        The seed and the options are checked before anything changes: a reset refused for either
+        (``ConfigError``) leaves the sub-environments and their generators as they were.
+        """
+        prepared = prepare_options(self.config, options)
+        self._restart(self._seeds(seed), [prepared] * self.num_envs)
         return self.core.obs.copy(), self._infos()
 
     def reset_each(self, seeds: Sequence[int], options: Sequence[Mapping[str, Any] | None]
@@ -140,13 +202,13 @@ class DDHLSVectorEnv(VectorEnv):
         Sub-env i then starts exactly as a single env after ``reset(seed=seeds[i], options=options[i])``
         (a different benchmark case in each, for example: evaluation runs long cases in one batch).
         """
-        if len(seeds) != self.num_envs or len(options) != self.num_envs:
-            raise ValueError(f"reset_each: expected {self.num_envs} seeds and options, "
-                             f"got {len(seeds)} and {len(options)}")
-        self._generators = [seeding.np_random(int(s))[0] for s in seeds]
-        self._reset_rows(range(self.num_envs), list(options))
-        self._autoreset[:] = False
-        self._was_reset = True
+        if (isinstance(seeds, (str, bytes)) or not isinstance(seeds, Sequence) or not isinstance(options, Sequence)
+                or isinstance(options, (str, bytes)) or len(seeds) != self.num_envs or len(options) != self.num_envs):
+            raise ConfigError(f"reset_each: expected {self.num_envs} seeds and {self.num_envs} options, got "
+                              f"{show_value(seeds)} and {show_value(options)}")
+        checked = [check_seed(s, f"seeds[{i}]") if s is not None else _no_seed(i) for i, s in enumerate(seeds)]
+        prepared = [prepare_options(self.config, o) for o in options]
+        self._restart(checked, prepared)
         return self.core.obs.copy(), self._infos()
 
     def _episode_metrics(self, ended: np.ndarray) -> dict[str, np.ndarray]:
@@ -178,13 +240,8 @@ class DDHLSVectorEnv(VectorEnv):
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Step all sub-environments (those that ended last step are reset instead)."""
         if not self._was_reset:
-            raise RuntimeError("reset() must be called before step()")
-        try:
-            a = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise PlantInputError(f"actions: expected {self.num_envs}×2 numbers") from exc
-        if a.shape != (self.num_envs, 2):
-            raise PlantInputError(f"actions: expected shape ({self.num_envs}, 2), got {a.shape}")
+            raise ResetNeededError("step() called before reset() (or after a refused reset); call reset() first")
+        a = check_action(actions, (self.num_envs, 2), "actions")
         core = self.core
         resetting = np.flatnonzero(self._autoreset)
         if resetting.size:

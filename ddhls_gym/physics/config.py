@@ -21,6 +21,8 @@ __all__ = ["dump_plant_params", "load_plant_params", "plant_params_from"]
 def load_plant_params(path: str | Path, *, base: PlantParams | None = None) -> PlantParams:
     """Read a plant TOML file: one table per component, SI keys; absent keys keep ``base`` values.
 
+    The file is UTF-8 text; a leading byte-order mark is skipped.
+
     Raises
     ------
     ConfigError
@@ -28,18 +30,25 @@ def load_plant_params(path: str | Path, *, base: PlantParams | None = None) -> P
         non-finite, out-of-range or inconsistent value. The message names the
         file and the dotted key.
     """
-    path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        path = Path(path)
+    except TypeError as exc:
+        raise ConfigError(f"plant: expected a TOML path, got {type(path).__name__}") from exc
+    try:
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (some Windows editors write one) is skipped
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read plant file ({exc.strerror or exc})") from exc
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{path}: cannot read plant file (not UTF-8 text: {exc.reason} at byte "
                           f"{exc.start})") from exc
+    except ValueError as exc:  # e.g. a NUL character in the path
+        raise ConfigError(f"{path!r}: cannot read plant file ({exc})") from exc
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: TOML syntax error: {exc}") from exc
+    except (ValueError, RecursionError) as exc:  # e.g. an integer of more digits than Python converts
+        raise ConfigError(f"{path}: unreadable TOML value: {exc}") from exc
     try:
         return PlantParams.from_mapping(data, base=base)
     except ConfigError as exc:

@@ -163,6 +163,39 @@ def _pack_lugre(row: np.ndarray, off: int, lg: LuGreParams, dt: float) -> None:
         row[off + L_INV_DC] = 1.0 / lg.memory_distance()
 
 
+#: Smallest admissible ``det M / (M₀₀ M₁₁)`` of the shafts' mass matrix M (1 for uncoupled shafts): below it the
+#: inverse carries fewer than four significant digits of the shafts' own inertias.
+MIN_MASS_MATRIX_RATIO = 1e-12
+_MASS_KEYS = ("transmission.screw_inertia_kg_m2", "transmission.nut_inertia_kg_m2", "transmission.table_mass_kg",
+              "transmission.lead_m")
+
+
+def _inverse_mass(mass: np.ndarray, params: PlantParams) -> np.ndarray:
+    """The inverse of the shafts' 2×2 mass matrix; `ConfigError` naming the transmission keys if it is singular.
+
+    The admissible ranges of the inertias, mass and lead keep the matrix well conditioned; this is the
+    check for whatever still makes it (numerically) singular.
+    """
+    from ddhls_gym.errors import ConfigError
+
+    diagonal = float(mass[0, 0] * mass[1, 1])
+    det = diagonal - float(mass[0, 1] * mass[1, 0])
+    ok = math.isfinite(det) and diagonal > 0.0 and det > MIN_MASS_MATRIX_RATIO * diagonal
+    inv = None
+    if ok:
+        try:
+            inv = np.linalg.inv(mass)
+        except np.linalg.LinAlgError:
+            inv = None
+    if inv is None or not np.all(np.isfinite(inv)):
+        tr = params.transmission
+        values = ", ".join(f"{k} = {getattr(tr, k.partition('.')[2])!r}" for k in _MASS_KEYS)
+        raise ConfigError(f"{values}: the shafts' mass matrix [[J_s + m p², −m p²], [−m p², J_n + m p²]] is "
+                          f"singular (det/(M00 M11) = {det / diagonal if diagonal else 0.0:.3g} < "
+                          f"{MIN_MASS_MATRIX_RATIO:g}); the inertias must not vanish beside the reflected mass m p²")
+    return inv
+
+
 def pack_params(params: PlantParams, drive_mode: str = "dual") -> np.ndarray:
     """Pack ``params`` into the kernel's flat float64 row (derived constants precomputed)."""
     from ddhls_gym.errors import ConfigError
@@ -176,7 +209,7 @@ def pack_params(params: PlantParams, drive_mode: str = "dual") -> np.ndarray:
     js, jn, m = tr.screw_inertia_kg_m2, tr.nut_inertia_kg_m2, tr.table_mass_kg
     mp2 = m * p * p
     mass = np.array([[js + mp2, -mp2], [-mp2, jn + mp2]])
-    inv = np.linalg.inv(mass)
+    inv = _inverse_mass(mass, params)
     dt = params.integrator.control_period_s
     nsub = params.integrator.substeps
     h = dt / nsub

@@ -10,6 +10,13 @@ Rotational LuGre components (screw support bearings, nut-side rolling support)
 use torque/angle units; the LM guide uses force/length units. In the unit
 strings below ``{F}`` stands for N or N·m and ``{x}`` for m or rad; error messages show the
 resolved unit of the section (e.g. N for ``guide.coulomb``).
+
+Every numeric key has a closed admissible range. Where no physical law sets a limit, the range holds
+every real feed drive by orders of magnitude and says so (the ``why`` metadata, repeated in the
+error message): its purpose is that no admissible value can overflow, underflow to zero or make a
+matrix singular downstream (the shafts' mass matrix, the reciprocals the kernel precomputes, the
+explicit thermal step, the AACA design). A value outside its range, a boolean or string where a
+number belongs, NaN, ±inf and an integer too large for a float all raise `ConfigError` naming the key.
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -37,7 +45,106 @@ __all__ = [
     "SupplyParams",
     "ThreadFilmParams",
     "TransmissionParams",
+    "check_parameter",
+    "real_number",
+    "show_value",
 ]
+
+# ----------------------------------------------------------------------------- admissible ranges
+# Limits shared by several keys, each with the reason it holds (shown in the error message).
+_MAX_TORQUE = 1e5
+_WHY_TORQUE = "100 kN·m is beyond the largest direct-drive torque motors"
+_MAX_FORCE = 1e7
+_WHY_LOAD = "1 mN to 10 MN holds every preload and payload of a feed drive by orders of magnitude"
+_MIN_HEAT_CAPACITY, _MAX_HEAT_CAPACITY = 1e-3, 1e18
+_WHY_HEAT_CAPACITY = ("1 mJ/K is a few milligrams of steel; 1e18 J/K holds a node at its temperature (an "
+                      "isothermal idealisation); between them the explicit thermal step stays finite")
+_MAX_CONDUCTANCE = 1e6
+_WHY_CONDUCTANCE = "1 MW/K is beyond any convection or oil cooling of a machine component"
+_MAX_FLOW = 0.1
+_WHY_FLOW = "100 L/s is beyond any hydrostatic supply (a feed drive's is about 1 L/min)"
+_WHY_LEAD = "0.1 mm to 100 mm per turn holds every produced lead screw; the bias rule divides by the lead"
+_WHY_INERTIA = ("1e-8 to 100 kg·m² holds the smallest servo rotor (about 1e-6) and the largest screw and motor "
+                "(about 0.1) by orders of magnitude, and keeps the shafts' mass matrix invertible")
+_WHY_MASS = "1 g (a MEMS stage) to 100 t (the heaviest machine-tool tables weigh tens of tonnes)"
+_WHY_SPEED = "1e4 rad/s (95 000 rpm) is faster than any servo or spindle motor"
+_WHY_BRISTLE_STIFFNESS = "1e12 N/m or N·m/rad is stiffer than any rolling contact (guides: 1e6 to 1e9 N/m)"
+_WHY_DAMPING = "1e9 is far above any bristle damping or viscous friction of a rolling component"
+_WHY_FRICTION = ("1e-15 is zero for every purpose and keeps the bristle bound g/σ0 and its reciprocal finite; "
+                 "1e6 N or N·m is far above any guide or bearing")
+_WHY_STRIBECK = "1e-9 to 1e3 m/s or rad/s; the kernel divides by the Stribeck velocity"
+_WHY_VISCOSITY = "100 Pa·s is thicker than any lubricant (heavy gear oils are about 1 Pa·s cold)"
+_WHY_WALTHER = "mineral and synthetic oils have A ≈ 7–12 and B ≈ 2.5–5 (ASTM D341)"
+_WHY_OIL_PROPERTY = "liquids have 600–2 000 kg/m³ and 1 500–4 200 J/(kg·K)"
+_WHY_SIZE = "a hydrostatic nut or bearing of a feed drive measures centimetres"
+_WHY_POWER = "1 MW is beyond the hydraulic power unit of any machine tool"
+_WHY_NOISE = "noise of that size would make the sensor useless"
+_WHY_RESOLUTION = "the quantum's reciprocal is precomputed: it must stay finite"
+#: Largest radius [m] of a thrust land (a hydrostatic thrust pad of a feed drive measures centimetres).
+MAX_LAND_RADIUS_M = 1.0
+#: Lowest temperature [°C] the oil can reach (the lowest ambient and initial oil temperature).
+LOWEST_OIL_TEMPERATURE_C = -20.0
+#: Largest kinematic viscosity [mm²/s] the Walther law may give at the lowest temperature.
+MAX_WALTHER_VISCOSITY_CST = 1e7
+
+
+def show_value(value: Any) -> str:
+    """A short ``repr`` of ``value`` for an error message (a huge integer by its digit count).
+
+    Parameters
+    ----------
+    value : object
+        The offending value.
+
+    Returns
+    -------
+    str
+        ``repr(value)``, at most 80 characters; an integer of more than 20 digits as
+        ``"an integer of N digits"`` (an integer of thousands of digits is too long for ``str``).
+    """
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**20:
+        sign = "-" if value < 0 else ""
+        try:
+            return f"{sign}an integer of {len(str(abs(value)))} digits"
+        except ValueError:  # beyond the digits Python converts to text
+            return f"{sign}an integer of about {int(abs(value).bit_length() * math.log10(2)) + 1} digits"
+    try:
+        text = repr(value)
+    except Exception:  # a value whose repr fails is still named by its type
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def real_number(value: Any, key: str, unit: str = "") -> float:
+    """``value`` as a finite float, or `ConfigError` naming ``key``.
+
+    Parameters
+    ----------
+    value : object
+        A real number (``int``, ``float``, a numpy scalar; not a ``bool``).
+    key : str
+        The dotted key or argument name for the message.
+    unit : str
+        Appended to the message, e.g. ``" (s)"``.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ConfigError
+        Not a number (a string, a boolean, a table, None...), NaN, ±inf, or an integer beyond the float range.
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ConfigError(f"{key} = {show_value(value)}: must be a number{unit}")
+    try:
+        out = float(value)
+    except OverflowError:
+        raise ConfigError(f"{key} = {show_value(value)}: out of range (beyond the float range){unit}") from None
+    if not math.isfinite(out):
+        raise ConfigError(f"{key} = {show_value(value)}: must be finite")
+    return out
 
 
 def _param(
@@ -50,6 +157,7 @@ def _param(
     low_open: bool = False,
     provenance: str = "assumed, typical",
     choices: tuple[str, ...] | None = None,
+    why: str | None = None,
 ) -> Any:
     return field(
         default=default,
@@ -61,6 +169,7 @@ def _param(
             "low_open": low_open,
             "provenance": provenance,
             "choices": choices,
+            "why": why,
         },
     )
 
@@ -117,33 +226,8 @@ class _Section:
     def validate(self, prefix: str) -> None:
         """Check types, finiteness and ranges of every field; raise `ConfigError` naming the key."""
         for f in dataclasses.fields(self):  # type: ignore[arg-type]
-            value = getattr(self, f.name)
             key = f"{prefix}.{f.name}" if prefix else f.name
-            meta = f.metadata
-            if meta.get("choices"):
-                if value not in meta["choices"]:
-                    raise ConfigError(f"{key} = {value!r}: must be one of {list(meta['choices'])}")
-                continue
-            if isinstance(f.default, bool):
-                if not isinstance(value, bool):
-                    raise ConfigError(f"{key} = {value!r}: must be true or false")
-                continue
-            if isinstance(f.default, tuple):
-                _check_lands(key, value)
-                continue
-            if isinstance(f.default, int):
-                if isinstance(value, bool) or not isinstance(value, int):
-                    raise ConfigError(f"{key} = {value!r}: must be an integer")
-            elif isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"{key} = {value!r}: must be a number{_unit_suffix(prefix, meta)}")
-            if not math.isfinite(value):
-                raise ConfigError(f"{key} = {value!r}: must be finite")
-            low, high = meta["low"], meta["high"]
-            if low is not None and (value < low or (meta["low_open"] and value == low)):
-                op = ">" if meta["low_open"] else ">="
-                raise ConfigError(f"{key} = {value!r}: must be {op} {low}{_unit_suffix(prefix, meta)}")
-            if high is not None and value > high:
-                raise ConfigError(f"{key} = {value!r}: must be <= {high}{_unit_suffix(prefix, meta)}")
+            _check_field(f, getattr(self, f.name), key, prefix)
         self._check_consistency(prefix)
 
     def _check_consistency(self, prefix: str) -> None:
@@ -196,19 +280,81 @@ def _defaults_of(cls: type) -> Any:
     return _DEFAULTS[cls]
 
 
+def _check_field(f: dataclasses.Field, value: Any, key: str, prefix: str) -> None:
+    """Check one field's value: type, finiteness and admissible range; `ConfigError` naming ``key``."""
+    meta = f.metadata
+    if meta.get("choices"):
+        if not isinstance(value, str) or value not in meta["choices"]:
+            raise ConfigError(f"{key} = {show_value(value)}: must be one of {list(meta['choices'])}")
+        return
+    if isinstance(f.default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key} = {show_value(value)}: must be true or false")
+        return
+    if isinstance(f.default, tuple):
+        _check_lands(key, value)
+        return
+    if isinstance(f.default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{key} = {show_value(value)}: must be an integer")
+    elif isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{key} = {show_value(value)}: must be a number{_unit_suffix(prefix, meta)}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"{key} = {value!r}: must be finite")
+    # (an int compares exactly with the bounds, however large: it never goes through a float here)
+    low, high = meta["low"], meta["high"]
+    why = f": {meta['why']}" if meta.get("why") else ""
+    if low is not None and (value < low or (meta["low_open"] and value == low)):
+        op = ">" if meta["low_open"] else ">="
+        raise ConfigError(f"{key} = {show_value(value)}: must be {op} {_bound(low)}{_unit_suffix(prefix, meta)}{why}")
+    if high is not None and value > high:
+        raise ConfigError(f"{key} = {show_value(value)}: must be <= {_bound(high)}{_unit_suffix(prefix, meta)}{why}")
+
+
+def _bound(x: float) -> str:
+    """A range bound for a message, as Python writes it (``1.0``, ``1e-05``, ``100000.0``)."""
+    return str(x)
+
+
+def check_parameter(dotted: str, value: Any) -> None:
+    """Check one plant parameter's value alone: its type, finiteness and admissible range.
+
+    The rules across keys (e.g. ``static >= coulomb``) are not checked: they need the other values.
+
+    Parameters
+    ----------
+    dotted : str
+        The key, ``"section.name"`` (e.g. ``"transmission.table_mass_kg"``).
+    value : object
+        The candidate value.
+
+    Raises
+    ------
+    ConfigError
+        An unknown key, or a value the key does not admit; the message names the key.
+    """
+    section, _, name = dotted.partition(".") if isinstance(dotted, str) else ("", "", "")
+    cls = _SECTIONS.get(section)
+    fields = {f.name: f for f in dataclasses.fields(cls)} if cls is not None else {}  # type: ignore[arg-type]
+    if name not in fields:
+        raise ConfigError(f"unknown key {show_value(dotted)}")
+    _check_field(fields[name], value, dotted, section)
+
+
 def _check_lands(key: str, lands: Any) -> None:
     if not isinstance(lands, tuple) or not lands:
-        raise ConfigError(f"{key} = {lands!r}: must be a non-empty list of [inner, outer] radii (m)")
+        raise ConfigError(f"{key} = {show_value(lands)}: must be a non-empty list of [inner, outer] radii (m)")
     for land in lands:
         ok = (
             isinstance(land, tuple)
             and len(land) == 2
             and all(isinstance(r, (int, float)) and not isinstance(r, bool) for r in land)
-            and all(math.isfinite(r) for r in land)
-            and 0 < land[0] < land[1]
+            and all(0 < r <= MAX_LAND_RADIUS_M for r in land)  # (exact for ints of any size; False for NaN)
+            and land[0] < land[1]
         )
         if not ok:
-            raise ConfigError(f"{key}: land {land!r} must be [inner, outer] radii with 0 < inner < outer (m)")
+            raise ConfigError(f"{key}: land {show_value(land)} must be [inner, outer] radii with 0 < inner < outer "
+                              f"<= {MAX_LAND_RADIUS_M:g} (m): a thrust pad of a feed drive measures centimetres")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -216,14 +362,16 @@ class TransmissionParams(_Section):
     """Lead screw, inertias and the translating mass (docs/physics.md, section 1)."""
 
     SECTION: ClassVar[str] = "transmission"
-    lead_m: float = _param(0.010, "m", "Screw lead P_h (single start); table moves lead/(2π) per rad", low=0.0,
-                           low_open=True, high=0.1)
+    lead_m: float = _param(0.010, "m", "Screw lead P_h (single start); table moves lead/(2π) per rad", low=1e-4,
+                           high=0.1, why=_WHY_LEAD)
     screw_inertia_kg_m2: float = _param(1.35e-3, "kg·m²", "Screw shaft + screw motor rotor + coupling inertia J_s",
-                                        low=0.0, low_open=True, provenance="assumed; computed from geometry")
+                                        low=1e-8, high=100.0, why=_WHY_INERTIA,
+                                        provenance="assumed; computed from geometry")
     nut_inertia_kg_m2: float = _param(2.7e-3, "kg·m²", "Nut body + pulleys + nut motor rotor inertia J_n",
-                                      low=0.0, low_open=True, provenance="assumed; computed from geometry")
-    table_mass_kg: float = _param(25.0, "kg", "Translating mass m (table, nut housing, payload)", low=0.0,
-                                  low_open=True)
+                                      low=1e-8, high=100.0, why=_WHY_INERTIA,
+                                      provenance="assumed; computed from geometry")
+    table_mass_kg: float = _param(25.0, "kg", "Translating mass m (table, nut housing, payload)", low=1e-3,
+                                  high=1e5, why=_WHY_MASS)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -273,10 +421,12 @@ class MotorParams(_Section):
 
     SECTION: ClassVar[str] = "motor"
     peak_torque_n_m: float = _param(4.0, "N·m", "Peak torque; the command in [-1, 1] is scaled to it and saturates",
-                                   low=0.0, low_open=True)
-    rated_torque_n_m: float = _param(1.27, "N·m", "Rated (continuous) torque, 400 W class", low=0.0, low_open=True)
+                                   low=0.0, low_open=True, high=_MAX_TORQUE, why=_WHY_TORQUE)
+    rated_torque_n_m: float = _param(1.27, "N·m", "Rated (continuous) torque, 400 W class", low=0.0, low_open=True,
+                                    high=_MAX_TORQUE, why=_WHY_TORQUE)
     current_loop_time_constant_s: float = _param(3e-4, "s", "First-order current-loop lag τ_i", low=1e-6, high=0.01)
-    cogging_amplitude_n_m: float = _param(0.006, "N·m", "Cogging torque amplitude (≈0.5 % of rated)", low=0.0)
+    cogging_amplitude_n_m: float = _param(0.006, "N·m", "Cogging torque amplitude (≈0.5 % of rated)", low=0.0,
+                                          high=_MAX_TORQUE, why=_WHY_TORQUE)
     cogging_periods_per_rev: int = _param(36, "1/rev", "Cogging/ripple harmonic (slot harmonic)", low=0, high=1000)
     cogging_phase_rad: float = _param(0.0, "rad", "Cogging phase offset", low=-10.0, high=10.0)
     ripple_fraction: float = _param(0.005, "1", "Torque ripple amplitude as a fraction of the applied torque",
@@ -288,7 +438,7 @@ class MotorParams(_Section):
                                              provenance="src: 3-phase PMSM ripple at 6 f_el (docs/physics.md §8)")
     ripple_phase_rad: float = _param(0.0, "rad", "Phase of the ripple at its own harmonic", low=-10.0, high=10.0)
     max_speed_rad_s: float = _param(314.0, "rad/s", "Rated maximum speed (3000 rpm); used by safety limits",
-                                    low=0.0, low_open=True)
+                                    low=0.0, low_open=True, high=1e4, why=_WHY_SPEED)
     bearing_friction: bool = _param(False, "-", "The motor's own bearings and shaft seal as a LuGre component "
                                     "(section screw_motor_bearings / nut_motor_bearings) on its shaft")
     torque_resolution_n_m: float = _param(0.0, "N·m", "Quantum of the torque (current) command the drive "
@@ -315,12 +465,15 @@ class LuGreParams(_Section):
     """
 
     SECTION: ClassVar[str] = "lugre"
-    sigma0: float = _param(300.0, "{F}/{x}", "Bristle stiffness σ0", low=0.0, low_open=True)
-    sigma1: float = _param(0.5, "{F}·s/{x}", "Bristle micro-damping σ1", low=0.0)
-    sigma2: float = _param(1e-3, "{F}·s/{x}", "Viscous coefficient σ2 at T0", low=0.0)
-    coulomb: float = _param(0.02, "{F}", "Coulomb level Fc at T0 and nominal load", low=0.0, low_open=True)
-    static: float = _param(0.03, "{F}", "Static (break-away) level Fs at T0 and nominal load", low=0.0, low_open=True)
-    stribeck_velocity: float = _param(0.05, "{x}/s", "Stribeck velocity vs", low=0.0, low_open=True)
+    sigma0: float = _param(300.0, "{F}/{x}", "Bristle stiffness σ0", low=0.0, low_open=True, high=1e12,
+                           why=_WHY_BRISTLE_STIFFNESS)
+    sigma1: float = _param(0.5, "{F}·s/{x}", "Bristle micro-damping σ1", low=0.0, high=1e9, why=_WHY_DAMPING)
+    sigma2: float = _param(1e-3, "{F}·s/{x}", "Viscous coefficient σ2 at T0", low=0.0, high=1e9, why=_WHY_DAMPING)
+    coulomb: float = _param(0.02, "{F}", "Coulomb level Fc at T0 and nominal load", low=1e-15, high=1e6,
+                            why=_WHY_FRICTION)
+    static: float = _param(0.03, "{F}", "Static (break-away) level Fs at T0 and nominal load", low=1e-15, high=1e6,
+                           why=_WHY_FRICTION)
+    stribeck_velocity: float = _param(0.05, "{x}/s", "Stribeck velocity vs", low=1e-9, high=1e3, why=_WHY_STRIBECK)
     stribeck_exponent: float = _param(1.0, "1", "Stribeck shape exponent δ (1: exponential, 2: Gaussian)",
                                       low=0.5, high=2.0)
     temperature_coefficient: float = _param(0.01, "1/K", "κ_T: Fc, Fs scale by exp(−κ_T (T − T0))", low=0.0,
@@ -328,12 +481,13 @@ class LuGreParams(_Section):
     viscous_temperature_coefficient: float = _param(0.036, "1/K", "λ_g: σ2 scales by exp(−λ_g (T − T0))",
                                                     low=0.0, high=0.2)
     reference_temperature_c: float = _param(20.0, "°C", "T0 of the friction parameters", low=-20.0, high=100.0)
-    preload_n: float = _param(1000.0, "N", "N_pre in the load factor f_N", low=0.0, low_open=True)
-    nominal_load_n: float = _param(0.0, "N", "N0: load at which Fc, Fs are given", low=0.0)
-    heat_capacity_j_k: float = _param(2000.0, "J/K", "Heat capacity of the component's thermal node", low=0.0,
-                                      low_open=True)
+    preload_n: float = _param(1000.0, "N", "N_pre in the load factor f_N", low=1e-3, high=_MAX_FORCE, why=_WHY_LOAD)
+    nominal_load_n: float = _param(0.0, "N", "N0: load at which Fc, Fs are given", low=0.0, high=_MAX_FORCE,
+                                   why=_WHY_LOAD)
+    heat_capacity_j_k: float = _param(2000.0, "J/K", "Heat capacity of the component's thermal node",
+                                      low=_MIN_HEAT_CAPACITY, high=_MAX_HEAT_CAPACITY, why=_WHY_HEAT_CAPACITY)
     conductance_w_k: float = _param(2.0, "W/K", "Convection conductance of the node to ambient", low=0.0,
-                                    low_open=True)
+                                    low_open=True, high=_MAX_CONDUCTANCE, why=_WHY_CONDUCTANCE)
     dwell_static_ratio: float = _param(1.0, "1", "F_s∞/F_s: break-away after a long rest over that after none "
                                        "(rising static friction; 1: none)", low=1.0, high=3.0,
                                        provenance="assumed (Armstrong-Hélouvry 1994 form; docs/physics.md §7)")
@@ -377,20 +531,37 @@ class OilParams(_Section):
     viscosity_law: str = _param("exponential", "-", "Viscosity law: 'exponential' (Reynolds) or 'walther' "
                                 "(ASTM D341)", choices=("exponential", "walther"))
     reference_viscosity_pa_s: float = _param(0.0186, "Pa·s", "Dynamic viscosity μ_ref at T_ref (spindle oil #1)",
-                                             low=0.0, low_open=True, provenance="src: Stachowiak & Batchelor Tab. 2.3")
+                                             low=0.0, low_open=True, high=100.0, why=_WHY_VISCOSITY,
+                                             provenance="src: Stachowiak & Batchelor Tab. 2.3")
     reference_temperature_c: float = _param(30.0, "°C", "T_ref of μ_ref", low=-20.0, high=150.0,
                                             provenance="src: Stachowiak & Batchelor Tab. 2.3")
     viscosity_temperature_coefficient: float = _param(0.036, "1/K", "λ in μ = μ_ref exp(−λ (T − T_ref))",
                                                       low=0.0, low_open=True, high=0.2,
                                                       provenance="src: Stachowiak & Batchelor Tab. 2.3 (30–60 °C)")
     walther_a: float = _param(11.0359, "1", "Walther A in log10 log10(ν[cSt] + 0.7) = A − B log10(T[K])",
+                              low=0.0, high=30.0, why=_WHY_WALTHER,
                               provenance="derived: fit of spindle oil #1 at 30 and 100 °C")
-    walther_b: float = _param(4.3951, "1", "Walther B", low=0.0, low_open=True,
+    walther_b: float = _param(4.3951, "1", "Walther B", low=0.0, low_open=True, high=20.0, why=_WHY_WALTHER,
                               provenance="derived: fit of spindle oil #1 at 30 and 100 °C")
-    density_kg_m3: float = _param(868.0, "kg/m³", "Oil density ρ", low=0.0, low_open=True,
-                                  provenance="src: Modelica MineralOil")
+    density_kg_m3: float = _param(868.0, "kg/m³", "Oil density ρ", low=0.0, low_open=True, high=1e5,
+                                  why=_WHY_OIL_PROPERTY, provenance="src: Modelica MineralOil")
     specific_heat_j_kg_k: float = _param(2010.0, "J/(kg·K)", "Oil specific heat c_p", low=0.0, low_open=True,
-                                         provenance="src: Modelica MineralOil")
+                                         high=1e5, why=_WHY_OIL_PROPERTY, provenance="src: Modelica MineralOil")
+
+    def _check_consistency(self, prefix: str) -> None:
+        """The Walther law must give a finite viscosity down to the lowest oil temperature.
+
+        ``log10 log10(ν + 0.7) = A − B log10(T)`` is largest at the lowest temperature; ν there must not
+        exceed :data:`MAX_WALTHER_VISCOSITY_CST` (thicker than any lubricant), else ``10^(10^…)`` overflows.
+        """
+        if self.viscosity_law != "walther":
+            return
+        exponent = self.walther_a - self.walther_b * math.log10(LOWEST_OIL_TEMPERATURE_C + 273.15)
+        if exponent > math.log10(math.log10(MAX_WALTHER_VISCOSITY_CST + 0.7)):
+            raise ConfigError(f"{prefix}.walther_a = {self.walther_a!r}, {prefix}.walther_b = {self.walther_b!r}: "
+                              f"the Walther viscosity at {LOWEST_OIL_TEMPERATURE_C:g} °C would be 10^(10^"
+                              f"{exponent:.3g}) mm²/s; it must be at most {MAX_WALTHER_VISCOSITY_CST:g} mm²/s "
+                              "(thicker than any lubricant)")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -401,14 +572,18 @@ class ThreadFilmParams(_Section):
     """
 
     SECTION: ClassVar[str] = "thread_film"
-    mean_radius_m: float = _param(0.0175, "m", "Mean thread flank radius r_m", low=0.0, low_open=True)
+    mean_radius_m: float = _param(0.0175, "m", "Mean thread flank radius r_m", low=0.0, low_open=True, high=1.0,
+                                  why=_WHY_SIZE)
     land_area_m2: float = _param(4.1e-3, "m²", "Total land area A_L (both flanks, all engaged turns)", low=0.0,
-                                 low_open=True, provenance="derived: 2 flanks × 6 turns × 2π r_m b_L / cos 15°")
+                                 low_open=True, high=10.0, why=_WHY_SIZE,
+                                 provenance="derived: 2 flanks × 6 turns × 2π r_m b_L / cos 15°")
     clearance_m: float = _param(15e-6, "m", "Flank clearance h0", low=1e-7, high=1e-3)
-    flow_m3_s: float = _param(2.5e-5, "m³/s", "Oil flow through the nut (≈1.5 L/min)", low=0.0, low_open=True)
-    heat_capacity_j_k: float = _param(2300.0, "J/K", "Heat capacity of the nut node (≈5 kg steel)", low=0.0,
-                                      low_open=True)
-    conductance_w_k: float = _param(2.0, "W/K", "Convection conductance nut → ambient", low=0.0)
+    flow_m3_s: float = _param(2.5e-5, "m³/s", "Oil flow through the nut (≈1.5 L/min)", low=0.0, low_open=True,
+                              high=_MAX_FLOW, why=_WHY_FLOW)
+    heat_capacity_j_k: float = _param(2300.0, "J/K", "Heat capacity of the nut node (≈5 kg steel)",
+                                      low=_MIN_HEAT_CAPACITY, high=_MAX_HEAT_CAPACITY, why=_WHY_HEAT_CAPACITY)
+    conductance_w_k: float = _param(2.0, "W/K", "Convection conductance nut → ambient", low=0.0,
+                                    high=_MAX_CONDUCTANCE, why=_WHY_CONDUCTANCE)
     throttle_heat_fraction: float = _param(0.8, "1", "η_thr: share of p_s·Q dissipated in this node", low=0.0,
                                            high=1.0)
 
@@ -425,8 +600,9 @@ class HydrostaticBearingParams(_Section):
     """
 
     SECTION: ClassVar[str] = "nut_bearings"
-    journal_diameter_m: float = _param(0.080, "m", "Journal diameter D", low=0.0, low_open=True)
-    journal_length_m: float = _param(0.060, "m", "Journal length L", low=0.0, low_open=True)
+    journal_diameter_m: float = _param(0.080, "m", "Journal diameter D", low=0.0, low_open=True, high=2.0,
+                                       why=_WHY_SIZE)
+    journal_length_m: float = _param(0.060, "m", "Journal length L", low=0.0, low_open=True, high=2.0, why=_WHY_SIZE)
     journal_land_fraction: float = _param(0.5, "1", "Land share of the journal area (rest are recesses)",
                                           low=0.0, low_open=True, high=1.0)
     journal_clearance_m: float = _param(20e-6, "m", "Journal radial clearance h", low=1e-7, high=1e-3)
@@ -434,9 +610,12 @@ class HydrostaticBearingParams(_Section):
         ((0.030, 0.035), (0.045, 0.050)), "m", "Annular thrust lands [inner, outer] radius of one pad")
     thrust_pads: int = _param(2, "1", "Number of thrust pads (opposed pair = 2)", low=0, high=8)
     thrust_clearance_m: float = _param(20e-6, "m", "Thrust film thickness", low=1e-7, high=1e-3)
-    flow_m3_s: float = _param(1.7e-5, "m³/s", "Oil flow through the bearings (≈1 L/min)", low=0.0, low_open=True)
-    heat_capacity_j_k: float = _param(3000.0, "J/K", "Heat capacity of the bearing node", low=0.0, low_open=True)
-    conductance_w_k: float = _param(3.0, "W/K", "Convection conductance bearings → ambient", low=0.0)
+    flow_m3_s: float = _param(1.7e-5, "m³/s", "Oil flow through the bearings (≈1 L/min)", low=0.0, low_open=True,
+                              high=_MAX_FLOW, why=_WHY_FLOW)
+    heat_capacity_j_k: float = _param(3000.0, "J/K", "Heat capacity of the bearing node", low=_MIN_HEAT_CAPACITY,
+                                      high=_MAX_HEAT_CAPACITY, why=_WHY_HEAT_CAPACITY)
+    conductance_w_k: float = _param(3.0, "W/K", "Convection conductance bearings → ambient", low=0.0,
+                                    high=_MAX_CONDUCTANCE, why=_WHY_CONDUCTANCE)
     throttle_heat_fraction: float = _param(0.8, "1", "η_thr: share of p_s·Q dissipated in this node", low=0.0,
                                            high=1.0)
 
@@ -456,11 +635,13 @@ class SupplyParams(_Section):
     SECTION: ClassVar[str] = "supply"
     pressure_pa: float = _param(2e6, "Pa", "Supply pressure p_s (capillary restrictors)", low=0.0, low_open=True,
                                 high=2e7)
-    reservoir_heat_capacity_j_k: float = _param(3.5e4, "J/K", "Reservoir heat capacity (≈20 L of oil)", low=0.0,
-                                                low_open=True)
+    reservoir_heat_capacity_j_k: float = _param(3.5e4, "J/K", "Reservoir heat capacity (≈20 L of oil)",
+                                                low=_MIN_HEAT_CAPACITY, high=_MAX_HEAT_CAPACITY,
+                                                why=_WHY_HEAT_CAPACITY)
     reservoir_conductance_w_k: float = _param(8.0, "W/K", "Reservoir conductance to ambient (C/G ≈ 1.2 h)", low=0.0,
-                                              low_open=True)
-    pump_loss_w: float = _param(30.0, "W", "Pump and motor losses heating the reservoir", low=0.0)
+                                              low_open=True, high=_MAX_CONDUCTANCE, why=_WHY_CONDUCTANCE)
+    pump_loss_w: float = _param(30.0, "W", "Pump and motor losses heating the reservoir", low=0.0, high=1e6,
+                                why=_WHY_POWER)
     flow_model: str = _param("constant", "-", "Oil flow: 'constant' (the flow_m3_s keys) or 'capillary' (capillary "
                              "restrictors, Q ∝ 1/μ(T_supply); flow_m3_s at oil.reference_temperature_c)",
                              choices=("constant", "capillary"),
@@ -482,15 +663,19 @@ class SensorParams(_Section):
     SECTION: ClassVar[str] = "sensors"
     encoder_counts_per_rev: int = _param(2**23, "1/rev", "Motor encoder counts per revolution (23 bit)", low=1,
                                          high=2**31)
-    encoder_noise_rad: float = _param(0.0, "rad", "Encoder noise, standard deviation", low=0.0)
-    grating_resolution_m: float = _param(1e-9, "m", "Linear grating resolution (interpolated)", low=0.0,
-                                         low_open=True, high=1e-5,
+    encoder_noise_rad: float = _param(0.0, "rad", "Encoder noise, standard deviation", low=0.0, high=1.0,
+                                      why=_WHY_NOISE)
+    grating_resolution_m: float = _param(1e-9, "m", "Linear grating resolution (interpolated)", low=1e-18,
+                                         high=1e-5, why=_WHY_RESOLUTION,
                                          provenance="assumed, typical (LIP-class); TDMS bench used 10 nm")
-    grating_noise_m: float = _param(0.3e-9, "m", "Grating noise, standard deviation", low=0.0)
-    temperature_resolution_k: float = _param(0.01, "K", "Oil thermometer resolution", low=0.0, low_open=True)
-    temperature_noise_k: float = _param(0.005, "K", "Oil thermometer noise, standard deviation", low=0.0)
+    grating_noise_m: float = _param(0.3e-9, "m", "Grating noise, standard deviation", low=0.0, high=1e-3,
+                                    why=_WHY_NOISE)
+    temperature_resolution_k: float = _param(0.01, "K", "Oil thermometer resolution", low=1e-18, high=10.0,
+                                             why=_WHY_RESOLUTION)
+    temperature_noise_k: float = _param(0.005, "K", "Oil thermometer noise, standard deviation", low=0.0,
+                                        high=10.0, why=_WHY_NOISE)
     torque_noise_n_m: float = _param(1e-3, "N·m", "Motor torque (current) readout noise, standard deviation",
-                                    low=0.0)
+                                    low=0.0, high=_MAX_TORQUE, why=_WHY_TORQUE)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -504,7 +689,8 @@ class DisturbanceParams(_Section):
                                                 high=50.0)
     vibration_frequency_hz: float = _param(30.0, "Hz", "Floor vibration frequency", low=0.0, low_open=True,
                                            high=500.0)
-    extra_normal_load_n: float = _param(0.0, "N", "Extra normal load on the guide (payload)", low=0.0)
+    extra_normal_load_n: float = _param(0.0, "N", "Extra normal load on the guide (payload)", low=0.0,
+                                        high=_MAX_FORCE, why=_WHY_LOAD)
 
 
 @dataclass(frozen=True, kw_only=True)

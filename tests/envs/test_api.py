@@ -72,8 +72,8 @@ def test_bad_constructor_arguments_raise_config_error(kwargs, match):
 
 def test_reset_options_are_honoured_and_validated(tmp_path):
     csv = tmp_path / "ref.csv"
-    csv.write_text("time_s,position_m\n0,0\n0.1,1e-8\n0.2,3e-8\n")
-    env = DDHLSEnv()
+    csv.write_text("time_s,position_m\n0,0\n0.1,1e-8\n0.7,3e-8\n")  # at least MIN_CSV_DURATION_S (0.6 s)
+    env = DDHLSEnv(limits={"max_error_m": 1.0})  # open loop (the start's torques held): no tracking-error end
     obs, _ = env.reset(seed=0, options={"reference": str(csv)})
     hold = obs[PREVIOUS_ACTION].copy()  # the steady torques of the start
     steps = 0
@@ -82,7 +82,7 @@ def test_reset_options_are_honoured_and_validated(tmp_path):
         steps += 1
         if term or trunc:
             break
-    assert steps == 200 and trunc and not term  # the episode lasts as long as the file
+    assert steps == 700 and trunc and not term  # the episode lasts as long as the file
     env.reset(seed=0, options={"task": "low-speed/2um_s", "plant": {"guide": {"coulomb": 9.0}},
                                "oil_temperature_c": 25.0})
     assert env.core.plant.params_list[0].guide.coulomb == 9.0

@@ -291,7 +291,7 @@ def test_energy_ledger_closes_with_the_motor_bearings():
     ({"screw_motor.bearing_friction": True}, r"screw_motor\.bearing_friction = true: .*compliant"),
     ({"drivetrain.model": "compliant", "nut_motor_bearings.dwell_static_ratio": 1.2},
      r"nut_motor_bearings\.dwell_static_ratio = 1\.2"),
-    ({"screw_motor_bearings.coulomb": 0.0}, r"screw_motor_bearings\.coulomb = 0\.0: must be > 0"),
+    ({"screw_motor_bearings.coulomb": 0.0}, r"screw_motor_bearings\.coulomb = 0\.0: must be >= 1e-15"),
 ])
 def test_bad_motor_bearing_settings_name_the_key(overrides, match):
     with pytest.raises(ConfigError, match=match):
