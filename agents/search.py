@@ -9,9 +9,14 @@ evaluation the trial reports the best reward so far; a median pruner stops trial
 the median of the finished ones at the same evaluation. Trial 0 is the base config itself, so the
 summary sets the best trial next to the shipped config under the same protocol.
 
-The study lives in ``OUT/study.db`` (SQLite, study name = the config's name, e.g. ``ppo``). Running
+The study lives in ``OUT/study.db`` (SQLite, study name = the config's name, e.g. ``ppo``); Optuna
+stores parameters, values and attributes there as JSON, and the search stores nothing pickled: a
+study is resumed from that file alone (checked to be an SQLite database first; a file that is not,
+or a study that does not read back, is a :class:`~ddhls_gym.errors.ConfigError` naming it). Running
 the same command again continues it up to ``--trials`` finished trials; a trial left running by a
-killed search is marked failed and its parameters run again first. Backends:
+killed search is marked failed and its parameters run again first. Every file the search writes
+(``config.yaml``, ``error.json``, the summary) is written atomically (:mod:`ddhls_gym.atomic`).
+Trial directories are named by the trial's number (``OUT/trials/0007``), never by a value. Backends:
 
 - ``local``: in this process (one worker) or a process pool sharing the study (``--workers N``);
 - ``ray``: Ray Tune with :class:`ray.tune.search.optuna.OptunaSearch` on the same study, sampler and
@@ -50,7 +55,8 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 import yaml
 
-from ddhls_gym.agents.config import ALGOS, config_from_mapping, default_config_path, read_yaml, set_dotted
+from ddhls_gym.agents.config import ALGOS, config_from_mapping, default_config_path, read_yaml, set_dotted, show_value
+from ddhls_gym.atomic import write_json, write_text
 from ddhls_gym.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -284,12 +290,12 @@ def train_and_validate(algo: str, config: dict[str, Any], directory: Path, times
 
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / "config.yaml"
-    path.write_text(yaml.safe_dump(config), encoding="utf-8")
+    write_text(path, yaml.safe_dump(config))
     with _reporting_evaluations(report):
         train(algo, timesteps, TRIAL_SEED, directory, path, progress=False,
               command=f"python -m ddhls_gym.agents.search (trial {directory.name})")
-    curve = np.load(directory / "evaluations.npz")
-    return float(curve["results"].mean(axis=1).max())
+    with np.load(directory / "evaluations.npz", allow_pickle=False) as curve:
+        return float(curve["results"].mean(axis=1).max())
 
 
 def _run_trial(runner: Runner, algo: str, config: dict[str, Any], directory: Path, timesteps: int,
@@ -300,9 +306,8 @@ def _run_trial(runner: Runner, algo: str, config: dict[str, Any], directory: Pat
     try:
         return float(runner(algo, config, directory, timesteps, report))
     except Exception as exc:
-        (directory / "error.json").write_text(json.dumps({"trial": directory.name, "error": repr(exc),
-                                                          "traceback": traceback.format_exc()}, indent=2) + "\n",
-                                              encoding="utf-8")
+        write_json(directory / "error.json", {"trial": directory.name, "error": repr(exc),
+                                              "traceback": traceback.format_exc()})
         raise
 
 
@@ -518,10 +523,12 @@ def _prepare_study(setup: _Setup, meta: dict[str, Any]) -> optuna.Study:
     for key in _PROTOCOL_KEYS:
         stored, asked = study.user_attrs.get(key), meta[key]
         if key == "space":
-            stored = [{k: d.get(k) for k in ("name", "key", "distribution")} for d in stored or []]
+            stored = ([{k: d.get(k) for k in ("name", "key", "distribution")} for d in stored]
+                      if isinstance(stored, list) and all(isinstance(d, Mapping) for d in stored) else stored)
             asked = [{k: d[k] for k in ("name", "key", "distribution")} for d in asked]
         if json.dumps(stored, sort_keys=True) != json.dumps(asked, sort_keys=True):
-            what = f"another {key}" if key in ("base_config", "space") else f"{key} = {stored!r}, not {asked!r}"
+            what = (f"another {key}" if key in ("base_config", "space")
+                    else f"{key} = {show_value(stored)}, not {asked!r}")
             raise ConfigError(f"{setup.storage}: study {setup.study_name!r} was run with {what}; use another "
                               "--out to search with a different protocol")
     study_id = storage.get_study_id_from_name(setup.study_name)
@@ -578,17 +585,21 @@ def run_search(algo: str, n_trials: int, timesteps: int, out: str | Path, *, con
     Raises
     ------
     ConfigError
-        A bad argument, a base config outside the search space, or an existing study in ``out``
-        run with a different protocol (timesteps, evaluation frequency, base config, space).
+        A bad argument (each bounded: ``n_trials`` and the start-up counts up to 100 000,
+        ``timesteps`` up to 10**10, ``seed`` in ``[0, 2**32 - 1024]``), a malformed base config or one
+        outside the search space, a ``study.db`` in ``out`` that is not a readable Optuna study, or an
+        existing study run with a different protocol (timesteps, evaluation frequency, base config, space).
     """
     import optuna
 
     if algo not in ALGOS:
-        raise ConfigError(f"algo = {algo!r}: must be one of {list(ALGOS)}")
-    for name, value, low in (("n_trials", n_trials, 1), ("timesteps", timesteps, 1), ("workers", workers, 1),
-                             ("sampler_startup", sampler_startup, 0), ("pruner_startup", pruner_startup, 0)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise ConfigError(f"{name} = {value!r}: must be an integer >= {low}")
+        raise ConfigError(f"algo = {show_value(algo)}: must be one of {list(ALGOS)}")
+    for name, value, low, high in (("n_trials", n_trials, 1, _MAX_TRIALS), ("timesteps", timesteps, 1, _MAX_STEPS),
+                                   ("workers", workers, 1, 1024), ("sampler_startup", sampler_startup, 0, _MAX_TRIALS),
+                                   ("pruner_startup", pruner_startup, 0, _MAX_TRIALS),
+                                   ("seed", seed, 0, 2**32 - 1024)):
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+            raise ConfigError(f"{name} = {show_value(value)}: must be an integer in [{low}, {high}]")
     if backend not in ("local", "ray"):
         raise ConfigError(f"backend = {backend!r}: must be 'local' or 'ray'")
     source = Path(config_path).resolve() if config_path else default_config_path(algo)
@@ -598,19 +609,22 @@ def run_search(algo: str, n_trials: int, timesteps: int, out: str | Path, *, con
         raise ConfigError(f"{source}: algo = {parsed.algo!r} but {algo!r} was asked for")
     eval_freq = int(parsed.eval.get("freq", 20000)) if eval_freq is None else eval_freq
     if isinstance(eval_freq, bool) or not isinstance(eval_freq, int) or not 1 <= eval_freq <= timesteps:
-        raise ConfigError(f"eval_freq = {eval_freq!r}: must be a positive integer <= timesteps ({timesteps})")
+        raise ConfigError(f"eval_freq = {show_value(eval_freq)}: must be a positive integer <= timesteps "
+                          f"({timesteps})")
     protocol = {"eval.freq": eval_freq, "eval.checkpoint_freq": timesteps}
     space = SPACES[algo]
     baseline_params(base, space)  # the base config must lie inside the space
     out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
+    _check_study_file(out / "study.db")
     setup = _Setup(algo=algo, study_name=parsed.group, storage=f"sqlite:///{out / 'study.db'}", out=str(out),
                    base=base, protocol=protocol, timesteps=timesteps, n_trials=n_trials, seed=seed, runner=runner,
                    sampler_startup=sampler_startup, pruner_startup=pruner_startup)
     meta = {"algo": algo, "timesteps": timesteps, "eval_freq": eval_freq, "trial_seed": TRIAL_SEED,
             "base_config": base, "base_config_path": str(source), "space": _space_table(space)}
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = _prepare_study(setup, meta)
+    with _study_errors(out / "study.db"):
+        study = _prepare_study(setup, meta)
     if aaca_reference and "aaca_validation_reward" not in study.user_attrs:
         study.set_user_attr("aaca_validation_reward", aaca_validation_reward(source))
     if backend == "local":
@@ -618,6 +632,51 @@ def run_search(algo: str, n_trials: int, timesteps: int, out: str | Path, *, con
     else:
         _ray_backend(setup, workers, address)
     return summarise(out, setup.study_name)
+
+
+_MAX_TRIALS = 100_000
+_MAX_STEPS = 10**10
+_SQLITE_HEADER = b"SQLite format 3\x00"
+_MAX_ERROR_BYTES = 1 << 20
+
+
+def _check_study_file(db: Path) -> None:
+    """An existing ``study.db`` must be an SQLite database (Optuna's storage), checked by its header."""
+    if not db.exists():
+        return
+    try:
+        with open(db, "rb") as fh:
+            header = fh.read(len(_SQLITE_HEADER))
+    except OSError as exc:
+        raise ConfigError(f"{db}: cannot read ({exc.strerror or exc})") from None
+    if header != _SQLITE_HEADER:
+        raise ConfigError(f"{db}: not an SQLite database (an Optuna study); move it away or use another --out")
+
+
+@contextlib.contextmanager
+def _study_errors(db: Path) -> Iterator[None]:
+    """Turn the storage's errors on a damaged or foreign ``study.db`` into a `ConfigError` naming it."""
+    from sqlalchemy.exc import SQLAlchemyError
+
+    try:
+        yield
+    except ConfigError:
+        raise
+    except (SQLAlchemyError, RuntimeError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise ConfigError(f"{db}: not a readable Optuna study of this search ({type(exc).__name__}: "
+                          f"{' '.join(str(exc).split())[:200]})") from None
+
+
+def _error_of(path: Path) -> str | None:
+    """The ``error`` entry of a trial's ``error.json``; None if missing, oversized or malformed."""
+    try:
+        if path.stat().st_size > _MAX_ERROR_BYTES:
+            return None
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError):  # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        return None
+    error = data.get("error") if isinstance(data, dict) else None
+    return error if isinstance(error, str) else None
 
 
 def _space_table(space: Mapping[str, Dimension]) -> list[dict[str, str]]:
@@ -643,44 +702,62 @@ def summarise(out: str | Path, study_name: str | None = None) -> dict[str, Any]:
 
     out = Path(out)
     db = out / "study.db"
-    if not db.exists():
+    if not db.is_file():
         raise ConfigError(f"{db}: no study here")
+    _check_study_file(db)
     storage = f"sqlite:///{db.resolve()}"
-    if study_name is None:
-        names = optuna.get_all_study_names(storage)
-        if len(names) != 1:
-            raise ConfigError(f"{db}: holds studies {names}; name one")
-        study_name = names[0]
-    study = optuna.load_study(study_name=study_name, storage=storage)
-    attrs = study.user_attrs
+    with _study_errors(db):
+        if study_name is None:
+            names = optuna.get_all_study_names(storage)
+            if len(names) != 1:
+                raise ConfigError(f"{db}: holds studies {show_value(names)}; name one")
+            study_name = names[0]
+        study = optuna.load_study(study_name=study_name, storage=storage)
+        attrs = study.user_attrs
+        trials = study.get_trials(deepcopy=False)
+    if attrs.get("algo") not in SPACES:
+        raise ConfigError(f"{db}: study {study_name!r}: algo = {show_value(attrs.get('algo'))}: not a study of "
+                          f"this search (one of {list(SPACES)})")
+    space = SPACES[attrs["algo"]]
     rows = []
-    for t in study.get_trials(deepcopy=False):
-        error = out / "trials" / f"{t.number:04d}" / "error.json"
+    for t in trials:
+        error = _error_of(out / "trials" / f"{t.number:04d}" / "error.json") if t.state == TrialState.FAIL else None
         rows.append({"number": t.number, "state": t.state.name, "value": _jsonable(t.value), "params": t.params,
                      "evaluations": len(t.intermediate_values), "baseline": bool(t.user_attrs.get("baseline")),
                      "seconds": t.duration.total_seconds() if t.duration else None,
                      **({"retry_of": t.user_attrs["retry_of"]} if "retry_of" in t.user_attrs else {}),
-                     **({"error": json.loads(error.read_text(encoding="utf-8"))["error"]}
-                        if t.state == TrialState.FAIL and error.exists() else {})})
+                     **({"error": error} if error is not None else {})})
     complete = [r for r in rows if r["state"] == "COMPLETE" and r["value"] is not None]
     best = max(complete, key=lambda r: r["value"]) if complete else None
     baseline = next((r for r in complete if r["baseline"]), None)
     counts = {s: sum(r["state"] == s for r in rows) for s in ("COMPLETE", "PRUNED", "FAIL", "RUNNING", "WAITING")}
+    aaca = attrs.get("aaca_validation_reward")
     summary = {"study": study_name, "storage": storage, "algo": attrs.get("algo"), "timesteps": attrs.get("timesteps"),
                "eval_freq": attrs.get("eval_freq"), "trial_seed": attrs.get("trial_seed"),
-               "base_config_path": attrs.get("base_config_path"),
-               "space": _space_table(SPACES[attrs["algo"]]) if attrs.get("algo") in SPACES else attrs.get("space"),
-               "aaca_validation_reward": attrs.get("aaca_validation_reward"), "counts": counts,
-               "best": best, "baseline": baseline, "trials": rows,
+               "base_config_path": attrs.get("base_config_path"), "space": _space_table(space),
+               "aaca_validation_reward": _jsonable(aaca) if isinstance(aaca, (int, float)) else None,
+               "counts": counts, "best": best, "baseline": baseline, "trials": rows,
                "written": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    (out / "summary.md").write_text(_markdown(summary), encoding="utf-8")
-    if best is not None and attrs.get("base_config") is not None:
-        space = SPACES[attrs["algo"]]
-        protocol = {"eval.freq": attrs["eval_freq"], "eval.checkpoint_freq": attrs["timesteps"]}
-        config = trial_config(attrs["base_config"], best["params"], space, protocol)
-        (out / "best_config.yaml").write_text(yaml.safe_dump(config), encoding="utf-8")
+    with _study_errors(db):
+        best_config = _best_config(db, attrs, best, space) if best is not None else None
+    write_json(out / "summary.json", summary)
+    write_text(out / "summary.md", _markdown(summary))
+    if best_config is not None:
+        write_text(out / "best_config.yaml", yaml.safe_dump(best_config))
     return summary
+
+
+def _best_config(db: Path, attrs: Mapping[str, Any], best: Mapping[str, Any],
+                 space: Mapping[str, Dimension]) -> dict[str, Any] | None:
+    """The best trial's full config from the study's base config and protocol; None without a base config."""
+    base = attrs.get("base_config")
+    if base is None:
+        return None
+    steps, freq = attrs.get("timesteps"), attrs.get("eval_freq")
+    if (not isinstance(base, dict) or not set(best["params"]) <= set(space)
+            or not all(isinstance(v, int) and not isinstance(v, bool) for v in (steps, freq))):
+        raise ConfigError(f"{db}: the study's base config, protocol or best parameters do not fit this search")
+    return trial_config(base, best["params"], space, {"eval.freq": freq, "eval.checkpoint_freq": steps})
 
 
 def _fmt(value: Any) -> str:

@@ -61,7 +61,13 @@ def _wait_gone(pids: set[int], timeout: float = 15.0) -> set[int]:
 
 
 def _start(args: list[str], cwd: Path) -> subprocess.Popen:
-    return subprocess.Popen([*CLI, *args], cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    """The command in a new process, its standard error to ``cwd/stderr.txt`` (read with :func:`_stderr`)."""
+    with open(cwd / "stderr.txt", "wb") as err:
+        return subprocess.Popen([*CLI, *args], cwd=cwd, stdout=subprocess.DEVNULL, stderr=err)
+
+
+def _stderr(cwd: Path) -> str:
+    return (cwd / "stderr.txt").read_text(errors="replace")
 
 
 def _snapshot(directory: Path) -> dict[str, bytes]:
@@ -82,6 +88,8 @@ def test_a_stopped_compare_leaves_no_worker_and_the_earlier_result(tmp_path, sig
     while len(workers) < 2 and time.monotonic() < end and proc.poll() is None:
         workers |= _descendants(proc.pid)
         time.sleep(0.05)
+    if proc.poll() is not None:
+        pytest.fail(f"compare ended before its workers started: {_stderr(tmp_path)[-800:]}")
     assert len(workers) >= 2, "compare did not start its two default workers"
     time.sleep(1.0)  # the workers are evaluating
     workers |= _descendants(proc.pid)
@@ -89,7 +97,7 @@ def test_a_stopped_compare_leaves_no_worker_and_the_earlier_result(tmp_path, sig
     code = proc.wait(timeout=60)
     assert code == (128 + sig if sig == signal.SIGTERM else -sig)
     if sig == signal.SIGTERM:
-        assert "stopped by SIGTERM" in proc.stderr.read().decode()
+        assert "stopped by SIGTERM" in _stderr(tmp_path)
     assert _wait_gone(workers) == set(), "orphaned workers survived"
     assert _snapshot(out) == before
     if sig == signal.SIGTERM:  # a clean stop also removes its staging directory
@@ -140,8 +148,9 @@ def test_a_write_killed_midway_leaves_the_previous_file(tmp_path):
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="sends signals")
-@pytest.mark.parametrize(("sig", "delay"), [(signal.SIGKILL, 6.0), (signal.SIGTERM, 8.0)])
-def test_a_stopped_training_keeps_the_previous_run(tmp_path, sig, delay):
+@pytest.mark.parametrize(("sig", "moment"), [(signal.SIGKILL, "start"), (signal.SIGKILL, "checkpoints"),
+                                             (signal.SIGTERM, "checkpoints")])
+def test_a_stopped_training_keeps_the_previous_run(tmp_path, sig, moment):
     from ddhls_gym.agents.config import load_config
 
     data = load_config(algo="ppo").to_mapping()
@@ -157,19 +166,24 @@ def test_a_stopped_training_keeps_the_previous_run(tmp_path, sig, delay):
     before = _snapshot(out)
     proc = _start(["train", "--algo", "ppo", "--timesteps", "100000", "--seed", "0", "--out", str(out),
                    "--config", str(config)], tmp_path)
-    try:
-        proc.wait(timeout=delay)
-    except subprocess.TimeoutExpired:
-        kids = _descendants(proc.pid)
-        proc.send_signal(sig)
-        code = proc.wait(timeout=60)
-        assert code == (128 + sig if sig == signal.SIGTERM else -sig)
-        assert _wait_gone(kids) == set()
-    else:  # pragma: no cover - the machine trained 100 000 steps within the delay
-        pytest.fail(f"training ended before the stop: {proc.stderr.read().decode()[-500:]}")
+    if moment == "start":
+        time.sleep(0.5)
+    else:  # the new run is training and has written checkpoints and a best model into its staging directory
+        end = time.monotonic() + 120
+        while proc.poll() is None and time.monotonic() < end and not any(
+                (p / "checkpoints").is_dir() and (p / "best").is_dir() for p in out.glob(".partial-run.*")):
+            time.sleep(0.1)
+    if proc.poll() is not None:
+        pytest.fail(f"training ended before the stop: {_stderr(tmp_path)[-500:]}")
+    kids = _descendants(proc.pid)
+    proc.send_signal(sig)
+    code = proc.wait(timeout=60)
+    assert code == (128 + sig if sig == signal.SIGTERM else -sig)
+    assert _wait_gone(kids) == set()
     kept = {k: v for k, v in _snapshot(out).items() if not k.startswith(".partial-")}
     assert kept == before
     if sig == signal.SIGTERM:
+        assert "stopped by SIGTERM" in _stderr(tmp_path)
         assert [p.name for p in out.iterdir() if p.name.startswith(".partial-")] == []
 
 

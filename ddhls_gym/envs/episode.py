@@ -151,7 +151,7 @@ class EpisodeConfig:
             if bias_rad_s is not None:
                 raise ConfigError("bias_rad_s and bias_schedule: give one of them (the schedule starts at its "
                                   "first knot's speed)")
-            bias_schedule = _checked_schedule(bias_schedule)
+            bias_schedule = check_schedule(bias_schedule)
         episode_s = check_episode_length(episode_s)
         spec = None if randomize is False or randomize is None else validate_spec(randomize, version)
         params = env_plant(plant, version)
@@ -194,15 +194,6 @@ class Episode(NamedTuple):
     def packed_schedule(self) -> np.ndarray | None:
         """The bias schedule packed for the compiled code (``physics.bias_schedule``), or None."""
         return None if self.bias_schedule is None else pack_schedule(self.bias_schedule)
-
-
-def _checked_schedule(knots: Any) -> tuple[tuple[float, float], ...]:
-    """``check_schedule`` of ``knots``, an integer too large for a float refused as it refuses a non-finite value."""
-    try:
-        return check_schedule(knots)
-    except OverflowError:
-        raise ConfigError(f"bias_schedule = {show_value(knots)}: must be 1 to 8 [time_s, bias_rad_s] knots of finite "
-                          "numbers (a value is beyond the float range)") from None
 
 
 class EpisodeOptions(NamedTuple):

@@ -37,6 +37,21 @@ S_ANGLE = SCHEDULE_SIZE - 1
 MAX_BIAS_RAD_S = 300.0
 
 
+def _finite_number(v: Any) -> bool:
+    """A real number (not a bool) that is finite as a float: an integer beyond the float range is not."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
+
+
+def _show(value: Any, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "…"
+
+
 def check_schedule(knots: Any, key: str = "bias_schedule") -> tuple[tuple[float, float], ...]:
     """Validated knots as a tuple of ``(time_s, bias_rad_s)`` pairs.
 
@@ -51,8 +66,8 @@ def check_schedule(knots: Any, key: str = "bias_schedule") -> tuple[tuple[float,
     out = []
     for i, knot in enumerate(knots):
         if isinstance(knot, (str, bytes)) or not isinstance(knot, Sequence) or len(knot) != 2 or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in knot):
-            raise ConfigError(f"{key}[{i}] = {knot!r}: must be a pair of finite numbers [time_s, bias_rad_s]")
+                _finite_number(v) for v in knot):
+            raise ConfigError(f"{key}[{i}] = {_show(knot)}: must be a pair of finite numbers [time_s, bias_rad_s]")
         t, w = float(knot[0]), float(knot[1])
         if not 0.0 < w <= MAX_BIAS_RAD_S:
             raise ConfigError(f"{key}[{i}] = {knot!r}: the bias speed must be in (0, {MAX_BIAS_RAD_S:g}] rad/s")

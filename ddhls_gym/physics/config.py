@@ -7,6 +7,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from ddhls_gym.atomic import write_text
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.params import PlantParams
 
@@ -79,5 +80,5 @@ def dump_plant_params(params: PlantParams, path: str | Path | None = None) -> st
 
     text = tomli_w.dumps(params.to_mapping())
     if path is not None:
-        Path(path).write_text(text, encoding="utf-8")
+        write_text(path, text)
     return text

@@ -1,10 +1,15 @@
-"""search: the space holds the shipped configs; Ray proposes the local trials; a killed study resumes."""
+"""search: the space holds the shipped configs; Ray proposes the local trials; a killed study resumes.
+
+A study resumes from its SQLite file alone (a planted pickle runs nowhere), and every bad argument or
+base-config value is one ``ConfigError`` line.
+"""
 
 import copy
 import json
 import math
 import os
 import pathlib
+import pickle
 import re
 import sqlite3
 import subprocess
@@ -228,3 +233,89 @@ def test_command_line_user_errors_are_one_line(argv, match, capsys, tmp_path, mo
     err = capsys.readouterr().err
     assert err.startswith("ddhls-gym: error: ") and err.count("\n") == 1
     assert re.search(match, err)
+
+
+# --- safe on files from elsewhere ----------------------------------------------------------------------------
+
+class _Payload:
+    """A pickle that, if ever loaded, creates ``marker``."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (pathlib.Path.touch, (self.marker,))
+
+
+def failing_runner(algo, config, directory, timesteps, report):
+    """:func:`make_stub`, but trial 1 raises (it writes ``error.json``)."""
+    if directory.name == "0001":
+        raise FloatingPointError("diverged")
+    return make_stub()(algo, config, directory, timesteps, report)
+
+
+def test_a_resumed_search_reads_no_pickle_and_a_foreign_study_file_is_one_error(tmp_path, capsys):
+    out = tmp_path / "out"
+    first = search.run_search(n_trials=2, out=out, runner=failing_runner, **STUB)
+    assert [r["state"] for r in first["trials"]] == ["COMPLETE", "FAIL"]
+    assert first["trials"][1]["error"] == "FloatingPointError('diverged')"
+    marker = tmp_path / "payload-ran"
+    payload = pickle.dumps(_Payload(marker))
+    for error in out.glob("trials/*/error.json"):
+        error.write_bytes(payload)
+    resumed = search.run_search(n_trials=3, out=out, runner=failing_runner, **STUB)
+    assert not marker.exists()
+    assert _proposals(resumed)[:2] == _proposals(first)
+    assert [r["state"] for r in resumed["trials"]] == ["COMPLETE", "FAIL", "COMPLETE", "COMPLETE"]
+    assert "error" not in resumed["trials"][1]  # an unreadable error.json is left out, never unpickled
+    written = [p for p in tmp_path.rglob("*") if p.is_file()]
+    assert all(p.resolve().is_relative_to(out.resolve()) for p in written)
+    assert not [p for p in written if p.name.endswith(".tmp")]  # atomic writes leave no temporary files
+    assert sorted(p.name for p in (out / "trials").iterdir()) == ["0000", "0001", "0002", "0003"]
+
+    (out / "study.db").write_bytes(payload)
+    with pytest.raises(ConfigError, match=r"study\.db: not an SQLite database"):
+        search.run_search(n_trials=4, out=out, runner=failing_runner, **STUB)
+    with pytest.raises(ConfigError, match=r"study\.db: not an SQLite database"):
+        search.summarise(out)
+    assert search.main(["--summary", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ddhls-gym: error: ") and err.count("\n") == 1 and "not an SQLite database" in err
+    (out / "study.db").write_bytes(b"SQLite format 3\x00" + payload * 50)
+    with pytest.raises(ConfigError, match=r"study\.db: not a readable Optuna study") as info:
+        search.summarise(out)
+    assert "\n" not in str(info.value)
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize(("edit", "match"), [
+    ({"n_trials": 10**400}, r"n_trials = <an integer of about 401 digits>: must be an integer in \[1, 100000\]"),
+    ({"timesteps": 10**11}, r"timesteps = 100000000000: must be an integer in \[1, 10000000000\]"),
+    ({"seed": -1}, r"seed = -1: must be an integer in \[0, "), ({"seed": 2**32}, r"seed = 4294967296"),
+    ({"workers": 0}, r"workers = 0"), ({"sampler_startup": 1.5}, r"sampler_startup = 1\.5"),
+    ({"eval_freq": 10**400}, r"eval_freq = <an integer of about 401 digits>"), ({"algo": "dqn"}, "algo = 'dqn'"),
+])
+def test_bad_search_arguments_are_one_config_error(tmp_path, edit, match):
+    args = {**STUB, "n_trials": 2, **edit}
+    with pytest.raises(ConfigError, match=match):
+        search.run_search(out=tmp_path / "out", runner=make_stub(hang_on=0), **args)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(("text", "match"), [
+    ("hyperparams: {learning_rate: " + "9" * 400 + "}", r"hyperparams\.learning_rate = <an integer of about 400 "
+                                                        r"digits>: out of range; integers must be in \[-2\*\*63"),
+    ("hyperparams: {n_steps: 1.0e+400}", r"hyperparams\.n_steps = inf: must be an integer"),
+    ("policy_kwargs: {optimizer_kwargs: {bogus: 1}}", r"optimizer_kwargs \(keywords of torch\.optim\.Adam\)"),
+    ("hyperparams: {rollout_buffer_kwargs: {bogus: 1}}", r"RolloutBuffer takes no keywords"),
+    ("name: !!python/object/apply:os.system ['true']", "unsupported YAML tag"),
+])
+def test_a_bad_base_config_is_one_config_error_before_any_trial(tmp_path, text, match):
+    path = tmp_path / "base.yaml"
+    path.write_text(default_config_path("ppo").read_text(encoding="utf-8") + text + "\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match=match):
+        search.run_search(n_trials=2, out=tmp_path / "out", config_path=path, runner=make_stub(hang_on=0), **STUB)
+    with pytest.raises(ConfigError, match=r"cannot read \(Is a directory\)"):
+        search.run_search(n_trials=2, out=tmp_path / "out", config_path=tmp_path, runner=make_stub(hang_on=0),
+                          **STUB)
+    assert not (tmp_path / "out" / "trials").exists()
