@@ -399,10 +399,9 @@ def _local_backend(setup: _Setup, workers: int) -> None:
     waiting = len(study.get_trials(deepcopy=False, states=(TrialState.WAITING,)))
     if waiting:
         _local_worker((setup, 0, waiting))
-    from concurrent.futures import ProcessPoolExecutor
+    from ddhls_gym.workers import map_in_workers
 
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        list(pool.map(_local_worker, [(setup, w, None) for w in range(workers)]))
+    map_in_workers(_local_worker, [(setup, w, None) for w in range(workers)], workers)
 
 
 @dataclass(frozen=True)

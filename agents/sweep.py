@@ -50,8 +50,8 @@ import math
 import re
 import traceback
 from collections.abc import Mapping
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -68,6 +68,7 @@ from ddhls_gym.agents.config import (
 )
 from ddhls_gym.atomic import write_json, write_text
 from ddhls_gym.errors import ConfigError
+from ddhls_gym.workers import map_in_workers
 
 __all__ = ["EVALUATION_FILE", "EVALUATION_FORMAT", "SweepConfig", "Trial", "TrialEvaluation", "load_sweep",
            "run_sweep", "run_trial", "trial_name"]
@@ -681,11 +682,8 @@ def run_sweep(config: SweepConfig, out: str | Path, backend: str = "local", addr
     if backend == "local":
         jobs = [(t, str(out), config.suites, config.eval_seeds) for t in missing]
         workers = min(config.workers or 2, max(1, len(jobs)))
-        if workers > 1:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
-                rows = list(tqdm(pool.map(_local_job, jobs), total=len(jobs), desc="sweep", disable=not progress))
-        else:
-            rows = [_local_job(j) for j in tqdm(jobs, desc="sweep", disable=not progress)]
+        rows = map_in_workers(_local_job, jobs, workers,
+                              partial(tqdm, total=len(jobs), desc="sweep", disable=not progress))
     else:
         rows = _ray_backend(config, missing, out, address) if missing else []
     errors = {r["trial"]: r["error"] for r in rows if "error" in r}
