@@ -29,7 +29,7 @@ import numpy as np
 
 from ddhls_gym.agents.stats import aggregate
 from ddhls_gym.atomic import replace_directory, staging_directory, write_json, write_text
-from ddhls_gym.envs.residual_base import null_action
+from ddhls_gym.envs.residual.base import null_action
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.workers import map_in_workers
 
@@ -64,7 +64,7 @@ def compare_version(models: Sequence[str | Path], version: int | None = None) ->
         Models trained for different versions, or for another version than ``version``.
     """
     from ddhls_gym.agents.policy import ModelMismatchError, model_env_version
-    from ddhls_gym.evaluate import NEWEST_VERSION
+    from ddhls_gym.studies.evaluate import NEWEST_VERSION
 
     versions = {str(m): model_env_version(m) for m in models}
     found = sorted(set(versions.values()))
@@ -79,14 +79,14 @@ def compare_version(models: Sequence[str | Path], version: int | None = None) ->
 
 def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: list[int], drive_mode: str = "dual",
                         plant: Any = None, version: int = 2) -> dict[str, Any]:
-    """One registered controller (:mod:`ddhls_gym.controllers`) on every (case, seed) of version ``version``.
+    """One registered controller (:mod:`ddhls_gym.task.controllers`) on every (case, seed) of version ``version``.
 
     ``kind`` is ``"aaca"``, ``"aaca-cc"``, ``"pid"``, ``"residual"`` with the model directory ``path``, or
     ``"law"``: the untrained law of the model in ``path`` (its environment configuration, zero output).
     Returns its label, metadata, JSON records and the traces of ``TRACE_CASES``.
     """
-    from ddhls_gym.controllers import controller_factory
-    from ddhls_gym.evaluate import design_plant, env_id_of, evaluate_cases
+    from ddhls_gym.studies.evaluate import design_plant, env_id_of, evaluate_cases
+    from ddhls_gym.task.controllers import controller_factory
 
     env_id = env_id_of(version, residual=True)
     if kind == "law":
@@ -179,7 +179,7 @@ def evaluate_batched(members: list[tuple[str, str | None]], cases: list[str], se
     same environment: the baselines together (``DDHLS-vN``), or residual models whose ``env_kwargs``
     agree (``DDHLSResidual-vN`` with one base controller and authority), with, optionally, that base
     controller itself (``"aaca"`` or ``"aaca-cc"``, run as a zero residual). Every (member, case) pair is
-    a row of :func:`ddhls_gym.evaluate.run_rows_batched`, so each record is the one
+    a row of :func:`ddhls_gym.studies.evaluate.run_rows_batched`, so each record is the one
     :func:`evaluate_controller` gives, bit for bit, and the plants, base controllers and the policies'
     forward passes of all rows run in a few compiled calls per step. Returns each member's JSON records.
 
@@ -188,8 +188,8 @@ def evaluate_batched(members: list[tuple[str, str | None]], cases: list[str], se
     ValueError
         Residual models with different ``env_kwargs``, or a baseline that is not their base.
     """
-    from ddhls_gym.controllers import controller_factory
-    from ddhls_gym.evaluate import design_plant, env_id_of, run_rows_batched
+    from ddhls_gym.studies.evaluate import design_plant, env_id_of, run_rows_batched
+    from ddhls_gym.task.controllers import controller_factory
 
     design = design_plant(plant, version)
     env_id = env_id_of(version, residual=True)
@@ -282,8 +282,8 @@ def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out:
 
     from ddhls_gym.agents.model_files import read_learning_curve
     from ddhls_gym.agents.policy import ResidualPolicy
-    from ddhls_gym.evaluate import BATCH_MIN_S, case_duration_s, env_id_of
-    from ddhls_gym.suites import list_cases, suites_for
+    from ddhls_gym.studies.evaluate import BATCH_MIN_S, case_duration_s, env_id_of
+    from ddhls_gym.task.suites import list_cases, suites_for
 
     version = compare_version(models, version)
     suites = list(suites_for(version)) if suites is None else list(suites)
@@ -353,7 +353,7 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
     ``results`` hold AACA's and PID's (:func:`evaluate_controller`), optionally AACA+CC's, and residual
     models; ``models`` are their directories (for learning curves and the cogging analysis).
     """
-    from ddhls_gym.suites import list_cases
+    from ddhls_gym.task.suites import list_cases
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -406,7 +406,7 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
     if drive_mode == "dual" and plant is None:
         from ddhls_gym.agents.analysis import cogging_analysis
         from ddhls_gym.agents.policy import ResidualPolicy
-        from ddhls_gym.evaluate import env_id_of
+        from ddhls_gym.studies.evaluate import env_id_of
 
         for members in algos.values():  # the first model of each algorithm
             if members[0]["kind"] == "law":

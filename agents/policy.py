@@ -28,7 +28,7 @@ from ddhls_gym.agents.model_files import (
     read_weights,
     resolve_layers,
 )
-from ddhls_gym.observation import (
+from ddhls_gym.task.observation import (
     BIAS_SPEED_NAME,
     ERROR_MEMORY_NAMES,
     HARMONIC_OBS_NAMES,
@@ -110,7 +110,7 @@ def _finite_number(value: Any) -> bool:
 
 def _check_env_kwargs(kwargs: Any, where: str) -> dict[str, Any]:
     """The recorded ``env_kwargs`` with the types :attr:`ResidualPolicy.env_kwargs` relies on checked."""
-    from ddhls_gym.envs.residual_base import RESIDUAL_ACTIONS
+    from ddhls_gym.envs.residual.base import RESIDUAL_ACTIONS
 
     if not isinstance(kwargs, dict):
         raise ModelMismatchError(f"{where}: env_kwargs = {kwargs!r}: must be a mapping")
@@ -244,7 +244,7 @@ class ResidualPolicy:
             raise ModelMismatchError(f"{path}: observation layout differs from the installed {env_id} "
                                      f"({len(saved)} vs {len(names)} entries, first difference at index {diff}); "
                                      "the environment changed since the model was saved: retrain it")
-        from ddhls_gym.envs.residual_base import RESIDUAL_ACTIONS
+        from ddhls_gym.envs.residual.base import RESIDUAL_ACTIONS
 
         n_act = RESIDUAL_ACTIONS[kwargs.get("residual_action", "torque")]
         if meta.get("action_dim", n_act) != n_act:
@@ -399,7 +399,7 @@ def mlp_forward(x, mean, std, clip, norm, kinds, offsets, shapes, weights):  # p
 
 def load_residual_policy(params: Any = None, *, drive_mode: str = "dual", model: str | Path,
                          env_id: str = DEFAULT_ENV_ID) -> ResidualPolicy:
-    """The registry's factory (``"residual"`` in :mod:`ddhls_gym.controllers`): the policy in ``model``.
+    """The registry's factory (``"residual"`` in :mod:`ddhls_gym.task.controllers`): the policy in ``model``.
 
     ``params`` and ``drive_mode`` belong to the environment, not to the policy: its base controller
     starts from the environment's plant (or the model's recorded ``aaca_params``). ``env_id`` is the

@@ -814,7 +814,7 @@ def aaca_validation_reward(config_path: str | Path | None = None) -> float:
     """
     from ddhls_gym.agents.config import load_config
     from ddhls_gym.agents.train import make_validation_env
-    from ddhls_gym.envs.residual_base import null_action
+    from ddhls_gym.envs.residual.base import null_action
 
     config = load_config(config_path, algo=None if config_path else "ppo")
     env = make_validation_env(config)

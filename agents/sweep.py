@@ -268,7 +268,7 @@ def load_sweep(path: str | Path) -> SweepConfig:
         missing key, a bad value, or a trial whose config (base config, overrides and grid point)
         does not validate.
     """
-    from ddhls_gym.suites import SUITES
+    from ddhls_gym.task.suites import SUITES
 
     path = Path(path)
     data = read_yaml(path)
@@ -512,7 +512,7 @@ def run_trial(trial: Trial, out: str | Path, suites: list[str], eval_seeds: list
     Raises whatever training or evaluation raised, after recording it.
     """
     from ddhls_gym.agents.compare import evaluate_controller
-    from ddhls_gym.suites import list_cases
+    from ddhls_gym.task.suites import list_cases
 
     directory = _trial_directory(out, trial.name)
     directory.mkdir(parents=True, exist_ok=True)
@@ -660,7 +660,7 @@ def run_sweep(config: SweepConfig, out: str | Path, backend: str = "local", addr
     from tqdm import tqdm
 
     from ddhls_gym.agents.compare import evaluate_controller, write_report
-    from ddhls_gym.suites import list_cases
+    from ddhls_gym.task.suites import list_cases
 
     if backend not in ("local", "ray"):
         raise ConfigError(f"backend = {show_value(backend)}: must be 'local' or 'ray'")

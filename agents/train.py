@@ -38,7 +38,7 @@ from ddhls_gym.agents.model_files import METADATA_FORMAT
 from ddhls_gym.agents.policy import observation_names_of, save_normalization
 from ddhls_gym.agents.validation import VALIDATION_CASES
 from ddhls_gym.atomic import replace_directory, staging_directory, write_bytes, write_json, write_with
-from ddhls_gym.envs.residual_base import RESIDUAL_ACTIONS
+from ddhls_gym.envs.residual.base import RESIDUAL_ACTIONS
 from ddhls_gym.errors import ConfigError
 
 __all__ = ["make_training_env", "make_validation_env", "train"]

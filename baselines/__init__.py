@@ -3,7 +3,7 @@
 Installed as ``ddhls_gym.baselines`` (the repository folder is ``baselines/``).
 
 - :class:`~ddhls_gym.baselines.pid.PIDController`: cascaded PID per shaft on the ``DDHLS-v2`` observation,
-  pole-placement gains at a bandwidth chosen by the documented procedure in :mod:`ddhls_gym.tuning`
+  pole-placement gains at a bandwidth chosen by the documented procedure in :mod:`ddhls_gym.studies.tuning`
   (the procedure runs episodes in the environment; the controller needs no gymnasium).
 - :class:`~ddhls_gym.baselines.cascade.FixedGainCascade`: a fixed-gain cascaded PID per shaft on raw plant
   measurements; the reference controller of the physics tests and of ``ddhls-gym simulate``.
@@ -13,7 +13,7 @@ Installed as ``ddhls_gym.baselines`` (the repository folder is ``baselines/``).
 - :class:`~ddhls_gym.baselines.bias_rule.BiasRule`: the bias (macro) speed as a decision, the fastest bias
   the oil's temperature limit allows (for the residual environment's ``bias_action``).
 
-The controllers are registered by name in :mod:`ddhls_gym.controllers` (``"pid"``, ``"aaca"``,
+The controllers are registered by name in :mod:`ddhls_gym.task.controllers` (``"pid"``, ``"aaca"``,
 ``"aaca-cc"``).
 """
 

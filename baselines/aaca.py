@@ -34,7 +34,12 @@ from ddhls_gym.baselines.base import Controller
 from ddhls_gym.baselines.pid import DEFAULT_BANDWIDTH_HZ
 from ddhls_gym.baselines.tuned import plant_generation, tuned_constants
 from ddhls_gym.errors import ConfigError
-from ddhls_gym.observation import (
+from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_at, bias_rate_at, check_schedule, pack_schedule
+from ddhls_gym.physics.config import plant_params_from
+from ddhls_gym.physics.drivetrain import axial_mode
+from ddhls_gym.physics.params import LuGreParams, PlantParams, real_number, show_value
+from ddhls_gym.physics.presets import plant_preset
+from ddhls_gym.task.observation import (
     ACCEL_SCALE_M_S2,
     ERROR_SCALE_M,
     N_OBS,
@@ -42,11 +47,6 @@ from ddhls_gym.observation import (
     Obs,
     oil_temperature_c,
 )
-from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_at, bias_rate_at, check_schedule, pack_schedule
-from ddhls_gym.physics.config import plant_params_from
-from ddhls_gym.physics.drivetrain import axial_mode
-from ddhls_gym.physics.params import LuGreParams, PlantParams, real_number, show_value
-from ddhls_gym.physics.presets import plant_preset
 
 __all__ = ["AACAController", "AACAGains", "make_aaca", "tuned_gains"]
 
@@ -393,7 +393,7 @@ class AACAController(Controller):
         self.reset()
 
     def shaft_loop(self) -> np.ndarray:
-        """Each shaft's linearised loop (2, 8): the columns of ``ddhls_gym.loop_model.LOOP_FIELDS``.
+        """Each shaft's linearised loop (2, 8): the columns of ``ddhls_gym.task.loop_model.LOOP_FIELDS``.
 
         The design inertia, ``c1``, ``ki``, ``c2`` and ``wc`` of each shaft, the loop's lag ``(d + 1) dt``, the
         motor's current-loop time constant and the highest frequency at which the rigid model's phase holds:
@@ -413,7 +413,7 @@ class AACAController(Controller):
         """Follow a packed bias schedule decided during the run, from the next period on.
 
         ``schedule`` is the environment's (``ddhls_gym.physics.bias_schedule``, rewritten by
-        ``ddhls_gym.envs.residual_bias`` when its agent sets the bias speed), so the shaft-speed references
+        ``ddhls_gym.envs.residual.bias`` when its agent sets the bias speed), so the shaft-speed references
         and their rate follow the same ω0 as the observation. :meth:`reset` returns to the episode's own
         schedule or constant bias.
 
@@ -436,7 +436,7 @@ class AACAController(Controller):
 
         The env raises ω0 above 2π rad/s for fast references (its rule ``max(2π, 10·max|v_d|/p)``), and
         AACA's shaft speeds ``ω = ω0 + …`` must use the same ω0 (and, when it changes during the run,
-        the same schedule). ``ddhls_gym.evaluate.run_case`` calls this after every ``env.reset``.
+        the same schedule). ``ddhls_gym.studies.evaluate.run_case`` calls this after every ``env.reset``.
         """
         target = float(bias_rad_s) if self.dual else 0.0
         schedule = None if bias_schedule is None or not self.dual else check_schedule(bias_schedule)
@@ -633,7 +633,7 @@ def tuned_gains(params: PlantParams, **overrides: Any) -> AACAGains:
 def make_aaca(params: PlantParams | Any = None, *, drive_mode: str = "dual",
               gains: AACAGains | Mapping[str, Any] | None = None, bias_rad_s: float = 2 * math.pi,
               control_period_s: float = 1e-3, bias_schedule: Any = None) -> AACAController:
-    """The registry's factory (``"aaca"``, ``"aaca-cc"`` in :mod:`ddhls_gym.controllers`).
+    """The registry's factory (``"aaca"``, ``"aaca-cc"`` in :mod:`ddhls_gym.task.controllers`).
 
     ``params`` may be a TOML path or mapping (read onto the newest plant, ``DDHLS-v2``'s), or None
     (that plant); ``gains`` an :class:`AACAGains` (used as it is) or a mapping of its fields over

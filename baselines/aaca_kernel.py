@@ -21,7 +21,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ddhls_gym.observation import (
+from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_at, bias_rate_at, pack_schedule
+from ddhls_gym.task.observation import (
     ACCEL_SCALE_M_S2,
     ERROR_SCALE_M,
     SPEED_SCALE_M_S,
@@ -29,7 +30,6 @@ from ddhls_gym.observation import (
     TEMPERATURE_SCALE_K,
     Obs,
 )
-from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_at, bias_rate_at, pack_schedule
 
 __all__ = ["N_CONST", "N_ID", "N_STATE", "S_C", "S_CHI", "S_D", "S_EST", "S_FIRST", "S_ID_COUNT", "S_ID_THETA", "S_J",
            "aaca_step", "aaca_step_rows", "identify"]

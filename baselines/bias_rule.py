@@ -3,7 +3,7 @@
 On the dual drive the motors' cogging and ripple sit at 24 and 36 times the bias speed ω0; a faster bias
 moves them above the loop's bandwidth, where the shafts' inertia filters them, so the tracking error falls
 as ω0 rises, while the hydrostatic films' shear heating grows with ω0². With the residual environment's
-``bias_action`` (``ddhls_gym.envs.residual_bias``) the rule therefore raises ω0 while the hotter oil film
+``bias_action`` (``ddhls_gym.envs.residual.bias``) the rule therefore raises ω0 while the hotter oil film
 has headroom below the limit and lowers it as the headroom runs out, proportionally in a band::
 
     u_b = clip((oil_limit_c − margin_k − T_hot) / band_k, −1, 1)
@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from ddhls_gym.errors import ConfigError
-from ddhls_gym.observation import TEMPERATURE_OFFSET_C, TEMPERATURE_SCALE_K, Obs
+from ddhls_gym.task.observation import TEMPERATURE_OFFSET_C, TEMPERATURE_SCALE_K, Obs
 
 __all__ = ["BiasRule"]
 
@@ -31,7 +31,7 @@ class BiasRule:
     Parameters
     ----------
     null_action : array_like
-        The residual part of the action (``ddhls_gym.envs.residual_base.null_action`` of the env's
+        The residual part of the action (``ddhls_gym.envs.residual.base.null_action`` of the env's
         ``residual_action``: the base controller alone).
     oil_limit_c : float
         The heating term's limit [°C] (``bias_action.oil_limit_c``).

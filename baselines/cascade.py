@@ -19,7 +19,7 @@ import numpy as np
 
 from ddhls_gym.physics import layout as L
 from ddhls_gym.physics.params import PlantParams
-from ddhls_gym.references import Reference
+from ddhls_gym.task.references import Reference
 
 __all__ = ["CascadeGains", "FixedGainCascade"]
 

@@ -19,10 +19,10 @@ import numpy as np
 
 from ddhls_gym.baselines.base import Controller
 from ddhls_gym.baselines.tuned import TUNED, tuned_constants
-from ddhls_gym.observation import ACCEL_SCALE_M_S2, ERROR_SCALE_M, SPEED_SCALE_M_S, Obs
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.params import PlantParams
 from ddhls_gym.physics.presets import plant_preset
+from ddhls_gym.task.observation import ACCEL_SCALE_M_S2, ERROR_SCALE_M, SPEED_SCALE_M_S, Obs
 
 __all__ = ["DEFAULT_BANDWIDTH_HZ", "PIDController", "make_pid", "pole_placement_gains"]
 
@@ -98,7 +98,7 @@ class PIDController(Controller):
 
 def make_pid(params: PlantParams | Any = None, *, drive_mode: str = "dual", bandwidth_hz: float | None = None,
              control_period_s: float = 1e-3) -> PIDController:
-    """The registry's factory (``"pid"`` in :mod:`ddhls_gym.controllers`).
+    """The registry's factory (``"pid"`` in :mod:`ddhls_gym.task.controllers`).
 
     ``params`` may be a TOML path or mapping (read onto the newest plant, ``DDHLS-v2``'s), or None
     (that plant); ``bandwidth_hz`` None takes the tuned one of the plant's generation.

@@ -1,6 +1,6 @@
 """The baselines' tuned constants, per plant generation, as the documented procedures chose them.
 
-The tuning procedures (:mod:`ddhls_gym.tuning`; ``ddhls-gym tune-pid``, ``tune-aaca``,
+The tuning procedures (:mod:`ddhls_gym.studies.tuning`; ``ddhls-gym tune-pid``, ``tune-aaca``,
 ``tune-aaca --cogging``) choose the loop bandwidth and the adaptation rates on validation references
 that no suite holds. What a loop can take depends on the drive train: the rigid, undelayed plant of
 ``DDHLS-v1`` supports 40 Hz, while one period of computation delay on the compliant drive train

@@ -4,9 +4,16 @@ Importing the package registers the Gymnasium IDs (``ddhls_gym/DDHLS-v2``,
 ``ddhls_gym/DDHLSResidual-v2``, and the deprecated ``-v1`` of both) with lazy string entry points;
 the environment modules themselves load only when an env is made. The physics core
 (``ddhls_gym.physics``) contains no gymnasium, torch or stable-baselines3 code.
+
+The subpackages follow the layers (``docs/dependencies.md``): ``physics`` (the plant), ``task``
+(references, suites, metrics, observation layout, the controller registry), ``envs`` (the environments;
+``envs.residual`` the residual one), ``baselines`` (PID, AACA, ACRFIM), ``studies`` (procedures that run
+environments: evaluation, tuning, bench, verification, regime map), ``agents`` (torch and
+stable-baselines3) and ``cli``. Module paths of earlier releases (``ddhls_gym.evaluate``,
+``ddhls_gym.references``, ``ddhls_gym.envs.residual_env``, …) still import (:mod:`ddhls_gym._moved`).
 """
 
-__version__ = "0.12.1"
+__version__ = "0.13.0"
 
 
 def _register() -> None:
@@ -16,10 +23,10 @@ def _register() -> None:
         return
     envs = {  # id: (module, class, vector module, vector class)
         "ddhls_gym/DDHLS-v2": ("ddhls_env", "DDHLSEnv", "vector", "DDHLSVectorEnv"),
-        "ddhls_gym/DDHLSResidual-v2": ("residual_env", "DDHLSResidualEnv", "residual_vector",
+        "ddhls_gym/DDHLSResidual-v2": ("residual.env", "DDHLSResidualEnv", "residual.vector",
                                        "DDHLSResidualVectorEnv"),
         "ddhls_gym/DDHLS-v1": ("ddhls_env", "DDHLSEnvV1", "vector", "DDHLSVectorEnvV1"),
-        "ddhls_gym/DDHLSResidual-v1": ("residual_env", "DDHLSResidualEnvV1", "residual_vector",
+        "ddhls_gym/DDHLSResidual-v1": ("residual.env", "DDHLSResidualEnvV1", "residual.vector",
                                        "DDHLSResidualVectorEnvV1"),
     }
     for env_id, (module, cls, vector_module, vector_cls) in envs.items():
@@ -29,3 +36,7 @@ def _register() -> None:
 
 
 _register()
+
+from ddhls_gym import _moved  # noqa: E402  (earlier module paths; imports nothing else)
+
+_moved.install()

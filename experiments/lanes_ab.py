@@ -30,7 +30,7 @@ _TIMING = r"""
 import hashlib, json, time
 import numpy as np, gymnasium as gym
 import ddhls_gym
-from ddhls_gym.observation import PREVIOUS_ACTION
+from ddhls_gym.task.observation import PREVIOUS_ACTION
 from ddhls_gym.physics.compliant import step_range_compliant
 venv = gym.make_vec("ddhls_gym/DDHLS-v2", num_envs=1024, vectorization_mode="vector_entry_point")
 obs, _ = venv.reset(seed=0)

@@ -12,7 +12,7 @@ share only that mode's own ``NUMBA_CACHE_DIR`` (a new directory under /tmp, dele
 - ``env``: the sha256 of the stacked float32 observations of ``ddhls_gym/DDHLS-v1`` on
   ``low-speed/1um_s`` after ``reset(seed=0)`` and 2000 steps of seeded random actions in [-0.5, 0.5]
   (tracking-error termination disabled, so the 2000 steps are one episode);
-- ``plant_steps_per_s``: ``ddhls_gym.bench.plant_rates``, the figure of that name printed by
+- ``plant_steps_per_s``: ``ddhls_gym.studies.bench.plant_rates``, the figure of that name printed by
   ``ddhls-gym bench --quick`` (``--full``: of ``ddhls-gym bench``), for a batch of 1024 default
   plants. The speed subprocesses alternate between the modes for ``--rounds`` rounds, so machine
   load hits every mode alike; the median rate over rounds and the median over rounds of the ratio
@@ -115,8 +115,8 @@ def _worker(task: str, full: bool) -> None:
         out: dict[str, object] = {"env": env_digest(), "env_s": time.perf_counter() - start}
         out.update(_codegen_target())
     else:
-        from ddhls_gym.bench import plant_rates
         from ddhls_gym.physics.params import PlantParams
+        from ddhls_gym.studies.bench import plant_rates
 
         out = plant_rates(PlantParams(), n=1024, quick=not full)
     print(json.dumps(out))
@@ -166,7 +166,7 @@ def main() -> None:
     import numba
     import numpy
 
-    from ddhls_gym.bench import cpu_model
+    from ddhls_gym.studies.bench import cpu_model
 
     print(f"cpu: {cpu_model()}; {os.cpu_count()} CPUs; numba {numba.__version__}, numpy {numpy.__version__}, "
           f"python {sys.version.split()[0]}")

@@ -27,26 +27,13 @@ LAYER_OF: tuple[tuple[str, str], ...] = (
     ("ddhls_gym.atomic", "core"),
     ("ddhls_gym.workers", "core"),
     ("ddhls_gym.physics", "core"),
-    ("ddhls_gym.references", "task"),
-    ("ddhls_gym.reference_kernel", "task"),
-    ("ddhls_gym.suites", "task"),
-    ("ddhls_gym.metrics", "task"),
-    ("ddhls_gym.observation", "task"),
-    ("ddhls_gym.loop_model", "task"),
-    ("ddhls_gym.controllers", "task"),
+    ("ddhls_gym.task", "task"),
     ("ddhls_gym.envs", "envs"),
     ("ddhls_gym.baselines", "baselines"),
-    ("ddhls_gym.evaluate", "procedures"),
-    ("ddhls_gym.tuning", "procedures"),
-    ("ddhls_gym.bench", "procedures"),
-    ("ddhls_gym.simulate", "procedures"),
-    ("ddhls_gym.verify", "procedures"),
-    ("ddhls_gym.mechanisms", "procedures"),
-    ("ddhls_gym.regime_map", "procedures"),
-    ("ddhls_gym.acrfim_study", "procedures"),
-    ("ddhls_gym.plotting", "procedures"),
+    ("ddhls_gym.studies", "procedures"),
     ("ddhls_gym.agents", "agents"),
     ("ddhls_gym.cli", "cli"),
+    ("ddhls_gym._moved", "package"),  # earlier module paths, resolved on import
     ("ddhls_gym", "package"),  # the package's __init__: version and environment registration
 )
 
@@ -200,6 +187,15 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return found
 
 
+def test_the_root_holds_only_the_core_helpers_and_the_rooms():
+    """The tree shows the layers: each layer is a folder; the root keeps the package's own helpers."""
+    root = ROOT / "ddhls_gym"
+    modules = sorted(p.stem for p in root.glob("*.py"))
+    assert modules == ["__init__", "_moved", "atomic", "errors", "workers"], modules
+    assert {p.name for p in root.iterdir() if p.is_dir() and (p / "__init__.py").exists()} == {
+        "physics", "task", "envs", "studies", "cli"}
+
+
 def test_every_module_is_in_a_layer_and_the_table_is_consistent():
     modules = package_modules()
     assert "ddhls_gym.physics.kernel" in modules and "ddhls_gym.baselines.aaca" in modules
@@ -222,11 +218,11 @@ def test_no_module_imports_one_that_imports_it_back():
 
 
 @pytest.mark.parametrize(("module", "line"), [
-    ("ddhls_gym.envs.residual_base", "def f():\n    from ddhls_gym.baselines.aaca import AACAController\n"),
+    ("ddhls_gym.envs.residual.base", "def f():\n    from ddhls_gym.baselines.aaca import AACAController\n"),
     ("ddhls_gym.physics.plant", "import gymnasium\n"),
-    ("ddhls_gym.baselines.pid", "def f():\n    from ddhls_gym.evaluate import run_case\n"),
-    ("ddhls_gym.bench", "def f():\n    import ddhls_gym.agents.train\n"),
-    ("ddhls_gym.evaluate", "import torch\n"),
+    ("ddhls_gym.baselines.pid", "def f():\n    from ddhls_gym.studies.evaluate import run_case\n"),
+    ("ddhls_gym.studies.bench", "def f():\n    import ddhls_gym.agents.train\n"),
+    ("ddhls_gym.studies.evaluate", "import torch\n"),
     ("ddhls_gym.agents.train", "from ddhls_gym import cli\n"),
     ("ddhls_gym.baselines.acrfim.fitting", "from .. import aaca\nimport baselines.pid\n"),
 ])
@@ -246,24 +242,24 @@ def test_a_cycle_is_reported():
     assert cycles({"a": {"b"}, "b": set()}) == []
 
 
-@pytest.mark.parametrize("module", ["ddhls_gym.physics", "ddhls_gym.baselines", "ddhls_gym.simulate",
-                                    "ddhls_gym.envs", "ddhls_gym.evaluate", "ddhls_gym.controllers"])
+@pytest.mark.parametrize("module", ["ddhls_gym.physics", "ddhls_gym.baselines", "ddhls_gym.studies.simulate",
+                                    "ddhls_gym.envs", "ddhls_gym.studies.evaluate", "ddhls_gym.task.controllers"])
 def test_module_loads_no_torch_or_sb3(module):
     code = f"import sys, json, {module}; print(json.dumps(sorted(m.split('.')[0] for m in sys.modules)))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert not (set(json.loads(out)) & RL_STACK)
 
 
-@pytest.mark.parametrize("module", ["ddhls_gym.physics", "ddhls_gym.baselines", "ddhls_gym.simulate",
-                                    "ddhls_gym.observation", "ddhls_gym.controllers"])
+@pytest.mark.parametrize("module", ["ddhls_gym.physics", "ddhls_gym.baselines", "ddhls_gym.studies.simulate",
+                                    "ddhls_gym.task.observation", "ddhls_gym.task.controllers"])
 def test_core_layers_work_without_gymnasium(module):
     """With gymnasium made unimportable, the physics core and the baselines still import and step."""
     code = ("import sys; sys.modules['gymnasium'] = None\n"
             f"import {module}\n"
             "import numpy as np\n"
             "from ddhls_gym.physics import Plant\n"
-            "from ddhls_gym.controllers import make_controller\n"
-            "from ddhls_gym.observation import N_OBS\n"
+            "from ddhls_gym.task.controllers import make_controller\n"
+            "from ddhls_gym.task.observation import N_OBS\n"
             "p = Plant(); p.reset(); p.step([0.0, 0.0])\n"
             "for name in ('pid', 'aaca', 'aaca-cc'):\n"
             "    assert make_controller(name).act(np.zeros(N_OBS, np.float32)).shape == (2,)\n"

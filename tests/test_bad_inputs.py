@@ -22,7 +22,6 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import ddhls_gym  # noqa: F401  (registers the IDs)
-from ddhls_gym import references as refs
 from ddhls_gym.envs import DDHLSEnv
 from ddhls_gym.envs.episode import MAX_EPISODE_STEPS, RESET_OPTIONS
 from ddhls_gym.errors import ConfigError, DDHLSError, InvalidActionError, PlantInputError, ResetNeededError
@@ -31,7 +30,8 @@ from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.layout import pack_drivetrain, pack_params
 from ddhls_gym.physics.params import TransmissionParams, section_classes
 from ddhls_gym.physics.presets import plant_preset
-from ddhls_gym.references import CsvReference, reference_from_mapping
+from ddhls_gym.task import references as refs
+from ddhls_gym.task.references import CsvReference, reference_from_mapping
 
 ID = "ddhls_gym/DDHLS-v2"
 RESIDUAL = "ddhls_gym/DDHLSResidual-v2"
@@ -203,7 +203,7 @@ def test_a_csv_with_a_byte_order_mark_reads_as_without(tmp_path):
 
 
 def test_the_limits_are_the_documented_constants():
-    from ddhls_gym.metrics import SETTLE_S
+    from ddhls_gym.task.metrics import SETTLE_S
 
     assert refs.MIN_CSV_DURATION_S == SETTLE_S + refs.MIN_SCORED_S == 0.6
     assert refs.MAX_DURATION_S == 3600.0 and refs.MAX_CSV_ROWS >= 3_600_001
@@ -441,7 +441,7 @@ def test_after_a_reset_refused_half_way_only_a_reset_may_follow():
     (ID, {"bias_rad_s": True}, r"bias_rad_s = True: must be a number"),
     (ID, {"bias_rad_s": HUGE}, r"bias_rad_s = an integer of 401 digits"),
     (ID, {"bias_rad_s": -1.0}, r"bias_rad_s = -1\.0: must be in \(0, 300\] rad/s"),
-    (ID, {"bias_schedule": [[0, HUGE]]}, r"bias_schedule = .*beyond the float range"),
+    (ID, {"bias_schedule": [[0, HUGE]]}, r"bias_schedule\[0\] = .*must be a pair of finite numbers"),
     (ID, {"settle_s": 1e300}, r"settle_s = 1e\+300: must be a time in \[0, 3600\] s"),
     (ID, {"settle_s": HUGE}, r"settle_s = an integer"),
     (ID, {"control_period_s": True}, r"control_period_s = True: must be a number"),

@@ -61,8 +61,8 @@ def test_portable_child_knows_its_target_and_runs_in_process():
     import sys
 
     env = {**os.environ, "NUMBA_CPU_NAME": "x86-64-v3", "NUMBA_CPU_FEATURES": ""}
-    code = ("from ddhls_gym import cli; from ddhls_gym.bench import numba_target; "
-            "print(cli._portable_here(), numba_target())")
+    code = ("from ddhls_gym.cli.portable import portable_here; from ddhls_gym.studies.bench import numba_target; "
+            "print(portable_here(), numba_target())")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert out.stdout.split()[0] == "True" and "x86-64-v3" in out.stdout
     assert main(["--portable", "params"]) == 0  # a real child: prints the TOML, status 0
@@ -190,7 +190,7 @@ def _raising(exc):
     (IsADirectoryError(21, "Is a directory", "plant.toml"), "plant.toml: Is a directory"),
 ])
 def test_file_system_errors_are_one_line_naming_the_file(monkeypatch, capsys, exc, line):
-    import ddhls_gym.cli as cli
+    import ddhls_gym.cli.plant as cli
 
     monkeypatch.setattr(cli, "_cmd_params", _raising(exc))
     assert main(["params"]) == 2
@@ -200,7 +200,7 @@ def test_file_system_errors_are_one_line_naming_the_file(monkeypatch, capsys, ex
 def test_a_yaml_syntax_error_escaping_a_command_names_the_file(tmp_path, monkeypatch, capsys):
     import yaml
 
-    import ddhls_gym.cli as cli
+    import ddhls_gym.cli.plant as cli
 
     path = tmp_path / "c.yaml"
     path.write_text("a: [1\n", encoding="utf-8")
@@ -213,7 +213,7 @@ def test_a_yaml_syntax_error_escaping_a_command_names_the_file(tmp_path, monkeyp
 
 
 def test_an_unexpected_exception_keeps_its_traceback(monkeypatch):
-    import ddhls_gym.cli as cli
+    import ddhls_gym.cli.plant as cli
 
     monkeypatch.setattr(cli, "_cmd_params", _raising(ZeroDivisionError("a bug")))
     with pytest.raises(ZeroDivisionError, match="a bug"):

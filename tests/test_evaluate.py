@@ -7,7 +7,7 @@ import pytest
 
 from ddhls_gym.cli import main
 from ddhls_gym.errors import ConfigError
-from ddhls_gym.suites import SUITES, get_case, list_cases, suites_for
+from ddhls_gym.task.suites import SUITES, get_case, list_cases, suites_for
 
 
 def test_suites_hold_the_fixed_case_names():
@@ -76,8 +76,8 @@ def test_evaluate_on_a_csv(tmp_path, capsys):
 
 @pytest.mark.parametrize("name", ["pid", "aaca-cc"])
 def test_batched_cases_give_each_case_its_single_env_numbers(name):
-    from ddhls_gym.controllers import controller_factory
-    from ddhls_gym.evaluate import design_plant, run_case, run_cases_batched
+    from ddhls_gym.studies.evaluate import design_plant, run_case, run_cases_batched
+    from ddhls_gym.task.controllers import controller_factory
 
     cases = ["low-speed/100nm_s", "reversal/sine_100nm_2hz", "micro-step/20nm", "macro-speed/1um_s_600rpm"]
     make = controller_factory(name, design_plant(None))
@@ -91,8 +91,8 @@ def test_batched_residual_with_a_warm_up_equals_its_single_env():
     from pathlib import Path
 
     from ddhls_gym.agents.policy import model_env_version
-    from ddhls_gym.controllers import controller_factory
-    from ddhls_gym.evaluate import run_case, run_cases_batched
+    from ddhls_gym.studies.evaluate import run_case, run_cases_batched
+    from ddhls_gym.task.controllers import controller_factory
 
     model = Path(__file__).resolve().parents[1] / "agents" / "pretrained" / "ppo_cc_seed0"
 
@@ -108,8 +108,8 @@ def test_batched_residual_with_a_warm_up_equals_its_single_env():
 def test_rows_of_several_controllers_give_each_row_its_single_env_numbers():
     from pathlib import Path
 
-    from ddhls_gym.controllers import controller_factory
-    from ddhls_gym.evaluate import design_plant, run_case, run_rows_batched
+    from ddhls_gym.studies.evaluate import design_plant, run_case, run_rows_batched
+    from ddhls_gym.task.controllers import controller_factory
 
     design = design_plant(None)
     pid, aaca = controller_factory("pid", design), controller_factory("aaca", design)
@@ -129,8 +129,8 @@ def test_rows_of_several_controllers_give_each_row_its_single_env_numbers():
 
 
 def test_a_controller_with_state_cannot_fill_two_rows():
-    from ddhls_gym.controllers import make_controller
-    from ddhls_gym.evaluate import design_plant, run_rows_batched
+    from ddhls_gym.studies.evaluate import design_plant, run_rows_batched
+    from ddhls_gym.task.controllers import make_controller
 
     pid = make_controller("pid", design_plant(None))
     with pytest.raises(ValueError, match="object per row"):

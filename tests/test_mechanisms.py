@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ddhls_gym.mechanisms import DRIVE_TRAINS, ZERO_CROSSING, bandwidth_rows, run_study
+from ddhls_gym.studies.mechanisms import DRIVE_TRAINS, ZERO_CROSSING, bandwidth_rows, run_study
 
 
 def test_one_period_of_delay_makes_the_40_hz_loop_unstable_on_the_compliant_drive_train():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ddhls_gym.metrics import METRIC_KEYS, percentile_linear, tracking_metrics, tracking_metrics_windows
+from ddhls_gym.task.metrics import METRIC_KEYS, percentile_linear, tracking_metrics, tracking_metrics_windows
 
 
 @pytest.mark.parametrize("q", [95, 50, 5, 99.9, 0, 100])

@@ -8,8 +8,8 @@ import pytest
 
 from ddhls_gym.envs.tasks import BIAS_MARGIN, MIN_BIAS_RAD_S, bias_speed, random_reference
 from ddhls_gym.physics import PlantParams
-from ddhls_gym.references import reference_from_mapping
-from ddhls_gym.suites import SUITES
+from ddhls_gym.task.references import reference_from_mapping
+from ddhls_gym.task.suites import SUITES
 
 
 def _references():
@@ -43,7 +43,7 @@ def test_the_speed_bound_bounds_the_sampled_speed_and_the_bias_rule_is_unchanged
 
 
 def test_the_compiled_page_fill_equals_sample_and_evaluate(references):
-    from ddhls_gym.reference_kernel import fill_rows
+    from ddhls_gym.task.reference_kernel import fill_rows
 
     for ref in references:
         n = min(3000, max(1, round(ref.duration_s / 1e-3)) + 7)
@@ -79,7 +79,7 @@ def _documented_draw(rng, episode_s):
     ``log`` pick a SIMD variant per CPU (AVX-512 on some) that can differ from libm in the last bit.
     """
     from ddhls_gym.envs.tasks import KIND_PROBABILITIES
-    from ddhls_gym.references import ConstantFeed, SCurve, Sinusoid, Staircase, Triangle
+    from ddhls_gym.task.references import ConstantFeed, SCurve, Sinusoid, Staircase, Triangle
 
     def log_uniform(lo, hi):
         return math.exp(rng.uniform(math.log(lo), math.log(hi)))

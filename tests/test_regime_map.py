@@ -6,9 +6,9 @@ import math
 import pytest
 
 from ddhls_gym.cli import main
-from ddhls_gym.controllers import make_controller
-from ddhls_gym.evaluate import design_plant, evaluate_cases
-from ddhls_gym.regime_map import condition_plant, reference_for, run_condition, summarize_regimes
+from ddhls_gym.studies.evaluate import design_plant, evaluate_cases
+from ddhls_gym.studies.regime_map import condition_plant, reference_for, run_condition, summarize_regimes
+from ddhls_gym.task.controllers import make_controller
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,7 @@
 
 Both the single environment (n = 1) and the batched vector environment run this one core, so their
 numbers are identical by construction. Units are SI inside; the observation's layout and scales are
-those of :mod:`ddhls_gym.observation`.
+those of :mod:`ddhls_gym.task.observation`.
 """
 
 from __future__ import annotations
@@ -16,8 +16,14 @@ import numpy as np
 from numba import njit, prange, set_num_threads
 
 from ddhls_gym.errors import ConfigError, InvalidActionError
-from ddhls_gym.metrics import METRIC_KEYS, SETTLE_S, tracking_metrics_windows
-from ddhls_gym.observation import (
+from ddhls_gym.physics import layout as L
+from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_angle_at, bias_at
+from ddhls_gym.physics.compliant import step_batch_compliant, step_range_compliant
+from ddhls_gym.physics.kernel import first_bad_input, step_batch, step_one
+from ddhls_gym.physics.params import PlantParams, real_number, show_value
+from ddhls_gym.physics.plant import Plant
+from ddhls_gym.task.metrics import METRIC_KEYS, SETTLE_S, tracking_metrics_windows
+from ddhls_gym.task.observation import (
     ACCEL_SCALE_M_S2,
     ERROR_SCALE_M,
     N_OBS,
@@ -28,14 +34,8 @@ from ddhls_gym.observation import (
     TEMPERATURE_SCALE_K,
     Obs,
 )
-from ddhls_gym.physics import layout as L
-from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_angle_at, bias_at
-from ddhls_gym.physics.compliant import step_batch_compliant, step_range_compliant
-from ddhls_gym.physics.kernel import first_bad_input, step_batch, step_one
-from ddhls_gym.physics.params import PlantParams, real_number, show_value
-from ddhls_gym.physics.plant import Plant
-from ddhls_gym.reference_kernel import N_COEFFICIENTS, fill_page, fill_pages
-from ddhls_gym.references import Reference
+from ddhls_gym.task.reference_kernel import N_COEFFICIENTS, fill_page, fill_pages
+from ddhls_gym.task.references import Reference
 
 __all__ = ["RewardWeights", "TaskBatch", "TaskLimits", "check_action", "episode_steps"]
 

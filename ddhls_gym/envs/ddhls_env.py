@@ -12,7 +12,7 @@ from ddhls_gym.envs.core import T_REWARD, T_STEP, T_TERMINATED, T_TRUNCATED, che
 from ddhls_gym.envs.episode import check_seed, draw_episode, prepare_options
 from ddhls_gym.envs.settings import INFO_LEVELS, RENDER_MODES, EnvSettings
 from ddhls_gym.errors import ResetNeededError
-from ddhls_gym.observation import OBS_HIGH, OBS_LOW
+from ddhls_gym.task.observation import OBS_HIGH, OBS_LOW
 
 __all__ = ["INFO_LEVELS", "DDHLSEnv", "DDHLSEnvV1"]
 
@@ -257,7 +257,7 @@ class DDHLSEnvV1(DDHLSEnv):
     """``ddhls_gym/DDHLS-v1`` (deprecated, kept for the models and results published with it).
 
     The rigid drive train without computation delay (the parameter defaults), the v0 suites
-    (``ddhls_gym.suites.SUITES_V0``) and ``info`` torques keyed ``_nm``; otherwise as ``DDHLS-v2``
+    (``ddhls_gym.task.suites.SUITES_V0``) and ``info`` torques keyed ``_nm``; otherwise as ``DDHLS-v2``
     (``DDHLSEnv``). Gymnasium warns on ``make`` that a newer version exists.
     """
 

@@ -27,8 +27,8 @@ from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.layout import DRIVE_MODES
 from ddhls_gym.physics.params import PlantParams, check_parameter, real_number, show_value
 from ddhls_gym.physics.presets import plant_preset
-from ddhls_gym.references import CsvReference, Reference, reference_from_mapping
-from ddhls_gym.suites import get_case
+from ddhls_gym.task.references import CsvReference, Reference, reference_from_mapping
+from ddhls_gym.task.suites import get_case
 
 __all__ = ["MAX_EPISODE_STEPS", "RESET_OPTIONS", "Episode", "EpisodeConfig", "EpisodeOptions", "check_seed",
            "draw_episode", "prepare_options"]

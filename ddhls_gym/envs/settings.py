@@ -21,7 +21,7 @@ from typing import Any, TypeVar
 
 from ddhls_gym.envs.core import RewardWeights, TaskBatch, TaskLimits
 from ddhls_gym.envs.episode import EpisodeConfig, env_plant
-from ddhls_gym.envs.residual_base import (
+from ddhls_gym.envs.residual.base import (
     DEFAULT_RESIDUAL_RATE_WEIGHT,
     DEFAULT_RESIDUAL_SCALE,
     RESIDUAL_ACTIONS,
@@ -30,12 +30,12 @@ from ddhls_gym.envs.residual_base import (
     check_warmup,
     check_weight,
 )
-from ddhls_gym.envs.residual_bias import BiasAction
-from ddhls_gym.envs.residual_harmonic import HARMONIC_KINDS
+from ddhls_gym.envs.residual.bias import BiasAction
+from ddhls_gym.envs.residual.harmonic import HARMONIC_KINDS
 from ddhls_gym.errors import ConfigError
-from ddhls_gym.metrics import SETTLE_S
 from ddhls_gym.physics.params import PlantParams, show_value
-from ddhls_gym.references import MAX_DURATION_S, Reference
+from ddhls_gym.task.metrics import SETTLE_S
+from ddhls_gym.task.references import MAX_DURATION_S, Reference
 
 __all__ = ["INFO_LEVELS", "RENDER_MODES", "EnvSettings", "ResidualEnvSettings"]
 
@@ -183,9 +183,9 @@ class ResidualEnvSettings(EnvSettings):
     """Validated keyword arguments of ``ddhls_gym/DDHLSResidual-v2`` and ``-v1``: the base env's and the residual's.
 
     The added fields, with their defaults, are documented in
-    :class:`~ddhls_gym.envs.residual_env.DDHLSResidualEnv`; ``residual_scale``, ``residual_rate_weight`` and
+    :class:`~ddhls_gym.envs.residual.env.DDHLSResidualEnv`; ``residual_scale``, ``residual_rate_weight`` and
     ``base_warmup_s`` are stored as floats, ``residual_harmonics`` as a tuple, ``bias_action`` as a
-    :class:`~ddhls_gym.envs.residual_bias.BiasAction` (or None). ``aaca_params`` and ``aaca_gains``
+    :class:`~ddhls_gym.envs.residual.bias.BiasAction` (or None). ``aaca_params`` and ``aaca_gains``
     are checked when :meth:`base_controllers` builds the controllers.
 
     Raises

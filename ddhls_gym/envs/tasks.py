@@ -2,7 +2,7 @@
 
 A *task* is a reference trajectory plus the plant condition it runs on. ``task="random"`` draws
 from the training distribution below with the environment's seeded generator; a case name such as
-``"low-speed/1um_s"`` selects the reference of a benchmark case (``ddhls_gym.suites``; its plant
+``"low-speed/1um_s"`` selects the reference of a benchmark case (``ddhls_gym.task.suites``; its plant
 condition is applied by ``ddhls-gym evaluate``, or pass it as ``plant=``).
 
 Training distribution (``task="random"``), every draw from the env's generator:
@@ -28,7 +28,7 @@ import numpy as np
 from ddhls_gym.envs.draws import between
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.params import show_value
-from ddhls_gym.references import (
+from ddhls_gym.task.references import (
     MAX_DURATION_S,
     ConstantFeed,
     Reference,
@@ -49,7 +49,7 @@ BIAS_MARGIN = 10.0
 def bias_speed(reference: Reference, lead_ratio: float) -> float:
     """The documented bias-speed rule: ``ω0 = max(2π rad/s, 10 · max|v_d| / p)``.
 
-    The reference's :meth:`~ddhls_gym.references.Reference.speed_bound` settles the common case of a
+    The reference's :meth:`~ddhls_gym.task.references.Reference.speed_bound` settles the common case of a
     slow reference (rule at its minimum) without sampling the trajectory.
 
     60 rpm keeps both shafts far above the bearings' Stribeck region (vs = 0.05 rad/s) while the
@@ -87,7 +87,7 @@ _SCURVE_SPEED = _SCURVE_DISTANCE = _log_bounds(1e-6, 10e-6)
 def check_episode_length(episode_s: float) -> float:
     """``episode_s`` as a float if it is a length of episode in (0, 3600] s, else `ConfigError` naming it.
 
-    3600 s is :data:`~ddhls_gym.references.MAX_DURATION_S`, the longest reference.
+    3600 s is :data:`~ddhls_gym.task.references.MAX_DURATION_S`, the longest reference.
     """
     if isinstance(episode_s, bool) or not (isinstance(episode_s, (int, float)) and 0 < episode_s <= MAX_DURATION_S):
         raise ConfigError(f"episode_s = {show_value(episode_s)}: must be in (0, {MAX_DURATION_S:g}] s")

@@ -34,9 +34,9 @@ from ddhls_gym.envs.core import (
 from ddhls_gym.envs.episode import EpisodeOptions, check_seed, draw_episode, prepare_options
 from ddhls_gym.envs.settings import EnvSettings
 from ddhls_gym.errors import ConfigError, ResetNeededError
-from ddhls_gym.metrics import METRIC_KEYS
-from ddhls_gym.observation import OBS_HIGH, OBS_LOW
 from ddhls_gym.physics.params import show_value
+from ddhls_gym.task.metrics import METRIC_KEYS
+from ddhls_gym.task.observation import OBS_HIGH, OBS_LOW
 
 __all__ = ["DDHLSVectorEnv", "DDHLSVectorEnvV1", "resolve_threads"]
 

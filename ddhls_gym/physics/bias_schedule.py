@@ -9,7 +9,7 @@ shaft-speed references) evaluate the same packed schedule with the same compiled
 
 Packed layout (float64, :data:`SCHEDULE_SIZE`): ``[n, t_0 … t_7, ω_0 … ω_7, θ_0]``; ``n = 0`` means no
 schedule (a constant bias). ``θ_0`` is the angle at the first knot (0 for a schedule from t = 0): when the
-bias is decided during the run (``ddhls_gym.envs.residual_bias``), :func:`ramp_to` rewrites the schedule as
+bias is decided during the run (``ddhls_gym.envs.residual.bias``), :func:`ramp_to` rewrites the schedule as
 one ramp from the present time on, and θ0 carries on from the angle reached.
 """
 

@@ -11,8 +11,8 @@ Run: python docs/examples/aaca_inertia_mismatch.py
 from pathlib import Path
 
 from ddhls_gym.baselines.aaca import AACAController, AACAGains
-from ddhls_gym.evaluate import run_case
 from ddhls_gym.physics import PlantParams, load_plant_params
+from ddhls_gym.studies.evaluate import run_case
 
 PLANT = Path(__file__).with_name("light_screw.toml")
 nominal, plant = PlantParams(), load_plant_params(PLANT)

@@ -3,7 +3,7 @@
     python docs/examples/bias_rule.py [CASE ...]
 
 Runs ``DDHLSResidual-v2`` with ``bias_action={}`` (the defaults of
-``ddhls_gym.envs.residual_bias.BiasAction``: 60–600 rpm, 60 rpm/s, oil limit 22 °C, heating weight 1) and a
+``ddhls_gym.envs.residual.bias.BiasAction``: 60–600 rpm, 60 rpm/s, oil limit 22 °C, heating weight 1) and a
 zero residual, so that only the bias speed differs between three policies:
 
 - ``hold``: the bias decision 0, i.e. AACA alone at the case's own bias (bit for bit its evaluation);

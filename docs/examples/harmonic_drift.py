@@ -19,7 +19,7 @@ import numpy as np
 
 import ddhls_gym  # noqa: F401
 from ddhls_gym.agents.policy import ResidualPolicy
-from ddhls_gym.observation import HARMONIC_OBS_NAMES
+from ddhls_gym.task.observation import HARMONIC_OBS_NAMES
 
 WINDOW = 30_000  # control periods per line (30 s at 1 kHz)
 

@@ -3,7 +3,7 @@
     python docs/examples/loop_phase.py [--base aaca|aaca-cc]
 
 ``residual_action="harmonic_phased"`` turns its adaptation by the phase of ``Z/T``, the table error's response to
-each motor's torque, from AACA's linearised loop (``ddhls_gym.loop_model``). This measures that response on the
+each motor's torque, from AACA's linearised loop (``ddhls_gym.task.loop_model``). This measures that response on the
 nominal ``DDHLS-v2`` plant with the motors' cogging and ripple set to zero: for each bias speed it runs a 3 s,
 1 µm/s episode twice, with the base alone and with a unit sine amplitude at one motor's cogging harmonic (the
 ``"harmonic"`` action), demodulates the difference of the two table errors at that harmonic over the last 1.5 s,
@@ -20,9 +20,9 @@ import gymnasium as gym
 import numpy as np
 
 import ddhls_gym  # noqa: F401
-from ddhls_gym.envs.residual_harmonic import harmonic_orders
-from ddhls_gym.loop_model import angle_response
-from ddhls_gym.observation import Obs
+from ddhls_gym.envs.residual.harmonic import harmonic_orders
+from ddhls_gym.task.loop_model import angle_response
+from ddhls_gym.task.observation import Obs
 
 QUIET = {"cogging_amplitude_n_m": 0.0, "ripple_fraction": 0.0}
 PLANT = {"screw_motor": QUIET, "nut_motor": QUIET}

@@ -17,7 +17,7 @@ from scipy import stats
 import ddhls_gym  # noqa: F401
 from ddhls_gym.agents.config import load_config
 from ddhls_gym.agents.validation import VALIDATION_CASES
-from ddhls_gym.envs.residual_base import null_action
+from ddhls_gym.envs.residual.base import null_action
 
 KEYS = ("residual_action", "residual_harmonics", "residual_scale", "aaca_gains", "base_warmup_s", "observe_bias_speed")
 

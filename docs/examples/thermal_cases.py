@@ -13,9 +13,9 @@ from __future__ import annotations
 import gymnasium as gym
 
 import ddhls_gym  # noqa: F401
-from ddhls_gym.controllers import make_controller
-from ddhls_gym.evaluate import design_plant, match_episode
-from ddhls_gym.suites import list_cases
+from ddhls_gym.studies.evaluate import design_plant, match_episode
+from ddhls_gym.task.controllers import make_controller
+from ddhls_gym.task.suites import list_cases
 
 
 def run(case: str, controller: str) -> tuple[dict, dict, dict, dict, float]:

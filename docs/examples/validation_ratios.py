@@ -24,8 +24,8 @@ import numpy as np
 from scipy import stats
 
 from ddhls_gym.agents.validation import VALIDATION_CASES
-from ddhls_gym.controllers import controller_factory, make_controller
-from ddhls_gym.evaluate import design_plant, env_id_of, run_case
+from ddhls_gym.studies.evaluate import design_plant, env_id_of, run_case
+from ddhls_gym.task.controllers import controller_factory, make_controller
 
 RESIDUAL_ENV = env_id_of(2, residual=True)
 

@@ -14,7 +14,7 @@ import numpy as np
 from ddhls_gym.agents.policy import ResidualPolicy
 from ddhls_gym.agents.validation import VALIDATION_CASES
 from ddhls_gym.baselines.aaca import AACAController, AACAGains
-from ddhls_gym.evaluate import run_case
+from ddhls_gym.studies.evaluate import run_case
 
 
 def validation_rms(make, env_id="ddhls_gym/DDHLS-v1", env_kwargs=None) -> np.ndarray:

@@ -29,8 +29,8 @@ import numpy as np
 
 import ddhls_gym  # noqa: F401
 import ddhls_gym.envs.core as core_module
-from ddhls_gym.metrics import tracking_metrics
-from ddhls_gym.observation import PREVIOUS_ACTION
+from ddhls_gym.task.metrics import tracking_metrics
+from ddhls_gym.task.observation import PREVIOUS_ACTION
 
 
 def timed(spent: dict[str, float], key: str, fn):

@@ -11,9 +11,9 @@ from ddhls_gym.agents.compare import evaluate_batched, markdown_table, pretraine
 from ddhls_gym.agents.config import load_config
 from ddhls_gym.agents.stats import aggregate
 from ddhls_gym.agents.train import _metadata, _save, make_training_env
-from ddhls_gym.controllers import make_controller
-from ddhls_gym.evaluate import design_plant, evaluate_cases, summarize
-from ddhls_gym.suites import list_cases
+from ddhls_gym.studies.evaluate import design_plant, evaluate_cases, summarize
+from ddhls_gym.task.controllers import make_controller
+from ddhls_gym.task.suites import list_cases
 
 
 def _torque_config(algo):
@@ -104,8 +104,8 @@ def test_shipped_residuals_on_aaca_cc_beat_aaca_cc_on_the_validation_set(seed):
     cogging-free screw motor, the one condition where the residual does harm."""
     from ddhls_gym.agents.policy import ResidualPolicy
     from ddhls_gym.agents.validation import VALIDATION_CASES
-    from ddhls_gym.controllers import make_controller
-    from ddhls_gym.evaluate import design_plant, run_case
+    from ddhls_gym.studies.evaluate import design_plant, run_case
+    from ddhls_gym.task.controllers import make_controller
 
     policy = ResidualPolicy.load(Path(__file__).resolve().parents[2] / "agents" / "pretrained" / f"ppo_cc_seed{seed}")
     assert policy.group == "ppo_cc" and policy.env_kwargs["aaca_gains"] == {"cogging_compensation": True}
@@ -123,7 +123,7 @@ def test_shipped_residuals_on_aaca_cc_beat_aaca_cc_on_the_validation_set(seed):
 def test_compare_with_long_cases_batched_across_controllers_gives_the_same_records(zero_models, tmp_path,
                                                                                    monkeypatch):
     import ddhls_gym.agents.compare as compare
-    import ddhls_gym.evaluate as evaluate
+    import ddhls_gym.studies.evaluate as evaluate
     from ddhls_gym.agents.config import config_from_mapping, set_dotted
 
     data = load_config(algo="ppo").to_mapping()
@@ -145,7 +145,7 @@ def test_compare_with_long_cases_batched_across_controllers_gives_the_same_recor
     assert batched["aggregates"] == plain["aggregates"]
     # and a batched record is the single env's run (a residual with a warm-up)
     from ddhls_gym.agents.policy import ResidualPolicy
-    from ddhls_gym.evaluate import run_case
+    from ddhls_gym.studies.evaluate import run_case
 
     policy = ResidualPolicy.load(models[2])
     record = next(r for r in plain["controllers"][policy.name]["cases"] if r["case"] == "reversal/sine_100nm_2hz")
@@ -160,7 +160,7 @@ def test_compare_with_long_cases_batched_across_controllers_gives_the_same_recor
 def test_a_model_trained_with_optional_entries_loads_with_them_and_evaluates(tmp_path, options, size, last):
     from ddhls_gym.agents.config import config_from_mapping, set_dotted
     from ddhls_gym.agents.policy import ModelMismatchError, ResidualPolicy
-    from ddhls_gym.evaluate import run_case, run_cases_batched
+    from ddhls_gym.studies.evaluate import run_case, run_cases_batched
 
     data = _torque_config("ppo").to_mapping()
     for key, value in options.items():
@@ -187,7 +187,7 @@ def test_an_untrained_law_is_reported_beside_its_models(tmp_path):
     """A ``harmonic_phased`` model's zero output is the loop model's law, not AACA: compare measures it as ``law``,
     with the records of a zero output in that model's environment."""
     from ddhls_gym.agents.compare import _ZeroOutput
-    from ddhls_gym.evaluate import run_case
+    from ddhls_gym.studies.evaluate import run_case
 
     config = load_config(algo="ppo")
     assert config.env_kwargs["residual_action"] == "harmonic_phased"

@@ -7,7 +7,7 @@ import torch
 from ddhls_gym.agents.compare import pretrained_models
 from ddhls_gym.agents.model_files import load_sb3_model
 from ddhls_gym.agents.policy import ResidualPolicy, model_env_version
-from ddhls_gym.evaluate import env_id_of
+from ddhls_gym.studies.evaluate import env_id_of
 
 
 @pytest.mark.parametrize("path", pretrained_models()[::3], ids=lambda p: p.name)

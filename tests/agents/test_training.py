@@ -11,8 +11,8 @@ from ddhls_gym.agents.algorithms import ResidualSAC, build_model
 from ddhls_gym.agents.config import config_from_mapping, default_config_path, load_config
 from ddhls_gym.agents.policy import ModelFileError, ModelMismatchError, ResidualPolicy
 from ddhls_gym.agents.train import make_training_env, train
-from ddhls_gym.controllers import make_controller
-from ddhls_gym.evaluate import design_plant, run_case
+from ddhls_gym.studies.evaluate import design_plant, run_case
+from ddhls_gym.task.controllers import make_controller
 
 CASE = "micro-step/20nm"
 

@@ -1,7 +1,7 @@
 """The validation set is disjoint from every benchmark suite case."""
 
 from ddhls_gym.agents.validation import VALIDATION_CASES
-from ddhls_gym.suites import list_cases
+from ddhls_gym.task.suites import list_cases
 
 
 def test_no_validation_episode_is_a_suite_case():

@@ -8,7 +8,7 @@ import pytest
 
 from ddhls_gym.baselines.aaca import AACAController, AACAGains
 from ddhls_gym.baselines.pid import PIDController
-from ddhls_gym.evaluate import run_case as _run_case
+from ddhls_gym.studies.evaluate import run_case as _run_case
 
 from .lockstep import step_in_lockstep
 
@@ -65,7 +65,7 @@ else:
     raise SystemExit("the gymnasium block did not work")
 import numpy as np
 from ddhls_gym.baselines.aaca import AACAController
-from ddhls_gym.observation import N_OBS, Obs
+from ddhls_gym.task.observation import N_OBS, Obs
 obs = np.zeros(N_OBS, dtype=np.float32)
 obs[Obs.PREVIOUS_ACTION_SCREW], obs[Obs.PREVIOUS_ACTION_NUT] = 0.0066, 0.048
 act = AACAController().act(obs)
@@ -84,7 +84,7 @@ def test_needs_no_gymnasium_to_act():
 
 def test_robust_suite_stays_bounded():
     """Every perturbed-plant case: no termination and no divergence (RMS below 100 nm)."""
-    from ddhls_gym.suites import list_cases
+    from ddhls_gym.task.suites import list_cases
 
     for case in list_cases("robust", version=1):
         run = run_case(AACAController(), case=case.name)
@@ -94,9 +94,9 @@ def test_robust_suite_stays_bounded():
 
 def test_v2_robust_suite_stays_bounded():
     """AACA designed for the v2 plant on every v2 perturbed-plant case (motor classes, a light screw shaft)."""
-    from ddhls_gym.controllers import controller_factory
-    from ddhls_gym.evaluate import design_plant, evaluate_cases
-    from ddhls_gym.suites import list_cases
+    from ddhls_gym.studies.evaluate import design_plant, evaluate_cases
+    from ddhls_gym.task.controllers import controller_factory
+    from ddhls_gym.task.suites import list_cases
 
     make = controller_factory("aaca", design_plant(None))
     for run in evaluate_cases(make, [c.name for c in list_cases("robust")], [0]):

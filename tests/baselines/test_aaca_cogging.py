@@ -7,8 +7,8 @@ import pytest
 
 import ddhls_gym  # noqa: F401
 from ddhls_gym.baselines.aaca import AACAController, AACAGains
-from ddhls_gym.evaluate import run_case as _run_case
-from ddhls_gym.tuning import VALIDATION_REFERENCES
+from ddhls_gym.studies.evaluate import run_case as _run_case
+from ddhls_gym.studies.tuning import VALIDATION_REFERENCES
 
 from .lockstep import step_in_lockstep
 

@@ -204,7 +204,7 @@ def test_acceptance_accuracy_full_plan(plant):
 @pytest.mark.slow
 def test_aaca_from_acrfim_parameters_is_close_to_aaca_from_the_true_ones():
     """Issue #5: within 10 % of AACA started from the true parameters on the low-speed suite."""
-    from ddhls_gym.acrfim_study import aaca_comparison
+    from ddhls_gym.studies.acrfim_study import aaca_comparison
 
     true = PlantParams()
     ident = identify(true, seed=0).to_plant_params(true)

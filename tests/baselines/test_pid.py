@@ -8,9 +8,9 @@ import pytest
 
 from ddhls_gym.baselines.pid import DEFAULT_BANDWIDTH_HZ, PIDController, make_pid, pole_placement_gains
 from ddhls_gym.baselines.tuned import TUNED, plant_generation
-from ddhls_gym.observation import N_OBS, PREVIOUS_ACTION, Obs
 from ddhls_gym.physics.presets import plant_preset
-from ddhls_gym.tuning import tune_pid
+from ddhls_gym.studies.tuning import tune_pid
+from ddhls_gym.task.observation import N_OBS, PREVIOUS_ACTION, Obs
 
 
 def test_pole_placement_puts_three_poles_at_minus_bandwidth():
@@ -62,7 +62,7 @@ import sys
 sys.modules["gymnasium"] = None  # `import gymnasium` now raises ImportError
 import numpy as np
 from ddhls_gym.baselines.pid import PIDController
-from ddhls_gym.observation import N_OBS, Obs
+from ddhls_gym.task.observation import N_OBS, Obs
 obs = np.zeros(N_OBS, dtype=np.float32)
 obs[Obs.PREVIOUS_ACTION_SCREW], obs[Obs.PREVIOUS_ACTION_NUT] = 0.0066, 0.048
 act = PIDController().act(obs)

@@ -10,9 +10,9 @@ import ddhls_gym  # noqa: F401
 from ddhls_gym.baselines.aaca import AACAGains, make_aaca, tuned_gains
 from ddhls_gym.baselines.tuned import TUNED
 from ddhls_gym.errors import ConfigError
-from ddhls_gym.evaluate import design_plant, run_case
-from ddhls_gym.regime_map import condition_plant, reference_for
-from ddhls_gym.tuning import tune_aaca, tune_aaca_cogging
+from ddhls_gym.studies.evaluate import design_plant, run_case
+from ddhls_gym.studies.regime_map import condition_plant, reference_for
+from ddhls_gym.studies.tuning import tune_aaca, tune_aaca_cogging
 
 from .lockstep import step_in_lockstep
 

@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 
 import ddhls_gym  # noqa: F401
-from ddhls_gym.observation import PREVIOUS_ACTION
+from ddhls_gym.task.observation import PREVIOUS_ACTION
 
 ID = "ddhls_gym/DDHLS-v2"
 

@@ -12,8 +12,8 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import ddhls_gym  # noqa: F401  (registers the IDs)
 from ddhls_gym.envs import DDHLSEnv
 from ddhls_gym.errors import ConfigError
-from ddhls_gym.observation import PREVIOUS_ACTION
 from ddhls_gym.physics import layout as L
+from ddhls_gym.task.observation import PREVIOUS_ACTION
 
 ID = "ddhls_gym/DDHLS-v2"
 
@@ -115,7 +115,7 @@ def test_reference_csv_errors(tmp_path):
 
 
 def test_csv_reference_velocity_is_the_slope_of_its_interpolant(tmp_path):
-    from ddhls_gym.references import CsvReference
+    from ddhls_gym.task.references import CsvReference
 
     path = tmp_path / "r.csv"
     path.write_text("time_s,position_m\n0,0\n1,2e-6\n2,2e-6\n")

@@ -10,8 +10,8 @@ import ddhls_gym  # noqa: F401
 from ddhls_gym.envs import DDHLSEnv
 from ddhls_gym.envs.core import T_EPISODE
 from ddhls_gym.errors import PlantInputError, ResetNeededError
-from ddhls_gym.observation import ERROR_SCALE_M, PREVIOUS_ACTION, Obs
 from ddhls_gym.physics import layout as L
+from ddhls_gym.task.observation import ERROR_SCALE_M, PREVIOUS_ACTION, Obs
 
 ID = "ddhls_gym/DDHLS-v2"
 

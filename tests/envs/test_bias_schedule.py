@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 
 import ddhls_gym  # noqa: F401
-from ddhls_gym.controllers import make_controller
 from ddhls_gym.envs.core import T_BIAS
 from ddhls_gym.errors import ConfigError
-from ddhls_gym.evaluate import design_plant, run_case
 from ddhls_gym.physics.bias_schedule import bias_at, pack_schedule
-from ddhls_gym.suites import get_case, list_cases
+from ddhls_gym.studies.evaluate import design_plant, run_case
+from ddhls_gym.task.controllers import make_controller
+from ddhls_gym.task.suites import get_case, list_cases
 
 from .rollout import assert_vector_matches_singles
 
@@ -93,7 +93,7 @@ def test_the_thermal_suite_changes_the_bias_mid_run():
 
 @pytest.mark.parametrize("name", ["aaca", "aaca-cc"])
 def test_aaca_tracks_through_a_bias_ramp_and_a_zero_residual_still_scores_it(name):
-    from ddhls_gym.evaluate import run_cases_batched
+    from ddhls_gym.studies.evaluate import run_cases_batched
 
     kwargs = {"bias_schedule": RAMP}
     make = lambda: make_controller(name, design_plant(None))  # noqa: E731

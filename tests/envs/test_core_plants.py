@@ -12,7 +12,7 @@ from ddhls_gym.errors import PlantInputError
 from ddhls_gym.physics import Plant
 from ddhls_gym.physics import layout as L
 from ddhls_gym.physics.config import load_plant_params
-from ddhls_gym.references import ConstantFeed
+from ddhls_gym.task.references import ConstantFeed
 
 PLANT_V2 = Path(__file__).resolve().parents[2] / "ddhls_gym" / "data" / "plant_v2.toml"
 

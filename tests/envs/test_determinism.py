@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ddhls_gym.observation import N_OBS
 from ddhls_gym.physics import layout as L
+from ddhls_gym.task.observation import N_OBS
 
 from .rollout import PREVIOUS_ACTION, digest, obs_digest, rollout
 

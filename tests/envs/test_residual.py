@@ -8,11 +8,11 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import ddhls_gym  # noqa: F401
-from ddhls_gym.controllers import make_controller
 from ddhls_gym.envs.core import T_EPISODE, T_STEP
 from ddhls_gym.errors import ConfigError, PlantInputError, ResetNeededError
-from ddhls_gym.evaluate import design_plant, run_case
-from ddhls_gym.observation import BASE_ACTION, N_RESIDUAL_OBS, PREVIOUS_ACTION, PREVIOUS_RESIDUAL, Obs
+from ddhls_gym.studies.evaluate import design_plant, run_case
+from ddhls_gym.task.controllers import make_controller
+from ddhls_gym.task.observation import BASE_ACTION, N_RESIDUAL_OBS, PREVIOUS_ACTION, PREVIOUS_RESIDUAL, Obs
 
 from .rollout import assert_vector_matches_singles
 
@@ -196,7 +196,7 @@ def test_vector_entry_point_rejects_a_warmup():
 
 
 def test_observe_bias_speed_appends_the_episode_bias_and_changes_no_number():
-    from ddhls_gym.observation import BIAS_SPEED_SCALE_RAD_S
+    from ddhls_gym.task.observation import BIAS_SPEED_SCALE_RAD_S
 
     plain = gym.make(ID, task="macro-speed/1um_s_300rpm")
     env = gym.make(ID, task="macro-speed/1um_s_300rpm", observe_bias_speed=True)
@@ -238,7 +238,7 @@ def _memory_of(observations, alpha):
 
 
 def test_observe_error_memory_appends_the_filtered_error_and_changes_no_number():
-    from ddhls_gym.observation import ERROR_MEMORY_NAMES, ERROR_MEMORY_TAU_S
+    from ddhls_gym.task.observation import ERROR_MEMORY_NAMES, ERROR_MEMORY_TAU_S
 
     case = "low-speed/1um_s"
     plain = gym.make(ID, task=case)

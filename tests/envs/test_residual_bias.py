@@ -10,9 +10,8 @@ import ddhls_gym  # noqa: F401
 from ddhls_gym.baselines import aaca_kernel as K
 from ddhls_gym.baselines.bias_rule import BiasRule
 from ddhls_gym.envs.core import T_SCHED
-from ddhls_gym.envs.residual_bias import HEATING_CAP_K, BiasAction, BiasDecision
+from ddhls_gym.envs.residual.bias import HEATING_CAP_K, BiasAction, BiasDecision
 from ddhls_gym.errors import ConfigError
-from ddhls_gym.observation import TEMPERATURE_OFFSET_C, TEMPERATURE_SCALE_K, Obs
 from ddhls_gym.physics.bias_schedule import (
     S_ANGLE,
     SCHEDULE_SIZE,
@@ -23,6 +22,7 @@ from ddhls_gym.physics.bias_schedule import (
     pack_schedule,
     ramp_to,
 )
+from ddhls_gym.task.observation import TEMPERATURE_OFFSET_C, TEMPERATURE_SCALE_K, Obs
 
 ID = "ddhls_gym/DDHLSResidual-v2"
 W = 2 * np.pi

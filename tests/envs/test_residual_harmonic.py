@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import ddhls_gym  # noqa: F401
-from ddhls_gym.envs.residual_base import null_action
-from ddhls_gym.envs.residual_harmonic import (
+from ddhls_gym.envs.residual.base import null_action
+from ddhls_gym.envs.residual.harmonic import (
     HARMONIC_GAIN_N_M_S,
     HARMONIC_TAU_S,
     PHASE_RANGE_RAD,
@@ -16,8 +16,8 @@ from ddhls_gym.envs.residual_harmonic import (
     harmonic_orders,
 )
 from ddhls_gym.errors import ConfigError, PlantInputError
-from ddhls_gym.observation import HARMONIC_OBS_NAMES, N_RESIDUAL_OBS, Obs
 from ddhls_gym.physics.params import PlantParams
+from ddhls_gym.task.observation import HARMONIC_OBS_NAMES, N_RESIDUAL_OBS, Obs
 
 from .rollout import assert_vector_matches_singles
 

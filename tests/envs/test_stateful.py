@@ -11,8 +11,8 @@ from hypothesis.stateful import RuleBasedStateMachine, invariant, precondition, 
 
 from ddhls_gym.envs import DDHLSEnv
 from ddhls_gym.errors import PlantInputError, ResetNeededError
-from ddhls_gym.observation import PREVIOUS_ACTION
 from ddhls_gym.physics import layout as L
+from ddhls_gym.task.observation import PREVIOUS_ACTION
 
 BRISTLES = [L.S_Z_BS, L.S_Z_G, L.S_Z_BN]
 #: Rounding allowance of the bristle bound: the kernel's temperature factor is an inline series (relative

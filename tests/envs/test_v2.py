@@ -10,7 +10,7 @@ import pytest
 import ddhls_gym  # noqa: F401
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.presets import plant_preset
-from ddhls_gym.suites import get_case, list_cases
+from ddhls_gym.task.suites import get_case, list_cases
 
 V1, V2 = "ddhls_gym/DDHLS-v1", "ddhls_gym/DDHLS-v2"
 

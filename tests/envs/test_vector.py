@@ -6,8 +6,8 @@ import pytest
 
 import ddhls_gym  # noqa: F401
 from ddhls_gym.errors import PlantInputError
-from ddhls_gym.metrics import METRIC_KEYS, tracking_metrics
-from ddhls_gym.observation import N_OBS, PREVIOUS_ACTION
+from ddhls_gym.task.metrics import METRIC_KEYS, tracking_metrics
+from ddhls_gym.task.observation import N_OBS, PREVIOUS_ACTION
 
 from .rollout import assert_vector_matches_singles
 
@@ -95,7 +95,7 @@ def test_batched_refills_give_every_page_the_whole_sample():
 
     from ddhls_gym.envs.core import RewardWeights, TaskBatch, TaskLimits
     from ddhls_gym.physics import PlantParams
-    from ddhls_gym.references import ConstantFeed, CsvReference, Sinusoid, Staircase
+    from ddhls_gym.task.references import ConstantFeed, CsvReference, Sinusoid, Staircase
 
     params = PlantParams()
     csv = Path(__file__).resolve().parents[2] / "docs" / "examples" / "unseen_reference.csv"

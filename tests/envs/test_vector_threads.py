@@ -7,7 +7,7 @@ import pytest
 
 import ddhls_gym  # noqa: F401
 from ddhls_gym.errors import ConfigError, PlantInputError
-from ddhls_gym.observation import PREVIOUS_ACTION
+from ddhls_gym.task.observation import PREVIOUS_ACTION
 
 needs_two = pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="numba has one thread here")
 

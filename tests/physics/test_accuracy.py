@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from ddhls_gym.physics import PlantParams
-from ddhls_gym.verify import convergence_orders, frozen_thermal, run_pair
+from ddhls_gym.studies.verify import convergence_orders, frozen_thermal, run_pair
 
 
 @pytest.mark.parametrize("feed", [pytest.param(100e-9, marks=pytest.mark.slow), 1e-6,

@@ -13,7 +13,7 @@ from ddhls_gym.errors import ConfigError, PlantInputError
 from ddhls_gym.physics import Plant, PlantParams
 from ddhls_gym.physics import layout as L
 from ddhls_gym.physics.drivetrain import axial_mode, continuous_system, expm, spring_and_damper
-from ddhls_gym.verify import controller, frozen_thermal
+from ddhls_gym.studies.verify import controller, frozen_thermal
 
 BIAS = 2 * np.pi
 COMPLIANT = {"drivetrain.model": "compliant"}
@@ -303,7 +303,7 @@ def test_every_mechanism_together_agrees_with_radau():
     from pathlib import Path
 
     from ddhls_gym.physics.config import load_plant_params
-    from ddhls_gym.verify import accuracy_table
+    from ddhls_gym.studies.verify import accuracy_table
 
     params = load_plant_params(Path(__file__).resolve().parents[2] / "ddhls_gym" / "data" / "plant_v2.toml")
     assert params.integrator.computation_delay_periods == 1 and params.guide.dwell_static_ratio > 1

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from ddhls_gym.baselines import CascadeGains, FixedGainCascade
-from ddhls_gym.metrics import velocity_cov
 from ddhls_gym.physics import Plant, PlantParams
-from ddhls_gym.references import ConstantFeed
-from ddhls_gym.simulate import run_closed_loop
+from ddhls_gym.studies.simulate import run_closed_loop
+from ddhls_gym.task.metrics import velocity_cov
+from ddhls_gym.task.references import ConstantFeed
 
 WEAK = CascadeGains(kp=3.0, ki=30.0, kd=0.05)
 

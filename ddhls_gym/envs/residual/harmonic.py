@@ -38,9 +38,9 @@ import math
 import numpy as np
 from numba import njit
 
-from ddhls_gym.loop_model import angle_response
-from ddhls_gym.observation import ERROR_MEMORY_TAU_S, HARMONIC_NAMES, Obs
 from ddhls_gym.physics.params import PlantParams
+from ddhls_gym.task.loop_model import angle_response
+from ddhls_gym.task.observation import ERROR_MEMORY_TAU_S, HARMONIC_NAMES, Obs
 
 __all__ = ["HARMONIC_GAIN_N_M_S", "HARMONIC_KINDS", "HARMONIC_TAU_S", "PHASE_RANGE_RAD", "HarmonicBank",
            "harmonic_orders"]
@@ -183,7 +183,7 @@ class HarmonicBank:
     adaptation : bool
         The actions steer the adaptive law (``"harmonic_adaptation"``) instead of setting amplitude targets.
     loop : ndarray or None
-        Each shaft's loop constants (2, 8), columns ``ddhls_gym.loop_model.LOOP_FIELDS`` (the base controller's
+        Each shaft's loop constants (2, 8), columns ``ddhls_gym.task.loop_model.LOOP_FIELDS`` (the base controller's
         ``shaft_loop()``): the actions are then each harmonic's gain and the correction to the loop's phase
         (``"harmonic_phased"``; implies ``adaptation``).
     residual_scale : float

@@ -25,8 +25,8 @@ from ddhls_gym.baselines.cascade import CascadeGains, FixedGainCascade
 from ddhls_gym.baselines.pid import pole_placement_gains
 from ddhls_gym.physics import Plant, PlantParams
 from ddhls_gym.physics import layout as L
-from ddhls_gym.references import ConstantFeed, Reference, Sinusoid
-from ddhls_gym.simulate import run_closed_loop
+from ddhls_gym.studies.simulate import run_closed_loop
+from ddhls_gym.task.references import ConstantFeed, Reference, Sinusoid
 
 __all__ = ["DRIVE_TRAINS", "ZERO_CROSSING", "bandwidth_rows", "run_study", "zero_crossing_rows"]
 

@@ -14,7 +14,7 @@ combination of
 - controller: PID, AACA and AACA+CC, each designed for the condition's plant as ``evaluate`` does,
 
 on the ``DDHLS-v2`` plant with seed 0, and reports the true tracking error's RMS and maximum after
-the settling window. Every row is exactly what :func:`ddhls_gym.evaluate.run_case` gives for that
+the settling window. Every row is exactly what :func:`ddhls_gym.studies.evaluate.run_case` gives for that
 reference, plant and bias (a test checks a sample).
 """
 
@@ -49,8 +49,8 @@ def reference_for(feed_m_s: float) -> dict[str, Any]:
 
 def condition_plant(motor_class: str) -> Any:
     """The ``DDHLS-v2`` plant with both motors of ``motor_class`` (the v2 plant itself for its own class)."""
-    from ddhls_gym.evaluate import design_plant
     from ddhls_gym.physics.motors import DEFAULT_CLASS, motor_class_overrides
+    from ddhls_gym.studies.evaluate import design_plant
 
     plant = design_plant(None)
     if motor_class == DEFAULT_CLASS:  # the v2 plant's motors are of this class
@@ -61,8 +61,8 @@ def condition_plant(motor_class: str) -> Any:
 def run_condition(controller: str, drive_mode: str, feed_m_s: float, motor_class: str,
                   bias_rad_s: float | None, seed: int = 0) -> dict[str, Any]:
     """One row: ``controller`` on one condition (``bias_rad_s`` None for the single drive)."""
-    from ddhls_gym.controllers import make_controller
-    from ddhls_gym.evaluate import run_case
+    from ddhls_gym.studies.evaluate import run_case
+    from ddhls_gym.task.controllers import make_controller
 
     plant = condition_plant(motor_class)
     env_kwargs = {} if bias_rad_s is None else {"bias_rad_s": float(bias_rad_s)}

@@ -1,7 +1,7 @@
 """The residual-smoothness reward of ``ddhls_gym/DDHLSResidual-v1``, for one env and for a batch.
 
-Both the single env (:class:`~ddhls_gym.envs.residual_env.DDHLSResidualEnv`) and the vector env
-(:class:`~ddhls_gym.envs.residual_vector.DDHLSResidualVectorEnv`) call :func:`residual_reward_terms`,
+Both the single env (:class:`~ddhls_gym.envs.residual.env.DDHLSResidualEnv`) and the vector env
+(:class:`~ddhls_gym.envs.residual.vector.DDHLSResidualVectorEnv`) call :func:`residual_reward_terms`,
 so their rewards agree bit for bit.
 """
 

@@ -40,9 +40,9 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 
 from ddhls_gym.errors import ConfigError
-from ddhls_gym.metrics import SETTLE_S
 from ddhls_gym.physics.params import real_number, show_value
-from ddhls_gym.reference_kernel import (
+from ddhls_gym.task.metrics import SETTLE_S
+from ddhls_gym.task.reference_kernel import (
     CONSTANT,
     N_COEFFICIENTS,
     SCURVE,
@@ -112,12 +112,12 @@ _TIME_LIMIT = (MIN_TIME_S, MAX_DURATION_S, "1 µs, below any control period, to 
 class Reference:
     """Base class of table references.
 
-    The analytic kinds are evaluated by compiled code (``ddhls_gym.reference_kernel``) from the
+    The analytic kinds are evaluated by compiled code (``ddhls_gym.task.reference_kernel``) from the
     coefficient vector their ``_coefficients`` gives; a kind evaluated in Python overrides ``_eval``.
     """
 
     KIND: ClassVar[str] = ""
-    #: The kind's code in ``ddhls_gym.reference_kernel`` (None: evaluated in Python).
+    #: The kind's code in ``ddhls_gym.task.reference_kernel`` (None: evaluated in Python).
     CODE: ClassVar[int | None] = None
     duration_s: float
 
@@ -137,7 +137,7 @@ class Reference:
 
     @cached_property
     def coefficients(self) -> np.ndarray:
-        """The compiled kind's coefficient vector (``ddhls_gym.reference_kernel``)."""
+        """The compiled kind's coefficient vector (``ddhls_gym.task.reference_kernel``)."""
         out = np.empty(N_COEFFICIENTS)
         self.write_coefficients(out)
         return out

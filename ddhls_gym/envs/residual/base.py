@@ -1,7 +1,7 @@
 """The base controller inside the residual environments: one controller per (sub-)environment.
 
 :class:`BaseControllers` builds each episode's AACA controller through the controller registry
-(:mod:`ddhls_gym.controllers`, name ``"aaca"`` with the env's ``aaca_gains``) exactly as
+(:mod:`ddhls_gym.task.controllers`, name ``"aaca"`` with the env's ``aaca_gains``) exactly as
 ``ddhls-gym evaluate --controller aaca`` does (same starting parameters, the episode's bias speed and
 control period), so a zero residual reproduces AACA's evaluation bit for bit. It also validates and
 combines the residual: ``command = clip(base + residual_scale · clip(residual, −1, 1), −1, 1)``.
@@ -17,19 +17,19 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from ddhls_gym.controllers import controller_spec, load_entry_point
 from ddhls_gym.envs.core import check_action
-from ddhls_gym.envs.residual_harmonic import HARMONIC_KINDS, HarmonicBank
+from ddhls_gym.envs.residual.harmonic import HARMONIC_KINDS, HarmonicBank
 from ddhls_gym.errors import ConfigError, InvalidActionError
-from ddhls_gym.observation import (
+from ddhls_gym.physics.config import plant_params_from
+from ddhls_gym.physics.params import PlantParams, show_value
+from ddhls_gym.task.controllers import controller_spec, load_entry_point
+from ddhls_gym.task.observation import (
     BIAS_SPEED_SCALE_RAD_S,
     ERROR_MEMORY_NAMES,
     ERROR_MEMORY_TAU_S,
     RESIDUAL_OBS_NAMES,
     Obs,
 )
-from ddhls_gym.physics.config import plant_params_from
-from ddhls_gym.physics.params import PlantParams, show_value
 
 __all__ = ["DEFAULT_RESIDUAL_RATE_WEIGHT", "DEFAULT_RESIDUAL_SCALE", "RESIDUAL_ACTIONS", "RESIDUAL_OBS_NAMES",
            "BaseControllers", "check_residual_scale", "check_weight", "null_action"]
@@ -46,7 +46,7 @@ table out of the nanometre regime in one step."""
 
 
 #: The residual's action kinds, with their action sizes: a torque per motor, or actions on the amplitudes of the
-#: motors' harmonics, as their targets or as an adaptive law's angle and gain (:mod:`ddhls_gym.envs.residual_harmonic`).
+#: motors' harmonics, as their targets or as an adaptive law's angle and gain (:mod:`ddhls_gym.envs.residual.harmonic`).
 RESIDUAL_ACTIONS: dict[str, int] = {"torque": 2, "harmonic": 8, "harmonic_adaptation": 8, "harmonic_phased": 8}
 
 DEFAULT_RESIDUAL_RATE_WEIGHT = 0.01
@@ -137,13 +137,13 @@ class BaseControllers:
         Append each env's error memory (:meth:`update_memory`) to the observation.
     residual_action : {"torque", "harmonic", "harmonic_adaptation", "harmonic_phased"}
         What the agent's action is (:data:`RESIDUAL_ACTIONS`); a harmonic one keeps a
-        :class:`~ddhls_gym.envs.residual_harmonic.HarmonicBank` on the nominal plant's motor harmonics.
+        :class:`~ddhls_gym.envs.residual.harmonic.HarmonicBank` on the nominal plant's motor harmonics.
     residual_scale : float
         The residual's authority (the harmonic adaptation's gain is physical).
     residual_harmonics : tuple of str
         The harmonics a harmonic residual uses (``HARMONIC_KINDS``).
     bias_action : bool
-        The action ends with the bias-speed decision (``ddhls_gym.envs.residual_bias``): one more entry,
+        The action ends with the bias-speed decision (``ddhls_gym.envs.residual.bias``): one more entry,
         0 in the null action (hold the bias).
     """
 

@@ -17,12 +17,12 @@ from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
 
 from ddhls_gym.envs.core import T_ESCALE
-from ddhls_gym.envs.residual_reward import residual_reward_terms
-from ddhls_gym.envs.residual_shadow import BaseShadow
+from ddhls_gym.envs.residual.reward import residual_reward_terms
+from ddhls_gym.envs.residual.shadow import BaseShadow
 from ddhls_gym.envs.settings import ResidualEnvSettings
 from ddhls_gym.envs.vector import DDHLSVectorEnv, resolve_threads
 from ddhls_gym.errors import ConfigError, ResetNeededError
-from ddhls_gym.observation import residual_bounds
+from ddhls_gym.task.observation import residual_bounds
 
 __all__ = ["DDHLSResidualVectorEnv", "DDHLSResidualVectorEnvV1"]
 

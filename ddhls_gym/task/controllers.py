@@ -9,7 +9,7 @@ A factory is called as ``factory(params, drive_mode=..., **kwargs)`` and returns
 ``reset(seed=None)`` and ``act(observation) -> action``. A controller that runs in an environment other
 than ``DDHLS-v2`` (a residual policy) says so with the attributes ``env_id`` and ``env_kwargs``.
 
->>> from ddhls_gym.controllers import controller_names, make_controller
+>>> from ddhls_gym.task.controllers import controller_names, make_controller
 >>> controller_names()
 ['pid', 'aaca', 'aaca-cc', 'residual']
 >>> ctrl = make_controller("aaca-cc")            # AACA with adaptive cogging compensation

@@ -58,7 +58,7 @@ VALIDATION_BIASES_RAD_S: dict[int, tuple[float | None, ...]] = {1: (None,), 2: (
 
 def _row(key: str, value: float, make_controller: Any, plants: list[Any], version: int) -> dict[str, Any]:
     """One grid value: ``make_controller(plant)`` on every validation reference, plant and bias speed."""
-    from ddhls_gym.evaluate import env_id_of, run_case
+    from ddhls_gym.studies.evaluate import env_id_of, run_case
 
     runs = [run_case(make_controller(plant), reference=ref, plant=plant, seed=0, env_id=env_id_of(version),
                      env_kwargs=None if bias is None else {"bias_rad_s": bias})

@@ -11,7 +11,7 @@ first-order lag ``τ_i``) a torque disturbance ``T`` moves the shaft angle by
 
 which :func:`angle_response` evaluates at ``s = jω``. An adaptive canceller of a harmonic disturbance needs the
 phase of this response at the harmonic's frequency to descend on the error it measures (Bodson, Sacks & Khosla
-1994): the harmonic residual ``"harmonic_phased"`` (:mod:`ddhls_gym.envs.residual_harmonic`) turns its update by
+1994): the harmonic residual ``"harmonic_phased"`` (:mod:`ddhls_gym.envs.residual.harmonic`) turns its update by
 it. The model leaves out the friction observers, the adaptive laws, the other shaft and the drive train's
 compliance; ``docs/examples/loop_phase.py`` measures how far its phase is from the plant's (within about 40°
 from 30 to 240 Hz on the v2 plant). The rigid model fails near the axial mode; a caller limits its use there.

@@ -107,7 +107,7 @@ _COLD = """
 import time
 t0 = time.perf_counter()
 import numpy as np, gymnasium as gym, ddhls_gym
-from ddhls_gym.observation import PREVIOUS_ACTION
+from ddhls_gym.task.observation import PREVIOUS_ACTION
 env = gym.make("{env_id}", task="low-speed/1um_s")
 obs, _ = env.reset(seed=0)
 env.step(obs[PREVIOUS_ACTION])
@@ -116,7 +116,7 @@ print(time.perf_counter() - t0)
 
 _MEMORY = """
 import resource, numpy as np, gymnasium as gym, ddhls_gym
-from ddhls_gym.observation import PREVIOUS_ACTION
+from ddhls_gym.task.observation import PREVIOUS_ACTION
 venv = gym.make_vec("{env_id}", num_envs=1024, vectorization_mode="vector_entry_point")
 obs, _ = venv.reset(seed=0)
 for _ in range(50):
@@ -216,7 +216,7 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None,
     import gymnasium as gym
 
     import ddhls_gym  # noqa: F401  (registers the IDs)
-    from ddhls_gym.observation import PREVIOUS_ACTION
+    from ddhls_gym.task.observation import PREVIOUS_ACTION
 
     repeats = 3 if quick else 7
     min_s = MIN_REPEAT_QUICK_S if quick else MIN_REPEAT_S

@@ -1,4 +1,4 @@
-"""Compiled evaluation of the analytic reference kinds (``ddhls_gym.references``).
+"""Compiled evaluation of the analytic reference kinds (``ddhls_gym.task.references``).
 
 Each kind is a function of its own time only, evaluated point by point from a short coefficient
 vector that its ``Reference`` class computes once (every scalar sub-expression of the formulas, in

@@ -12,7 +12,7 @@ import numpy as np
 
 from ddhls_gym.physics import layout as L
 from ddhls_gym.physics.plant import Plant
-from ddhls_gym.references import Reference
+from ddhls_gym.task.references import Reference
 
 __all__ = ["ClosedLoopResult", "run_closed_loop"]
 

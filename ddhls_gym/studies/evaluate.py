@@ -1,7 +1,7 @@
 """Closed-loop evaluation of a controller on benchmark cases or a reference CSV (``ddhls-gym evaluate``).
 
 A controller is any object with ``reset(seed)`` and ``act(observation) -> action`` (the baselines'
-interface; :mod:`ddhls_gym.controllers` makes them by name). Each case runs in ``DDHLS-v2`` (or the
+interface; :mod:`ddhls_gym.task.controllers` makes them by name). Each case runs in ``DDHLS-v2`` (or the
 version asked for) with the case's reference and plant condition, or in the environment the
 controller names with its ``env_id``/``env_kwargs`` attributes (a residual policy: the
 ``DDHLSResidual`` version it was trained for, with its residual scale and base-controller gains);
@@ -120,7 +120,7 @@ BATCH_MIN_S = 60.0
 
 def case_duration_s(case: str, version: int = NEWEST_VERSION) -> float:
     """The reference duration [s] of suite case ``case`` of environment version ``version``."""
-    from ddhls_gym.suites import get_case
+    from ddhls_gym.task.suites import get_case
 
     return float(get_case(case, version).reference.get("duration_s", 0.0))
 

@@ -9,13 +9,13 @@ from gymnasium import spaces
 
 from ddhls_gym.envs.core import I_T_HB, I_T_NUT, T_BIAS, T_EPISODE, T_ESCALE, T_SCHED, T_STEP
 from ddhls_gym.envs.ddhls_env import DDHLSEnv
-from ddhls_gym.envs.residual_bias import BiasDecision
-from ddhls_gym.envs.residual_reward import residual_reward_terms
-from ddhls_gym.envs.residual_shadow import BaseShadow
+from ddhls_gym.envs.residual.bias import BiasDecision
+from ddhls_gym.envs.residual.reward import residual_reward_terms
+from ddhls_gym.envs.residual.shadow import BaseShadow
 from ddhls_gym.envs.settings import ResidualEnvSettings
 from ddhls_gym.errors import DDHLSError, ResetNeededError
-from ddhls_gym.observation import residual_bounds
 from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE
+from ddhls_gym.task.observation import residual_bounds
 
 __all__ = ["DDHLSResidualEnv", "DDHLSResidualEnvV1"]
 
@@ -49,17 +49,17 @@ class DDHLSResidualEnv(DDHLSEnv):
     ``A ← A + β (clip(u, −1, 1) − A)``, ``β = 1 − exp(−dt / HARMONIC_TAU_S)`` (0.05 s, from 0 at reset), and the
     residual torque of each motor is ``r = clip(Σ A_sin sin(N θ̂⁺) + A_cos cos(N θ̂⁺), −1, 1)`` over its
     two harmonics, θ̂⁺ the encoder angle carried forward to the middle of the period in which the torque
-    acts (``ddhls_gym.envs.residual_harmonic``). ``r`` then enters the command as above. With
+    acts (``ddhls_gym.envs.residual.harmonic``). ``r`` then enters the command as above. With
     ``residual_action="harmonic_adaptation"`` the same space steers an adaptive law instead: each
     harmonic's two actions (a, b) turn and scale the step of its amplitudes against its demodulated error D,
     ``A ← clip(A − g [[a, −b], [b, a]] D, −1, 1)``, g from ``HARMONIC_GAIN_N_M_S``; without an error at a
     harmonic its amplitudes stay where they are.
     With ``residual_action="harmonic_phased"`` the law's angle comes from AACA's linearised loop
-    (``ddhls_gym.loop_model``) at each harmonic's frequency, and each harmonic's actions (u_g, u_ψ) set its gain
+    (``ddhls_gym.task.loop_model``) at each harmonic's frequency, and each harmonic's actions (u_g, u_ψ) set its gain
     ``0.5 (1 + u_g)`` and a correction ``u_ψ × 30°`` of that angle; the null action (u_g = −1,
-    ``ddhls_gym.envs.residual_base.null_action``) holds the amplitudes at zero.
+    ``ddhls_gym.envs.residual.base.null_action``) holds the amplitudes at zero.
     With ``bias_action`` the action has one more, last, entry ``u_b``: the bias speed's rate in units of
-    ``rate_rad_s2``, acting from the next period (``ddhls_gym.envs.residual_bias``); 0 holds the bias.
+    ``rate_rad_s2``, acting from the next period (``ddhls_gym.envs.residual.bias``); 0 holds the bias.
 
     ## Observation Space
     ``Box(low, high, (27,), float32)``: the 23 entries of the ``DDHLS-v2`` observation (same scales;
@@ -137,8 +137,8 @@ class DDHLSResidualEnv(DDHLSEnv):
       run's RMS after the settling window (at least 1 nm) instead of 100 nm. A residual then gains as
       much for halving AACA's error where it is a few nanometres as where it is tens, and loses as much
       for doubling it. Each reset costs one episode of the base alone
-      (``ddhls_gym.envs.residual_shadow``);
-    - ``bias_action`` (None): a mapping of ``ddhls_gym.envs.residual_bias.BiasAction`` fields (``{}`` for the
+      (``ddhls_gym.envs.residual.shadow``);
+    - ``bias_action`` (None): a mapping of ``ddhls_gym.envs.residual.bias.BiasAction`` fields (``{}`` for the
       defaults: 60–600 rpm, 60 rpm/s, oil limit 22 °C, heating weight 1) makes the bias speed the agent's
       decision, rate-limited and traded against oil heating (the action's last entry, above). Needs
       ``observe_bias_speed=True``, whose entry then shows ω0 now; dual drive and single envs only. A zero

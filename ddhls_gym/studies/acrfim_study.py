@@ -57,8 +57,8 @@ def aaca_comparison(starts: dict[str, PlantParams], suite: str = "low-speed", se
     (its experiments drive ``ddhls_gym.physics.Plant`` directly).
     """
     from ddhls_gym.baselines.aaca import AACAController
-    from ddhls_gym.evaluate import evaluate_cases, summarize
-    from ddhls_gym.suites import list_cases
+    from ddhls_gym.studies.evaluate import evaluate_cases, summarize
+    from ddhls_gym.task.suites import list_cases
 
     cases = [c.name for c in list_cases(suite, version)]
     out = {}

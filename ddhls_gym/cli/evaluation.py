@@ -1,0 +1,171 @@
+"""``ddhls-gym suites``, ``evaluate``, ``compare`` and ``regime-map``: controllers on the benchmark."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+from ddhls_gym.atomic import write_json
+from ddhls_gym.cli.arguments import output_file, plant_toml, positive_int, seed
+from ddhls_gym.task.controllers import controller_names
+
+__all__ = ["add_parsers"]
+
+
+def _cmd_suites(args: argparse.Namespace) -> int:
+    from ddhls_gym.task.suites import SUITES_VERSION, list_cases, suites_for
+
+    sets = suites_for(args.env_version)
+    if args.suite:
+        list_cases(args.suite, args.env_version)  # an unknown suite raises ConfigError naming it
+    label = SUITES_VERSION if args.env_version == 2 else "v0"
+    print(f"benchmark suites ({label}, run by DDHLS-v{args.env_version})")
+    for suite, cases in sets.items():
+        if args.suite and suite != args.suite:
+            continue
+        print(f"\n{suite} ({len(cases)} cases)")
+        for case in cases:
+            print(f"  {case.name:<48} {case.description}")
+    if args.json:
+        data = {"suites_version": label, "env_version": args.env_version,
+                "suites": {suite: [c.name for c in cases] for suite, cases in sets.items()
+                           if not args.suite or suite == args.suite}}
+        write_json(args.json, data)
+    return 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from ddhls_gym.studies.evaluate import NEWEST_VERSION, design_plant, env_id_of, evaluate_cases, summarize
+    from ddhls_gym.task.controllers import controller_factory
+    from ddhls_gym.task.references import CsvReference
+    from ddhls_gym.task.suites import list_cases
+
+    version = args.env_version
+    extra = {}
+    if args.controller == "residual" and args.model:
+        from ddhls_gym.agents.policy import model_env_version
+
+        version = model_env_version(args.model) if version is None else version
+        extra["env_id"] = env_id_of(version, residual=True)
+    version = NEWEST_VERSION if version is None else version
+    plant = design_plant(args.plant, version)
+    reference = None
+    cases: list[str] = []
+    if args.reference:
+        reference = CsvReference(args.reference)  # validates the file up front
+    else:
+        cases = [c.name for c in list_cases(args.suite, version)]
+    make = controller_factory(args.controller, plant, drive_mode=args.drive_mode, model=args.model, **extra)
+    runs = evaluate_cases(make, cases, args.seeds, plant=plant if args.plant else None, drive_mode=args.drive_mode,
+                          progress=not args.quiet, reference=reference, version=version)
+    result = {"controller": args.controller, "env_version": version, "drive_mode": args.drive_mode,
+              "cases": [r.record() for r in runs], "summary": summarize(runs)}
+    print(f"{'case':<48} {'seed':>4} {'RMS [nm]':>10} {'max [nm]':>10} {'p95 [nm]':>10} term")
+    for rec in result["cases"]:
+        print(f"{rec['case']:<48} {rec['seed']:>4} {rec['rms_error_nm']:>10.2f} {rec['max_abs_error_nm']:>10.2f} "
+              f"{rec['p95_abs_error_nm']:>10.2f} {'yes' if rec['terminated'] else 'no'}")
+    print(f"summary: mean RMS {result['summary']['rms_error_nm']:.2f} nm, "
+          f"largest max {result['summary']['max_abs_error_nm']:.2f} nm")
+    if args.json:
+        write_json(args.json, result)
+    if args.plot:
+        from ddhls_gym.studies.plotting import plot_cases
+
+        plot_cases(runs, args.plot)
+        print(f"plot written to {args.plot}")
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from ddhls_gym.agents.compare import pretrained_models, run_compare
+
+    models = args.models if args.models else pretrained_models()
+    run_compare(args.suite or None, models, args.out, seeds=args.seeds, drive_mode=args.drive_mode,
+                plant=args.plant, workers=args.workers, progress=not args.quiet, version=args.env_version)
+    print((Path(args.out) / "results.md").read_text(encoding="utf-8"))
+    print(f"results in {args.out}/results.json, results.md, traces.png, learning_curves.png")
+    return 0
+
+
+def _cmd_regime_map(args: argparse.Namespace) -> int:
+    from ddhls_gym.studies.regime_map import (
+        BIAS_SPEEDS_RPM,
+        CONTROLLERS,
+        FEEDS_M_S,
+        MOTOR_CLASS_NAMES,
+        plot_regime_map,
+        regime_rows,
+        summarize_regimes,
+    )
+
+    feeds = FEEDS_M_S if not args.quick else FEEDS_M_S[::3]
+    classes = MOTOR_CLASS_NAMES
+    biases = BIAS_SPEEDS_RPM if not args.quick else BIAS_SPEEDS_RPM[::2]
+    controllers = CONTROLLERS if not args.quick else ("pid", "aaca")
+    rows = regime_rows(feeds, classes, biases, controllers, progress=not args.quiet)
+    summary = summarize_regimes(rows)
+    print("dual vs single drive on DDHLS-v2 (seed 0): RMS error [nm] after the settling window")
+    print(f"{'controller':>10} {'motors':>12} {'feed':>9} {'bias':>8} {'dual':>9} {'single':>9} {'dual/single':>11} "
+          f"{'wins':>6}")
+    for r in summary:
+        rpm = r["bias_rad_s"] * 30.0 / math.pi
+        print(f"{r['controller']:>10} {r['motor_class']:>12} {r['feed_m_s'] * 1e9:>6.0f}nm/s {rpm:>5.0f}rpm "
+              f"{r['dual_rms_error_nm']:>9.2f} {r['single_rms_error_nm']:>9.2f} {r['dual_over_single']:>11.3f} "
+              f"{r['winner']:>6}")
+    wins = sum(r["winner"] == "dual" for r in summary)
+    print(f"dual drive wins {wins} of {len(summary)} conditions")
+    if args.json:
+        write_json(args.json, {"env_id": "ddhls_gym/DDHLS-v2", "rows": rows, "summary": summary})
+    if args.plot:
+        plot_regime_map(rows, args.plot)
+        print(f"heat map written to {args.plot}")
+    return 0
+
+
+def add_parsers(sub: Any) -> None:
+    """Register this group's sub-commands on ``sub`` (the parser's sub-parsers)."""
+    sts = sub.add_parser("suites", help="list the benchmark suites and their cases")
+    sts.add_argument("--suite", help="only this suite")
+    sts.add_argument("--env-version", type=int, choices=(1, 2), default=2,
+                     help="the suites of DDHLS-v2 (default) or of the deprecated DDHLS-v1")
+    sts.add_argument("--json", type=output_file, help='write {"suites": {suite: [case, ...]}} as JSON')
+    sts.set_defaults(func=_cmd_suites)
+    ev = sub.add_parser("evaluate", help="evaluate a controller on a suite or a reference CSV")
+    ev.add_argument("--controller", choices=controller_names(), required=True,
+                    help="a baseline (aaca-cc: AACA with adaptive cogging compensation, not in the paper), "
+                         "or a residual policy on top of AACA (with --model)")
+    ev.add_argument("--model", help="residual model directory (e.g. agents/pretrained/ppo_seed0)")
+    src = ev.add_mutually_exclusive_group(required=True)
+    src.add_argument("--suite", help="suite name (see `ddhls-gym suites`)")
+    src.add_argument("--reference", help="reference CSV with header time_s,position_m")
+    ev.add_argument("--plant", type=plant_toml, help="plant TOML file (applied under each case's plant condition)")
+    ev.add_argument("--drive-mode", choices=["dual", "single"], default="dual")
+    ev.add_argument("--env-version", type=int, choices=(1, 2),
+                    help="environment version (default: 2; a residual model's own version); "
+                         "1 runs the deprecated DDHLS-v1 and its suites")
+    ev.add_argument("--seeds", nargs="+", type=seed, default=[0], help="seeds, >= 0 (default: 0)")
+    ev.add_argument("--json", type=output_file, help="write results as JSON")
+    ev.add_argument("--plot", type=output_file, help="write a PNG of reference, position and error per case")
+    ev.add_argument("--quiet", action="store_true", help="no progress bar")
+    ev.set_defaults(func=_cmd_evaluate)
+    cmp_ = sub.add_parser("compare", help="AACA, PID and residual models on the suites: JSON, Markdown, plots")
+    cmp_.add_argument("--suite", nargs="+", help="suites (default: every suite of the environment version)")
+    cmp_.add_argument("--models", nargs="+", help="model directories (default: the shipped agents/pretrained/*)")
+    cmp_.add_argument("--out", default="compare-results", help="output directory")
+    cmp_.add_argument("--seeds", nargs="+", type=seed, default=[0], help="evaluation seeds, >= 0 (default: 0)")
+    cmp_.add_argument("--drive-mode", choices=["dual", "single"], default="dual")
+    cmp_.add_argument("--plant", type=plant_toml, help="plant TOML file")
+    cmp_.add_argument("--workers", type=positive_int, help="processes (default: min(2, cores))")
+    cmp_.add_argument("--env-version", type=int, choices=(1, 2),
+                      help="environment version (default: the models'; 2 without models)")
+    cmp_.add_argument("--quiet", action="store_true", help="no progress bar")
+    cmp_.set_defaults(func=_cmd_compare)
+    rm = sub.add_parser("regime-map", help="single vs dual drive across motor class, feed, bias speed and "
+                        "controller on DDHLS-v2 (JSON and a heat map)")
+    rm.add_argument("--json", type=output_file, help="write the rows and the dual/single summary as JSON")
+    rm.add_argument("--plot", type=output_file, help="write the heat map (PNG)")
+    rm.add_argument("--quick", action="store_true", help="two feeds, two bias speeds, PID and AACA only")
+    rm.add_argument("--quiet", action="store_true", help="no progress bar")
+    rm.set_defaults(func=_cmd_regime_map)
