@@ -183,6 +183,18 @@ def read_weights(directory: Path) -> dict[str, np.ndarray]:
     return _torch_load_weights(data, where)
 
 
+def _read_npz(path: Path) -> dict[str, np.ndarray] | None:
+    """Every array of the ``.npz`` at ``path`` (at most 16 MiB, ``allow_pickle=False``); None where there is none."""
+    if not path.exists():
+        return None
+    data = _read_capped(path, MAX_NORMALIZATION_BYTES)
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+            return {k: npz[k] for k in npz.files}
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        raise ModelFileError(f"{path}: unreadable ({type(exc).__name__}: {exc})") from None
+
+
 def read_normalization(directory: Path, n_obs: int) -> dict[str, Any] | None:
     """``normalization.npz`` checked against an observation of ``n_obs`` entries; None where there is none.
 
@@ -191,14 +203,9 @@ def read_normalization(directory: Path, n_obs: int) -> dict[str, Any] | None:
     variance, non-finite value or pickled object.
     """
     path = directory / "normalization.npz"
-    if not path.exists():
+    entries = _read_npz(path)
+    if entries is None:
         return None
-    data = _read_capped(path, MAX_NORMALIZATION_BYTES)
-    try:
-        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
-            entries = {k: npz[k] for k in npz.files}
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        raise ModelFileError(f"{path}: unreadable ({type(exc).__name__}: {exc})") from None
     for key in ("mean", "var", "clip_obs", "epsilon", "norm_obs"):
         if key not in entries:
             raise ModelFileError(f"{path}: no '{key}' entry")
@@ -236,14 +243,13 @@ def read_learning_curve(directory: Path) -> tuple[np.ndarray, np.ndarray] | None
     entries of the wrong kind (``timesteps`` 1-D, ``results`` 2-D with one row per evaluation).
     """
     path = directory / "evaluations.npz"
-    if not path.exists():
+    entries = _read_npz(path)
+    if entries is None:
         return None
-    data = _read_capped(path, MAX_NORMALIZATION_BYTES)
-    try:
-        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
-            timesteps, results = npz["timesteps"], npz["results"]
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        raise ModelFileError(f"{path}: unreadable learning curve ({type(exc).__name__}: {exc})") from None
+    for key in ("timesteps", "results"):
+        if key not in entries:
+            raise ModelFileError(f"{path}: no '{key}' entry (not a learning curve)")
+    timesteps, results = entries["timesteps"], entries["results"]
     if (timesteps.ndim != 1 or results.ndim != 2 or results.shape[0] != timesteps.shape[0]
             or timesteps.dtype.kind not in "iuf" or results.dtype.kind not in "iuf"):
         raise ModelFileError(f"{path}: 'timesteps' {timesteps.shape} and 'results' {results.shape}: a numeric 1-D "

@@ -264,3 +264,32 @@ def test_an_explicit_actor_block_loads_a_network_of_any_naming(tmp_path, genuine
     theirs, ours = ResidualPolicy.load(model), ResidualPolicy.load(GENUINE)
     obs = np.random.default_rng(0).normal(0, 2, (16, 44)).astype(np.float32)
     np.testing.assert_array_equal(theirs.act_batch(obs), ours.act_batch(obs))
+
+
+def test_an_exported_sb3_model_acts_as_the_sb3_policy(tmp_path):
+    """``export_sb3_model`` writes a directory any trainer's sb3 model can use: it loads and acts as sb3 predicts."""
+    from ddhls_gym.agents.algorithms import build_model
+    from ddhls_gym.agents.config import config_from_mapping, load_config
+    from ddhls_gym.agents.model_files import export_sb3_model
+    from ddhls_gym.agents.policy import observation_names_of
+    from ddhls_gym.agents.train import make_training_env
+
+    data = load_config(algo="ppo").to_mapping()
+    data["n_envs"] = 1
+    config = config_from_mapping(data)
+    venv = make_training_env(config, seed=0)
+    model = build_model(config, venv, seed=0)
+    with torch.no_grad():  # a non-zero actor, so that the check is not a zero against a zero
+        for p in model.policy.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    venv.obs_rms.mean[:] = np.linspace(-1, 1, venv.obs_rms.mean.size)
+    export_sb3_model(model, tmp_path / "m", {"env_id": config.env_id,
+                                             "observation_names": observation_names_of(config.env_kwargs),
+                                             "action_dim": 8, "algo": "ppo", "env_kwargs": config.env_kwargs,
+                                             "config": config.to_mapping()}, venv)
+    assert not (tmp_path / "m" / "model.zip").exists()
+    policy = ResidualPolicy.load(tmp_path / "m")
+    obs = np.random.default_rng(1).normal(0, 2, (32, 44)).astype(np.float32)
+    expected = model.predict(venv.normalize_obs(obs), deterministic=True)[0]
+    np.testing.assert_allclose(policy.act_batch(obs), expected, rtol=0, atol=5e-6)
+    venv.close()
