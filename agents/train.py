@@ -28,7 +28,9 @@ import importlib.util
 import json
 import platform
 import shlex
+import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -36,6 +38,7 @@ from typing import Any
 from ddhls_gym.agents.config import TrainConfig, load_config
 from ddhls_gym.agents.model_files import METADATA_FORMAT
 from ddhls_gym.agents.policy import observation_names_of, save_normalization
+from ddhls_gym.agents.resume import RESUME_DIR, load_state, resume_identity, save_state, saved_timesteps
 from ddhls_gym.agents.validation import VALIDATION_CASES
 from ddhls_gym.atomic import replace_directory, staging_directory, write_bytes, write_json, write_with
 from ddhls_gym.envs.residual.base import RESIDUAL_ACTIONS
@@ -116,7 +119,7 @@ def _check_arguments(timesteps: Any, seed: Any) -> None:
 
 
 def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: str | Path | None = None,
-          progress: bool = True, command: str | None = None) -> Path:
+          progress: bool = True, command: str | None = None, resume: bool = False) -> Path:
     """Train one residual policy; return the directory of the best (validation) model.
 
     Parameters
@@ -131,12 +134,17 @@ def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: st
         and logs there are replaced only once this run has finished.
     config_path : path, optional
         A YAML config; default ``agents/configs/<algo>.yaml``.
+    resume : bool
+        Continue the interrupted run of the same algorithm, budget, seed and config in ``out`` from its
+        last resumable state (:mod:`ddhls_gym.agents.resume`): the result equals an uninterrupted run's,
+        bit for bit, on the same machine.
 
     Raises
     ------
     ConfigError
         A non-positive ``timesteps``, a ``seed`` outside ``[0, 2**32)`` or a bad config (before any
-        training starts).
+        training starts); with ``resume``, no interrupted run of these settings in ``out``, or a state
+        not signed on this machine.
     """
     import torch
 
@@ -150,20 +158,38 @@ def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: st
     command = command or shlex.join(["ddhls-gym", "train", "--algo", algo, "--timesteps", str(timesteps),
                                      "--seed", str(seed), "--out", str(out)]
                                     + (["--config", str(config_path)] if config_path else []))
-    with staging_directory(out / "run") as stage:
-        elapsed = _train_into(stage, config, algo, timesteps, seed, command, progress, build_model)
-        for name in ("checkpoints", "tb", "evaluations.npz", "final", "best"):  # the policy last
-            if (stage / name).exists():
-                replace_directory(stage / name, out / name)
+    identity = resume_identity(algo, timesteps, seed, config.to_mapping())
+    stage = _resumable_run(out, identity) if resume else Path(tempfile.mkdtemp(prefix=".partial-run.", dir=out))
+    try:
+        elapsed = _train_into(stage, config, algo, timesteps, seed, command, progress, build_model, identity,
+                              resume)
+    except BaseException:
+        if not (stage / RESUME_DIR).is_dir():  # nothing to resume from: leave nothing behind
+            shutil.rmtree(stage, ignore_errors=True)
+        raise
+    for name in ("checkpoints", "tb", "evaluations.npz", "final", "best"):  # the policy last
+        if (stage / name).exists():
+            replace_directory(stage / name, out / name)
+    shutil.rmtree(stage, ignore_errors=True)
     best_dir = out / "best"
     print(f"trained {algo} seed {seed}: {timesteps} steps in {elapsed:.0f} s "
           f"({timesteps / elapsed:.0f} steps/s); best model in {best_dir}", file=sys.stderr)
     return best_dir
 
 
+def _resumable_run(out: Path, identity: dict[str, Any]) -> Path:
+    """The partial directory in ``out`` of an interrupted run of ``identity`` with the most steps done."""
+    found = [(steps, p) for p in out.glob(".partial-run.*") if (steps := saved_timesteps(p, identity)) is not None]
+    if not found:
+        raise ConfigError(f"--resume: {out} holds no interrupted run of these settings ({identity['algo']}, "
+                          f"{identity['timesteps']} steps, seed {identity['seed']}, this config) with a resumable "
+                          "state; start it without --resume")
+    return max(found, key=lambda f: f[0])[1]
+
+
 def _train_into(stage: Path, config: TrainConfig, algo: str, timesteps: int, seed: int, command: str,
-                progress: bool, build_model: Any) -> float:
-    """Train with every output under ``stage``; return the wall time of training [s]."""
+                progress: bool, build_model: Any, identity: dict[str, Any], resume: bool) -> float:
+    """Train with every output under ``stage`` (continuing its resumable state); return the wall time [s]."""
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
 
     venv = make_training_env(config, seed)
@@ -172,6 +198,23 @@ def _train_into(stage: Path, config: TrainConfig, algo: str, timesteps: int, see
     model = build_model(config, venv, seed, tensorboard_log=tb)
     started = time.perf_counter()
     best_dir = stage / "best"
+
+    class ResumePoints(BaseCallback):
+        """At a rollout's start (the update before it done), every ``every`` steps: the resumable state."""
+
+        def __init__(self, stage: Path, every: int, eval_env: Any, identity: dict[str, Any]) -> None:
+            super().__init__()
+            self.stage, self.every, self.eval_env, self.identity = stage, every, eval_env, identity
+            self.last = 0
+
+        def _on_rollout_start(self) -> None:
+            steps = int(self.model.num_timesteps)
+            if steps >= self.last + self.every:
+                save_state(self.stage, self.model, venv, self.eval_env, carried, self.identity)
+                self.last = steps
+
+        def _on_step(self) -> bool:
+            return True
 
     class SaveBest(BaseCallback):
         """On a new best validation reward: save model, normalisation statistics and metadata."""
@@ -197,11 +240,17 @@ def _train_into(stage: Path, config: TrainConfig, algo: str, timesteps: int, see
                       _metadata(config, seed, int(self.num_timesteps), command, {}))
             return True
 
-    checkpoints = Checkpoints(max(1, int(config.eval.get("checkpoint_freq", 50000)) // n),
-                              str(stage / "checkpoints"), name_prefix=f"{algo}_seed{seed}")
-    model.learn(total_timesteps=timesteps, callback=CallbackList([evaluation, checkpoints]),
+    checkpoint_freq = max(1, int(config.eval.get("checkpoint_freq", 50000)))
+    checkpoints = Checkpoints(max(1, checkpoint_freq // n), str(stage / "checkpoints"),
+                              name_prefix=f"{algo}_seed{seed}")
+    save_best = evaluation.callback_on_new_best
+    points = ResumePoints(stage, checkpoint_freq, eval_env, identity)
+    carried = [evaluation, save_best, checkpoints, points]
+    done = load_state(stage, model, venv, eval_env, carried) if resume else 0
+    points.last = done
+    model.learn(total_timesteps=timesteps - done, callback=CallbackList([evaluation, checkpoints, points]),
                 progress_bar=progress and importlib.util.find_spec("rich") is not None,
-                tb_log_name=f"{algo}_seed{seed}")
+                tb_log_name=f"{algo}_seed{seed}", reset_num_timesteps=not resume)
     elapsed = time.perf_counter() - started
     final_meta = _metadata(config, seed, timesteps, command, {"train_seconds": elapsed,
                                                               "train_steps_per_s": timesteps / elapsed})

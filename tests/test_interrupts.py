@@ -182,9 +182,11 @@ def test_a_stopped_training_keeps_the_previous_run(tmp_path, sig, moment):
     assert _wait_gone(kids) == set()
     kept = {k: v for k, v in _snapshot(out).items() if not k.startswith(".partial-")}
     assert kept == before
+    partial = [p for p in out.iterdir() if p.name.startswith(".partial-")]
     if sig == signal.SIGTERM:
         assert "stopped by SIGTERM" in _stderr(tmp_path)
-        assert [p.name for p in out.iterdir() if p.name.startswith(".partial-")] == []
+        # what a stopped run leaves is its resumable state (train --resume), nothing else
+        assert all((p / "resume" / "state.json").is_file() for p in partial), partial
 
 
 def test_atomic_open_refuses_what_it_cannot_write(tmp_path):

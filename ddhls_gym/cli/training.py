@@ -14,7 +14,7 @@ __all__ = ["add_parsers"]
 def _cmd_train(args: argparse.Namespace) -> int:
     from ddhls_gym.agents.train import train
 
-    train(args.algo, args.timesteps, args.seed, args.out, args.config, progress=not args.quiet)
+    train(args.algo, args.timesteps, args.seed, args.out, args.config, progress=not args.quiet, resume=args.resume)
     return 0
 
 
@@ -47,6 +47,9 @@ def add_parsers(sub: Any) -> None:
     tr.add_argument("--seed", type=seed, default=0, help="training seed, >= 0 (default: 0)")
     tr.add_argument("--out", required=True, help="output directory (best/, final/, checkpoints/, tb/)")
     tr.add_argument("--config", help="YAML config (default: agents/configs/<algo>.yaml)")
+    tr.add_argument("--resume", action="store_true",
+                    help="continue the interrupted run of these settings in --out from its last resumable state "
+                    "(the same numbers as an uninterrupted run, on this machine)")
     tr.add_argument("--quiet", action="store_true", help="no progress bar")
     tr.set_defaults(func=_cmd_train)
     se = sub.add_parser("search", help="Optuna hyperparameter search on the validation set (docs/search.md)")
