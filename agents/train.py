@@ -16,7 +16,9 @@ Output directory::
 
 A run is built in ``OUT/.partial-run.<random>/`` and its entries are swapped into ``OUT`` only when
 training has finished: an interrupted run leaves the previous run's results as they were (and its own
-partial directory, which may be deleted). Every model directory appears whole (built beside its target
+partial directory: deleted when it holds nothing to resume, else kept for ``--resume``, which continues
+the run from its last resumable state to the same numbers, :mod:`ddhls_gym.agents.resume`). Every model
+directory appears whole (built beside its target
 and swapped in, :mod:`ddhls_gym.atomic`). ``policy.pth``, ``normalization.npz`` and ``metadata.json``
 are the safe model format (:mod:`ddhls_gym.agents.model_files`); ``model.zip`` is sb3's archive, kept
 for training and for users who want the sb3 object.
