@@ -28,6 +28,13 @@ __all__ = ["atomic_open", "replace_directory", "save_figure", "staging_directory
 _STAGING_PREFIX = ".partial-"
 
 
+def _umask() -> int:
+    """The process's file-mode creation mask (read by setting it and putting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_open(path: str | Path, mode: str = "w", encoding: str | None = "utf-8") -> Iterator[IO[Any]]:
     """Open a temporary file beside ``path``; on a clean exit, flush, fsync and rename it onto ``path``.
@@ -57,7 +64,7 @@ def atomic_open(path: str | Path, mode: str = "w", encoding: str | None = "utf-8
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
+        os.chmod(tmp, 0o666 & ~_umask())  # what open() would have given (mkstemp makes 0600)
         os.replace(tmp, target)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -108,6 +115,7 @@ def staging_directory(target: str | Path) -> Iterator[Path]:
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f"{_STAGING_PREFIX}{target.name}.", dir=target.parent))
+    os.chmod(staging, 0o777 & ~_umask())  # what mkdir() would have given (mkdtemp makes 0700)
     try:
         yield staging
     except BaseException:
