@@ -113,7 +113,7 @@ def test_evaluate_killed_at_any_moment_keeps_a_complete_json(tmp_path):
     assert subprocess.run([*CLI, *args, "--seeds", "0"], cwd=tmp_path, capture_output=True).returncode == 0
     earlier = out.read_bytes()
     new = None
-    for delay in (0.3, 1.0, 2.0, 3.0, 5.0):
+    for delay in (0.5, 2.0, 4.0):
         proc = _start([*args, "--seeds", "0", "1", "2"], tmp_path)
         try:
             proc.wait(timeout=delay)

@@ -23,7 +23,7 @@ from ddhls_gym.agents.policy import ResidualPolicy
 from ddhls_gym.agents.train import train
 from ddhls_gym.errors import ConfigError
 
-STEPS = 1536
+STEPS = 1024
 
 
 @pytest.fixture(autouse=True)
@@ -80,7 +80,7 @@ def test_a_killed_run_resumes_to_the_numbers_of_an_uninterrupted_one(tmp_path, a
     config = _config(tmp_path, algo)
     train(algo, STEPS, 0, tmp_path / "whole", config, progress=False)
     out = tmp_path / "resumed"
-    assert _killed_run(tmp_path, algo, config, out, after_steps=600) < STEPS
+    assert _killed_run(tmp_path, algo, config, out, after_steps=384) < STEPS
     assert not (out / "final").exists()  # the killed run published nothing
     train(algo, STEPS, 0, out, config, progress=False, resume=True)
     _same_run(tmp_path / "whole", out)

@@ -98,6 +98,7 @@ def test_a_base_config_outside_the_space_is_refused_before_any_trial(tmp_path):
     assert not (tmp_path / "out" / "trials").exists()
 
 
+@pytest.mark.slow  # starts Ray (about 20 s); the local backend's searches run in the default set
 def test_ray_backend_proposes_the_same_trials_as_local(tmp_path):
     """One worker, sampler seed 0: the same parameters, states and values in the same order on both backends.
 

@@ -240,6 +240,7 @@ def test_zoo_enjoy_plays_the_run(zoo_run):
     assert re.search(r"Mean reward: -?\d", result.stdout)
 
 
+@pytest.mark.slow  # encodes a video (about 10 s); zoo training and enjoy run in the default set
 def test_zoo_record_video_writes_an_mp4(zoo_run):
     _run(_shorten(_blocks("bash")[2], BASH_SHORTER[2]), zoo_run)
     videos = list((zoo_run / "videos").glob("*.mp4"))

@@ -23,6 +23,7 @@ from ddhls_gym.physics.lanes import (
     stack_buffer,
 )
 from ddhls_gym.physics.presets import plant_preset
+from tests.nrt_probe import NRT_PROBE_KEY
 
 BIAS = 2 * np.pi  # 60 rpm
 
@@ -205,23 +206,34 @@ def test_a_phase_advancing_0_3_rad_per_sub_step_takes_the_scalar_step(omega):
     np.testing.assert_array_equal(batch[0][:LANES], ref_slow[0])  # the neighbours stayed on the lanes
 
 
-def test_a_caller_compiled_without_nrt_compiles_the_batch_step(tmp_path):
+#: A fresh process compiling the batch step into an empty cache, first from a caller compiled without NRT.
+NRT_PROBE = (
+    "import numpy as np\n"
+    "from numba import njit\n"
+    "from ddhls_gym.physics import Plant\n"
+    "from ddhls_gym.physics.compliant import step_batch_compliant\n"
+    "from ddhls_gym.physics.presets import plant_preset\n"
+    "@njit(_nrt=False)\n"
+    "def outer(s, p, d, u, k, o):\n"
+    "    return step_batch_compliant(s, p, d, u, k, o)\n"
+    "pl = Plant(plant_preset('v2'), n=3)\n"
+    "pl.reset(omega_screw=6.283, omega_nut=6.283)\n"
+    "print(outer(pl.state, pl.packed, pl.packed_drivetrain, pl.inputs, pl.keys, pl.outputs))\n"
+)
+
+
+def start_nrt_probe(cache_dir: str) -> subprocess.Popen:
+    """Start :data:`NRT_PROBE` (about a minute of compiling). ``tests/conftest.py`` starts it when the suite
+    begins, so that it compiles on the second core while the other tests run."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
+    return subprocess.Popen([sys.executable, "-c", NRT_PROBE], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env)
+
+
+def test_a_caller_compiled_without_nrt_compiles_the_batch_step(request, tmp_path):
     """The vector env's step is compiled without NRT; compiling the batch step first from there (a fresh
     process, an empty cache) must work: the lanes' buffers are raw stack pointers, not arrays."""
-    code = (
-        "import numpy as np\n"
-        "from numba import njit\n"
-        "from ddhls_gym.physics import Plant\n"
-        "from ddhls_gym.physics.compliant import step_batch_compliant\n"
-        "from ddhls_gym.physics.presets import plant_preset\n"
-        "@njit(_nrt=False)\n"
-        "def outer(s, p, d, u, k, o):\n"
-        "    return step_batch_compliant(s, p, d, u, k, o)\n"
-        "pl = Plant(plant_preset('v2'), n=3)\n"
-        "pl.reset(omega_screw=6.283, omega_nut=6.283)\n"
-        "print(outer(pl.state, pl.packed, pl.packed_drivetrain, pl.inputs, pl.keys, pl.outputs))\n"
-    )
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.strip() == "0"
+    proc = request.config.stash.get(NRT_PROBE_KEY, None) or start_nrt_probe(str(tmp_path / "cache"))
+    out, err = proc.communicate(timeout=900)
+    assert proc.returncode == 0, err[-2000:]
+    assert out.strip() == "0"
