@@ -52,10 +52,13 @@ class _Alias(importlib.abc.Loader):
         self.target = target
 
     def create_module(self, spec: Any) -> ModuleType:
-        return importlib.import_module(self.target)
+        module = importlib.import_module(self.target)
+        self._own_spec = module.__spec__  # importlib sets the alias's spec on it next; put back in exec_module
+        return module
 
     def exec_module(self, module: ModuleType) -> None:
-        """The module is already executed at its new place."""
+        """The module is already executed at its new place: only its own spec is put back."""
+        module.__spec__ = self._own_spec
 
 
 class _Finder(importlib.abc.MetaPathFinder):

@@ -266,3 +266,22 @@ def test_core_layers_work_without_gymnasium(module):
             "print('ok')")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "ok"
+
+
+@pytest.mark.parametrize("old", ["ddhls_gym.evaluate", "ddhls_gym.references", "ddhls_gym.envs.residual_env",
+                                 "ddhls_gym.observation", "ddhls_gym.controllers"])
+def test_an_earlier_module_path_imports_the_module_at_its_new_place(old):
+    import importlib
+
+    from ddhls_gym._moved import MOVED
+
+    module = importlib.import_module(old)
+    assert module is importlib.import_module(MOVED[old])
+    assert module.__spec__.name == MOVED[old] == module.__name__  # its own identity, not the alias's
+
+
+def test_every_earlier_module_path_names_an_existing_module():
+    from ddhls_gym._moved import MOVED
+
+    modules = package_modules()
+    assert all(new in modules and old not in modules for old, new in MOVED.items())
