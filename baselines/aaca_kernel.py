@@ -2,7 +2,9 @@
 
 The residual environment runs AACA every step, so its cost adds to every training step; in plain
 Python it is about 10 µs, compiled about 1 µs. The kernel transcribes the reference law expression
-by expression (same operations, same order, no fast-math), and
+by expression (same operations, same order, no fast-math; one shortcut: a Stribeck exponent of 1 skips
+``pow``, since ``x ** 1.0`` is ``x`` itself in a libm whose ``pow`` is accurate to about half an ulp, as
+glibc's is, at most 0.52 ulp), and
 ``tests/baselines/test_aaca.py::test_compiled_law_equals_the_python_reference_bit_for_bit`` checks
 that both give the same commands and states bit for bit.
 
@@ -32,7 +34,7 @@ from ddhls_gym.task.observation import (
 )
 
 __all__ = ["N_CONST", "N_ID", "N_STATE", "S_C", "S_CHI", "S_D", "S_EST", "S_FIRST", "S_ID_COUNT", "S_ID_THETA", "S_J",
-           "aaca_step", "aaca_step_rows", "identify"]
+           "aaca_step", "aaca_step_rows", "aaca_step_rows_shared", "identify"]
 
 S_CHI, S_C, S_J, S_D, S_FIRST, S_EST = 0, 2, 4, 6, 8, 9
 # identifier: estimates (J_s, c_film, guide scale, offset, cogging sin, cogging cos) of the screw-shaft balance
@@ -94,7 +96,9 @@ def _ahead(s, c, phi):  # pragma: no cover - compiled
 
 @njit(cache=True, _nrt=False)
 def _rate(c, b, v):  # pragma: no cover - compiled
-    s = (abs(v) / c[b + E_VS]) ** c[b + E_DELTA]
+    s, delta = abs(v) / c[b + E_VS], c[b + E_DELTA]
+    if delta != 1.0:  # the usual Stribeck exponent 1 skips the call: pow(x, 1) is x, the representable exact value
+        s = s ** delta
     g = c[b + E_FC] + (c[b + E_FS] - c[b + E_FC]) * math.exp(-s) if s < 700.0 else c[b + E_FC]
     return c[b + E_S0] * abs(v) / g
 
@@ -345,8 +349,22 @@ def pack_constants(ctrl) -> np.ndarray:
 def aaca_step_rows(obs, states, consts, rows, out):  # pragma: no cover - compiled
     """:func:`aaca_step` of controller i for each row index i in ``rows``.
 
-    ``obs`` (n, ≥N_OBS) float64, ``states`` and ``consts`` (n, ·) float64, ``out`` (n, 2) float32.
+    ``obs`` (n, ≥N_OBS) float64 or float32 (each float32 entry enters only float64 arithmetic, so it is converted
+    exactly: the same bits as its float64 copy), ``states`` and ``consts`` (n, ·) float64, ``out`` (n, 2) float32.
     """
     for k in range(rows.shape[0]):
         i = rows[k]
         aaca_step(obs[i], states[i], consts[i], out[i])
+
+
+@njit(cache=True, _nrt=False)
+def aaca_step_rows_shared(obs, states, consts, const_rows, rows, out):  # pragma: no cover - compiled
+    """:func:`aaca_step_rows` with controller i's constants in row ``const_rows[i]`` of ``consts`` (m, ·).
+
+    Controllers with the same constants (the same plant, gains and bias) can share one row, so a step of many
+    controllers reads a few rows of constants instead of one per controller: the constants are most of what a
+    step reads. The same bits as :func:`aaca_step_rows` on each controller's own copy.
+    """
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        aaca_step(obs[i], states[i], consts[const_rows[i]], out[i])

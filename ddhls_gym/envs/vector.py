@@ -4,9 +4,20 @@ One :class:`~ddhls_gym.envs.core.TaskBatch` steps all N plants in one numba call
 owns its generator, seeded ``seed + i`` on a seeded reset (Gymnasium's convention for vector envs),
 and draws its episodes exactly as a single ``DDHLSEnv`` with that seed does, so the vector env
 reproduces N single envs bit for bit. ``num_threads`` shares the step among numba's threads; the
-sub-environments are independent, so the numbers are the same for any thread count. Autoreset
-follows ``AutoresetMode.NEXT_STEP``: the step after an episode ends resets that sub-environment (its
-action is ignored; reward 0, both flags False).
+sub-environments are independent, so the numbers are the same for any thread count.
+
+Autoreset follows ``autoreset_mode``:
+
+- ``AutoresetMode.NEXT_STEP`` (default): the step after an episode ends resets that sub-environment
+  (its action is ignored; reward 0, both flags False);
+- ``AutoresetMode.SAME_STEP``: the step that ends an episode also resets the sub-environment and
+  returns the new episode's first observation; the final observation is in ``info["final_obs"]`` and the
+  final step's info in ``info["final_info"]`` (rows flagged by ``info["_final_obs"]``). This is the
+  convention of stable-baselines3's ``VecEnv`` (:class:`ddhls_gym.agents.vec_env.BatchedVecEnv`) and no
+  step is spent on a reset.
+
+Both modes draw the same episodes from each sub-environment's generator, so the numbers of every
+episode are the same in either mode.
 """
 
 from __future__ import annotations
@@ -38,7 +49,7 @@ from ddhls_gym.physics.params import show_value
 from ddhls_gym.task.metrics import METRIC_KEYS
 from ddhls_gym.task.observation import OBS_HIGH, OBS_LOW
 
-__all__ = ["DDHLSVectorEnv", "DDHLSVectorEnvV1", "resolve_threads"]
+__all__ = ["DDHLSVectorEnv", "DDHLSVectorEnvV1", "resolve_autoreset_mode", "resolve_threads"]
 
 
 def resolve_threads(num_threads: Any) -> int:
@@ -54,6 +65,24 @@ def resolve_threads(num_threads: Any) -> int:
         raise ConfigError(f"num_threads = {num_threads!r}: must be an integer from 0 (every thread) to {top} "
                           "(numba.config.NUMBA_NUM_THREADS, set by the NUMBA_NUM_THREADS environment variable)")
     return top if num_threads == 0 else int(num_threads)
+
+
+def resolve_autoreset_mode(mode: Any) -> AutoresetMode:
+    """The autoreset mode of ``autoreset_mode``: ``AutoresetMode.NEXT_STEP`` or ``SAME_STEP``.
+
+    Also accepted: their values (``"NextStep"``, ``"SameStep"``) and names in either case (``"same_step"``).
+
+    Raises
+    ------
+    ConfigError
+        Any other value (``AutoresetMode.DISABLED`` included: a batch of episodes of different lengths
+        needs an autoreset).
+    """
+    for m in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+        if mode is m or (isinstance(mode, str) and mode in (m.value, m.name, m.name.lower())):
+            return m
+    raise ConfigError(f"autoreset_mode = {show_value(mode)}: must be AutoresetMode.NEXT_STEP or SAME_STEP "
+                      "(or 'next_step', 'same_step')")
 
 
 def _no_seed(i: int) -> int:
@@ -75,6 +104,9 @@ class DDHLSVectorEnv(VectorEnv):
     numba's OpenMP layer (Linux) is not fork-safe: create such an env after forking worker processes, or
     start them with ``spawn``.
 
+    ``autoreset_mode`` (``AutoresetMode.NEXT_STEP``, the default, or ``SAME_STEP``, or their string values)
+    chooses when a sub-environment whose episode ended starts its next one (module docstring).
+
     ``step`` before ``reset`` raises ``ResetNeededError`` (a ``RuntimeError``); actions that are not an
     (N, 2) array of real numbers, or hold NaN/±inf, raise ``InvalidActionError`` before anything moves. A
     reset checks its seed and options before it reseeds: a refused one (``ConfigError``) changes nothing.
@@ -84,10 +116,18 @@ class DDHLSVectorEnv(VectorEnv):
     #: The environment version (as :attr:`DDHLSEnv.version`).
     version = 2
 
-    def __init__(self, num_envs: int = 1, *, num_threads: int = 1, **kwargs: Any) -> None:
+    def __init__(self, num_envs: int = 1, *, num_threads: int = 1,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **kwargs: Any) -> None:
         threads = resolve_threads(num_threads)
+        mode = resolve_autoreset_mode(autoreset_mode)
         self._configure(num_envs, EnvSettings.from_kwargs(kwargs, self.version))
         self.core.threads = threads
+        self._set_autoreset_mode(mode)
+
+    def _set_autoreset_mode(self, mode: AutoresetMode) -> None:
+        """Record the autoreset mode (the instance's ``metadata["autoreset_mode"]``)."""
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
 
     def _configure(self, num_envs: int, settings: EnvSettings) -> None:
         """Build the batch from its validated settings (a subclass with more arguments extends this)."""
@@ -157,16 +197,18 @@ class DDHLSVectorEnv(VectorEnv):
         first = check_seed(seed)
         return [first + i for i in range(self.num_envs)]
 
-    def _restart(self, seeds: list[int] | None, options: Sequence[EpisodeOptions]) -> None:
-        """Reseed (``seeds``, if given) and reset every sub-env; a refused draw or start puts the generators back.
+    def _restart(self, seeds: Sequence[int | None] | None, options: Sequence[EpisodeOptions]) -> None:
+        """Reseed and reset every sub-env; a refused draw or start puts the generators back.
 
-        A refused draw (e.g. a randomised plant outside its range) changes nothing; a refused start may leave
-        the batch half-started, so only a reset may follow it.
+        ``seeds``: None (every sub-env continues its generator) or one per sub-env, None continuing that
+        sub-env's generator. A refused draw (e.g. a randomised plant outside its range) changes nothing; a
+        refused start may leave the batch half-started, so only a reset may follow it.
         """
         saved = list(self._generators)
-        states = None if seeds is not None else [g.bit_generator.state for g in saved]
+        states = [g.bit_generator.state for g in saved]
         if seeds is not None:
-            self._generators = [seeding.np_random(s)[0] for s in seeds]
+            self._generators = [g if s is None else seeding.np_random(s)[0]
+                                for g, s in zip(saved, seeds, strict=True)]
         rows = range(self.num_envs)
         started = False
         try:
@@ -175,9 +217,8 @@ class DDHLSVectorEnv(VectorEnv):
             self._start_rows(rows, episodes)
         except BaseException:
             self._generators = saved
-            if states is not None:
-                for g, state in zip(saved, states, strict=True):
-                    g.bit_generator.state = state
+            for g, state in zip(saved, states, strict=True):
+                g.bit_generator.state = state
             if started:
                 self._was_reset = False
             raise
@@ -195,18 +236,19 @@ class DDHLSVectorEnv(VectorEnv):
         self._restart(self._seeds(seed), [prepared] * self.num_envs)
         return self.core.obs.copy(), self._infos()
 
-    def reset_each(self, seeds: Sequence[int], options: Sequence[Mapping[str, Any] | None]
+    def reset_each(self, seeds: Sequence[int | None], options: Sequence[Mapping[str, Any] | None]
                    ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset sub-env i with the generator seed ``seeds[i]`` and the reset options ``options[i]``.
 
         Sub-env i then starts exactly as a single env after ``reset(seed=seeds[i], options=options[i])``
-        (a different benchmark case in each, for example: evaluation runs long cases in one batch).
+        (a different benchmark case in each, for example: evaluation runs long cases in one batch). A seed of
+        None continues that sub-env's generator, as a single env's ``reset(seed=None)`` does.
         """
         if (isinstance(seeds, (str, bytes)) or not isinstance(seeds, Sequence) or not isinstance(options, Sequence)
                 or isinstance(options, (str, bytes)) or len(seeds) != self.num_envs or len(options) != self.num_envs):
             raise ConfigError(f"reset_each: expected {self.num_envs} seeds and {self.num_envs} options, got "
                               f"{show_value(seeds)} and {show_value(options)}")
-        checked = [check_seed(s, f"seeds[{i}]") if s is not None else _no_seed(i) for i, s in enumerate(seeds)]
+        checked = [check_seed(s, f"seeds[{i}]") for i, s in enumerate(seeds)]
         prepared = [prepare_options(self.config, o) for o in options]
         self._restart(checked, prepared)
         return self.core.obs.copy(), self._infos()
@@ -238,33 +280,69 @@ class DDHLSVectorEnv(VectorEnv):
         return {"time_s": self.core.info[:, I_TIME].copy(), "tracking_error_m": self.core.info[:, I_ERR].copy()}
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """Step all sub-environments (those that ended last step are reset instead)."""
+        """Step all sub-environments (with ``NEXT_STEP``, those that ended last step are reset instead)."""
         if not self._was_reset:
             raise ResetNeededError("step() called before reset() (or after a refused reset); call reset() first")
         a = check_action(actions, (self.num_envs, 2), "actions")
+        rewards, terminated, truncated, infos, _ = self._step_batch(a)
+        return self._finish_step(rewards, terminated, truncated, infos)
+
+    def _step_batch(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any], np.ndarray]:
+        """Step the batch on the validated commands ``a`` (N, 2).
+
+        Returns rewards, terminated, truncated, infos and the mask of the sub-envs that were reset
+        instead of stepped (``NEXT_STEP`` only). The observations are left in ``self.core.obs``; the
+        sub-envs whose episode ended are not yet reset (:meth:`_finish_step` does that).
+        """
         core = self.core
-        resetting = np.flatnonzero(self._autoreset)
-        if resetting.size:
-            core.task[resetting, T_ACTIVE] = 0.0
+        resetting = self._autoreset.copy()
+        rows = np.flatnonzero(resetting)
+        if rows.size:
+            core.task[rows, T_ACTIVE] = 0.0
             a = a.copy()
-            a[resetting] = 0.0  # ignored actions of sub-envs that reset now
+            a[rows] = 0.0  # ignored actions of sub-envs that reset now
         core.step(a)
-        if resetting.size:
-            self._reset_rows(resetting.tolist(), [None] * resetting.size)
+        if rows.size:
+            self._reset_rows(rows.tolist(), [None] * rows.size)
         task = core.task
         terminated = task[:, T_TERMINATED] != 0.0
         truncated = task[:, T_TRUNCATED] != 0.0
         rewards = task[:, T_REWARD].copy()
-        if resetting.size:
-            terminated[resetting] = truncated[resetting] = False
-            rewards[resetting] = 0.0
+        if rows.size:
+            terminated[rows] = truncated[rows] = False
+            rewards[rows] = 0.0
         infos = self._infos()
         done = terminated | truncated
         if done.any():
             infos["episode_metrics"] = self._episode_metrics(np.flatnonzero(done))
             infos["_episode_metrics"] = done.copy()
-        self._autoreset = done
-        return core.obs.copy(), rewards, terminated, truncated, infos
+        return rewards, terminated, truncated, infos, resetting
+
+    def _observation(self, obs: np.ndarray) -> np.ndarray:
+        """The agent's observations of the plants' observations ``obs`` (N, N_OBS): a copy of them here."""
+        return obs.copy()
+
+    def _finish_step(self, rewards: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
+                     infos: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """The step's return: observations, and the autoreset of the sub-envs whose episode ended.
+
+        ``NEXT_STEP``: they are marked to reset at the next step. ``SAME_STEP``: they reset now, their final
+        observation and step info going to ``info["final_obs"]`` and ``info["final_info"]``.
+        """
+        done = terminated | truncated
+        obs = self._observation(self.core.obs)
+        if self.autoreset_mode is AutoresetMode.NEXT_STEP or not done.any():
+            self._autoreset = done
+            return obs, rewards, terminated, truncated, infos
+        rows = np.flatnonzero(done)
+        self._reset_rows(rows.tolist(), [None] * rows.size)
+        new = self._infos()
+        for key in ("episode_metrics", "_episode_metrics"):
+            new[key] = infos[key]
+        new["final_obs"], new["_final_obs"] = obs, done.copy()
+        new["final_info"], new["_final_info"] = infos, done.copy()
+        obs = self._observation(self.core.obs)
+        return obs, rewards, terminated, truncated, new
 
 
 class DDHLSVectorEnvV1(DDHLSVectorEnv):

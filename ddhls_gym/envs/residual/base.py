@@ -9,6 +9,7 @@ combines the residual: ``command = clip(base + residual_scale · clip(residual, 
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -17,8 +18,9 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from ddhls_gym.envs.core import check_action
-from ddhls_gym.envs.residual.harmonic import HARMONIC_KINDS, HarmonicBank
+from ddhls_gym.envs.core import T_EPISODE, T_STEP, check_action
+from ddhls_gym.envs.residual.harmonic import HARMONIC_KINDS, HarmonicBank, _observe_row, bank_row
+from ddhls_gym.envs.residual.reward import reward_terms_row
 from ddhls_gym.errors import ConfigError, InvalidActionError
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.params import PlantParams, show_value
@@ -36,8 +38,9 @@ __all__ = ["DEFAULT_RESIDUAL_RATE_WEIGHT", "DEFAULT_RESIDUAL_SCALE", "RESIDUAL_A
 
 #: The registered controller the residual is added to.
 BASE_CONTROLLER = "aaca"
-#: Its compiled law over several controllers at once (resolved when used, as the registry resolves factories).
-_STEP_ROWS = "ddhls_gym.baselines.aaca_kernel:aaca_step_rows"
+#: Its compiled law over several controllers at once, their constants shared where equal (resolved when used, as
+#: the registry resolves factories).
+_STEP_ROWS = "ddhls_gym.baselines.aaca_kernel:aaca_step_rows_shared"
 
 DEFAULT_RESIDUAL_SCALE = 0.01
 """Residual authority as a fraction of peak torque: 0.04 N·m, about 7× the motors' cogging amplitude
@@ -57,6 +60,12 @@ has no structural modes that would make a real machine punish such chatter, so t
 
 
 
+@functools.cache
+def _step_rows() -> Any:
+    """AACA's compiled batch step, resolved once from its entry point (as the registry resolves factories)."""
+    return load_entry_point(_STEP_ROWS)
+
+
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _clip_finite(src: np.ndarray, out: np.ndarray) -> bool:  # pragma: no cover - compiled
     """``out = clip(src, −1, 1)`` (1-D float64); False, with ``out`` partly written, if an entry is not finite."""
@@ -66,6 +75,124 @@ def _clip_finite(src: np.ndarray, out: np.ndarray) -> bool:  # pragma: no cover 
             return False
         out[j] = min(1.0, max(-1.0, v))
     return True
+
+
+#: The code of the torque residual in :func:`_batch_commands` (the harmonic laws have ``HarmonicBank.code``, >= 1).
+_TORQUE = 0
+_Z, _MEMORY = int(Obs.TABLE_ERROR), int(Obs.SIN_SCREW_COGGING)  # z and the four cogging sines and cosines after it
+_EMPTY_1D, _EMPTY_2D = np.zeros(0), np.zeros((0, 0))  # the arguments of a law that has no harmonic bank
+#: The law arguments of :func:`_batch_commands` and the bank arguments of :func:`_batch_advance` without a bank.
+_NO_LAW = (_TORQUE, _EMPTY_2D, _EMPTY_1D, _EMPTY_2D, _EMPTY_1D, 0.0, _EMPTY_1D, _EMPTY_2D, _EMPTY_2D, _EMPTY_2D,
+           _EMPTY_2D)
+_NO_BANK = (False, _EMPTY_1D, 0.0, 0.0, 0.0, _EMPTY_2D, _EMPTY_2D, _EMPTY_2D, _EMPTY_2D, _EMPTY_2D, _EMPTY_2D)
+_FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))  # actions the compiled pass takes as they are
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _batch_commands(actions: np.ndarray, code: int, scale: float, base: np.ndarray, speed: np.ndarray,
+                    orders: np.ndarray, loop: np.ndarray, gains: np.ndarray, beta: float, active: np.ndarray,
+                    amplitudes: np.ndarray, demodulated: np.ndarray, ahead: np.ndarray, basis: np.ndarray,
+                    u: np.ndarray, turned: np.ndarray, r: np.ndarray,
+                    command: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """The residual torques ``r`` and the commands ``base + scale · r`` of a batch of ``actions`` (n, k).
+
+    ``actions`` float32 or float64 (converted exactly). False, with nothing written, if an action is not finite.
+    Else each env's clipped actions (into ``u`` (k,), work space) give its residual torques: the actions
+    themselves for ``code`` ``_TORQUE``, else a harmonic law's (:func:`bank_row`, which updates the amplitudes;
+    ``turned`` (k,) its work space).
+    """
+    n, k = actions.shape
+    for i in range(n):
+        for j in range(k):
+            if not math.isfinite(np.float64(actions[i, j])):
+                return False
+    for i in range(n):
+        for j in range(k):
+            u[j] = min(1.0, max(-1.0, np.float64(actions[i, j])))
+        if code == _TORQUE:
+            r[i, 0] = u[0]
+            r[i, 1] = u[1]
+        else:
+            bank_row(code, i, u, speed, orders, loop, gains, beta, active, amplitudes, demodulated, ahead, basis,
+                     turned, r)
+        for m in range(2):
+            command[i, m] = np.float64(base[i, m]) + scale * r[i, m]
+    return True
+
+
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+def _observation_row(i: int, obs: np.ndarray, base: np.ndarray, previous: np.ndarray, observe_bias: bool,
+                     bias_speed: np.ndarray, observe_memory: bool, memory: np.ndarray, amplitudes: np.ndarray,
+                     demodulated: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Row i of :meth:`BaseControllers.observation` into ``out[i]`` (float32; empty ``amplitudes``: no harmonics)."""
+    n_obs, n_memory, n_harmonic = obs.shape[1], memory.shape[1], amplitudes.shape[1]
+    for j in range(n_obs):
+        out[i, j] = obs[i, j]
+    out[i, n_obs] = base[i, 0]
+    out[i, n_obs + 1] = base[i, 1]
+    out[i, n_obs + 2] = np.float32(previous[i, 0])
+    out[i, n_obs + 3] = np.float32(previous[i, 1])
+    c = n_obs + 4
+    if observe_bias:
+        out[i, c] = bias_speed[i, 0]
+        c += 1
+    if observe_memory:
+        for j in range(n_memory - 1):
+            out[i, c + j] = np.float32(2.0 * memory[i, j])
+        out[i, c + n_memory - 1] = np.float32(math.sqrt(memory[i, n_memory - 1]))
+        c += n_memory
+    for j in range(n_harmonic):
+        out[i, c + j] = np.float32(amplitudes[i, j])
+        out[i, c + n_harmonic + j] = np.float32(2.0 * demodulated[i, j])
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _batch_observation(obs: np.ndarray, base: np.ndarray, previous: np.ndarray, observe_bias: bool,
+                       bias_speed: np.ndarray, observe_memory: bool, memory: np.ndarray, amplitudes: np.ndarray,
+                       demodulated: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """:func:`_observation_row` of every env."""
+    for i in range(obs.shape[0]):
+        _observation_row(i, obs, base, previous, observe_bias, bias_speed, observe_memory, memory, amplitudes,
+                         demodulated, out)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _batch_advance(resetting: np.ndarray, terminated: np.ndarray, r: np.ndarray, weight: float, task: np.ndarray,
+                   rewards: np.ndarray, rate: np.ndarray, extra: np.ndarray, obs: np.ndarray, base: np.ndarray,
+                   previous: np.ndarray, observe_bias: bool, bias_speed: np.ndarray, observe_memory: bool,
+                   memory_alpha: float, memory: np.ndarray, harmonic: bool, orders: np.ndarray, lead: float,
+                   alpha: float, dt: float, angle: np.ndarray, speed: np.ndarray, demodulated: np.ndarray,
+                   amplitudes: np.ndarray, ahead: np.ndarray, basis: np.ndarray,
+                   out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """After a batch step: the residual reward terms, every stepped env's residual state, and the observations.
+
+    For each env i not in ``resetting`` (those were started afresh): ``rate[i]``, ``extra[i]`` of
+    :func:`reward_terms_row` added to ``rewards[i]``, the previous residual set to ``r[i]``, the error memory
+    (``observe_memory``) and the harmonic bank (``harmonic``; else its arrays are empty) updated from ``obs[i]``
+    (float32). The resetting envs get 0 for both terms. Then every env's observation (:func:`_observation_row`,
+    with the base commands ``base`` of the new observations) into ``out``.
+    """
+    for i in range(resetting.shape[0]):
+        rate_i = extra_i = 0.0
+        if not resetting[i]:
+            rate_i, extra_i = reward_terms_row(r[i, 0] - previous[i, 0], r[i, 1] - previous[i, 1], weight,
+                                               terminated[i], task[i, T_EPISODE] - task[i, T_STEP])
+            previous[i, 0] = r[i, 0]
+            previous[i, 1] = r[i, 1]
+            o = obs[i]
+            if observe_memory:
+                z, last = np.float64(o[_Z]), memory.shape[1] - 1
+                for j in range(last):
+                    memory[i, j] += memory_alpha * (z * np.float64(o[_MEMORY + j]) - memory[i, j])
+                memory[i, last] += memory_alpha * (z * z - memory[i, last])
+            if harmonic:
+                _observe_row(i, o, False, orders, lead, alpha, dt, angle, speed, demodulated, amplitudes, ahead,
+                             basis)
+        rate[i] = rate_i
+        extra[i] = extra_i
+        rewards[i] = rewards[i] + rate_i + extra_i
+        _observation_row(i, obs, base, previous, observe_bias, bias_speed, observe_memory, memory, amplitudes,
+                         demodulated, out)
 
 
 def null_action(residual_action: str) -> np.ndarray:
@@ -115,6 +242,54 @@ def check_residual_scale(value: Any) -> float:
     if not _finite(value) or not (0.0 < value <= 1.0):
         raise ConfigError(f"residual_scale = {show_value(value)}: must be a fraction of peak torque in (0, 1]")
     return float(value)
+
+
+class _DistinctRows:
+    """The distinct rows of an (n, size) array, and the row among them of each of its rows.
+
+    Kept for the controllers' constants: controllers built for the same plant, gains and bias share one row of
+    :attr:`table`, so the batch step reads a few rows of constants instead of n. :meth:`mark` a row whose values
+    may have changed; :meth:`update` brings the table up to date before it is read.
+    """
+
+    def __init__(self, n: int, size: int) -> None:
+        self.table = np.zeros((n, size))
+        #: Row i's row in :attr:`table`.
+        self.rows = np.zeros(n, dtype=np.int64)
+        self._index: dict[bytes, int] = {}  # a distinct row's bytes -> its row in ``table``
+        self._stale: set[int] = set()
+
+    def mark(self, i: int) -> None:
+        """Row ``i`` may have changed."""
+        self._stale.add(i)
+
+    def update(self, values: np.ndarray, used: np.ndarray) -> None:
+        """Point the marked rows of ``values`` (n, size) at their distinct rows; ``used``: the rows that count.
+
+        A full table is rebuilt from every used row (the rows no row points at any more are dropped).
+        """
+        if not self._stale:
+            return
+        stale, self._stale = sorted(self._stale), set()
+        for i in stale:
+            key = values[i].tobytes()
+            j = self._index.get(key)
+            if j is None:
+                j = len(self._index)
+                if j == self.table.shape[0]:
+                    self._rebuild(values, used)
+                    return
+                self._index[key] = j
+                self.table[j] = values[i]
+            self.rows[i] = j
+
+    def _rebuild(self, values: np.ndarray, used: np.ndarray) -> None:
+        self._index.clear()
+        for i in np.flatnonzero(used).tolist():
+            key = values[i].tobytes()
+            j = self._index.setdefault(key, len(self._index))
+            self.table[j] = values[i]
+            self.rows[i] = j
 
 
 class BaseControllers:
@@ -188,10 +363,11 @@ class BaseControllers:
             self.harmonic = HarmonicBank(n, self.params, self.dt, adaptation=residual_action == "harmonic_adaptation",
                                          residual_scale=residual_scale, kinds=tuple(residual_harmonics), loop=loop)
         # the compiled controllers' states and constants side by side, so that one call steps several
-        # (each controller's state is a view of its row; see ``advance_rows``)
+        # (each controller's state is a view of its row; see ``advance_batch``)
         self._states: np.ndarray | None = None
         self._consts: np.ndarray | None = None
         self._shared = np.zeros(n, dtype=np.bool_)  # controller i steps row i of ``_states`` (a view)
+        self._distinct: _DistinctRows | None = None  # the distinct rows of ``_consts``, which the batch step reads
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         """A copy (pickle, deepcopy) gives each controller its own state array again: rows are no longer shared."""
@@ -212,7 +388,9 @@ class BaseControllers:
             self.controllers[i] = ctrl
             self._share(i, ctrl)
         else:
-            ctrl.reset()
+            ctrl.reset()  # (rewrites the bias schedule in its constants)
+            if self._distinct is not None:
+                self._distinct.mark(i)
         self.base[i] = ctrl.act(observation)
         self.previous[i] = 0.0
         self.bias_speed[i] = ctrl.bias / BIAS_SPEED_SCALE_RAD_S  # 0 in single-drive mode
@@ -230,11 +408,13 @@ class BaseControllers:
         if self._states is None:
             n = len(self.controllers)
             self._states, self._consts = np.zeros((n, state.size)), np.zeros((n, const.size))
+            self._distinct = _DistinctRows(n, const.size)
         self._states[i] = state
         self._consts[i] = const
         ctrl._state = self._states[i]  # views: the controller and the batch step the same state, and see the
         ctrl._const = self._consts[i]  # same constants (``follow_bias`` rewrites the bias schedule in them)
         self._shared[i] = True
+        self._distinct.mark(i)
 
     def follow_bias(self, i: int, bias_rad_s: float, schedule: np.ndarray | None) -> None:
         """Env ``i``'s bias speed is decided during the run: observe ``bias_rad_s`` (ω0 now), follow ``schedule``.
@@ -244,6 +424,8 @@ class BaseControllers:
         self.bias_speed[i] = bias_rad_s / BIAS_SPEED_SCALE_RAD_S
         if schedule is not None:
             self.controllers[i].follow_bias(schedule)
+            if self._distinct is not None:
+                self._distinct.mark(i)
 
     def advance(self, i: int, observation: np.ndarray) -> None:
         """Env ``i`` stepped: its controller's command for the new observation."""
@@ -280,26 +462,6 @@ class BaseControllers:
         out[:, -1] = np.sqrt(self.memory[:, -1])
         return out
 
-    def advance_rows(self, rows: np.ndarray, observations: np.ndarray) -> None:
-        """:meth:`advance` of every env in ``rows`` (n, obs) in one compiled call when the controllers allow it.
-
-        Row i gets exactly ``advance(i, observations[i])``: the same compiled step on the same state.
-        """
-        if rows.size == 0:
-            return
-        if not self._shared[rows].all():
-            for i in rows:
-                self.advance(int(i), observations[i])
-            return
-        n_obs = self.controllers[int(rows[0])]._obs.size
-        obs = observations[:, :n_obs].astype(np.float64)  # float32 -> float64 is exact, as in ``act``
-        step_rows = load_entry_point(_STEP_ROWS)  # the compiled batch step (a registry-style entry point)
-        step_rows(obs, self._states, self._consts, rows.astype(np.int64), self.base)
-        if self.observe_error_memory:
-            self.update_memory(rows, observations[rows])
-        if self.harmonic is not None:
-            self.harmonic.update(rows, observations[rows])
-
     def observation(self, obs: np.ndarray) -> np.ndarray:
         """The env's observations (n, N_OBS) with the base action and previous residual appended.
 
@@ -315,6 +477,77 @@ class BaseControllers:
         if self.harmonic is not None:
             parts.append(self.harmonic.observation())
         return np.concatenate(parts, axis=1)
+
+    # ------------------------------------------------------------------ the batch step (vector env)
+    def batch_commands(self, actions: Any, residual_scale: float) -> tuple[np.ndarray, np.ndarray]:
+        """The residual torques ``r`` (n, 2) of a batch of actions (n, action_size), and the commands (n, 2).
+
+        One compiled pass validates and clips the actions, applies the harmonic law (a harmonic
+        ``residual_action``) and forms ``base + residual_scale · r``: the numbers of :meth:`residual`, then
+        :meth:`residual_torque`, then ``self.base.astype(np.float64) + residual_scale * r``, bit for bit.
+
+        Raises
+        ------
+        InvalidActionError
+            Before anything changes.
+        """
+        shape = (self.base.shape[0], self.action_size)
+        if (type(actions) is np.ndarray and actions.shape == shape and actions.dtype in _FAST_DTYPES
+                and actions.flags.c_contiguous):
+            a = actions  # float32 or float64, converted exactly inside the compiled pass
+        else:
+            a = np.ascontiguousarray(check_action(actions, shape, "residual action"))
+        r, command = np.empty((shape[0], 2)), np.empty((shape[0], 2))
+        bank = self.harmonic
+        law = _NO_LAW if bank is None else (bank.code, *bank.law_arrays())
+        if not _batch_commands(a, law[0], residual_scale, self.base, *law[1:], np.empty(shape[1]),
+                               np.empty(shape[1]), r, command):
+            raise InvalidActionError(f"residual action: non-finite value {np.asarray(a, dtype=np.float64).tolist()}; "
+                                     "nothing was stepped")
+        return r, command
+
+    def advance_batch(self, resetting: np.ndarray, terminated: np.ndarray, r: np.ndarray, weight: float,
+                      task: np.ndarray, rewards: np.ndarray, observations: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The envs not in ``resetting`` stepped on the residual torques ``r``: their state, reward terms, observations.
+
+        ``observations`` (n, N_OBS) float32 are the plants' new ones, ``task`` the batch's task rows after the
+        step. The controllers, previous residuals, error memory and harmonic bank of the envs not in ``resetting``
+        (those were started afresh) see their new observations, with the numbers of :meth:`advance` of each (one
+        compiled controller step for all when the controllers allow it, one compiled pass for the rest). Adds to
+        ``rewards`` (n,) the smoothness term and the termination charge of ``residual_reward_terms`` (0 for the
+        resetting envs) and returns both (n,), then the :meth:`observation` (n, ·) of every env.
+        """
+        n = resetting.shape[0]
+        rows = np.flatnonzero(~resetting) if resetting.any() else np.arange(n)
+        if rows.size and self._states is not None and (self._shared.all() or self._shared[rows].all()):
+            distinct = self._distinct
+            distinct.update(self._consts, self._shared)
+            _step_rows()(observations, self._states, distinct.table, distinct.rows, rows,  # float32 observations,
+                         self.base)  # converted exactly
+        else:
+            for i in rows.tolist():
+                self.base[i] = self.controllers[i].act(observations[i])
+        rate, extra, out = np.empty(n), np.empty(n), np.empty((n, self._observation_size(observations)), np.float32)
+        harmonic = _NO_BANK if self.harmonic is None else (True, *self.harmonic.observe_arrays())
+        _batch_advance(resetting, terminated, r, weight, task, rewards, rate, extra, observations, self.base,
+                       self.previous, self.observe_bias_speed, self.bias_speed, self.observe_error_memory, self._alpha,
+                       self.memory, *harmonic, out)
+        return rate, extra, out
+
+    def _observation_size(self, obs: np.ndarray) -> int:
+        """The size of an observation of :meth:`observation` on the plants' observations ``obs`` (n, N_OBS)."""
+        size = obs.shape[1] + 4 + self.observe_bias_speed + (self.memory.shape[1] if self.observe_error_memory else 0)
+        return size + (0 if self.harmonic is None else 2 * self.harmonic.amplitudes.shape[1])
+
+    def batch_observation(self, obs: np.ndarray) -> np.ndarray:
+        """:meth:`observation` of the plants' observations ``obs`` (n, N_OBS) float32, in one compiled pass."""
+        bank = self.harmonic
+        amplitudes, demodulated = (bank.amplitudes, bank.demodulated) if bank is not None else (_EMPTY_2D, _EMPTY_2D)
+        out = np.empty((obs.shape[0], self._observation_size(obs)), dtype=np.float32)
+        _batch_observation(obs, self.base, self.previous, self.observe_bias_speed, self.bias_speed,
+                           self.observe_error_memory, self.memory, amplitudes, demodulated, out)
+        return out
 
     def residual_torque(self, residual: np.ndarray) -> np.ndarray:
         """The residual torques, (2,) or (n, 2), of validated actions, (action_size,) or (n, action_size).

@@ -42,8 +42,8 @@ from ddhls_gym.physics.params import PlantParams
 from ddhls_gym.task.loop_model import angle_response
 from ddhls_gym.task.observation import ERROR_MEMORY_TAU_S, HARMONIC_NAMES, Obs
 
-__all__ = ["HARMONIC_GAIN_N_M_S", "HARMONIC_KINDS", "HARMONIC_TAU_S", "PHASE_RANGE_RAD", "HarmonicBank",
-           "harmonic_orders"]
+__all__ = ["ADAPTATION", "HARMONIC_GAIN_N_M_S", "HARMONIC_KINDS", "HARMONIC_TAU_S", "PHASED", "PHASE_RANGE_RAD",
+           "TARGETS", "HarmonicBank", "bank_row", "bank_torques", "harmonic_orders"]
 
 #: Time constant of the amplitudes' low-pass [s] (3.2 Hz). A policy output that follows a harmonic's phase reaches
 #: its amplitude attenuated by ``|1 + j ω_h τ|``: 7.6× for the ripple (24 Hz) and 11× for the cogging (36 Hz) at
@@ -61,6 +61,7 @@ PHASE_RANGE_RAD = math.pi / 6
 HARMONIC_GAIN_N_M_S = 0.08
 
 _Z, _SIN, _COS = int(Obs.TABLE_ERROR), int(Obs.SIN_SCREW), int(Obs.COS_SCREW)  # the nut's follow at +2
+_EMPTY_2D = np.zeros((0, 0))  # the loop constants of a law without a loop
 
 #: The kinds of harmonic of each motor, in the order of each motor's pair in ``HARMONIC_NAMES``.
 HARMONIC_KINDS = ("cogging", "ripple")
@@ -78,96 +79,167 @@ def harmonic_orders(params: PlantParams, kinds: tuple[str, ...] = HARMONIC_KINDS
     return np.array(orders)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+def _observe_row(i: int, o: np.ndarray, first: bool, orders: np.ndarray, lead: float, alpha: float, dt: float,
+                 angle: np.ndarray, speed_out: np.ndarray, demodulated: np.ndarray, amplitudes: np.ndarray,
+                 ahead: np.ndarray, basis: np.ndarray) -> None:  # pragma: no cover - compiled
+    """New encoder angles, speeds, demodulated errors and carried-forward bases of env ``i`` (observation ``o``).
+
+    ``ahead[i, h]`` is harmonic h's phase ``N_h θ̂⁺`` at the carried-forward angle, and ``basis[i, 2h:2h+2]`` its
+    sine and cosine (0 for an order 0). A harmonic whose amplitudes are both zero gets NaN in ``basis[i, 2h]``
+    instead: the torque computes the basis from ``ahead`` if it needs it (:func:`_basis`).
+    """
+    z = np.float64(o[_Z])
+    for m in range(2):
+        th = math.atan2(np.float64(o[_SIN + 2 * m]), np.float64(o[_COS + 2 * m]))
+        speed = 0.0
+        if not first:
+            step = th - angle[i, m]
+            step -= 2.0 * math.pi * math.floor((step + math.pi) / (2.0 * math.pi))
+            speed = step / dt
+        angle[i, m] = th
+        speed_out[i, m] = speed
+        for h in range(2 * m, 2 * m + 2):
+            k = orders[h]
+            if k == 0.0:  # no harmonic of this order: it adds nothing
+                ahead[i, h] = basis[i, 2 * h] = basis[i, 2 * h + 1] = 0.0
+                continue
+            phase = k * th
+            demodulated[i, 2 * h] += alpha * (z * math.sin(phase) - demodulated[i, 2 * h])
+            demodulated[i, 2 * h + 1] += alpha * (z * math.cos(phase) - demodulated[i, 2 * h + 1])
+            carried = phase + k * speed * lead
+            ahead[i, h] = carried
+            if amplitudes[i, 2 * h] != 0.0 or amplitudes[i, 2 * h + 1] != 0.0:
+                basis[i, 2 * h] = math.sin(carried)
+                basis[i, 2 * h + 1] = math.cos(carried)
+            else:  # most likely still zero at the torque: computed there if not
+                basis[i, 2 * h] = math.nan
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _observe_rows(rows: np.ndarray, observations: np.ndarray, first: bool, orders: np.ndarray, lead: float,
                   alpha: float, dt: float, angle: np.ndarray, speed_out: np.ndarray, demodulated: np.ndarray,
-                  basis: np.ndarray) -> None:  # pragma: no cover - compiled
-    """New encoder angles, speeds, demodulated errors and carried-forward bases of the envs in ``rows``."""
+                  amplitudes: np.ndarray, ahead: np.ndarray, basis: np.ndarray) -> None:  # pragma: no cover - compiled
+    """:func:`_observe_row` of each env ``rows[r]`` with its observation ``observations[r]``."""
     for r in range(rows.size):
-        i = rows[r]
-        o = observations[r]
-        z = np.float64(o[_Z])
-        for m in range(2):
-            th = math.atan2(np.float64(o[_SIN + 2 * m]), np.float64(o[_COS + 2 * m]))
-            speed = 0.0
-            if not first:
-                step = th - angle[i, m]
-                step -= 2.0 * math.pi * math.floor((step + math.pi) / (2.0 * math.pi))
-                speed = step / dt
-            angle[i, m] = th
-            speed_out[i, m] = speed
-            for h in range(2 * m, 2 * m + 2):
-                k = orders[h]
-                if k == 0.0:  # no harmonic of this order: it adds nothing
-                    basis[i, 2 * h] = basis[i, 2 * h + 1] = 0.0
-                    continue
-                phase = k * th
-                demodulated[i, 2 * h] += alpha * (z * math.sin(phase) - demodulated[i, 2 * h])
-                demodulated[i, 2 * h + 1] += alpha * (z * math.cos(phase) - demodulated[i, 2 * h + 1])
-                ahead = phase + k * speed * lead
-                basis[i, 2 * h] = math.sin(ahead)
-                basis[i, 2 * h + 1] = math.cos(ahead)
+        _observe_row(rows[r], observations[r], first, orders, lead, alpha, dt, angle, speed_out, demodulated,
+                     amplitudes, ahead, basis)
 
 
-@njit(cache=True, error_model="numpy")
-def _adapted_torques(actions: np.ndarray, gains: np.ndarray, amplitudes: np.ndarray, demodulated: np.ndarray,
-                     basis: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
-    """Adapt the amplitudes by the demodulated errors, rotated and scaled by the actions; the torques into ``out``."""
-    for i in range(actions.shape[0]):
-        for m in range(2):
-            g = gains[m]
-            total = 0.0
-            for h in range(2 * m, 2 * m + 2):
-                a, b = actions[i, 2 * h], actions[i, 2 * h + 1]
-                ds, dc = 2.0 * demodulated[i, 2 * h], 2.0 * demodulated[i, 2 * h + 1]
-                a_s = min(1.0, max(-1.0, amplitudes[i, 2 * h] - g * (a * ds - b * dc)))
-                a_c = min(1.0, max(-1.0, amplitudes[i, 2 * h + 1] - g * (b * ds + a * dc)))
-                amplitudes[i, 2 * h], amplitudes[i, 2 * h + 1] = a_s, a_c
-                total += a_s * basis[i, 2 * h] + a_c * basis[i, 2 * h + 1]
-            out[i, m] = min(1.0, max(-1.0, total))
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+def _basis(i: int, h: int, ahead: np.ndarray, basis: np.ndarray) -> tuple[float, float]:  # pragma: no cover
+    """Env ``i``'s basis (sin, cos) of harmonic ``h``: :func:`_observe_row`'s, or computed from ``ahead`` (NaN)."""
+    s = basis[i, 2 * h]
+    if math.isnan(s):
+        return math.sin(ahead[i, h]), math.cos(ahead[i, h])
+    return s, basis[i, 2 * h + 1]
 
 
-@njit(cache=True, error_model="numpy")
-def _phased_actions(actions: np.ndarray, speed: np.ndarray, orders: np.ndarray, loop: np.ndarray,
-                    out: np.ndarray) -> None:  # pragma: no cover - compiled
-    """The adaptive law's (a, b) of each harmonic from the actions (gain, angle correction) and the loop's phase."""
-    for i in range(actions.shape[0]):
-        for m in range(2):
-            sign = -1.0 if m == 0 else 1.0  # z = x_d − x falls as the screw turns forward and rises with the nut
-            for h in range(2 * m, 2 * m + 2):
-                w = abs(orders[h] * speed[i, m])
-                gain = 0.5 * (1.0 + min(1.0, max(-1.0, actions[i, 2 * h])))  # -1 holds, 0 the loop model's half gain
-                if w == 0.0 or w > loop[m, 7]:  # no harmonic, or above the rigid model's range: hold
-                    gain = 0.0
-                re, im = angle_response(w if w > 0.0 else 1.0, loop[m, 0], loop[m, 1], loop[m, 2], loop[m, 3],
-                                        loop[m, 4], loop[m, 5], loop[m, 6])
-                psi = -math.atan2(sign * im, sign * re) + PHASE_RANGE_RAD * min(1.0, max(-1.0, actions[i, 2 * h + 1]))
-                out[i, 2 * h] = gain * math.cos(psi)
-                out[i, 2 * h + 1] = gain * math.sin(psi)
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+def _adapted_row(i: int, actions: np.ndarray, gains: np.ndarray, orders: np.ndarray, amplitudes: np.ndarray,
+                 demodulated: np.ndarray, ahead: np.ndarray, basis: np.ndarray,
+                 out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Adapt env ``i``'s amplitudes by its errors, turned and scaled by its ``actions`` (8,); torques into ``out[i]``.
+
+    A harmonic whose amplitudes are both zero (or of order 0, whose basis is zero) adds ±0 to the sum, which
+    never changes it (the sum starts at +0 and is never −0): it is left out, and its basis is not needed.
+    """
+    for m in range(2):
+        g = gains[m]
+        total = 0.0
+        for h in range(2 * m, 2 * m + 2):
+            a, b = actions[2 * h], actions[2 * h + 1]
+            ds, dc = 2.0 * demodulated[i, 2 * h], 2.0 * demodulated[i, 2 * h + 1]
+            a_s = min(1.0, max(-1.0, amplitudes[i, 2 * h] - g * (a * ds - b * dc)))
+            a_c = min(1.0, max(-1.0, amplitudes[i, 2 * h + 1] - g * (b * ds + a * dc)))
+            amplitudes[i, 2 * h], amplitudes[i, 2 * h + 1] = a_s, a_c
+            if orders[h] != 0.0 and (a_s != 0.0 or a_c != 0.0):
+                b_s, b_c = _basis(i, h, ahead, basis)
+                total += a_s * b_s + a_c * b_c
+        out[i, m] = min(1.0, max(-1.0, total))
 
 
-@njit(cache=True, error_model="numpy")
-def _phased_torques(actions: np.ndarray, speed: np.ndarray, orders: np.ndarray, loop: np.ndarray, gains: np.ndarray,
-                    amplitudes: np.ndarray, demodulated: np.ndarray, basis: np.ndarray, out: np.ndarray) -> None:
-    # pragma: no cover - compiled
-    """:func:`_phased_actions`, then :func:`_adapted_torques` of the law's (a, b): the torques into ``out``."""
-    turned = np.empty_like(actions)
-    _phased_actions(actions, speed, orders, loop, turned)
-    _adapted_torques(turned, gains, amplitudes, demodulated, basis, out)
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+def _phased_row(i: int, actions: np.ndarray, speed: np.ndarray, orders: np.ndarray, loop: np.ndarray,
+                out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """The adaptive law's (a, b) of env ``i``'s harmonics into ``out`` (8,) from its ``actions`` and the loop's phase.
+
+    Each harmonic's two actions are its gain and the correction of the loop model's angle.
+    """
+    for m in range(2):
+        sign = -1.0 if m == 0 else 1.0  # z = x_d − x falls as the screw turns forward and rises with the nut
+        for h in range(2 * m, 2 * m + 2):
+            w = abs(orders[h] * speed[i, m])
+            gain = 0.5 * (1.0 + min(1.0, max(-1.0, actions[2 * h])))  # -1 holds, 0 the loop model's half gain
+            if w == 0.0 or w > loop[m, 7]:  # no harmonic, or above the rigid model's range: hold
+                gain = 0.0
+            if gain == 0.0:  # held: the angle is not needed. 0·(cos ψ, sin ψ) is ±0 for any finite ψ, and
+                # A − g·(±0) = A for every amplitude A ≠ −0 (they start at +0 and x − y = −0 needs x = −0)
+                out[2 * h] = out[2 * h + 1] = 0.0
+                continue
+            re, im = angle_response(w if w > 0.0 else 1.0, loop[m, 0], loop[m, 1], loop[m, 2], loop[m, 3],
+                                    loop[m, 4], loop[m, 5], loop[m, 6])
+            psi = -math.atan2(sign * im, sign * re) + PHASE_RANGE_RAD * min(1.0, max(-1.0, actions[2 * h + 1]))
+            out[2 * h] = gain * math.cos(psi)
+            out[2 * h + 1] = gain * math.sin(psi)
 
 
-@njit(cache=True, error_model="numpy")
-def _torques(actions: np.ndarray, beta: float, active: np.ndarray, amplitudes: np.ndarray, basis: np.ndarray,
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+def _targets_row(i: int, actions: np.ndarray, beta: float, active: np.ndarray, orders: np.ndarray,
+                 amplitudes: np.ndarray, ahead: np.ndarray, basis: np.ndarray,
+                 out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Filter env ``i``'s ``actions`` (8,) into its amplitudes (unused harmonics' stay 0); torques into ``out[i]``.
+
+    As in :func:`_adapted_row`, the terms (±0) of a harmonic whose amplitudes are both zero are left out, and its
+    basis is not needed.
+    """
+    for m in range(2):
+        total = 0.0
+        for h in range(2 * m, 2 * m + 2):
+            j = 2 * h
+            a_s = (amplitudes[i, j] + beta * (actions[j] - amplitudes[i, j])) * active[j]
+            a_c = (amplitudes[i, j + 1] + beta * (actions[j + 1] - amplitudes[i, j + 1])) * active[j + 1]
+            amplitudes[i, j], amplitudes[i, j + 1] = a_s, a_c
+            if orders[h] != 0.0 and (a_s != 0.0 or a_c != 0.0):
+                b_s, b_c = _basis(i, h, ahead, basis)
+                total += a_s * b_s
+                total += a_c * b_c
+        out[i, m] = min(1.0, max(-1.0, total))
+
+
+#: The laws' codes in :func:`bank_row`: amplitude targets (``"harmonic"``), adaptation, loop-phased adaptation.
+TARGETS, ADAPTATION, PHASED = 1, 2, 3
+
+
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+def bank_row(code: int, i: int, actions: np.ndarray, speed: np.ndarray, orders: np.ndarray, loop: np.ndarray,
+             gains: np.ndarray, beta: float, active: np.ndarray, amplitudes: np.ndarray, demodulated: np.ndarray,
+             ahead: np.ndarray, basis: np.ndarray, turned: np.ndarray,
              out: np.ndarray) -> None:  # pragma: no cover - compiled
-    """Filter the actions into the amplitudes (those of harmonics not in use stay 0); the torques into ``out``."""
+    """The law ``code`` on env ``i``'s clipped ``actions`` (8,): its amplitudes updated, its torques into ``out[i]``.
+
+    ``PHASED``: :func:`_phased_row` into ``turned`` (8,, work space), then :func:`_adapted_row` of them;
+    ``ADAPTATION``: :func:`_adapted_row`; ``TARGETS``: :func:`_targets_row`. The arrays a law does not use may be
+    empty.
+    """
+    if code == PHASED:
+        _phased_row(i, actions, speed, orders, loop, turned)
+        _adapted_row(i, turned, gains, orders, amplitudes, demodulated, ahead, basis, out)
+    elif code == ADAPTATION:
+        _adapted_row(i, actions, gains, orders, amplitudes, demodulated, ahead, basis, out)
+    else:
+        _targets_row(i, actions, beta, active, orders, amplitudes, ahead, basis, out)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def bank_torques(code: int, actions: np.ndarray, speed: np.ndarray, orders: np.ndarray, loop: np.ndarray,
+                 gains: np.ndarray, beta: float, active: np.ndarray, amplitudes: np.ndarray, demodulated: np.ndarray,
+                 ahead: np.ndarray, basis: np.ndarray, turned: np.ndarray,
+                 out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """:func:`bank_row` of every env, row i of the clipped ``actions`` (n, 8) its actions (``turned`` (8,))."""
     for i in range(actions.shape[0]):
-        for m in range(2):
-            total = 0.0
-            for j in range(4 * m, 4 * m + 4):
-                a = (amplitudes[i, j] + beta * (actions[i, j] - amplitudes[i, j])) * active[j]
-                amplitudes[i, j] = a
-                total += a * basis[i, j]
-            out[i, m] = min(1.0, max(-1.0, total))
+        bank_row(code, i, actions[i], speed, orders, loop, gains, beta, active, amplitudes, demodulated, ahead,
+                 basis, turned, out)
 
 
 class HarmonicBank:
@@ -212,7 +284,8 @@ class HarmonicBank:
         self.demodulated = np.zeros((n, 2 * k))
         self._angle = np.zeros((n, 2))  # the last encoder angles (screw, nut) [rad]
         self._speed = np.zeros((n, 2))  # the encoder speeds of the last step (screw, nut) [rad/s]
-        self._basis = np.zeros((n, 2 * k))  # sin, cos of each harmonic at the carried-forward angle
+        self._ahead = np.zeros((n, k))  # each harmonic's phase at the carried-forward angle
+        self._basis = np.zeros((n, 2 * k))  # its sin and cos there (NaN: not computed, see ``_observe_row``)
 
     def start(self, rows: np.ndarray, observations: np.ndarray) -> None:
         """New episodes in ``rows``: zero amplitudes and memory, the first angles (speed taken as 0)."""
@@ -224,18 +297,28 @@ class HarmonicBank:
         """The envs in ``rows`` stepped: new speeds, demodulated errors and carried-forward phases."""
         self._observe(rows, observations, False)
 
+    @property
+    def code(self) -> int:
+        """The law's code in :func:`bank_row` (``TARGETS``, ``ADAPTATION`` or ``PHASED``)."""
+        return PHASED if self.loop is not None else ADAPTATION if self.adaptation else TARGETS
+
+    def law_arrays(self) -> tuple:
+        """The arguments of :func:`bank_row` from ``speed`` to ``basis`` (an unused loop is an empty array)."""
+        loop = self.loop if self.loop is not None else _EMPTY_2D
+        return (self._speed, self.orders, loop, self._gains, self._beta, self._active, self.amplitudes,
+                self.demodulated, self._ahead, self._basis)
+
     def torque(self, actions: np.ndarray) -> np.ndarray:
         """Apply the (clipped) actions (n, 8) to the amplitudes; the residual torques (n, 2), in [-1, 1]."""
         out = np.empty((actions.shape[0], 2))
         u = np.ascontiguousarray(actions, dtype=np.float64)
-        if self.loop is not None:  # one compiled call: the loop-phased law, then the adaptation
-            _phased_torques(u, self._speed, self.orders, self.loop, self._gains, self.amplitudes, self.demodulated,
-                            self._basis, out)
-        elif self.adaptation:
-            _adapted_torques(u, self._gains, self.amplitudes, self.demodulated, self._basis, out)
-        else:
-            _torques(u, self._beta, self._active, self.amplitudes, self._basis, out)
+        bank_torques(self.code, u, *self.law_arrays(), np.empty(u.shape[1]), out)  # one compiled call
         return out
+
+    def observe_arrays(self) -> tuple:
+        """The arguments of :func:`_observe_row` from ``orders`` to ``basis``: constants, then state."""
+        return (self.orders, self._lead, self._alpha, self.dt, self._angle, self._speed, self.demodulated,
+                self.amplitudes, self._ahead, self._basis)
 
     def observation(self) -> np.ndarray:
         """The observed amplitudes (n, 8) and twice the demodulated errors (n, 8), float32."""
@@ -243,5 +326,4 @@ class HarmonicBank:
 
     def _observe(self, rows: np.ndarray, observations: np.ndarray, first: bool) -> None:
         _observe_rows(np.asarray(rows, dtype=np.int64), np.ascontiguousarray(observations, dtype=np.float32), first,
-                      self.orders, self._lead, self._alpha, self.dt, self._angle, self._speed, self.demodulated,
-                      self._basis)
+                      *self.observe_arrays())

@@ -1,8 +1,9 @@
 """The residual-smoothness reward of ``ddhls_gym/DDHLSResidual-v1``, for one env and for a batch.
 
-Both the single env (:class:`~ddhls_gym.envs.residual.env.DDHLSResidualEnv`) and the vector env
-(:class:`~ddhls_gym.envs.residual.vector.DDHLSResidualVectorEnv`) call :func:`residual_reward_terms`,
-so their rewards agree bit for bit.
+The single env (:class:`~ddhls_gym.envs.residual.env.DDHLSResidualEnv`) calls :func:`residual_reward_terms`; the
+vector env's compiled step (:class:`~ddhls_gym.envs.residual.vector.DDHLSResidualVectorEnv`) calls
+:func:`reward_terms_row` for each sub-environment, the same operations in the same order, so their rewards agree
+bit for bit.
 """
 
 from __future__ import annotations
@@ -10,10 +11,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from ddhls_gym.envs.core import T_EPISODE, T_STEP
 
-__all__ = ["MAX_RESIDUAL_RATE", "residual_reward_terms"]
+__all__ = ["MAX_RESIDUAL_RATE", "residual_reward_terms", "reward_terms_row"]
 
 MAX_RESIDUAL_RATE = 8.0
 """The largest ``|r − r_prev|²`` of two residuals clipped to [-1, 1]: each component moves by at most 2,
@@ -53,3 +55,16 @@ def residual_reward_terms(delta0: Any, delta1: Any, weight: float, terminated: b
     if not terminated:
         return rate, 0.0
     return rate, -MAX_RESIDUAL_RATE * weight * float(task[0, T_EPISODE] - task[0, T_STEP])
+
+
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+def reward_terms_row(delta0: float, delta1: float, weight: float, terminated: bool,
+                     steps_left: float) -> tuple[float, float]:  # pragma: no cover - compiled
+    """:func:`residual_reward_terms` of one env, compiled: the smoothness term and the termination charge.
+
+    ``steps_left`` is the episode's ``task[T_EPISODE] − task[T_STEP]`` after the step (read only if ``terminated``).
+    """
+    rate = -weight * (delta0 * delta0 + delta1 * delta1)
+    if not terminated:
+        return rate, 0.0
+    return rate, -MAX_RESIDUAL_RATE * weight * steps_left

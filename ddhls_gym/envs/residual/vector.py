@@ -1,10 +1,15 @@
 """Batched vector environment of ``ddhls_gym/DDHLSResidual-v1`` (``vector_entry_point``).
 
-The plants of all sub-environments step in one numba call (:class:`~ddhls_gym.envs.vector.DDHLSVectorEnv`);
-each sub-environment's AACA controller (compiled, about 1 µs per call) is called from a Python
-loop, so this env reaches a few hundred thousand env-steps per second, not the million of
-``DDHLS-v2`` (``ddhls-gym bench`` measures both). It reproduces N single ``DDHLSResidual-v2`` envs
-bit for bit, autoresets included.
+The plants of all sub-environments step in one numba call (:class:`~ddhls_gym.envs.vector.DDHLSVectorEnv`).
+Compiled passes over the whole batch do the rest of a step
+(:class:`~ddhls_gym.envs.residual.base.BaseControllers`): before the plants, one validates and clips the
+actions, applies the harmonic law and forms the commands; after them, one steps all AACA controllers
+(``aaca_step_rows_shared``, on the float32 observations, controllers with equal constants reading one row of
+them), and one adds the residual's reward terms, updates every sub-environment's previous residual, error memory
+and harmonic bank and assembles the observations. AACA's law and the harmonic bank's angles still cost about half
+as much as the plant per sub-environment with the null action, and about as much with actions that move every
+harmonic, so this env's env-steps per second stay below ``DDHLS-v2``'s (``ddhls-gym bench`` measures both). It
+reproduces N single ``DDHLSResidual-v2`` envs bit for bit, autoresets included.
 """
 
 from __future__ import annotations
@@ -14,13 +19,13 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from ddhls_gym.envs.core import T_ESCALE
-from ddhls_gym.envs.residual.reward import residual_reward_terms
 from ddhls_gym.envs.residual.shadow import BaseShadow
 from ddhls_gym.envs.settings import ResidualEnvSettings
-from ddhls_gym.envs.vector import DDHLSVectorEnv, resolve_threads
+from ddhls_gym.envs.vector import DDHLSVectorEnv, resolve_autoreset_mode, resolve_threads
 from ddhls_gym.errors import ConfigError, ResetNeededError
 from ddhls_gym.task.observation import residual_bounds
 
@@ -30,12 +35,14 @@ __all__ = ["DDHLSResidualVectorEnv", "DDHLSResidualVectorEnvV1"]
 class DDHLSResidualVectorEnv(DDHLSVectorEnv):
     """N ``DDHLSResidual-v2`` (or ``-v1``) environments stepped by one batched kernel.
 
-    Arguments as ``DDHLSResidualEnv`` plus ``num_envs`` and ``num_threads`` (as
+    Arguments as ``DDHLSResidualEnv`` plus ``num_envs``, ``num_threads`` and ``autoreset_mode`` (as
     :class:`~ddhls_gym.envs.vector.DDHLSVectorEnv`).
     """
 
-    def __init__(self, num_envs: int = 1, *, num_threads: int = 1, **kwargs: Any) -> None:
+    def __init__(self, num_envs: int = 1, *, num_threads: int = 1,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **kwargs: Any) -> None:
         threads = resolve_threads(num_threads)
+        mode = resolve_autoreset_mode(autoreset_mode)
         warmup = kwargs.get("base_warmup_s", 0.0)
         if warmup != 0.0:
             raise ConfigError(f"base_warmup_s = {warmup!r}: the vector entry point has no warm-up; "
@@ -45,6 +52,7 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
                               "use gymnasium.make (one env) or make_vec with vectorization_mode='sync'")
         self._configure(num_envs, ResidualEnvSettings.from_kwargs(kwargs, self.version))
         self.core.threads = threads
+        self._set_autoreset_mode(mode)
 
     def _configure(self, num_envs: int, settings: ResidualEnvSettings) -> None:  # type: ignore[override]
         """Build the batch and its base controllers from the validated settings."""
@@ -53,6 +61,7 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         self.residual_rate_weight = settings.residual_rate_weight
         self.base = settings.base_controllers(num_envs, self.core.dt)
         self.shadow = BaseShadow(settings, self.core.dt) if settings.relative_reward else None
+        self._ready: np.ndarray | None = None  # the observations a step assembled, until _observation hands them out
         low, high = residual_bounds(settings.observe_bias_speed, settings.observe_error_memory,
                                     settings.residual_action != "torque")
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -69,7 +78,10 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
             self.base.start(i, self.episodes[i].bias_rad_s, self.core.obs[i], self.episodes[i].bias_schedule)
 
     def _observation(self, obs: np.ndarray) -> np.ndarray:
-        return self.base.observation(obs)
+        ready, self._ready = self._ready, None
+        if ready is not None:  # the step's own pass assembled them, from these plant observations
+            return ready
+        return self.base.batch_observation(obs)
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -87,25 +99,21 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         """AACA's commands plus the scaled residuals for every sub-environment."""
         if not self._was_reset:
             raise ResetNeededError("step() called before reset() (or after a refused reset); call reset() first")
-        r = self.base.residual_torque(self.base.residual(actions, (self.num_envs, self.base.action_size)))
-        base = self.base.base.copy()
-        resetting = self._autoreset.copy()
-        previous = self.base.previous.copy()
-        obs, rewards, terminated, truncated, infos = super().step(base.astype(np.float64) + self.residual_scale * r)
-        d = r - previous
-        rate, extra = residual_reward_terms(d[:, 0], d[:, 1], self.residual_rate_weight, terminated, self.core.task)
-        rate[resetting] = 0.0
-        extra[resetting] = 0.0
-        rows = np.flatnonzero(~resetting)  # the resetting ones got their first command in _reset_rows
-        self.base.previous[rows] = r[rows]
-        self.base.advance_rows(rows, obs)
-        rewards = rewards + rate + extra
-        if self.info_level == "full":
+        controllers = self.base
+        full = self.info_level == "full"
+        base = controllers.base.copy() if full else None  # the commands of this step (the resets rewrite them)
+        r, command = controllers.batch_commands(actions, self.residual_scale)
+        rewards, terminated, truncated, infos, resetting = self._step_batch(command)
+        # the resetting ones got their first command in _reset_rows
+        rate, extra, obs = controllers.advance_batch(resetting, terminated, r, self.residual_rate_weight,
+                                                     self.core.task, rewards, self.core.obs)
+        if full:
             infos["reward_terms"]["residual_rate"] = rate
             infos["reward_terms"]["termination"] = infos["reward_terms"]["termination"] + extra
             infos["base_action"] = base
             infos["residual_action"] = r
-        return self._observation(obs), rewards, terminated, truncated, infos
+        self._ready = obs  # _finish_step's first observation of the plants' (before any same-step reset)
+        return self._finish_step(rewards, terminated, truncated, infos)
 
 
 class DDHLSResidualVectorEnvV1(DDHLSResidualVectorEnv):
