@@ -163,11 +163,11 @@ SPACES: dict[str, dict[str, Dimension]] = {
         "log_std_init": Dimension("policy_kwargs.log_std_init", -3.0, 0.0,
                                   why="initial exploration sigma e^x = 0.05-1 residual units (2-40 mN·m at "
                                       "residual_scale 0.01)"),
-        "n_steps": Dimension("hyperparams.n_steps", choices=(250, 500, 1000),
-                             why="rollout of 0.25-1 s per env (x8 envs: 2 000-8 000 transitions per update)"),
-        "batch_size": Dimension("hyperparams.batch_size", choices=(125, 250, 500, 1000),
+        "n_steps": Dimension("hyperparams.n_steps", choices=(16, 32, 64, 128),
+                             why="rollout of 16-128 ms per env (x256 envs: 4 096-32 768 transitions per update)"),
+        "batch_size": Dimension("hyperparams.batch_size", choices=(512, 1024, 2048, 4096),
                                 why="minibatches that divide every rollout size"),
-        "n_epochs": Dimension("hyperparams.n_epochs", choices=(5, 10, 20), why="passes over each rollout"),
+        "n_epochs": Dimension("hyperparams.n_epochs", choices=(2, 4, 8), why="passes over each rollout"),
     },
     "sac": {
         "learning_rate": _LR,

@@ -1,11 +1,17 @@
 """Train one residual policy on ``DDHLSResidual-v2`` (``ddhls-gym train``).
 
-Pipeline: ``n_envs`` training envs (``make_vec_env``: Monitor-wrapped, seeded ``seed + i``) of the
-random training distribution with the config's domain randomisation, under ``VecNormalize``; the
-sb3 model with the residual initialisation (:mod:`ddhls_gym.agents.algorithms`); sb3's ``EvalCallback`` on the
-validation set (:mod:`ddhls_gym.agents.validation`, disjoint from the suites) with frozen normalisation,
-keeping the best model and its normalisation statistics; ``CheckpointCallback``; TensorBoard logs
-when tensorboard is installed; a progress bar.
+Pipeline: ``n_envs`` training envs (seeded ``seed + i``) of the random training distribution with the
+config's domain randomisation, under ``VecNormalize``; the sb3 model with the residual initialisation
+(:mod:`ddhls_gym.agents.algorithms`); sb3's ``EvalCallback`` on the validation set
+(:mod:`ddhls_gym.agents.validation`, disjoint from the suites) with frozen normalisation, keeping the
+best model and its normalisation statistics; ``CheckpointCallback``; TensorBoard logs when
+tensorboard is installed; a progress bar.
+
+The training envs and the six validation episodes run on the environment's batched entry point
+through :class:`~ddhls_gym.agents.vec_env.BatchedVecEnv` (all sub-environments in one compiled step),
+which gives the numbers of sb3's ``make_vec_env`` (a ``DummyVecEnv`` of Monitor-wrapped envs) bit for
+bit. Settings the batched entry point does not take (``base_warmup_s``, ``bias_action``) run on
+``make_vec_env`` instead.
 
 Output directory::
 
@@ -37,7 +43,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ddhls_gym.agents.config import TrainConfig, load_config
+from ddhls_gym.agents.config import CONTRIB_ALGOS, TrainConfig, config_from_mapping, load_config, show_value
 from ddhls_gym.agents.model_files import METADATA_FORMAT
 from ddhls_gym.agents.policy import observation_names_of, save_normalization
 from ddhls_gym.agents.resume import RESUME_DIR, load_state, resume_identity, save_state, saved_timesteps
@@ -49,34 +55,63 @@ from ddhls_gym.errors import ConfigError
 __all__ = ["make_training_env", "make_validation_env", "train"]
 
 
-def make_training_env(config: TrainConfig, seed: int) -> Any:
-    """``n_envs`` Monitor-wrapped training envs under ``VecNormalize``."""
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
+def batched(config: TrainConfig) -> bool:
+    """Whether the config's envs run on the batched entry point (all but ``base_warmup_s`` and ``bias_action``)."""
+    import gymnasium as gym
 
     import ddhls_gym  # noqa: F401  (registers the IDs)
 
-    venv = make_vec_env(config.env_id, n_envs=config.n_envs, seed=seed, env_kwargs=config.env_kwargs_resolved())
+    kwargs = config.env_kwargs
+    return (gym.spec(config.env_id).vector_entry_point is not None and not kwargs.get("base_warmup_s")
+            and kwargs.get("bias_action") is None)
+
+
+def make_training_env(config: TrainConfig, seed: int) -> Any:
+    """``n_envs`` training envs (sub-env i seeded ``seed + i``) under ``VecNormalize``.
+
+    The batched entry point (:class:`~ddhls_gym.agents.vec_env.BatchedVecEnv`) when :func:`batched`, else
+    sb3's ``make_vec_env``; the two give the same numbers.
+    """
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from ddhls_gym.agents.vec_env import make_batched_vec_env
+
+    if batched(config):
+        venv = make_batched_vec_env(config.env_id, config.n_envs, seed=seed, env_kwargs=config.env_kwargs_resolved())
+    else:
+        venv = make_vec_env(config.env_id, n_envs=config.n_envs, seed=seed, env_kwargs=config.env_kwargs_resolved())
     norm = dict(config.normalize)
     return VecNormalize(venv, gamma=float(config.hyperparams.get("gamma", 0.99)), **norm)
 
 
+def _validation_kwargs(config: TrainConfig) -> dict[str, Any]:
+    return {k: v for k, v in config.env_kwargs.items() if k not in ("task", "episode_s", "randomize")}
+
+
 def make_validation_env(config: TrainConfig, seed: int = 12345) -> Any:
-    """One env per validation case, normalisation frozen (statistics synced from training)."""
+    """One env per validation case, case i seeded ``seed + i`` at every reset; normalisation frozen.
+
+    Every validation run replays the same six episodes (same references, plants and noise), so the
+    checkpoints of a run are compared on identical episodes. The cases differ in plant and bias speed,
+    which are environment arguments, so they run as a ``DummyVecEnv`` of single envs: six single envs
+    step faster than six rows of batched envs split by plant and bias. The observation statistics are
+    synced from training.
+    """
     import gymnasium as gym
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     import ddhls_gym  # noqa: F401
+    from ddhls_gym.agents.vec_env import SeededResets
 
-    base = {k: v for k, v in config.env_kwargs.items() if k not in ("task", "episode_s", "randomize")}
+    base = _validation_kwargs(config)
 
     def factory(reference: dict, plant: dict | None, bias: float | None):
         extra = {} if bias is None else {"bias_rad_s": bias}
         return lambda: Monitor(gym.make(config.env_id, reference=reference, plant=plant, **base, **extra))
 
-    venv = DummyVecEnv([factory(ref, plant, bias) for _, ref, plant, bias in VALIDATION_CASES])
-    venv.seed(seed)
+    venv = SeededResets(DummyVecEnv([factory(ref, plant, bias) for _, ref, plant, bias in VALIDATION_CASES]), seed)
     return VecNormalize(venv, training=False, norm_reward=False, **{k: v for k, v in config.normalize.items()
                                                                     if k in ("norm_obs", "clip_obs")})
 
@@ -88,13 +123,19 @@ def _metadata(config: TrainConfig, seed: int, timesteps: int, command: str, extr
     import ddhls_gym
 
     names = observation_names_of(config.env_kwargs)
+    versions = {"ddhls_gym": ddhls_gym.__version__, "stable_baselines3": stable_baselines3.__version__,
+                "torch": torch.__version__, "python": platform.python_version()}
+    if config.algo in CONTRIB_ALGOS:
+        import sb3_contrib
+
+        versions["sb3_contrib"] = sb3_contrib.__version__
     return {"format": METADATA_FORMAT, "name": f"{config.group}_seed{seed}", "env_id": config.env_id,
             "env_version": config.env_id.rsplit("-", 1)[-1], "observation_names": names,
             "action_dim": RESIDUAL_ACTIONS[config.env_kwargs.get("residual_action", "torque")],
-            "algo": config.algo, "seed": seed, "timesteps": timesteps,
+            "algo": config.algo, "seed": seed, "timesteps": timesteps, "n_envs": config.n_envs,
+            "vec_env": "BatchedVecEnv" if batched(config) else "DummyVecEnv",
             "env_kwargs": config.env_kwargs, "config": config.to_mapping(), "command": command,
-            "versions": {"ddhls_gym": ddhls_gym.__version__, "stable_baselines3": stable_baselines3.__version__,
-                         "torch": torch.__version__, "python": platform.python_version()}, **extra}
+            "versions": versions, **extra}
 
 
 def _save(model: Any, venv: Any, directory: Path, meta: dict[str, Any], curve: Path | None = None) -> None:
@@ -121,12 +162,15 @@ def _check_arguments(timesteps: Any, seed: Any) -> None:
 
 
 def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: str | Path | None = None,
-          progress: bool = True, command: str | None = None, resume: bool = False) -> Path:
+          progress: bool = True, command: str | None = None, resume: bool = False,
+          n_envs: int | None = None) -> Path:
     """Train one residual policy; return the directory of the best (validation) model.
 
     Parameters
     ----------
-    algo : {"ppo", "sac", "td3"}
+    algo : str
+        One of :data:`~ddhls_gym.agents.config.TRAIN_ALGOS` (sb3's ppo, sac, td3; sb3-contrib's tqc,
+        recurrent-ppo, crossq, trpo).
     timesteps : int
         Environment steps of training.
     seed : int
@@ -135,7 +179,10 @@ def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: st
         Output directory (created). A previous run's ``best``, ``final``, ``checkpoints``, learning curve
         and logs there are replaced only once this run has finished.
     config_path : path, optional
-        A YAML config; default ``agents/configs/<algo>.yaml``.
+        A YAML config; default ``default_config_path(algo)`` (``agents/configs/<algo>.yaml``, recurrent-ppo:
+        ``recurrent_ppo.yaml``).
+    n_envs : int, optional
+        Training environments, replacing the config's ``n_envs`` (the whole config is validated again with it).
     resume : bool
         Continue the interrupted run of the same algorithm, budget, seed and config in ``out`` from its
         last resumable state (:mod:`ddhls_gym.agents.resume`): the result equals an uninterrupted run's,
@@ -154,12 +201,17 @@ def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: st
 
     _check_arguments(timesteps, seed)
     config = load_config(config_path, algo)
+    if n_envs is not None:
+        mapping = config.to_mapping()
+        mapping["n_envs"] = n_envs
+        config = config_from_mapping(mapping, f"{config_path or algo} with --n-envs {show_value(n_envs)}")
     torch.set_num_threads(1)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     command = command or shlex.join(["ddhls-gym", "train", "--algo", algo, "--timesteps", str(timesteps),
                                      "--seed", str(seed), "--out", str(out)]
-                                    + (["--config", str(config_path)] if config_path else []))
+                                    + (["--config", str(config_path)] if config_path else [])
+                                    + (["--n-envs", str(n_envs)] if n_envs is not None else []))
     identity = resume_identity(algo, timesteps, seed, config.to_mapping())
     stage = _resumable_run(out, identity) if resume else Path(tempfile.mkdtemp(prefix=".partial-run.", dir=out))
     try:

@@ -49,8 +49,8 @@ from ddhls_gym.agents.config import ALGOS, TrainConfig, load_config
 from ddhls_gym.atomic import write_text
 
 __all__ = ["N_TIMESTEPS", "POLICIES", "PolicyWarmup", "ResidualPPOPolicy", "ResidualSACPolicy", "ResidualTD3Policy",
-           "check_zoo_files", "main", "render_zoo_file", "write_zoo_files", "zoo_config_path", "zoo_hyperparams",
-           "zoo_train_command"]
+           "check_zoo_files", "main", "render_zoo_file", "write_zoo_files", "zoo_config_path",
+           "zoo_eval_env_kwargs", "zoo_hyperparams", "zoo_train_command"]
 
 _MODULE = "ddhls_gym.agents.zoo"  # the import path the zoo resolves (this module's __name__ is __main__ under -m)
 
@@ -123,10 +123,11 @@ class PolicyWarmup(BaseCallback):
     """
 
     def _on_training_start(self) -> None:
-        for cls in (ResidualSAC, ResidualTD3):
-            if type(self.model) is cls.__base__:
-                self.model.__class__ = cls
-                return
+        from stable_baselines3 import SAC, TD3
+
+        residual = {SAC: ResidualSAC, TD3: ResidualTD3}.get(type(self.model))
+        if residual is not None:
+            self.model.__class__ = residual
 
     def _on_step(self) -> bool:
         return True
@@ -175,14 +176,29 @@ def zoo_hyperparams(config: TrainConfig, n_timesteps: int | None = None) -> dict
     return out
 
 
+def zoo_eval_env_kwargs(config: TrainConfig) -> list[str]:
+    """``--eval-env-kwargs`` values (``key:literal``) for the zoo's evaluation env.
+
+    The zoo builds its evaluation env from this flag alone, not from the file's ``env_kwargs``: without it the
+    evaluation env would have another observation. The training distribution's keys (``task``, ``episode_s``,
+    ``randomize``) are left out, so the zoo evaluates on the env's default episodes.
+    """
+    def literal(value: Any) -> str:  # the zoo evaluates each value; double quotes read best in a shell line
+        return f'"{value}"' if isinstance(value, str) else repr(value)
+
+    return [f"{k}:{literal(v)}" for k, v in config.env_kwargs.items() if k not in ("task", "episode_s", "randomize")]
+
+
 def zoo_train_command(config: TrainConfig, conf_file: str, seed: int = 0) -> list[str]:
     """The ``rl_zoo3.train`` command line that trains ``config`` from its generated file ``conf_file``.
 
     Besides the file it carries what the zoo takes only as flags: the validation and checkpoint
-    periods (``eval.freq``, ``eval.checkpoint_freq``), one torch thread and the CPU device.
+    periods (``eval.freq``, ``eval.checkpoint_freq``), the evaluation env's arguments
+    (:func:`zoo_eval_env_kwargs`), one torch thread and the CPU device.
     """
     return ["python", "-m", "rl_zoo3.train", "--algo", config.algo, "--env", config.env_id,
             "--gym-packages", "ddhls_gym", "--conf-file", conf_file,
+            "--eval-env-kwargs", *zoo_eval_env_kwargs(config),
             "--eval-freq", str(int(config.eval.get("freq", 20000))),
             "--save-freq", str(int(config.eval.get("checkpoint_freq", 50000))),
             "--num-threads", "1", "--device", "cpu", "--seed", str(seed)]
@@ -191,13 +207,15 @@ def zoo_train_command(config: TrainConfig, conf_file: str, seed: int = 0) -> lis
 def _notes(config: TrainConfig) -> list[str]:
     """What the generated file runs differently from ``ddhls-gym train``, one paragraph each."""
     notes = [
-        "Model selection: ddhls-gym train evaluates on the four validation cases of "
-        "ddhls_gym.agents.validation (fixed references and plants, 1.5 s each); the zoo's EvalCallback "
+        "Model selection: ddhls-gym train evaluates on the six validation cases of "
+        "ddhls_gym.agents.validation (fixed references, plants and seeds, 1.5 s each); the zoo's EvalCallback "
         "plays --eval-episodes episodes of these env_kwargs (or of --eval-env-kwargs, one setting for "
         "all), so its best_model.zip is chosen on other episodes.",
         "Output: the zoo's run folder (<log-folder>/<algo>/ddhls_gym-DDHLSResidual-v2_<k>/: the model zip, "
         "best_model.zip, rl_model_<steps>_steps.zip, vecnormalize.pkl, config.yml), not the model "
-        "directory (model.zip, normalization.npz, metadata.json) that ddhls-gym evaluate/compare load.",
+        "directory (metadata.json, policy.pth, normalization.npz) that ddhls-gym evaluate/compare load.",
+        "Environments: the zoo steps n_envs single envs in a DummyVecEnv; ddhls-gym train steps them as one "
+        "batch (ddhls_gym.agents.vec_env.BatchedVecEnv), with the same numbers and faster.",
         "n_timesteps: ddhls-gym train takes --timesteps; this is the budget of the shipped policies "
         "(docs/benchmark.md). --eval-freq and --save-freq in the command above stand for eval.freq and "
         "eval.checkpoint_freq.",

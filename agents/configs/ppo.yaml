@@ -1,8 +1,12 @@
-# PPO residual on DDHLSResidual-v2 (rl-zoo3 style: one file per algorithm).
+# PPO residual on DDHLSResidual-v2 (rl-zoo3 style: one file per algorithm), large batches for the batched env.
 # The residual acts through the loop-phased harmonic law (residual_action harmonic_phased, docs/environment.md),
-# chosen over the torque residual on the validation set (docs/benchmark.md, "Residual configurations"). The
-# hyperparameters are the torque residual's (chosen on the validation set: docs/search.md) but gamma, 0.995 as for
-# every adaptive-law residual: a gain acts on the error over hundreds of periods.
+# chosen over the torque residual on the validation set (docs/benchmark.md, "Residual configurations"); gamma 0.995
+# as for every adaptive-law residual: a gain acts on the error over hundreds of periods; learning rate, clip range
+# and GAE lambda are the torque residual's (chosen on the validation set: docs/search.md).
+# Batches: 256 envs step as one batch (BatchedVecEnv); a rollout of 256 x 32 = 8192 steps (GAE bootstraps past it),
+# two minibatches of 4096, 4 epochs: 8 gradient steps per 8192 samples where the small-batch settings
+# (ppo_small_batch.yaml: 8 envs x 500, minibatch 500, 10 epochs) take 80 per 4000. Chosen by measurement (docs/training.md):
+# about 11x the small-batch trainer's env-steps/s, and 5 seeds x 400 000 steps as good on the validation set.
 algo: ppo
 env_id: ddhls_gym/DDHLSResidual-v2
 env_kwargs:
@@ -13,7 +17,7 @@ env_kwargs:
   observe_bias_speed: true  # the loop's phase and the gain it allows depend on the harmonic's frequency
   residual_action: harmonic_phased
 randomize: default        # DDHLS-v2 DEFAULT_SPEC_V2: friction, mass, inertia, motor class, phases, ambient, load, bias
-n_envs: 8
+n_envs: 256
 normalize:
   norm_obs: true
   norm_reward: true
@@ -24,9 +28,9 @@ policy_kwargs:
   log_std_init: -1.0
   activation_fn: tanh
 hyperparams:
-  n_steps: 500
-  batch_size: 500
-  n_epochs: 10
+  n_steps: 32
+  batch_size: 4096
+  n_epochs: 4
   learning_rate: 3.0e-4
   gamma: 0.995
   gae_lambda: 0.95

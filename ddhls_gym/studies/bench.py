@@ -13,9 +13,14 @@ the N-env vector entry point, beside CartPole-v1 under a random policy, which al
 are measured twice: on the calling thread alone (the default ``num_threads=1``) and, as ``*_threaded_*``,
 with each step shared among ``vector_env_threads`` numba threads (``num_threads=0``). ``cold_start_s`` is a
 fresh process importing, making, resetting and stepping once with numba's cache warm;
-``cold_start_first_ever_s`` the same with an empty cache (every kernel compiled). Training figures
-(PPO on the residual env beside PPO on Pendulum-v1) live in ``ddhls_gym.agents.bench_training``, because
-only ``agents`` may use torch and sb3; the ``bench`` command merges both.
+``cold_start_first_ever_s`` the same with an empty cache (every kernel compiled). The residual env runs
+AACA with a zero torque residual in the single-env figure and, batched, with the shipped harmonic action
+(``residual_action="harmonic_phased"``, its null action: every harmonic's gain held at zero), whose
+rate over the plain vector env's, the two timed in alternation, is ``residual_vector_vs_vector_env``.
+Training figures (PPO on the residual env beside PPO on Pendulum-v1, through the single-env and the
+batched path, and SAC) live in
+``ddhls_gym.agents.bench_training``, because only ``agents`` may use torch and sb3; the ``bench``
+command merges both.
 """
 
 from __future__ import annotations
@@ -40,6 +45,8 @@ def env_ids(env_version: int = 2) -> tuple[str, str]:
     return f"ddhls_gym/DDHLS-v{env_version}", f"ddhls_gym/DDHLSResidual-v{env_version}"
 
 BENCH_KWARGS = {"task": "low-speed/1um_s", "limits": {"max_error_m": 1.0}}
+#: The residual action of the shipped residual configurations (``agents/configs/ppo.yaml``).
+HARMONIC_KWARGS = {"residual_action": "harmonic_phased", "observe_bias_speed": True}
 
 
 def cpu_model() -> str:
@@ -79,6 +86,36 @@ def _median_rate(fn: Callable[[int], None], steps: int, repeats: int, min_second
         fn(steps)
         rates.append(steps / (time.perf_counter() - t0))
     return float(np.median(rates))
+
+
+def _paired_rates(fn_a: Callable[[int], None], fn_b: Callable[[int], None], steps: int, repeats: int,
+                  min_seconds: float = 0.0) -> tuple[float, float, float]:
+    """Median rates of ``fn_a`` and ``fn_b`` timed in alternation, and the median of their ratios b / a.
+
+    Each is warmed up and calibrated as in :func:`_median_rate`; then every repeat times ``fn_a`` and
+    at once ``fn_b``, so a load burst on a shared machine hits both of a pair.
+    """
+    counts = []
+    for fn in (fn_a, fn_b):
+        fn(max(1, steps // 10))
+        n = steps
+        if min_seconds > 0.0:
+            t0 = time.perf_counter()
+            fn(n)
+            elapsed = time.perf_counter() - t0
+            if elapsed < min_seconds:
+                n = math.ceil(n * min_seconds / max(elapsed, 1e-9))
+        counts.append(n)
+    pairs = []
+    for _ in range(repeats):
+        rates = []
+        for fn, n in zip((fn_a, fn_b), counts, strict=True):
+            t0 = time.perf_counter()
+            fn(n)
+            rates.append(n / (time.perf_counter() - t0))
+        pairs.append(rates)
+    return (float(np.median([a for a, _ in pairs])), float(np.median([b for _, b in pairs])),
+            float(np.median([b / a for a, b in pairs])))
 
 
 def _env_loop(env, action: np.ndarray) -> Callable[[int], None]:
@@ -216,6 +253,7 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None,
     import gymnasium as gym
 
     import ddhls_gym  # noqa: F401  (registers the IDs)
+    from ddhls_gym.envs.residual.base import null_action
     from ddhls_gym.task.observation import PREVIOUS_ACTION
 
     repeats = 3 if quick else 7
@@ -294,9 +332,17 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None,
     renv.reset(seed=0)
     result["residual_env_steps_per_s"] = _median_rate(_env_loop(renv, np.zeros(2, np.float32)), steps // 4, repeats,
                                                       min_s)
-    rvenv = gym.make_vec(residual_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
-    result["residual_vector_env_steps_per_s"] = _median_rate(
-        _vector_loop(rvenv, np.zeros((n, 2), np.float32)), max(2, vsteps // 6), repeats, min_s) * n
+    # batched: the shipped harmonic action (the loop-phased harmonic law, its null action: AACA's commands)
+    # timed in alternation with the plain vector env: their ratio is residual_vector_vs_vector_env
+    rvenv = gym.make_vec(residual_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs,
+                         **HARMONIC_KWARGS)
+    null = np.tile(null_action(HARMONIC_KWARGS["residual_action"]), (n, 1))
+    pvenv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    obs, _ = pvenv.reset(seed=0)
+    _, residual_rate, residual_ratio = _paired_rates(_vector_loop(pvenv, obs[:, PREVIOUS_ACTION].copy()),
+                                                     _vector_loop(rvenv, null), vsteps, repeats, min_s)
+    result["residual_vector_env_steps_per_s"] = residual_rate * n
+    result["residual_vector_vs_vector_env"] = residual_ratio
 
     # the vector envs again with each step shared among every numba thread (bit for bit the same numbers)
     result["vector_env_threads"] = numba.config.NUMBA_NUM_THREADS
@@ -304,9 +350,10 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None,
     obs, _ = tvenv.reset(seed=0)
     result["vector_env_threaded_steps_per_s"] = _median_rate(
         _vector_loop(tvenv, obs[:, PREVIOUS_ACTION].copy()), vsteps, repeats, min_s) * n
-    trvenv = gym.make_vec(residual_id, num_envs=n, vectorization_mode="vector_entry_point", num_threads=0, **kwargs)
-    result["residual_vector_env_threaded_steps_per_s"] = _median_rate(
-        _vector_loop(trvenv, np.zeros((n, 2), np.float32)), max(2, vsteps // 6), repeats, min_s) * n
+    trvenv = gym.make_vec(residual_id, num_envs=n, vectorization_mode="vector_entry_point", num_threads=0, **kwargs,
+                          **HARMONIC_KWARGS)
+    result["residual_vector_env_threaded_steps_per_s"] = _median_rate(_vector_loop(trvenv, null), max(2, vsteps // 6),
+                                                                      repeats, min_s) * n
     tfvenv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", num_threads=0, task="random")
     result["failing_policy_vector_env_threaded_steps_per_s"] = _median_rate(
         _vector_loop(tfvenv, np.zeros((n, 2), np.float32)), max(2, vsteps // 6), repeats, min_s) * n

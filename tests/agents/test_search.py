@@ -172,8 +172,8 @@ def test_a_study_is_continued_only_with_its_protocol(tmp_path):
 def _tiny_base(tmp_path):
     data = yaml.safe_load(default_config_path("ppo").read_text(encoding="utf-8"))
     data["env_kwargs"]["episode_s"] = 0.2
-    data["n_envs"] = 2
-    data["hyperparams"].update({"n_steps": 250, "batch_size": 125, "n_epochs": 5})
+    data["n_envs"] = 4  # rollouts of 4 x 128 = 512 steps: the space's smallest minibatch
+    data["hyperparams"].update({"n_steps": 128, "batch_size": 512, "n_epochs": 2})
     path = tmp_path / "tiny.yaml"
     path.write_text(yaml.safe_dump(data), encoding="utf-8")
     return path, data
@@ -195,6 +195,8 @@ def test_a_pruned_training_stops_at_that_evaluation(tmp_path):
     assert callbacks.EvalCallback is original
 
 
+# the space's minibatches divide the rollouts of the shipped 256 envs; the tiny base's 4 envs leave a remainder
+@pytest.mark.filterwarnings("ignore:You have specified a mini-batch size")
 def test_a_real_search_reports_best_next_to_the_base_config(tmp_path, capsys):
     path, _ = _tiny_base(tmp_path)
     out = tmp_path / "out"

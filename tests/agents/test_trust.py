@@ -275,7 +275,8 @@ def test_an_exported_sb3_model_acts_as_the_sb3_policy(tmp_path):
     from ddhls_gym.agents.train import make_training_env
 
     data = load_config(algo="ppo").to_mapping()
-    data["n_envs"] = 1
+    data["n_envs"] = 2
+    data["hyperparams"]["batch_size"] = 64  # a divisor of the rollout (2 x 32): no sb3 warning
     config = config_from_mapping(data)
     venv = make_training_env(config, seed=0)
     model = build_model(config, venv, seed=0)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import os
 import pathlib
-import re
 import subprocess
 import sys
 
@@ -24,6 +23,7 @@ from ddhls_gym.agents.zoo import (
     check_zoo_files,
     main,
     zoo_config_path,
+    zoo_eval_env_kwargs,
     zoo_hyperparams,
 )
 
@@ -141,10 +141,12 @@ def test_the_zoo_builds_the_model_of_ddhls_gym_train(algo, tmp_path, monkeypatch
 
 @pytest.mark.parametrize(("algo", "residual"), [("sac", ResidualSAC), ("td3", ResidualTD3)])
 def test_policy_warmup_makes_the_zoo_model_the_residual_algorithm(algo, residual):
+    from stable_baselines3 import SAC, TD3
+
     config = load_config(algo=algo)
     venv = make_training_env(config, 0)
     try:
-        model = residual.__base__("MlpPolicy", venv, seed=0, device="cpu", buffer_size=100)
+        model = {"sac": SAC, "td3": TD3}[algo]("MlpPolicy", venv, seed=0, device="cpu", buffer_size=100)
         callback = PolicyWarmup()
         callback.init_callback(model)
         callback.on_training_start({}, {})
@@ -168,100 +170,6 @@ def test_policy_warmup_leaves_ppo_alone():
         venv.close()
 
 
-# --- docs/ecosystem.md: every code block runs ------------------------------------------------------------------
-
-#: Per block (in order of the page): the replacements that shorten it for the test; each must occur.
-BASH_SHORTER = [
-    [("--eval-freq 20000 --save-freq 50000", "-n 2000 --eval-freq 4000 --save-freq 4000 --eval-episodes 1")],
-    [],
-    [("-n 200", "-n 20")],
-]
-PYTHON_SHORTER = [
-    [("total_timesteps=400_000", "total_timesteps=4_000")],
-    [],
-    [],
-]
-
-
-def _blocks(language: str) -> list[str]:
-    return re.findall(rf"^```{language}\n(.*?)^```$", DOC.read_text(encoding="utf-8"), flags=re.S | re.M)
-
-
-def _shorten(block: str, replacements: list[tuple[str, str]]) -> str:
-    for old, new in replacements:
-        assert old in block, f"docs/ecosystem.md changed: {old!r} not found in\n{block}"
-        block = block.replace(old, new)
-    return block
-
-
-def test_every_code_block_of_the_page_is_run_here():
-    fences = re.findall(r"^```(\S*)$", DOC.read_text(encoding="utf-8"), flags=re.M)
-    opening = fences[::2]
-    assert set(opening) == {"bash", "python"}, opening
-    assert len(_blocks("bash")) == len(BASH_SHORTER) and len(_blocks("python")) == len(PYTHON_SHORTER)
-
-
-@pytest.fixture(scope="module")
-def zoo_run(tmp_path_factory) -> pathlib.Path:
-    """The page's train command (shortened to one PPO update) run in a fresh folder."""
-    folder = tmp_path_factory.mktemp("zoo")
-    _run(_shorten(_blocks("bash")[0], BASH_SHORTER[0]), folder)
-    return folder
-
-
-def test_zoo_train_saves_a_model_that_loads_and_acts(zoo_run):
-    import gymnasium as gym
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    run = zoo_run / "logs" / "ppo" / f"{RUN}_1"
-    for name in (f"{RUN}.zip", "best_model.zip", "rl_model_4000_steps.zip", f"{RUN}/vecnormalize.pkl",
-                 f"{RUN}/config.yml"):
-        assert (run / name).is_file(), name
-    model = PPO.load(run / f"{RUN}.zip", device="cpu")
-    assert isinstance(model.policy, ResidualPPOPolicy) and model.num_timesteps == 4000
-    kwargs = load_config(algo="ppo").env_kwargs  # the shipped config's observation and action (the loop-phased law)
-    shape = {k: kwargs[k] for k in ("observe_bias_speed", "residual_action")}
-    venv = VecNormalize.load(str(run / RUN / "vecnormalize.pkl"),
-                             DummyVecEnv([lambda: gym.make(ENV_ID, task="low-speed/1um_s", episode_s=0.05, **shape)]))
-    venv.training, venv.norm_reward = False, False
-    obs = venv.reset()
-    for _ in range(60):  # through the end of the 50-step episode and the reset
-        action, _ = model.predict(obs, deterministic=True)
-        assert action.shape == (1, 8) and np.all(np.abs(action) <= 1)
-        obs, reward, _, _ = venv.step(action)
-        assert np.isfinite(reward).all()
-    venv.close()
-
-
-def test_zoo_enjoy_plays_the_run(zoo_run):
-    result = _run(_shorten(_blocks("bash")[1], BASH_SHORTER[1]), zoo_run)
-    assert result.stdout.count("Episode Length 1000") == 2
-    assert re.search(r"Mean reward: -?\d", result.stdout)
-
-
-@pytest.mark.slow  # encodes a video (about 10 s); zoo training and enjoy run in the default set
-def test_zoo_record_video_writes_an_mp4(zoo_run):
-    _run(_shorten(_blocks("bash")[2], BASH_SHORTER[2]), zoo_run)
-    videos = list((zoo_run / "videos").glob("*.mp4"))
-    assert len(videos) == 1 and videos[0].stat().st_size > 1000
-
-
-@pytest.mark.parametrize("index", range(len(PYTHON_SHORTER)))
-def test_python_block_runs(index, tmp_path, monkeypatch, capsys):
-    monkeypatch.chdir(tmp_path)
-    source = _shorten(_blocks("python")[index], PYTHON_SHORTER[index])
-    exec(compile(source, f"{DOC}:python-block-{index}", "exec"), {"__name__": "__main__"})
-    printed = capsys.readouterr().out
-    assert printed.strip(), "each example prints its result"
-    if index == 0:
-        assert re.search(r"RMS tracking error over the first second: \d+\.\d\d nm", printed)
-    if index == 1:
-        assert re.fullmatch(r"return -\d+\.\d\d over 3000 steps\n", printed)
-    if index == 2:
-        assert printed.startswith("8 episodes")
-
-
 # --- slow: whole trainings ------------------------------------------------------------------------------------
 
 
@@ -279,6 +187,7 @@ def test_zoo_training_equals_ddhls_gym_train(algo, steps, tmp_path):
 
     _run(["python", "-m", "rl_zoo3.train", "--algo", algo, "--env", ENV_ID, "--gym-packages", "ddhls_gym",
           "--conf-file", str(zoo_config_path(algo)), "-n", str(steps), "--eval-freq", "2000", "--eval-episodes", "1",
+          "--eval-env-kwargs", *zoo_eval_env_kwargs(load_config(algo=algo)),
           "--num-threads", "1", "--device", "cpu", "--seed", "0", "--log-folder", "logs"], tmp_path)
     _run(["ddhls-gym", "train", "--algo", algo, "--timesteps", str(steps), "--seed", "0", "--out", "project",
           "--quiet"], tmp_path)

@@ -4,17 +4,19 @@
 # Train with the settings of `ddhls-gym train` (docs/ecosystem.md):
 #
 #   python -m rl_zoo3.train --algo ppo --env ddhls_gym/DDHLSResidual-v2 --gym-packages ddhls_gym \
-#     --conf-file agents/configs/zoo/ppo.yml --eval-freq 20000 --save-freq 50000 \
-#     --num-threads 1 --device cpu --seed 0
+#     --conf-file agents/configs/zoo/ppo.yml --eval-env-kwargs residual_scale:0.01 'info_level:"minimal"' observe_bias_speed:True \
+#     'residual_action:"harmonic_phased"' --eval-freq 20000 --save-freq 50000 --num-threads 1 --device cpu --seed 0
 #
 # What differs from `ddhls-gym train`:
-# - Model selection: ddhls-gym train evaluates on the four validation cases of
-#   ddhls_gym.agents.validation (fixed references and plants, 1.5 s each); the zoo's EvalCallback
-#   plays --eval-episodes episodes of these env_kwargs (or of --eval-env-kwargs, one setting for
-#   all), so its best_model.zip is chosen on other episodes.
+# - Model selection: ddhls-gym train evaluates on the six validation cases of
+#   ddhls_gym.agents.validation (fixed references, plants and seeds, 1.5 s each); the zoo's
+#   EvalCallback plays --eval-episodes episodes of these env_kwargs (or of --eval-env-kwargs, one
+#   setting for all), so its best_model.zip is chosen on other episodes.
 # - Output: the zoo's run folder (<log-folder>/<algo>/ddhls_gym-DDHLSResidual-v2_<k>/: the model
 #   zip, best_model.zip, rl_model_<steps>_steps.zip, vecnormalize.pkl, config.yml), not the model
-#   directory (model.zip, normalization.npz, metadata.json) that ddhls-gym evaluate/compare load.
+#   directory (metadata.json, policy.pth, normalization.npz) that ddhls-gym evaluate/compare load.
+# - Environments: the zoo steps n_envs single envs in a DummyVecEnv; ddhls-gym train steps them as
+#   one batch (ddhls_gym.agents.vec_env.BatchedVecEnv), with the same numbers and faster.
 # - n_timesteps: ddhls-gym train takes --timesteps; this is the budget of the shipped policies
 #   (docs/benchmark.md). --eval-freq and --save-freq in the command above stand for eval.freq and
 #   eval.checkpoint_freq.
@@ -22,7 +24,7 @@
 #   layer of ddhls_gym.agents.algorithms (the zoo has no key for an initialisation); the model zip
 #   names this class, so loading it needs ddhls_gym installed.
 ddhls_gym/DDHLSResidual-v2:
-  n_envs: 8
+  n_envs: 256
   n_timesteps: 400000
   policy: ddhls_gym.agents.zoo.ResidualPPOPolicy
   policy_kwargs: dict(net_arch=[64, 64], log_std_init=-1.0, activation_fn=nn.Tanh)
@@ -38,9 +40,9 @@ ddhls_gym/DDHLSResidual-v2:
     observe_bias_speed: true
     residual_action: harmonic_phased
     randomize: true
-  n_steps: 500
-  batch_size: 500
-  n_epochs: 10
+  n_steps: 32
+  batch_size: 4096
+  n_epochs: 4
   learning_rate: 0.0003
   gamma: 0.995
   gae_lambda: 0.95

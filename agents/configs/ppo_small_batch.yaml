@@ -1,0 +1,41 @@
+# PPO residual on DDHLSResidual-v2, small batches: the settings the shipped models ppo_seed0-4 were trained with
+# (8 envs, rollout 4000, minibatch 500, 10 epochs). `ddhls-gym bench` times it on sb3's make_vec_env as the
+# single-env path (ppo_train_steps_per_s); agents/configs/ppo.yaml is the large-batch configuration.
+# The residual acts through the loop-phased harmonic law (residual_action harmonic_phased, docs/environment.md),
+# chosen over the torque residual on the validation set (docs/benchmark.md, "Residual configurations"). The
+# hyperparameters are the torque residual's (chosen on the validation set: docs/search.md) but gamma, 0.995 as for
+# every adaptive-law residual: a gain acts on the error over hundreds of periods.
+algo: ppo
+name: ppo
+env_id: ddhls_gym/DDHLSResidual-v2
+env_kwargs:
+  task: random              # the training distribution (ddhls_gym.envs.tasks)
+  episode_s: 1.0
+  residual_scale: 0.01      # fraction of peak torque (0.04 N·m)
+  info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
+  observe_bias_speed: true  # the loop's phase and the gain it allows depend on the harmonic's frequency
+  residual_action: harmonic_phased
+randomize: default        # DDHLS-v2 DEFAULT_SPEC_V2: friction, mass, inertia, motor class, phases, ambient, load, bias
+n_envs: 8
+normalize:
+  norm_obs: true
+  norm_reward: true
+  clip_obs: 10.0
+policy: MlpPolicy
+policy_kwargs:
+  net_arch: [64, 64]
+  log_std_init: -1.0
+  activation_fn: tanh
+hyperparams:
+  n_steps: 500
+  batch_size: 500
+  n_epochs: 10
+  learning_rate: 3.0e-4
+  gamma: 0.995
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+eval:
+  freq: 20000               # environment steps between validation runs
+  checkpoint_freq: 50000
