@@ -101,7 +101,7 @@ def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: li
     if kind == "residual":
         policy = make()
         label, meta = policy.name, {"algo": policy.metadata["algo"], "group": policy.group,
-                                    "base": _base_of(policy.env_kwargs), "seed": policy.metadata["seed"],
+                                    "base": _base_of(policy.env_kwargs), "seed": policy.metadata.get("seed"),
                                     "path": str(path), "command": policy.metadata.get("command")}
     elif kind == "law":
         label = _law_group(kwargs)
@@ -200,7 +200,7 @@ def evaluate_batched(members: list[tuple[str, str | None]], cases: list[str], se
         raise ValueError(f"{[p.path for p in policies.values()]}: residual models of different env_kwargs")
     controllers: list[Any] = []
     for kind, path in members:
-        if kind == "residual":  # one stateless policy acts on all of its rows at once
+        if kind == "residual":  # one policy acts on all of its rows at once (a recurrent one: a state per row)
             controllers += [policies[path]] * len(cases)
         elif kind == "law" and policies:  # the configuration's untrained law: a zero output in the same env
             controllers += [_ZeroOutput(env_id, env_kwargs)] * len(cases)

@@ -22,11 +22,28 @@ from typing import Any
 
 from ddhls_gym.errors import ConfigError
 
-__all__ = ["ALGOS", "HYPERPARAMS", "MAX_INT", "POLICY_KWARGS", "TrainConfig", "check_plain_data", "config_from_mapping",
+__all__ = ["ALGOS", "CONTRIB_ALGOS", "HYPERPARAMS", "MAX_INT", "OFF_POLICY", "ON_POLICY", "POLICIES", "POLICY_KWARGS",
+           "TRAIN_ALGOS", "TrainConfig", "check_plain_data", "config_file_name", "config_from_mapping",
            "default_config_path", "load_config", "read_yaml", "set_dotted", "show_value"]
 
+#: The stable-baselines3 algorithms: those of ``train``, ``search``, ``sweep`` and the rl-zoo3 files.
 ALGOS = ("ppo", "sac", "td3")
+#: The sb3-contrib algorithms ``train`` also takes (docs/training.md).
+CONTRIB_ALGOS = ("tqc", "recurrent-ppo", "crossq", "trpo")
+#: Every algorithm a training configuration may name (``ddhls-gym train --algo``).
+TRAIN_ALGOS = (*ALGOS, *CONTRIB_ALGOS)
+#: The on-policy algorithms (sb3's ``ActorCriticPolicy`` family, a rollout buffer).
+ON_POLICY = ("ppo", "trpo", "recurrent-ppo")
+#: The off-policy algorithms (a replay buffer).
+OFF_POLICY = ("sac", "td3", "tqc", "crossq")
+#: The algorithms' names in messages.
+_NAMES = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "tqc": "TQC", "recurrent-ppo": "RecurrentPPO", "crossq": "CrossQ",
+          "trpo": "TRPO"}
+#: The SAC-like algorithms: a squashed Gaussian actor whose residual initialisation sets the log-std layer.
+_SQUASHED_GAUSSIAN = ("sac", "tqc", "crossq")
 
+#: Most training environments of a config (they step as one batch; an episode page costs 32 kB per env-second).
+MAX_ENVS = 4096
 #: The largest magnitude of any integer in a configuration file (a signed 64-bit integer).
 MAX_INT = 2**63 - 1
 #: Counts (steps, frequencies, sizes) are at most this.
@@ -40,7 +57,9 @@ _KEYS = {"algo", "name", "env_id", "env_kwargs", "randomize", "n_envs", "normali
          "hyperparams", "eval", "action_noise_std"}
 _EVAL_KEYS = {"freq", "checkpoint_freq"}
 _ACTIVATIONS = ("tanh", "relu", "elu")
-_POLICIES = ("MlpPolicy",)
+#: The policy names a configuration may give, per algorithm (the first is the default).
+POLICIES: dict[str, tuple[str, ...]] = {algo: ("MlpPolicy",) for algo in TRAIN_ALGOS}
+POLICIES["recurrent-ppo"] = ("MlpLstmPolicy",)
 _NAME = re.compile(r"[A-Za-z0-9_]{1,64}")
 _MAX_ROLLOUT = 1_000_000
 _MAX_WIDTH, _MAX_LAYERS = 4096, 16
@@ -233,6 +252,19 @@ HYPERPARAMS: dict[str, dict[str, Check]] = {
     "td3": {**_OFF_POLICY, "policy_delay": _integer(1), "target_policy_noise": _real(0.0),
             "target_noise_clip": _real(0.0)},
 }
+HYPERPARAMS["tqc"] = {**HYPERPARAMS["sac"], "top_quantiles_to_drop_per_net": _integer(0, 1000)}
+#: CrossQ has no target networks (no ``tau``, no ``target_update_interval``) and delays its actor updates.
+HYPERPARAMS["crossq"] = {**{k: v for k, v in HYPERPARAMS["sac"].items() if k not in ("tau", "target_update_interval")},
+                         "policy_delay": _integer(1)}
+#: RecurrentPPO takes PPO's arguments but a buffer of its own (no ``rollout_buffer_kwargs``).
+HYPERPARAMS["recurrent-ppo"] = {k: v for k, v in HYPERPARAMS["ppo"].items() if k != "rollout_buffer_kwargs"}
+HYPERPARAMS["trpo"] = {
+    **_COMMON, "n_steps": _integer(1, _MAX_ROLLOUT), "batch_size": _integer(1, _MAX_ROLLOUT),
+    "gae_lambda": _real(0.0, 1.0), "normalize_advantage": _boolean, "use_sde": _boolean,
+    "sde_sample_freq": _integer(-1), "rollout_buffer_kwargs": _mapping_value, "target_kl": _real(0.0, low_open=True),
+    "cg_max_steps": _integer(1, 1000), "cg_damping": _real(0.0), "line_search_shrinking_factor":
+    _real(0.0, 1.0, low_open=True, high_open=True), "line_search_max_iter": _integer(1, 1000),
+    "n_critic_updates": _integer(1, 100_000), "sub_sampling_factor": _integer(1, _MAX_ROLLOUT)}
 
 
 def _layers(value: Any) -> bool:
@@ -270,6 +302,16 @@ POLICY_KWARGS: dict[str, dict[str, Check]] = {
             "use_expln": _boolean, "clip_mean": _real(0.0, low_open=True), "n_critics": _integer(1, 16)},
     "td3": {**_POLICY_COMMON, "net_arch": _net_arch(("pi", "qf"), required=True), "n_critics": _integer(1, 16)},
 }
+POLICY_KWARGS["tqc"] = {**POLICY_KWARGS["sac"], "n_quantiles": _integer(1, 1000)}
+POLICY_KWARGS["crossq"] = {**POLICY_KWARGS["sac"], "batch_norm": _boolean,
+                           "batch_norm_momentum": _real(0.0, 1.0, low_open=True),
+                           "batch_norm_eps": _real(0.0, 1.0, low_open=True), "renorm_warmup_steps": _integer(0)}
+POLICY_KWARGS["trpo"] = dict(POLICY_KWARGS["ppo"])
+#: The actor's LSTM: ``lstm_hidden_size`` units in each of ``n_lstm_layers`` layers (``lstm_kwargs`` is not
+#: taken: its options change the layout the weights-only loader rebuilds).
+POLICY_KWARGS["recurrent-ppo"] = {**POLICY_KWARGS["ppo"], "lstm_hidden_size": _integer(1, _MAX_WIDTH),
+                                  "n_lstm_layers": _integer(1, _MAX_LAYERS), "shared_lstm": _boolean,
+                                  "enable_critic_lstm": _boolean}
 
 _NORMALIZE_CHECKS: dict[str, Check] = {"norm_obs": _boolean, "norm_reward": _boolean,
                                        "clip_obs": _real(0.0, low_open=True),
@@ -335,11 +377,12 @@ def _check_optimizer_kwargs(where: str, kwargs: Mapping[str, Any]) -> None:
 
 
 def _check_buffer_kwargs(where: str, algo: str, hyperparams: Mapping[str, Any]) -> None:
-    """``rollout_buffer_kwargs`` (PPO) and ``replay_buffer_kwargs`` (SAC, TD3): the buffer's own keywords.
+    """``rollout_buffer_kwargs`` (PPO, TRPO) and ``replay_buffer_kwargs`` (the off-policy algorithms).
 
     The keys allowed are those of the buffer class's signature that sb3 does not pass itself.
     """
-    if algo == "ppo":
+    on_policy = algo in ON_POLICY
+    if on_policy:
         key, passed = "rollout_buffer_kwargs", {"buffer_size", "observation_space", "action_space", "device",
                                                 "gamma", "gae_lambda", "n_envs"}
     else:
@@ -349,7 +392,7 @@ def _check_buffer_kwargs(where: str, algo: str, hyperparams: Mapping[str, Any]) 
     if kwargs:
         from stable_baselines3.common.buffers import ReplayBuffer, RolloutBuffer
 
-        cls = RolloutBuffer if algo == "ppo" else ReplayBuffer
+        cls = RolloutBuffer if on_policy else ReplayBuffer
         allowed = set(_signature_keys(cls)) - passed
         what = f"keywords of sb3's {cls.__name__} not set by the algorithm"
         if not allowed:
@@ -357,7 +400,7 @@ def _check_buffer_kwargs(where: str, algo: str, hyperparams: Mapping[str, Any]) 
                               "keywords beyond those the algorithm sets; leave it empty")
         _check_keys(f"{where}: hyperparams.{key} ({what})", kwargs, allowed)
         _check_values(where, f"hyperparams.{key}", kwargs, {k: _boolean for k in allowed})
-    if algo != "ppo" and hyperparams.get("optimize_memory_usage"):
+    if not on_policy and hyperparams.get("optimize_memory_usage"):
         if hyperparams.get("n_steps", 1) > 1:
             raise ConfigError(f"{where}: hyperparams.optimize_memory_usage = True: not available with n-step "
                               f"returns (hyperparams.n_steps = {hyperparams['n_steps']})")
@@ -368,14 +411,15 @@ def _check_buffer_kwargs(where: str, algo: str, hyperparams: Mapping[str, Any]) 
 
 
 def _check_sizes(where: str, algo: str, hyperparams: Mapping[str, Any], n_envs: int) -> None:
-    """PPO's rollout and minibatch sizes; the episodic ``train_freq`` of SAC and TD3 (one env only)."""
-    if algo == "ppo":
-        n_steps = hyperparams.get("n_steps", 2048)
+    """The on-policy rollout and minibatch sizes; the episodic ``train_freq`` of the off-policy ones (one env only)."""
+    if algo in ON_POLICY:
+        n_steps = hyperparams.get("n_steps", 128 if algo == "recurrent-ppo" else 2048)
         if n_steps * n_envs < 2 or n_steps * n_envs > _MAX_ROLLOUT:
             raise ConfigError(f"{where}: hyperparams.n_steps = {n_steps!r}: n_steps * n_envs must be in "
                               f"[2, {_MAX_ROLLOUT}] (n_envs = {n_envs})")
-        batch = hyperparams.get("batch_size", 64)
-        if hyperparams.get("normalize_advantage", True) and batch < 2:
+        batch = hyperparams.get("batch_size", 128 if algo == "recurrent-ppo" else 64)
+        # TRPO normalises the advantages over the whole rollout; PPO and RecurrentPPO over each minibatch
+        if algo != "trpo" and hyperparams.get("normalize_advantage", True) and batch < 2:
             raise ConfigError(f"{where}: hyperparams.batch_size = {batch!r}: must be >= 2 when advantages are "
                               "normalised (normalize_advantage)")
         return
@@ -388,11 +432,29 @@ def _check_sizes(where: str, algo: str, hyperparams: Mapping[str, Any], n_envs: 
 def _check_sde(where: str, algo: str, policy_kwargs: Mapping[str, Any], hyperparams: Mapping[str, Any]) -> None:
     """gSDE, set by ``hyperparams.use_sde`` (sb3 passes it to the policy), and what needs it."""
     use_sde = hyperparams.get("use_sde", False)
-    if algo == "sac" and use_sde:
-        raise ConfigError(f"{where}: hyperparams.use_sde = True: not available for SAC here (the residual "
+    if algo in _SQUASHED_GAUSSIAN and use_sde:
+        raise ConfigError(f"{where}: hyperparams.use_sde = True: not available for {_NAMES[algo]} here (the residual "
                           "initialisation sets the state-independent log-std layer that gSDE replaces); must be false")
-    if algo == "ppo" and policy_kwargs.get("squash_output") and not use_sde:
+    if algo in ON_POLICY and policy_kwargs.get("squash_output") and not use_sde:
         raise ConfigError(f"{where}: policy_kwargs.squash_output = True: needs hyperparams.use_sde = true")
+
+
+def _check_algorithm_options(where: str, algo: str, policy_kwargs: Mapping[str, Any],
+                             hyperparams: Mapping[str, Any]) -> None:
+    """Combinations sb3-contrib rejects: TQC's truncation of all quantiles, RecurrentPPO's LSTM sharing."""
+    if algo == "tqc":
+        n_quantiles = policy_kwargs.get("n_quantiles", 25)
+        drop = hyperparams.get("top_quantiles_to_drop_per_net", 2)
+        if drop >= n_quantiles:
+            raise ConfigError(f"{where}: hyperparams.top_quantiles_to_drop_per_net = {drop!r}: must be less than "
+                              f"policy_kwargs.n_quantiles ({n_quantiles}); the target would keep no quantile")
+    if algo == "recurrent-ppo" and policy_kwargs.get("shared_lstm", False):
+        if policy_kwargs.get("enable_critic_lstm", True):
+            raise ConfigError(f"{where}: policy_kwargs.shared_lstm = True: needs policy_kwargs.enable_critic_lstm = "
+                              "false (the critic either shares the actor's LSTM or has its own)")
+        if not policy_kwargs.get("share_features_extractor", True):
+            raise ConfigError(f"{where}: policy_kwargs.shared_lstm = True: needs policy_kwargs."
+                              "share_features_extractor = true (an LSTM is shared only over shared features)")
 
 
 def _check_env_kwargs(where: str, env_kwargs: Mapping[str, Any], randomize: Any) -> None:
@@ -450,11 +512,25 @@ class TrainConfig:
                 "eval": dict(self.eval), "action_noise_std": self.action_noise_std}
 
 
+def config_file_name(algo: str) -> str:
+    """The file name of the shipped configuration of ``algo``: the name with ``-`` written ``_``, then ``.yaml``.
+
+    ``recurrent-ppo`` ships as ``recurrent_ppo.yaml``; the other names are their own file names.
+    """
+    return f"{algo.replace('-', '_')}.yaml"
+
+
 def default_config_path(algo: str) -> Path:
-    """The shipped configuration of ``algo``."""
-    if algo not in ALGOS:
-        raise ConfigError(f"algo = {show_value(algo)}: must be one of {list(ALGOS)}")
-    return Path(str(resources.files("ddhls_gym.agents") / "configs" / f"{algo}.yaml"))
+    """The shipped configuration of ``algo`` (``agents/configs/<file>``, :func:`config_file_name`).
+
+    Raises
+    ------
+    ConfigError
+        ``algo`` is not one of :data:`TRAIN_ALGOS`.
+    """
+    if algo not in TRAIN_ALGOS:
+        raise ConfigError(f"algo = {show_value(algo)}: must be one of {list(TRAIN_ALGOS)}")
+    return Path(str(resources.files("ddhls_gym.agents") / "configs" / config_file_name(algo)))
 
 
 def _check_keys(where: str, data: Mapping[str, Any], allowed: set[str]) -> None:
@@ -498,22 +574,22 @@ def config_from_mapping(data: Any, source: str = "config") -> TrainConfig:
     check_plain_data(data, source)
     _check_keys(source, data, _KEYS)
     algo = data.get("algo")
-    if algo not in ALGOS:
-        raise ConfigError(f"{source}: algo = {show_value(algo)}: must be one of {list(ALGOS)}")
+    if algo not in TRAIN_ALGOS:
+        raise ConfigError(f"{source}: algo = {show_value(algo)}: must be one of {list(TRAIN_ALGOS)}")
     env_id = data.get("env_id", "ddhls_gym/DDHLSResidual-v2")
     if env_id != "ddhls_gym/DDHLSResidual-v2":
         raise ConfigError(f"{source}: env_id = {show_value(env_id)}: residual training runs on "
                           "ddhls_gym/DDHLSResidual-v2")
     n_envs = data.get("n_envs", 1)
-    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or not 1 <= n_envs <= 256:
-        raise ConfigError(f"{source}: n_envs = {show_value(n_envs)}: must be an integer in [1, 256]")
+    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or not 1 <= n_envs <= MAX_ENVS:
+        raise ConfigError(f"{source}: n_envs = {show_value(n_envs)}: must be an integer in [1, {MAX_ENVS}]")
     normalize = _mapping(f"{source}: normalize", data.get("normalize", {"norm_obs": True, "norm_reward": True}))
     _check_values(source, "normalize", normalize, _NORMALIZE_CHECKS)
     evals = _mapping(f"{source}: eval", data.get("eval"))
     _check_values(source, "eval", evals, dict.fromkeys(_EVAL_KEYS, _integer(1)))
-    policy = data.get("policy", "MlpPolicy")
-    if policy not in _POLICIES:
-        raise ConfigError(f"{source}: policy = {show_value(policy)}: must be one of {list(_POLICIES)} (the "
+    policy = data.get("policy", POLICIES[algo][0])
+    if policy not in POLICIES[algo]:
+        raise ConfigError(f"{source}: policy = {show_value(policy)}: must be one of {list(POLICIES[algo])} (the "
                           "observation is a flat vector)")
     policy_kwargs = _mapping(f"{source}: policy_kwargs", data.get("policy_kwargs"))
     hyperparams = _mapping(f"{source}: hyperparams", data.get("hyperparams"))
@@ -527,6 +603,7 @@ def config_from_mapping(data: Any, source: str = "config") -> TrainConfig:
     _check_sde(source, algo, policy_kwargs, hyperparams)
     _check_buffer_kwargs(source, algo, hyperparams)
     _check_sizes(source, algo, hyperparams, n_envs)
+    _check_algorithm_options(source, algo, policy_kwargs, hyperparams)
     if isinstance(hyperparams.get("train_freq"), list):  # sb3 takes the pair as a tuple only
         hyperparams["train_freq"] = tuple(hyperparams["train_freq"])
     env_kwargs = _mapping(f"{source}: env_kwargs", data.get("env_kwargs"))
@@ -536,9 +613,10 @@ def config_from_mapping(data: Any, source: str = "config") -> TrainConfig:
                           "false or a spec mapping (docs/environment.md)")
     _check_env_kwargs(source, env_kwargs, randomize)
     name = data.get("name", "")
-    if not isinstance(name, str) or (name and not _NAME.fullmatch(name)):
+    # the algorithm's own name is the default group (``to_mapping`` writes it), hyphen included
+    if not isinstance(name, str) or (name and not _NAME.fullmatch(name) and name != algo):
         raise ConfigError(f"{source}: name = {show_value(name)}: must be 1-64 ASCII letters, digits and "
-                          "underscores")
+                          "underscores (or the algorithm's name)")
     noise = data.get("action_noise_std", 0.1)
     if isinstance(noise, bool) or not isinstance(noise, (int, float)) or not 0 <= noise <= 1:
         raise ConfigError(f"{source}: action_noise_std = {show_value(noise)}: must be a number in [0, 1]")

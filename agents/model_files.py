@@ -13,9 +13,12 @@ A model directory holds
   ``trust_pickled_code=True`` does; the evaluation path reads at most its ``policy.pth`` member (the
   same weights, by ``weights_only``) when the directory has no ``policy.pth`` of its own.
 
-The actor is rebuilt from the metadata and the tensor names: sb3's PPO/A2C (``mlp_extractor.policy_net``,
-``action_net``), SAC/TQC (``actor.latent_pi``, ``actor.mu``, tanh squashing) and TD3 (``actor.mu``, tanh)
-MLPs by their sb3 names, and any other MLP by an explicit ``actor`` block (``docs/trust.md``).
+The actor is rebuilt from the metadata and the tensor names: sb3's PPO/A2C and sb3-contrib's TRPO
+(``mlp_extractor.policy_net``, ``action_net``), SAC/TQC (``actor.latent_pi``, ``actor.mu``, tanh squashing),
+CrossQ (the same with BatchRenorm layers in ``actor.latent_pi``, applied with their running statistics as
+in sb3's evaluation mode), TD3 (``actor.mu``, tanh) and RecurrentPPO (the actor's LSTM ``lstm_actor``, then
+PPO's layers) by their sb3 names, and any other MLP (optionally behind an LSTM) by an explicit ``actor``
+block (``docs/trust.md``, ``docs/training.md``).
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from ddhls_gym.errors import DDHLSError
 
 __all__ = [
     "ACTIVATIONS",
+    "BATCH_RENORM_TENSORS",
     "MAX_METADATA_BYTES",
     "MAX_WEIGHTS_BYTES",
     "METADATA_FORMAT",
@@ -61,30 +65,83 @@ MAX_NORMALIZATION_BYTES = 16 << 20
 #: Activation names of an ``actor`` block and of ``policy_kwargs.activation_fn``.
 ACTIVATIONS = ("tanh", "relu")
 #: sb3's default activation of each algorithm's MLP (``ActorCriticPolicy``: Tanh; the off-policy actors: ReLU).
-_DEFAULT_ACTIVATION = {"ppo": "tanh", "a2c": "tanh", "sac": "relu", "td3": "relu", "tqc": "relu"}
+_DEFAULT_ACTIVATION = {"ppo": "tanh", "a2c": "tanh", "trpo": "tanh", "recurrent-ppo": "tanh", "sac": "relu",
+                       "td3": "relu", "tqc": "relu", "crossq": "relu"}
+#: The four tensors of one BatchRenorm layer, by their sb3-contrib names (``BatchRenorm``'s buffers and parameters).
+BATCH_RENORM_TENSORS = ("ra_mean", "ra_var", "scale", "bias")
+#: sb3-contrib's default ``batch_norm_eps`` of CrossQ's BatchRenorm layers (not stored in the weights).
+_CROSSQ_EPS = 0.001
 
 
 class ModelFileError(DDHLSError, ValueError):
     """A model directory's file is missing, malformed, unsafe to open, or inconsistent with its metadata."""
 
 
-#: One layer: ``("linear", weight name, bias name)``, ``("tanh", None, None)`` or ``("relu", None, None)``.
-Layer = tuple[str, str | None, str | None]
+#: One layer: ``("linear", weight name, bias name)``, ``("tanh", None, None)``, ``("relu", None, None)`` or
+#: ``("batch_renorm", (mean, var, scale, bias names), eps)``: ``scale * (x - mean) / sqrt(var + eps) + bias``
+#: (sb3-contrib's ``BatchRenorm`` in evaluation mode, its running statistics frozen).
+Layer = tuple[str, Any, Any]
+
+_BATCH_RENORM_KEYS = {"mean", "var", "scale", "bias", "eps"}
+
+
+def _eps(value: Any) -> float | None:
+    """``value`` as a finite float >= 0 (a BatchRenorm ``eps``), or None."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        eps = float(value)
+    except OverflowError:
+        return None
+    return eps if math.isfinite(eps) and eps >= 0 else None
+
+
+def _batch_renorm_entry(entry: Any) -> Layer | None:
+    """The layer of a ``{"batch_renorm": {...}}`` entry of an ``actor`` block, or None if malformed."""
+    if not (isinstance(entry, dict) and set(entry) == {"batch_renorm"} and isinstance(entry["batch_renorm"], dict)):
+        return None
+    spec = entry["batch_renorm"]
+    eps = _eps(spec.get("eps"))
+    if (set(spec) != _BATCH_RENORM_KEYS or not all(isinstance(spec[k], str) for k in ("mean", "var", "scale", "bias"))
+            or eps is None):
+        return None
+    return ("batch_renorm", (spec["mean"], spec["var"], spec["scale"], spec["bias"]), eps)
 
 
 class ActorSpec:
-    """The deterministic actor of a model: its layers by tensor name and how its output maps to an action."""
+    """The deterministic actor of a model: its layers by tensor name and how its output maps to an action.
 
-    def __init__(self, layers: list[Layer], squash_output: bool) -> None:
+    Parameters
+    ----------
+    layers : list of Layer
+        From the (normalised) observation, or from the LSTM's output when ``lstm`` is set, to the action.
+    squash_output : bool
+        Map the last output from [-1, 1] onto the action bounds (else clip it to them).
+    lstm : str, optional
+        The name prefix of a ``torch.nn.LSTM``'s tensors (``<lstm>.weight_ih_l0``, ...) that runs in front
+        of ``layers``, its state carried from step to step (a recurrent actor).
+    """
+
+    def __init__(self, layers: list[Layer], squash_output: bool, lstm: str | None = None) -> None:
         self.layers = layers
         self.squash_output = squash_output
+        self.lstm = lstm
 
     def to_json_dict(self) -> dict[str, Any]:
         """The ``actor`` block of ``metadata.json``."""
         out: list[Any] = []
         for kind, w, b in self.layers:
-            out.append({"linear": {"weight": w, "bias": b}} if kind == "linear" else kind)
-        return {"layers": out, "squash_output": self.squash_output}
+            if kind == "linear":
+                out.append({"linear": {"weight": w, "bias": b}})
+            elif kind == "batch_renorm":
+                out.append({"batch_renorm": {**dict(zip(("mean", "var", "scale", "bias"), w, strict=True)),
+                                             "eps": b}})
+            else:
+                out.append(kind)
+        block: dict[str, Any] = {"layers": out, "squash_output": self.squash_output}
+        if self.lstm is not None:
+            block["lstm"] = self.lstm
+        return block
 
     @classmethod
     def from_json_dict(cls, block: Any, where: str) -> ActorSpec:
@@ -94,18 +151,25 @@ class ActorSpec:
         squash = block.get("squash_output", False)
         if not isinstance(squash, bool):
             raise ModelFileError(f"{where}: actor.squash_output = {squash!r}: must be true or false")
+        lstm = block.get("lstm")
+        if lstm is not None and (not isinstance(lstm, str) or not lstm):
+            raise ModelFileError(f"{where}: actor.lstm = {lstm!r}: must be the name prefix of an LSTM's tensors")
         layers: list[Layer] = []
         for i, entry in enumerate(block["layers"]):
-            if entry in ACTIVATIONS:
+            renorm = _batch_renorm_entry(entry)
+            if isinstance(entry, str) and entry in ACTIVATIONS:
                 layers.append((entry, None, None))
             elif (isinstance(entry, dict) and set(entry) == {"linear"} and isinstance(entry["linear"], dict)
                   and set(entry["linear"]) == {"weight", "bias"}
                   and all(isinstance(v, str) for v in entry["linear"].values())):
                 layers.append(("linear", entry["linear"]["weight"], entry["linear"]["bias"]))
+            elif renorm is not None:
+                layers.append(renorm)
             else:
-                raise ModelFileError(f"{where}: actor.layers[{i}] = {entry!r}: must be one of {list(ACTIVATIONS)} "
-                                     "or {'linear': {'weight': NAME, 'bias': NAME}}")
-        return cls(layers, squash)
+                raise ModelFileError(f"{where}: actor.layers[{i}] = {entry!r}: must be one of {list(ACTIVATIONS)}, "
+                                     "{'linear': {'weight': NAME, 'bias': NAME}} or {'batch_renorm': {'mean': NAME, "
+                                     "'var': NAME, 'scale': NAME, 'bias': NAME, 'eps': NUMBER >= 0}}")
+        return cls(layers, squash, lstm)
 
 
 def _read_capped(path: Path, limit: int) -> bytes:
@@ -148,10 +212,12 @@ def _torch_load_weights(data: bytes, where: str) -> dict[str, np.ndarray]:
     for name, value in obj.items():
         if not isinstance(name, str) or not isinstance(value, torch.Tensor):
             raise ModelFileError(f"{where}: entry {name!r} is not a named tensor")
-        if not value.is_floating_point():
-            raise ModelFileError(f"{where}: tensor {name!r} has dtype {value.dtype}, a floating-point one expected")
+        integer = not value.is_floating_point() and not value.is_complex() and value.dtype != torch.bool
+        if not value.is_floating_point() and not integer:
+            raise ModelFileError(f"{where}: tensor {name!r} has dtype {value.dtype}, a floating-point one expected "
+                                 "(or an integer counter)")
         array = value.detach().cpu().numpy()
-        if not np.isfinite(array).all():
+        if not integer and not np.isfinite(array).all():
             raise ModelFileError(f"{where}: tensor {name!r} has non-finite values")
         out[name] = array
     return out
@@ -159,6 +225,9 @@ def _torch_load_weights(data: bytes, where: str) -> dict[str, np.ndarray]:
 
 def read_weights(directory: Path) -> dict[str, np.ndarray]:
     """The named tensors of ``policy.pth`` (or of ``model.zip``'s ``policy.pth`` member) as numpy arrays.
+
+    Floating-point tensors must be finite; integer tensors (counters such as a BatchRenorm layer's
+    ``steps``) are read as they are and used by no actor.
 
     Never opens ``model.zip``'s ``data`` entry. `ModelFileError` for a missing, oversized, non-tensor or
     pickled-object file.
@@ -271,8 +340,46 @@ def _mlp(prefix: str, indices: list[int], activation: str, last_activation: bool
     return layers
 
 
+def _module_indices(weights: dict[str, np.ndarray], prefix: str, suffix: str) -> list[int]:
+    pattern = re.compile(re.escape(prefix) + r"\.(\d+)\." + re.escape(suffix) + "$")
+    return sorted(int(m.group(1)) for k in weights if (m := pattern.match(k)))
+
+
+def _renorm_mlp(prefix: str, weights: dict[str, np.ndarray], activation: str, eps: float) -> list[Layer]:
+    """The layers of an sb3 ``create_mlp`` with BatchRenorm ``pre_linear_modules`` (CrossQ's ``latent_pi``).
+
+    In module order: each BatchRenorm layer (``<i>.ra_mean``) and each linear layer (``<i>.weight``), the
+    activation after every linear one (the hidden layers of ``create_mlp``).
+    """
+    linear = set(_module_indices(weights, prefix, "weight"))
+    renorm = set(_module_indices(weights, prefix, "ra_mean"))
+    layers: list[Layer] = []
+    for i in sorted(linear | renorm):
+        if i in renorm:
+            layers.append(("batch_renorm", tuple(f"{prefix}.{i}.{t}" for t in BATCH_RENORM_TENSORS), eps))
+        else:
+            layers += [("linear", f"{prefix}.{i}.weight", f"{prefix}.{i}.bias"), (activation, None, None)]
+    return layers
+
+
 def actor_spec(meta: dict[str, Any], weights: dict[str, np.ndarray], where: str) -> ActorSpec:
-    """The actor of a model: the metadata's ``actor`` block, or sb3's MLP layout of its ``algo`` by tensor names."""
+    """The actor of a model: the metadata's ``actor`` block, or sb3's layout of its ``algo`` by tensor names.
+
+    Parameters
+    ----------
+    meta : dict
+        The model's metadata; ``config.policy_kwargs`` gives the activation (and CrossQ's ``batch_norm_eps``,
+        RecurrentPPO's ``squash_output``) where the config recorded them, else sb3's defaults apply.
+    weights : dict
+        The model's tensors by name (:func:`read_weights`).
+    where : str
+        How messages name the model.
+
+    Raises
+    ------
+    ModelFileError
+        No ``actor`` block and an ``algo`` without a known layout, an unsupported activation or a shared trunk.
+    """
     if "actor" in meta:
         return ActorSpec.from_json_dict(meta["actor"], where)
     algo = meta.get("algo")
@@ -282,13 +389,24 @@ def actor_spec(meta: dict[str, Any], weights: dict[str, np.ndarray], where: str)
     if activation not in ACTIVATIONS:
         raise ModelFileError(f"{where}: config.policy_kwargs.activation_fn = {activation!r}: the rebuilt actor "
                              f"supports {list(ACTIVATIONS)}; give an explicit 'actor' block")
-    if algo in ("ppo", "a2c"):
+    if algo in ("ppo", "a2c", "trpo", "recurrent-ppo"):
         if any(k.startswith("mlp_extractor.shared_net.") for k in weights):
             raise ModelFileError(f"{where}: a shared actor-critic trunk is not supported; give an 'actor' block")
         hidden = _mlp("mlp_extractor.policy_net", _indexed(weights, "mlp_extractor.policy_net"), activation, True)
-        return ActorSpec([*hidden, ("linear", "action_net.weight", "action_net.bias")], squash_output=False)
+        squash = policy_kwargs.get("squash_output") is True  # gSDE's squashed mean: tanh, then the bounds
+        return ActorSpec([*hidden, ("linear", "action_net.weight", "action_net.bias"),
+                          *([("tanh", None, None)] if squash else [])], squash_output=squash,
+                         lstm="lstm_actor" if algo == "recurrent-ppo" else None)
     if algo in ("sac", "tqc"):
         hidden = _mlp("actor.latent_pi", _indexed(weights, "actor.latent_pi"), activation, True)
+        return ActorSpec([*hidden, ("linear", "actor.mu.weight", "actor.mu.bias"), ("tanh", None, None)],
+                         squash_output=True)
+    if algo == "crossq":
+        eps = _eps(policy_kwargs.get("batch_norm_eps", _CROSSQ_EPS))
+        if eps is None:
+            raise ModelFileError(f"{where}: config.policy_kwargs.batch_norm_eps = "
+                                 f"{str(policy_kwargs.get('batch_norm_eps'))[:40]}: must be a number >= 0")
+        hidden = _renorm_mlp("actor.latent_pi", weights, activation, eps)
         return ActorSpec([*hidden, ("linear", "actor.mu.weight", "actor.mu.bias"), ("tanh", None, None)],
                          squash_output=True)
     if algo == "td3":
@@ -300,10 +418,18 @@ def actor_spec(meta: dict[str, Any], weights: dict[str, np.ndarray], where: str)
 
 def resolve_layers(spec: ActorSpec, weights: dict[str, np.ndarray], n_obs: int, n_act: int,
                    where: str) -> list[tuple[str, Any, Any]]:
-    """The actor's layers as ``(kind, W, b)`` float32 arrays, with every shape checked from input to output."""
+    """The actor's layers as float32 arrays, with every shape checked from input to output.
+
+    ``("linear", W, b)``; ``("batch_renorm", P, None)`` with ``P`` the rows mean, ``sqrt(var + eps)``
+    (in float32, as torch computes it), scale and bias; ``(activation, None, None)``. ``n_obs`` is the
+    width of the layers' input (the LSTM's hidden size for a recurrent actor).
+    """
     layers: list[tuple[str, Any, Any]] = []
     width = n_obs
     for kind, w_name, b_name in spec.layers:
+        if kind == "batch_renorm":
+            layers.append(("batch_renorm", _renorm_parameters(weights, w_name, b_name, width, where), None))
+            continue
         if kind != "linear":
             layers.append((kind, None, None))
             continue
@@ -311,6 +437,9 @@ def resolve_layers(spec: ActorSpec, weights: dict[str, np.ndarray], n_obs: int, 
             if name not in weights:
                 raise ModelFileError(f"{where}: the actor needs tensor {name!r}, which the weights lack")
         w, b = weights[str(w_name)], weights[str(b_name)]
+        if w.dtype.kind != "f" or b.dtype.kind != "f":
+            raise ModelFileError(f"{where}: {w_name} ({w.dtype}) and {b_name} ({b.dtype}): a linear layer's "
+                                 "tensors must be floating-point")
         if w.ndim != 2 or w.shape[1] != width or b.shape != (w.shape[0],):
             raise ModelFileError(f"{where}: {w_name} has shape {w.shape} and {b_name} {b.shape}; "
                                  f"a ({w.shape[0] if w.ndim == 2 else '?'}, {width}) weight and its bias expected")
@@ -321,6 +450,80 @@ def resolve_layers(spec: ActorSpec, weights: dict[str, np.ndarray], n_obs: int, 
     if width != n_act:
         raise ModelFileError(f"{where}: the actor outputs {width} values; the metadata's action_dim is {n_act}")
     return layers
+
+
+def _renorm_parameters(weights: dict[str, np.ndarray], names: tuple[str, ...], eps: float, width: int,
+                       where: str) -> np.ndarray:
+    """The (4, width) float32 rows mean, ``sqrt(var + eps)``, scale, bias of a BatchRenorm layer, checked."""
+    rows = []
+    for name in names:
+        if name not in weights:
+            raise ModelFileError(f"{where}: the actor needs tensor {name!r}, which the weights lack")
+        a = weights[name]
+        if a.shape != (width,) or a.dtype.kind != "f":
+            raise ModelFileError(f"{where}: {name} has dtype {a.dtype} and shape {a.shape}; a float vector of "
+                                 f"{width} entries expected (the layer's input width)")
+        rows.append(a.astype(np.float32))
+    mean, var, scale, bias = rows
+    shifted = var + np.float32(eps)
+    if not (shifted > 0).all():
+        raise ModelFileError(f"{where}: {names[1]} + eps ({eps}) must be positive")
+    return np.stack([mean, np.sqrt(shifted), scale, bias]).astype(np.float32)
+
+
+_LSTM_TENSOR = re.compile(r"(weight_ih|weight_hh|bias_ih|bias_hh)_l(\d+)$")
+
+
+def resolve_lstm(spec: ActorSpec, weights: dict[str, np.ndarray], n_obs: int,
+                 where: str) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] | None:
+    """The recurrent actor's LSTM layers ``(W_ih, W_hh, b_ih, b_hh)`` as float32 arrays (None without an LSTM).
+
+    A ``torch.nn.LSTM`` of one direction, with biases and without projection: layer ``l`` has
+    ``<prefix>.weight_ih_l<l>`` (4H, input), ``weight_hh_l<l>`` (4H, H), ``bias_ih_l<l>`` and ``bias_hh_l<l>``
+    (4H), its gates in torch's order (input, forget, cell, output); the first layer's input is the
+    observation (``n_obs`` entries), each further one's the layer below's hidden state.
+
+    Raises
+    ------
+    ModelFileError
+        No tensor of the prefix, one the layout does not have (a reverse direction, a projection), a
+        missing one, or a shape that does not chain.
+    """
+    if spec.lstm is None:
+        return None
+    prefix = spec.lstm + "."
+    found: dict[int, dict[str, np.ndarray]] = {}
+    for name, value in weights.items():
+        if not name.startswith(prefix):
+            continue
+        m = _LSTM_TENSOR.fullmatch(name[len(prefix):])
+        if m is None:
+            raise ModelFileError(f"{where}: tensor {name!r}: the rebuilt LSTM supports one direction with biases "
+                                 "and no projection (weight_ih_l<k>, weight_hh_l<k>, bias_ih_l<k>, bias_hh_l<k>)")
+        found.setdefault(int(m.group(2)), {})[m.group(1)] = value
+    if not found:
+        raise ModelFileError(f"{where}: the actor's LSTM needs tensors {spec.lstm}.weight_ih_l0, ..., which the "
+                             "weights lack")
+    layers = []
+    width = n_obs
+    hidden = None
+    for k in range(max(found) + 1):
+        parts = found.get(k, {})
+        for part in ("weight_ih", "weight_hh", "bias_ih", "bias_hh"):
+            if part not in parts:
+                raise ModelFileError(f"{where}: the actor's LSTM needs tensor {spec.lstm}.{part}_l{k}, which the "
+                                     "weights lack")
+        w_ih, w_hh, b_ih, b_hh = (parts[p] for p in ("weight_ih", "weight_hh", "bias_ih", "bias_hh"))
+        hidden = w_hh.shape[1] if w_hh.ndim == 2 else -1
+        expected = {"weight_ih": (4 * hidden, width), "weight_hh": (4 * hidden, hidden), "bias_ih": (4 * hidden,),
+                    "bias_hh": (4 * hidden,)}
+        for part, shape in expected.items():
+            if hidden < 1 or parts[part].shape != shape or parts[part].dtype.kind != "f":
+                raise ModelFileError(f"{where}: {spec.lstm}.{part}_l{k} has dtype {parts[part].dtype} and shape "
+                                     f"{parts[part].shape}; a float array of shape {shape} expected")
+        layers.append(tuple(a.astype(np.float32).copy() for a in (w_ih, w_hh, b_ih, b_hh)))
+        width = hidden
+    return layers  # type: ignore[return-value]
 
 
 def write_model_directory(directory: Path, weights: dict[str, Any], normalization: dict[str, Any] | None,
@@ -347,9 +550,16 @@ def export_sb3_model(model: Any, directory: str | Path, metadata: dict[str, Any]
 
     ``metadata`` needs at least ``env_id``, ``observation_names``, ``action_dim``, ``algo`` and
     ``env_kwargs`` (``docs/trust.md``); ``format`` is filled in. The actor of the known sb3 layouts is
-    found by tensor name on load; for another network, put an ``actor`` block in ``metadata``.
+    found by tensor name on load; for another network, put an ``actor`` block in ``metadata``. An actor
+    with BatchRenorm layers (CrossQ), whose ``eps`` is no tensor, gets an ``actor`` block written from its
+    modules when ``metadata`` has none.
     """
     directory = Path(directory)
+    metadata = dict(metadata)
+    if "actor" not in metadata:
+        block = _renorm_actor_block(model)
+        if block is not None:
+            metadata["actor"] = block
     normalization = None
     if vecnormalize is not None:
         rms = vecnormalize.obs_rms
@@ -359,6 +569,34 @@ def export_sb3_model(model: Any, directory: str | Path, metadata: dict[str, Any]
     write_model_directory(directory, model.policy.state_dict(), normalization,
                           {"format": METADATA_FORMAT, **metadata})
     return directory
+
+
+def _renorm_actor_block(model: Any) -> dict[str, Any] | None:
+    """The ``actor`` block of an sb3-contrib actor ``latent_pi`` → ``mu`` with BatchRenorm layers, from its modules.
+
+    None when the policy's actor has no BatchRenorm layer or a module the block cannot state.
+    """
+    actor = getattr(getattr(model, "policy", None), "actor", None)
+    latent, mu = getattr(actor, "latent_pi", None), getattr(actor, "mu", None)
+    if latent is None or mu is None or not hasattr(latent, "named_children"):
+        return None
+    layers: list[Layer] = []
+    for index, module in latent.named_children():
+        kind = type(module).__name__
+        at = f"actor.latent_pi.{index}"
+        if kind == "Linear":
+            layers.append(("linear", f"{at}.weight", f"{at}.bias"))
+        elif kind in ("ReLU", "Tanh"):
+            layers.append((kind.lower(), None, None))
+        elif kind in ("BatchRenorm", "BatchRenorm1d") and getattr(module, "affine", False):
+            layers.append(("batch_renorm", tuple(f"{at}.{t}" for t in BATCH_RENORM_TENSORS), float(module.eps)))
+        else:
+            return None
+    if not any(k == "batch_renorm" for k, _, _ in layers) or type(mu).__name__ != "Linear":
+        return None
+    spec = ActorSpec([*layers, ("linear", "actor.mu.weight", "actor.mu.bias"), ("tanh", None, None)],
+                     squash_output=True)
+    return spec.to_json_dict()
 
 
 def load_sb3_model(directory: str | Path, *, trust_pickled_code: bool = False, device: str = "cpu") -> Any:
@@ -373,10 +611,14 @@ def load_sb3_model(directory: str | Path, *, trust_pickled_code: bool = False, d
         raise ModelFileError(f"{directory}: loading model.zip runs pickled code from the file; pass "
                              "trust_pickled_code=True only for a model you trust (evaluation does not need it)")
     from ddhls_gym.agents.algorithms import ALGORITHM_CLASSES
+    from ddhls_gym.agents.config import CONTRIB_ALGOS
 
     directory = Path(directory)
     meta = read_metadata(directory)
     algo = meta.get("algo")
+    if isinstance(algo, str) and algo in CONTRIB_ALGOS and algo not in ALGORITHM_CLASSES:
+        raise ModelFileError(f"{directory / 'metadata.json'}: algo {algo!r} needs sb3-contrib to load model.zip "
+                             "(pip install sb3-contrib); ResidualPolicy.load needs only the weights")
     if algo not in ALGORITHM_CLASSES:
         raise ModelFileError(f"{directory / 'metadata.json'}: unknown algo {algo!r}")
     archive = directory / "model.zip"

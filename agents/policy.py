@@ -8,6 +8,10 @@ the command that produced it, library versions), ``policy.pth`` (tensors, read w
 ``model.zip`` may sit beside them for training; it is never unpickled here. :meth:`ResidualPolicy.load`
 refuses a model whose environment, observation layout, action size or files differ from what the
 installed environment expects, with a message saying which.
+
+A recurrent policy (RecurrentPPO: an LSTM in front of the actor's layers) carries one LSTM state per
+row of observations it acts on: :meth:`ResidualPolicy.reset` zeroes it (every row starts an episode),
+each :meth:`~ResidualPolicy.act` or :meth:`~ResidualPolicy.act_batch` call advances it by one step.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from ddhls_gym.agents.model_files import (
     read_normalization,
     read_weights,
     resolve_layers,
+    resolve_lstm,
 )
 from ddhls_gym.task.observation import (
     BIAS_SPEED_NAME,
@@ -45,11 +50,13 @@ __all__ = [
     "ModelMismatchError",
     "ResidualPolicy",
     "load_residual_policy",
+    "lstm_forward",
     "mlp_forward",
     "model_env_version",
     "observation_names",
     "observation_names_of",
     "pack_layers",
+    "pack_lstm",
     "save_normalization",
 ]
 
@@ -146,16 +153,27 @@ def save_normalization(vecnormalize: Any, path: Path) -> None:
         epsilon=np.float64(vecnormalize.epsilon), norm_obs=np.bool_(vecnormalize.norm_obs)))
 
 
+#: An LSTM layer's ``(W_ih, W_hh, b_ih, b_hh)`` (torch's ``nn.LSTM`` tensors of one layer).
+LSTMLayer = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
 class ResidualPolicy:
     """A loaded residual policy: ``act(obs)`` returns the deterministic residual for one observation.
 
-    Offers ``reset(seed)``/``act(obs)`` (the baselines' interface) and an sb3-style ``predict``. It holds
-    the actor's weights as arrays and runs them compiled (:func:`mlp_forward`); no torch module is built.
+    Offers ``reset(seed)``/``act(obs)``/``act_batch(obs)`` (the interface evaluation drives) and an
+    sb3-style ``predict``. It holds the actor's weights as arrays and runs them compiled
+    (:func:`mlp_forward`, behind :func:`lstm_forward` for a recurrent actor); no torch module is built.
+
+    A recurrent policy (``lstm`` given) keeps one LSTM state per row: ``reset`` zeroes it, the first
+    ``act`` or ``act_batch`` call after it fixes the number of rows (one for ``act``), and each call
+    advances every row's state by one step, so row i of ``act_batch`` equals ``act`` on row i's
+    observations alone.
     """
 
     def __init__(self, layers: list[tuple[str, Any, Any]], squash_output: bool, mean: np.ndarray,
                  var: np.ndarray, clip_obs: float, epsilon: float, norm_obs: bool, metadata: dict[str, Any],
-                 path: Path | None = None, weights: dict[str, np.ndarray] | None = None) -> None:
+                 path: Path | None = None, weights: dict[str, np.ndarray] | None = None,
+                 lstm: list[LSTMLayer] | None = None) -> None:
         self.layers = layers
         self.squash_output = squash_output
         self.mean, self.std = mean, np.sqrt(var + epsilon)
@@ -163,9 +181,13 @@ class ResidualPolicy:
         self.norm_obs = norm_obs
         self.metadata = metadata
         self.path = path
-        #: Every tensor of the model's ``policy.pth`` (critic included), as float arrays.
+        #: Every tensor of the model's ``policy.pth`` (critic included), as arrays.
         self.weights = weights or {}
         self._packed = pack_layers(layers)
+        #: The recurrent actor's LSTM layers (None for a feed-forward actor).
+        self.lstm = lstm or None
+        self._lstm_packed = pack_lstm(self.lstm) if self.lstm else None
+        self._state: tuple[np.ndarray, np.ndarray] | None = None
         n_act = next(w.shape[0] for k, w, _ in reversed(layers) if k == "linear")
         self.action_low = np.full(n_act, -1.0, dtype=np.float32)
         self.action_high = np.full(n_act, 1.0, dtype=np.float32)
@@ -255,13 +277,15 @@ class ResidualPolicy:
         meta = {**meta, "env_kwargs": kwargs}
         weights = read_weights(path)
         spec = actor_spec(meta, weights, str(path))
-        layers = resolve_layers(spec, weights, len(names), n_act, str(path))
+        lstm = resolve_lstm(spec, weights, len(names), str(path))
+        width = len(names) if lstm is None else lstm[-1][1].shape[1]  # the layers take the LSTM's hidden state
+        layers = resolve_layers(spec, weights, width, n_act, str(path))
         stats = read_normalization(path, len(names))
         if stats is None:
             raise ModelFileError(f"{path / 'normalization.npz'}: missing (a model directory needs it; "
                                  "write norm_obs = False for a policy without observation normalisation)")
         policy = cls(layers, spec.squash_output, stats["mean"], stats["var"], stats["clip_obs"], stats["epsilon"],
-                     stats["norm_obs"], meta, path, weights)
+                     stats["norm_obs"], meta, path, weights, lstm)
         policy.env_id = env_id
         return policy
 
@@ -271,9 +295,22 @@ class ResidualPolicy:
             return obs
         return np.clip((obs - self.mean) / self.std, -self.clip_obs, self.clip_obs).astype(np.float32)
 
+    @property
+    def recurrent(self) -> bool:
+        """Whether the actor has an LSTM (its output depends on the observations since :meth:`reset`)."""
+        return self.lstm is not None
+
+    @property
+    def state_shape(self) -> tuple[int, int] | None:
+        """``(n_lstm_layers, lstm_hidden_size)`` of a recurrent policy (a state is that per row); None otherwise."""
+        if self.lstm is None:
+            return None
+        return len(self.lstm), int(self.lstm[0][1].shape[1])
+
     def reset(self, seed: int | None = None) -> None:
-        """Memoryless policy: nothing to reset."""
+        """Start an episode: a recurrent policy zeroes the LSTM state of every row (a feed-forward one has none)."""
         del seed
+        self._state = None
 
     def _to_action(self, raw: np.ndarray) -> np.ndarray:
         """sb3's mapping of the network output to the action: unscale a squashed one, else clip to the bounds."""
@@ -282,6 +319,26 @@ class ResidualPolicy:
             return low + (0.5 * (raw + 1.0) * (high - low))
         return np.clip(raw, low, high)
 
+    def _recurrent_forward(self, obs: np.ndarray, h: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """Actions of the float32 rows ``obs``; advances the states ``h``, ``c`` (layers, rows, hidden) in place."""
+        z = np.ascontiguousarray(self.normalize(obs), dtype=np.float32)
+        assert self._lstm_packed is not None
+        latent = lstm_forward(z, h, c, *self._lstm_packed)
+        return self._to_action(mlp_forward(latent, self.mean, self.std, self.clip_obs, False, *self._packed))
+
+    def _recurrent_step(self, obs: np.ndarray) -> np.ndarray:
+        """One step of the policy's own per-row state (zero after :meth:`reset`)."""
+        shape = self.state_shape
+        assert shape is not None
+        if self._state is None:
+            zeros = np.zeros((shape[0], obs.shape[0], shape[1]), dtype=np.float32)
+            self._state = (zeros, zeros.copy())
+        elif self._state[0].shape[1] != obs.shape[0]:
+            raise ValueError(f"{self.name}: a recurrent policy keeps one state per row: it acts on "
+                             f"{self._state[0].shape[1]} row(s) since its reset, not {obs.shape[0]}; call "
+                             "reset() when the rows change")
+        return self._recurrent_forward(obs, *self._state)
+
     def act(self, observation: np.ndarray) -> np.ndarray:
         """The deterministic residual (in [-1, 1]) for one observation.
 
@@ -289,31 +346,70 @@ class ResidualPolicy:
         squashed output or clipping to the action space) without its per-call conversions. The
         forward pass is compiled (:func:`mlp_forward`, float32, on the actor's weights), tens of times
         faster than a torch call for one observation; it equals torch's to float32 rounding
-        (``tests/agents/test_policy_forward.py``).
+        (``tests/agents/test_policy_forward.py``). A recurrent policy advances its one-row state.
         """
         raw = np.asarray(observation, dtype=np.float32).reshape(1, -1)
+        if self.lstm is not None:
+            return self._recurrent_step(raw)[0]
         return self._to_action(mlp_forward(raw, self.mean, self.std, self.clip_obs, self.norm_obs, *self._packed)[0])
 
     def act_batch(self, observations: np.ndarray) -> np.ndarray:
-        """:meth:`act` of each row of ``observations`` (n, d), in one compiled call: row i equals ``act(row i)``."""
+        """:meth:`act` of each row of ``observations`` (n, d), in one compiled call: row i equals ``act(row i)``.
+
+        A recurrent policy advances one state per row (the same rows, in the same order, at every call
+        since :meth:`reset`); row i equals what :meth:`act` gives on row i's observations alone.
+        """
         obs = np.asarray(observations, dtype=np.float32)
+        if self.lstm is not None:
+            return self._recurrent_step(np.ascontiguousarray(obs))
         return self._to_action(mlp_forward(obs, self.mean, self.std, self.clip_obs, self.norm_obs, *self._packed))
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        """sb3-style ``predict`` on raw (unnormalised) observations: one row or a batch of rows."""
-        del episode_start
+        """sb3-style ``predict`` on raw (unnormalised) observations: one row or a batch of rows.
+
+        For a recurrent policy, as sb3-contrib's ``RecurrentPPO.predict``: ``state`` is the ``(h, c)`` pair
+        of arrays of shape (layers, rows, hidden) returned by the previous call (None: zeros), and a true
+        ``episode_start`` entry zeroes that row's state before the step; returns the actions and the new
+        state. The policy's own state (:meth:`act`) is not touched. A feed-forward policy returns
+        ``state`` as given.
+        """
         if not deterministic:
             raise ValueError("ResidualPolicy.predict: only the deterministic action is available")
         obs = np.asarray(observation, dtype=np.float32)
-        return (self.act(obs) if obs.ndim == 1 else self.act_batch(obs)), state
+        if self.lstm is None:
+            del episode_start
+            return (self.act(obs) if obs.ndim == 1 else self.act_batch(obs)), state
+        rows = np.ascontiguousarray(obs.reshape(1, -1) if obs.ndim == 1 else obs)
+        layers, hidden = self.state_shape or (0, 0)
+        shape = (layers, rows.shape[0], hidden)
+        if state is None:
+            h, c = np.zeros(shape, dtype=np.float32), np.zeros(shape, dtype=np.float32)
+        else:
+            h, c = (np.array(s, dtype=np.float32, order="C") for s in state)
+            if h.shape != shape or c.shape != shape:
+                raise ValueError(f"ResidualPolicy.predict: state of shapes {h.shape}, {c.shape}; {shape} expected "
+                                 "(layers, rows, hidden)")
+        if episode_start is not None:
+            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if starts.shape != (rows.shape[0],):
+                raise ValueError(f"ResidualPolicy.predict: episode_start of {starts.size} entries for "
+                                 f"{rows.shape[0]} row(s)")
+            h[:, starts] = 0.0
+            c[:, starts] = 0.0
+        actions = self._recurrent_forward(rows, h, c)
+        return (actions[0] if obs.ndim == 1 else actions), (h, c)
 
 
-_KINDS = {"linear": 0, "tanh": 1, "relu": 2}
+_KINDS = {"linear": 0, "tanh": 1, "relu": 2, "batch_renorm": 3}
 
 
 def pack_layers(layers: list[tuple[str, Any, Any]]) -> tuple[np.ndarray, ...]:
-    """(kinds, offsets, shapes, weights) of ``(kind, W, b)`` layers for :func:`mlp_forward`."""
+    """(kinds, offsets, shapes, weights) of ``(kind, W, b)`` layers for :func:`mlp_forward`.
+
+    A ``("batch_renorm", P, None)`` layer packs its rows mean, ``sqrt(var + eps)``, scale and bias
+    (:func:`~ddhls_gym.agents.model_files.resolve_layers`).
+    """
     kinds = np.array([_KINDS[k] for k, _, _ in layers], dtype=np.int64)
     offsets, shapes, chunks, at = [], [], [], 0
     for kind, w, b in layers:
@@ -322,6 +418,10 @@ def pack_layers(layers: list[tuple[str, Any, Any]]) -> tuple[np.ndarray, ...]:
             shapes.append(w.shape)
             chunks += [np.ascontiguousarray(w.T).ravel(), b]  # column-major: the inner loop runs over outputs
             at += w.size + b.size
+        elif kind == "batch_renorm":
+            shapes.append((w.shape[1], 4))
+            chunks.append(np.ascontiguousarray(w, dtype=np.float32).ravel())
+            at += w.size
         else:
             shapes.append((0, 0))
     weights = np.concatenate(chunks).astype(np.float32) if chunks else np.zeros(0, np.float32)
@@ -389,12 +489,84 @@ def mlp_forward(x, mean, std, clip, norm, kinds, offsets, shapes, weights):  # p
             elif kinds[j] == 1:
                 for i in range(size):
                     cur[i] = _tanh(cur[i])
-            else:
+            elif kinds[j] == 2:
                 for i in range(size):
                     cur[i] = max(cur[i], np.float32(0.0))
+            else:  # BatchRenorm in evaluation mode: torch's operations in its order, float32
+                at = offsets[j]
+                for i in range(size):
+                    z = (cur[i] - weights[at + i]) / weights[at + size + i]
+                    cur[i] = weights[at + 2 * size + i] * z + weights[at + 3 * size + i]
         for i in range(size):
             out[r, i] = cur[i]
     return out[:, :size]
+
+
+def pack_lstm(layers: list[LSTMLayer]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(offsets, inputs, weights) of LSTM layers ``(W_ih, W_hh, b_ih, b_hh)`` for :func:`lstm_forward`.
+
+    ``offsets[l]`` locates layer l's ``W_ihᵀ``, ``W_hhᵀ``, ``b_ih`` and ``b_hh`` in ``weights`` (float32);
+    ``inputs[l]`` is its input width.
+    """
+    offsets, inputs, chunks, at = [], [], [], 0
+    for w_ih, w_hh, b_ih, b_hh in layers:
+        parts = [np.ascontiguousarray(w_ih.T).ravel(), np.ascontiguousarray(w_hh.T).ravel(), b_ih, b_hh]
+        row = []
+        for part in parts:
+            row.append(at)
+            at += part.size
+        offsets.append(row)
+        inputs.append(w_ih.shape[1])
+        chunks += parts
+    return (np.array(offsets, dtype=np.int64).reshape(-1, 4), np.array(inputs, dtype=np.int64),
+            np.concatenate(chunks).astype(np.float32))
+
+
+@njit(cache=True)
+def _sigmoid(x):  # pragma: no cover - compiled
+    """float32 logistic function through float64 ``exp`` (as :func:`_tanh`)."""
+    return np.float32(1.0 / (1.0 + math.exp(-np.float64(x))))
+
+
+@njit(cache=True)
+def lstm_forward(z, h, c, offsets, inputs, weights):  # pragma: no cover - compiled
+    """One step of a stacked LSTM for each row of ``z`` (float32, (n, d), normalised observations).
+
+    ``h`` and ``c`` (float32, (layers, n, hidden)) are the rows' hidden and cell states, advanced in
+    place; returns the last layer's new hidden states (n, hidden). The cell is torch's ``nn.LSTM``:
+    gates ``W_ih x + b_ih + W_hh h + b_hh`` in the order input, forget, cell, output;
+    ``c' = f c + i g``, ``h' = o tanh(c')``. Each row is computed alone with the same operations
+    whatever ``n`` is, so a batch equals its rows one at a time bit for bit.
+    """
+    n = z.shape[0]
+    hidden = h.shape[2]
+    g4 = 4 * hidden
+    width = max(z.shape[1], hidden)
+    x = np.empty(width, dtype=np.float32)
+    gi = np.empty(g4, dtype=np.float32)
+    gh = np.empty(g4, dtype=np.float32)
+    out = np.empty((n, hidden), dtype=np.float32)
+    for r in range(n):
+        for i in range(z.shape[1]):
+            x[i] = z[r, i]
+        for layer in range(offsets.shape[0]):
+            size = inputs[layer]
+            a, b = offsets[layer, 0], offsets[layer, 1]
+            _linear(x[:size], weights[a:a + size * g4].reshape(size, g4), weights[offsets[layer, 2]:], gi)
+            _linear(h[layer, r], weights[b:b + hidden * g4].reshape(hidden, g4), weights[offsets[layer, 3]:], gh)
+            for k in range(hidden):
+                i_gate = _sigmoid(gi[k] + gh[k])
+                f_gate = _sigmoid(gi[hidden + k] + gh[hidden + k])
+                g_gate = _tanh(gi[2 * hidden + k] + gh[2 * hidden + k])
+                o_gate = _sigmoid(gi[3 * hidden + k] + gh[3 * hidden + k])
+                cell = f_gate * c[layer, r, k] + i_gate * g_gate
+                c[layer, r, k] = cell
+                h[layer, r, k] = o_gate * _tanh(cell)
+            for k in range(hidden):
+                x[k] = h[layer, r, k]
+        for k in range(hidden):
+            out[r, k] = h[offsets.shape[0] - 1, r, k]
+    return out
 
 
 def load_residual_policy(params: Any = None, *, drive_mode: str = "dual", model: str | Path,

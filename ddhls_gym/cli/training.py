@@ -14,7 +14,8 @@ __all__ = ["add_parsers"]
 def _cmd_train(args: argparse.Namespace) -> int:
     from ddhls_gym.agents.train import train
 
-    train(args.algo, args.timesteps, args.seed, args.out, args.config, progress=not args.quiet, resume=args.resume)
+    train(args.algo, args.timesteps, args.seed, args.out, args.config, progress=not args.quiet, resume=args.resume,
+          n_envs=args.n_envs)
     return 0
 
 
@@ -41,19 +42,25 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 def add_parsers(sub: Any) -> None:
     """Register this group's sub-commands on ``sub`` (the parser's sub-parsers)."""
-    tr = sub.add_parser("train", help="train a residual policy on DDHLSResidual-v2 (stable-baselines3)")
-    tr.add_argument("--algo", choices=["ppo", "sac", "td3"], required=True)
+    from ddhls_gym.agents.config import ALGOS, TRAIN_ALGOS  # plain data: no training library is imported
+
+    tr = sub.add_parser("train", help="train a residual policy on DDHLSResidual-v2 (stable-baselines3, sb3-contrib)")
+    tr.add_argument("--algo", choices=list(TRAIN_ALGOS), required=True,
+                    help="the algorithm (docs/training.md); its shipped config is "
+                    "agents/configs/<algo>.yaml, with recurrent-ppo's in recurrent_ppo.yaml")
     tr.add_argument("--timesteps", type=positive_int, required=True, help="environment steps, > 0")
     tr.add_argument("--seed", type=seed, default=0, help="training seed, >= 0 (default: 0)")
     tr.add_argument("--out", required=True, help="output directory (best/, final/, checkpoints/, tb/)")
-    tr.add_argument("--config", help="YAML config (default: agents/configs/<algo>.yaml)")
+    tr.add_argument("--config", help="YAML config (default: the algorithm's shipped config)")
+    tr.add_argument("--n-envs", type=positive_int,
+                    help="training environments, replacing the config's n_envs (they step as one batch)")
     tr.add_argument("--resume", action="store_true",
                     help="continue the interrupted run of these settings in --out from its last resumable state "
                     "(the same numbers as an uninterrupted run, on this machine)")
     tr.add_argument("--quiet", action="store_true", help="no progress bar")
     tr.set_defaults(func=_cmd_train)
     se = sub.add_parser("search", help="Optuna hyperparameter search on the validation set (docs/search.md)")
-    se.add_argument("--algo", choices=["ppo", "sac", "td3"], help="algorithm to search")
+    se.add_argument("--algo", choices=list(ALGOS), help="algorithm to search")
     se.add_argument("--trials", type=positive_int, default=30,
                     help="finished trials the study should hold (default 30)")
     se.add_argument("--timesteps", type=positive_int, help="training steps per trial")

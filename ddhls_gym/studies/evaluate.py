@@ -141,7 +141,7 @@ def run_cases_batched(make_controller: Callable[[], Any], cases: Sequence[str], 
 
 
 def _acting_groups(controllers: Sequence[Any]) -> tuple[list[tuple[Any, np.ndarray]], list[int]]:
-    """Rows of each stateless batch policy (one call per step), and the rows acting one at a time."""
+    """Rows of each batch policy (one call per step), and the rows acting one at a time."""
     rows: dict[int, list[int]] = {}
     for i, ctrl in enumerate(controllers):
         rows.setdefault(id(ctrl), []).append(i)
@@ -152,7 +152,7 @@ def _acting_groups(controllers: Sequence[Any]) -> tuple[list[tuple[Any, np.ndarr
             groups.append((ctrl, np.array(members)))
         elif len(members) > 1:
             raise ValueError(f"rows {members} share one {type(ctrl).__name__}: a controller with state "
-                             "needs an object per row (only a stateless policy with act_batch may be shared)")
+                             "needs an object per row (only a policy with act_batch, one state per row, may be shared)")
         else:
             single.append(members[0])
     return groups, single
@@ -166,9 +166,10 @@ def run_rows_batched(controllers: Sequence[Any], cases: Sequence[str], seed: int
     As :func:`run_cases_batched` (each row gives ``run_case``'s numbers bit for bit), for rows that may
     belong to different controllers of one environment configuration: the environment is the first
     controller's (``env_id``/``env_kwargs`` attributes) unless given, and every controller must run in
-    it. A stateless policy with ``act_batch`` (a residual policy) may fill several rows and acts on all
-    of them in one call per step (row i equals ``act(obs[i])``); any other controller needs an object
-    per row. ``compare`` runs every residual model of one base on the long cases this way.
+    it. A policy with ``act_batch`` (a residual policy) may fill several rows and acts on all of them in
+    one call per step (row i equals ``act(obs[i])``); a recurrent one keeps one state per row, which its
+    ``reset`` (called once, as every row starts its episode) zeroes. Any other controller needs an
+    object per row. ``compare`` runs every residual model of one base on the long cases this way.
 
     Raises
     ------

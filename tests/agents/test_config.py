@@ -8,11 +8,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ddhls_gym.agents.config import ALGOS, load_config
+from ddhls_gym.agents.config import TRAIN_ALGOS, load_config
 from ddhls_gym.errors import ConfigError
 
 
-@pytest.mark.parametrize("algo", ALGOS)
+@pytest.mark.parametrize("algo", TRAIN_ALGOS)
 def test_shipped_configs_load_and_make_the_residual_env(algo):
     import gymnasium as gym
 
@@ -169,7 +169,7 @@ HUGE = "9" * 400
     ("algo: ppo\nhyperparams: {n_epochs: 2.5}\n", r"n_epochs = 2\.5: must be an integer"),
     ("algo: ppo\nhyperparams: {gamma: [0.9]}\n", r"gamma = \[0\.9\]: must be a number in \[0, 1\]"),
     ("algo: ppo\nhyperparams: 5\n", r"hyperparams = 5: expected a mapping, got an integer"),
-    ("algo: ppo\nn_envs: 0\n", r"n_envs = 0: must be an integer in \[1, 256\]"),
+    ("algo: ppo\nn_envs: 0\n", r"n_envs = 0: must be an integer in \[1, 4096\]"),
     ("algo: ppo\nn_envs: true\n", r"n_envs = True"),
     ("algo: ppo\nn_envs: '8'\n", r"n_envs = '8'"),
     ("algo: ppo\naction_noise_std: .nan\n", r"action_noise_std = nan"),
@@ -330,9 +330,9 @@ def _sections(algo):
                "action_noise_std", "name", "algo", "randomize", "env_kwargs", "hyperparams", "policy_kwargs",
                "policy_kwargs.optimizer_kwargs.eps", "policy_kwargs.optimizer_kwargs.betas",
                "hyperparams.bogus", "env_kwargs.episode_s", "env_kwargs.residual_scale"])
-    if algo == "ppo":
+    if algo in ("ppo", "trpo"):
         keys.append("hyperparams.rollout_buffer_kwargs.bogus")
-    else:
+    elif algo != "recurrent-ppo":  # RecurrentPPO takes no buffer keywords
         keys.append("hyperparams.replay_buffer_kwargs.handle_timeout_termination")
     return keys
 
@@ -355,7 +355,7 @@ def _outcome(load):
 def test_any_value_of_any_key_is_accepted_or_a_ddhls_error(data):
     from ddhls_gym.agents.config import config_from_mapping, set_dotted
 
-    algo = data.draw(st.sampled_from(ALGOS))
+    algo = data.draw(st.sampled_from(TRAIN_ALGOS))
     config = _shipped(algo)
     for _ in range(data.draw(st.integers(1, 3))):
         key = data.draw(st.sampled_from(_sections(algo)))
@@ -375,7 +375,7 @@ def yaml_dir(tmp_path_factory):
 def test_any_yaml_text_of_any_key_loads_or_is_a_ddhls_error(yaml_dir, data):
     import yaml
 
-    algo = data.draw(st.sampled_from(ALGOS))
+    algo = data.draw(st.sampled_from(TRAIN_ALGOS))
     key = data.draw(st.sampled_from(_sections(algo)))
     raw = data.draw(st.one_of(_RAW_YAML, _VALUES.map(lambda v: yaml.safe_dump(v, default_flow_style=True).strip()
                                                               .removesuffix("...").strip())))

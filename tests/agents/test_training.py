@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ddhls_gym.agents.algorithms import ResidualSAC, build_model
+from ddhls_gym.agents.algorithms import build_model
 from ddhls_gym.agents.config import config_from_mapping, default_config_path, load_config
 from ddhls_gym.agents.policy import ModelFileError, ModelMismatchError, ResidualPolicy
 from ddhls_gym.agents.train import make_training_env, train
@@ -52,8 +52,9 @@ def test_no_full_scale_random_warmup(algo):
     model.learn(300)
     acts = model.replay_buffer.actions[:model.replay_buffer.pos].reshape(-1, 2)
     assert acts.shape[0] >= 250 and np.max(np.abs(acts)) < 0.7  # uniform warm-up: ~30 % of draws above 0.7
-    vanilla = ResidualSAC.__mro__[1]("MlpPolicy", make_training_env(config, seed=0), learning_starts=10**6,
-                                     seed=0, device="cpu")
+    from stable_baselines3 import SAC
+
+    vanilla = SAC("MlpPolicy", make_training_env(config, seed=0), learning_starts=10**6, seed=0, device="cpu")
     vanilla.learn(300)
     vact = vanilla.replay_buffer.actions[:vanilla.replay_buffer.pos].reshape(-1, 2)
     assert np.max(np.abs(vact)) > 0.9  # what the override prevents
