@@ -244,6 +244,7 @@ def test_zoo_enjoy_plays_the_run(zoo_run):
     assert "Episode Length 1000" in printed, printed
 
 
+@pytest.mark.slow  # encodes a video (about 11 s); the other zoo blocks run in the default set
 def test_zoo_record_video_writes_an_mp4(zoo_run):
     _bash(_indices(ZOO, "bash")[2], zoo_run)
     videos = list((zoo_run / "videos").glob("*.mp4"))
