@@ -67,12 +67,8 @@ MIN_REPEAT_S = 0.25
 MIN_REPEAT_QUICK_S = 0.02
 
 
-def _median_rate(fn: Callable[[int], None], steps: int, repeats: int, min_seconds: float = 0.0) -> float:
-    """Median rate [calls of ``fn``'s unit per s] over ``repeats`` timed runs of ``steps`` units.
-
-    A warm-up run comes first; when ``min_seconds`` is given, the warm-up (of ``steps`` units) also
-    calibrates ``steps`` upwards so that each repeat lasts at least ``min_seconds``.
-    """
+def _calibrated(fn: Callable[[int], None], steps: int, min_seconds: float) -> int:
+    """Warm ``fn`` up; with ``min_seconds``, the step count (at least ``steps``) whose run lasts that long."""
     fn(max(1, steps // 10))  # warm-up (JIT, caches)
     if min_seconds > 0.0:
         t0 = time.perf_counter()
@@ -80,6 +76,16 @@ def _median_rate(fn: Callable[[int], None], steps: int, repeats: int, min_second
         elapsed = time.perf_counter() - t0
         if elapsed < min_seconds:
             steps = math.ceil(steps * min_seconds / max(elapsed, 1e-9))
+    return steps
+
+
+def _median_rate(fn: Callable[[int], None], steps: int, repeats: int, min_seconds: float = 0.0) -> float:
+    """Median rate [calls of ``fn``'s unit per s] over ``repeats`` timed runs of ``steps`` units.
+
+    A warm-up run comes first; when ``min_seconds`` is given, the warm-up (of ``steps`` units) also
+    calibrates ``steps`` upwards so that each repeat lasts at least ``min_seconds``.
+    """
+    steps = _calibrated(fn, steps, min_seconds)
     rates = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -95,17 +101,7 @@ def _paired_rates(fn_a: Callable[[int], None], fn_b: Callable[[int], None], step
     Each is warmed up and calibrated as in :func:`_median_rate`; then every repeat times ``fn_a`` and
     at once ``fn_b``, so a load burst on a shared machine hits both of a pair.
     """
-    counts = []
-    for fn in (fn_a, fn_b):
-        fn(max(1, steps // 10))
-        n = steps
-        if min_seconds > 0.0:
-            t0 = time.perf_counter()
-            fn(n)
-            elapsed = time.perf_counter() - t0
-            if elapsed < min_seconds:
-                n = math.ceil(n * min_seconds / max(elapsed, 1e-9))
-        counts.append(n)
+    counts = [_calibrated(fn, steps, min_seconds) for fn in (fn_a, fn_b)]
     pairs = []
     for _ in range(repeats):
         rates = []
