@@ -323,14 +323,18 @@ class DDHLSVectorEnv(VectorEnv):
         return obs.copy()
 
     def _finish_step(self, rewards: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
-                     infos: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+                     infos: dict[str, Any], obs: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """The step's return: observations, and the autoreset of the sub-envs whose episode ended.
 
-        ``NEXT_STEP``: they are marked to reset at the next step. ``SAME_STEP``: they reset now, their final
-        observation and step info going to ``info["final_obs"]`` and ``info["final_info"]``.
+        ``obs``: the step's observations if the caller assembled them already (else :meth:`_observation` of
+        the plants'). ``NEXT_STEP``: the ended sub-envs are marked to reset at the next step. ``SAME_STEP``:
+        they reset now, their final observation and step info going to ``info["final_obs"]`` and
+        ``info["final_info"]``.
         """
         done = terminated | truncated
-        obs = self._observation(self.core.obs)
+        if obs is None:
+            obs = self._observation(self.core.obs)
         if self.autoreset_mode is AutoresetMode.NEXT_STEP or not done.any():
             self._autoreset = done
             return obs, rewards, terminated, truncated, infos

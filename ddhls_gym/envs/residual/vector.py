@@ -61,7 +61,6 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         self.residual_rate_weight = settings.residual_rate_weight
         self.base = settings.base_controllers(num_envs, self.core.dt)
         self.shadow = BaseShadow(settings, self.core.dt) if settings.relative_reward else None
-        self._ready: np.ndarray | None = None  # the observations a step assembled, until _observation hands them out
         low, high = residual_bounds(settings.observe_bias_speed, settings.observe_error_memory,
                                     settings.residual_action != "torque")
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -78,9 +77,6 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
             self.base.start(i, self.episodes[i].bias_rad_s, self.core.obs[i], self.episodes[i].bias_schedule)
 
     def _observation(self, obs: np.ndarray) -> np.ndarray:
-        ready, self._ready = self._ready, None
-        if ready is not None:  # the step's own pass assembled them, from these plant observations
-            return ready
         return self.base.batch_observation(obs)
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
@@ -112,8 +108,7 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
             infos["reward_terms"]["termination"] = infos["reward_terms"]["termination"] + extra
             infos["base_action"] = base
             infos["residual_action"] = r
-        self._ready = obs  # _finish_step's first observation of the plants' (before any same-step reset)
-        return self._finish_step(rewards, terminated, truncated, infos)
+        return self._finish_step(rewards, terminated, truncated, infos, obs)  # obs: assembled by the pass above
 
 
 class DDHLSResidualVectorEnvV1(DDHLSResidualVectorEnv):
