@@ -65,6 +65,7 @@ __all__ = [
 COMPATIBLE_ENVS: dict[str, tuple[str, ...]] = {
     "ddhls_gym/DDHLSResidual-v1": ("ddhls_gym/DDHLSResidual-v0",),
     "ddhls_gym/DDHLSResidual-v2": (),  # another plant: v0/v1 models must be retrained
+    "ddhls_gym/DDHLSResidual-v3": (),  # the servo loop and the drive's mechanisms: v2 models must be retrained
 }
 #: The environment a model loads for by default (the newest residual env).
 DEFAULT_ENV_ID = "ddhls_gym/DDHLSResidual-v2"

@@ -632,14 +632,17 @@ def tuned_gains(params: PlantParams, **overrides: Any) -> AACAGains:
 
 def make_aaca(params: PlantParams | Any = None, *, drive_mode: str = "dual",
               gains: AACAGains | Mapping[str, Any] | None = None, bias_rad_s: float = 2 * math.pi,
-              control_period_s: float = 1e-3, bias_schedule: Any = None) -> AACAController:
+              control_period_s: float | None = None, bias_schedule: Any = None) -> AACAController:
     """The registry's factory (``"aaca"``, ``"aaca-cc"`` in :mod:`ddhls_gym.task.controllers`).
 
     ``params`` may be a TOML path or mapping (read onto the newest plant, ``DDHLS-v2``'s), or None
     (that plant); ``gains`` an :class:`AACAGains` (used as it is) or a mapping of its fields over
-    :func:`tuned_gains` (an unknown field raises ``ConfigError`` naming it).
+    :func:`tuned_gains` (an unknown field raises ``ConfigError`` naming it). ``control_period_s`` None
+    runs the law at the plant's step (its servo period, or its control period without one).
     """
     params = plant_params_from(params, base=plant_preset("v2"))
+    if control_period_s is None:
+        control_period_s = params.plant_period_s
     if not isinstance(gains, AACAGains):
         if gains is not None and not isinstance(gains, Mapping):
             raise ConfigError(f"aaca_gains: expected a mapping of AACAGains fields, got {type(gains).__name__}")

@@ -52,7 +52,7 @@ class FixedGainCascade:
                  drive_mode: str = "dual", screw: CascadeGains | None = None,
                  nut: CascadeGains | None = None) -> None:
         self.p = params.lead_ratio
-        self.dt = params.integrator.control_period_s
+        self.dt = params.plant_period_s
         self.js = params.transmission.screw_inertia_kg_m2 + params.transmission.table_mass_kg * self.p**2
         self.jn = params.transmission.nut_inertia_kg_m2
         self.peak = (params.screw_motor.peak_torque_n_m, params.nut_motor.peak_torque_n_m)

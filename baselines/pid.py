@@ -97,11 +97,13 @@ class PIDController(Controller):
 
 
 def make_pid(params: PlantParams | Any = None, *, drive_mode: str = "dual", bandwidth_hz: float | None = None,
-             control_period_s: float = 1e-3) -> PIDController:
+             control_period_s: float | None = None) -> PIDController:
     """The registry's factory (``"pid"`` in :mod:`ddhls_gym.task.controllers`).
 
     ``params`` may be a TOML path or mapping (read onto the newest plant, ``DDHLS-v2``'s), or None
-    (that plant); ``bandwidth_hz`` None takes the tuned one of the plant's generation.
+    (that plant); ``bandwidth_hz`` None takes the tuned one of the plant's generation. ``control_period_s``
+    None runs the loop at the plant's step (its servo period, or its control period without one).
     """
-    return PIDController(plant_params_from(params, base=plant_preset("v2")), bandwidth_hz=bandwidth_hz,
-                         drive_mode=drive_mode, control_period_s=control_period_s)
+    params = plant_params_from(params, base=plant_preset("v2"))
+    return PIDController(params, bandwidth_hz=bandwidth_hz, drive_mode=drive_mode,
+                         control_period_s=params.plant_period_s if control_period_s is None else control_period_s)

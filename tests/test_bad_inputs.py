@@ -239,7 +239,7 @@ def test_an_episode_longer_than_its_page_allows_is_refused():
     with pytest.raises(ConfigError, match=r"episode_s = 3600.*at most 3600000"):
         DDHLSEnv(episode_s=3600, control_period_s=1e-4)
     env = DDHLSEnv(control_period_s=1e-4)
-    with pytest.raises(ConfigError, match=r"reference: 600 s at the control period 0\.0001 s"):
+    with pytest.raises(ConfigError, match=r"reference: 600 s at the plant step 0\.0001 s"):
         env.reset(options={"task": "thermal/hot_start"})
 
 

@@ -114,3 +114,25 @@ def test_every_numeric_key_rejects_nonsense(section, value):
             continue
         with pytest.raises(ConfigError, match=f"{section}.{f.name}"):
             PlantParams.from_mapping({section: {f.name: value}})
+
+
+def test_a_plant_file_naming_a_preset_is_read_onto_that_preset(tmp_path):
+    from ddhls_gym.physics.presets import plant_preset
+
+    path = tmp_path / "per_mille.toml"
+    path.write_text('preset = "v3"\n[drive]\ntorque_interface = "per_mille"\n')
+    params = load_plant_params(path, base=plant_preset("v2"))
+    assert params == plant_preset("v3").replace(**{"drive.torque_interface": "per_mille"})
+    for text, match in (('preset = "v9"\n', "v9"), ("preset = 3\n", "preset = 3")):
+        path.write_text(text)
+        with pytest.raises(ConfigError, match=match):
+            load_plant_params(path)
+
+
+def test_every_example_plant_file_loads():
+    from pathlib import Path
+
+    files = sorted((Path(__file__).resolve().parents[1] / "docs" / "examples").glob("*.toml"))
+    assert len(files) >= 7
+    for path in files:
+        load_plant_params(path)

@@ -143,7 +143,7 @@ class MachineData:
             friction_reference_temperature_c=tuple(c.reference_temperature_c for c in comps),  # type: ignore[arg-type]
             nominal_load_n=tuple(c.nominal_load_n for c in comps),  # type: ignore[arg-type]
             stribeck_exponent=tuple(c.stribeck_exponent for c in comps),  # type: ignore[arg-type]
-            control_period_s=params.integrator.control_period_s,
+            control_period_s=params.plant_period_s,
         )
 
 
@@ -168,7 +168,7 @@ class SimulatedRig:
         self.__params = params
         self.__hook = plant_hook
         self.__plant: Plant | None = None
-        self.__dt = params.integrator.control_period_s
+        self.__dt = params.plant_period_s
         self.plant_steps = 0  # plant-periods simulated (a cost counter, not a measurement)
 
     @property

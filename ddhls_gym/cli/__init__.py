@@ -1,7 +1,8 @@
 """The ``ddhls-gym`` command line: one module per group of sub-commands. Nothing in the package imports it.
 
 ``plant`` (simulate, verify, mechanisms, identify, params), ``speed`` (bench), ``evaluation`` (suites,
-evaluate, compare, regime-map), ``training`` (train, search, sweep) and ``tuning`` (tune-pid, tune-aaca);
+evaluate, compare, regime-map), ``budget`` (budget), ``training`` (train, search, sweep) and ``tuning``
+(tune-pid, tune-aaca);
 ``arguments`` holds the argument types, ``errors`` the user-error rule, ``portable`` ``--portable``.
 """
 
@@ -12,7 +13,7 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from ddhls_gym.cli import evaluation, plant, speed, training, tuning
+from ddhls_gym.cli import budget, evaluation, plant, speed, training, tuning
 from ddhls_gym.cli.arguments import Parser
 from ddhls_gym.cli.errors import describe_user_error, user_error_types
 from ddhls_gym.cli.portable import portable_here, run_portable
@@ -21,7 +22,7 @@ from ddhls_gym.workers import Interrupted, stop_on_signals
 __all__ = ["build_parser", "main"]
 
 #: The groups of sub-commands, in the order ``--help`` lists them.
-GROUPS = (plant, speed, evaluation, training, tuning)
+GROUPS = (plant, speed, evaluation, budget, training, tuning)
 
 
 def build_parser() -> argparse.ArgumentParser:

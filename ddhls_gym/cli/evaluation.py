@@ -20,7 +20,7 @@ def _cmd_suites(args: argparse.Namespace) -> int:
     sets = suites_for(args.env_version)
     if args.suite:
         list_cases(args.suite, args.env_version)  # an unknown suite raises ConfigError naming it
-    label = SUITES_VERSION if args.env_version == 2 else "v0"
+    label = {1: "v0", 2: SUITES_VERSION}.get(args.env_version, f"v{args.env_version}")
     print(f"benchmark suites ({label}, run by DDHLS-v{args.env_version})")
     for suite, cases in sets.items():
         if args.suite and suite != args.suite:
@@ -128,8 +128,9 @@ def add_parsers(sub: Any) -> None:
     """Register this group's sub-commands on ``sub`` (the parser's sub-parsers)."""
     sts = sub.add_parser("suites", help="list the benchmark suites and their cases")
     sts.add_argument("--suite", help="only this suite")
-    sts.add_argument("--env-version", type=int, choices=(1, 2), default=2,
-                     help="the suites of DDHLS-v2 (default) or of the deprecated DDHLS-v1")
+    sts.add_argument("--env-version", type=int, choices=(1, 2, 3), default=2,
+                     help="the suites of DDHLS-v2 (default), of DDHLS-v3 (the v2 suites) or of the deprecated "
+                          "DDHLS-v1")
     sts.add_argument("--json", type=output_file, help='write {"suites": {suite: [case, ...]}} as JSON')
     sts.set_defaults(func=_cmd_suites)
     ev = sub.add_parser("evaluate", help="evaluate a controller on a suite or a reference CSV")
@@ -142,9 +143,9 @@ def add_parsers(sub: Any) -> None:
     src.add_argument("--reference", help="reference CSV with header time_s,position_m")
     ev.add_argument("--plant", type=plant_toml, help="plant TOML file (applied under each case's plant condition)")
     ev.add_argument("--drive-mode", choices=["dual", "single"], default="dual")
-    ev.add_argument("--env-version", type=int, choices=(1, 2),
-                    help="environment version (default: 2; a residual model's own version); "
-                         "1 runs the deprecated DDHLS-v1 and its suites")
+    ev.add_argument("--env-version", type=int, choices=(1, 2, 3),
+                    help="environment version (default: 2; a residual model's own version); 3 runs DDHLS-v3 "
+                         "(4 kHz servo loop, the drive's mechanisms); 1 the deprecated DDHLS-v1 and its suites")
     ev.add_argument("--seeds", nargs="+", type=seed, default=[0], help="seeds, >= 0 (default: 0)")
     ev.add_argument("--json", type=output_file, help="write results as JSON")
     ev.add_argument("--plot", type=output_file, help="write a PNG of reference, position and error per case")

@@ -84,9 +84,13 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         from ddhls_gym.physics.config import load_plant_params
 
         params = load_plant_params(args.plant)
-    model = (params.drivetrain.model if params is not None else "rigid")
-    subs = tuple(args.substeps)
-    print(f"kernel vs solve_ivp(Radau, rtol={args.rtol:g}), {args.duration:g} s closed loop, ZOH at 1 ms, "
+    from ddhls_gym.physics import PlantParams
+
+    plant = params if params is not None else PlantParams()
+    model = plant.drivetrain.model
+    subs = tuple(args.substeps) if args.substeps else (plant.integrator.substeps,)
+    print(f"kernel vs solve_ivp(Radau, rtol={args.rtol:g}), {args.duration:g} s closed loop, ZOH at "
+          f"{plant.plant_period_s * 1e3:g} ms, "
           f"{model} drive train" + (f" ({args.plant})" if args.plant else "")
           + "; thermal nodes frozen, torque resolution off (a quantised command is discontinuous)")
     print(f"{'substeps':>8} {'feed':>10} {'RMS diff [nm]':>14} {'max diff [nm]':>14}")
@@ -201,7 +205,8 @@ def add_parsers(sub: Any) -> None:
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.set_defaults(func=_cmd_simulate)
     ver = sub.add_parser("verify", help="integrator accuracy against scipy Radau and its convergence order")
-    ver.add_argument("--substeps", nargs="+", type=positive_int, default=[8], help="sub-step counts to compare")
+    ver.add_argument("--substeps", nargs="+", type=positive_int, default=None,
+                     help="sub-step counts per plant step to compare (default: the plant's own)")
     ver.add_argument("--duration", type=positive_float, default=2.0, help="closed-loop run length [s], > 0")
     ver.add_argument("--rtol", type=positive_float, default=1e-9, help="Radau relative tolerance, > 0")
     ver.add_argument("--plant", type=plant_toml,

@@ -51,7 +51,8 @@ def add_parsers(sub: Any) -> None:
                             "only; the environment figures are those of a plain `bench`)")
     bench.add_argument("--no-training", action="store_true", help="skip the PPO training-throughput figures")
     bench.add_argument("--env-version", type=int, choices=(1, 2), default=2,
-                       help="the environment version of every env figure (default 2; 1: the deprecated rigid v1)")
+                       help="the environment version of every env figure (default 2, with DDHLS-v3's figures "
+                            "beside it; 1: the deprecated rigid v1)")
     bench.add_argument("--substeps", type=positive_int,
                        help="override the plant's sub-steps per control period (default 8)")
     bench.set_defaults(func=_cmd_bench)

@@ -18,8 +18,8 @@ from numba import njit, prange, set_num_threads
 from ddhls_gym.errors import ConfigError, InvalidActionError
 from ddhls_gym.physics import layout as L
 from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_angle_at, bias_at
-from ddhls_gym.physics.compliant import step_batch_compliant, step_range_compliant
-from ddhls_gym.physics.kernel import first_bad_input, step_batch, step_one
+from ddhls_gym.physics.compliant import step_range_compliant
+from ddhls_gym.physics.kernel import first_bad_input, step_one
 from ddhls_gym.physics.params import PlantParams, real_number, show_value
 from ddhls_gym.physics.plant import Plant
 from ddhls_gym.task.metrics import METRIC_KEYS, SETTLE_S, tracking_metrics_windows
@@ -165,7 +165,7 @@ _COMPILED_KINDS: dict[type, int] = {}
 
 
 def episode_steps(reference: Reference, dt: float) -> int:
-    """Control periods of an episode on ``reference`` (its duration, at least one)."""
+    """Plant steps of an episode on ``reference`` at the plant step ``dt`` (its duration, at least one)."""
     return max(1, round(reference.duration_s / dt))
 
 
@@ -178,17 +178,15 @@ def env_step(state, packed, drivetrain, queue, compliant, inputs, actions, keys,
     ``inputs`` holds the actions; with a computation delay (``queue`` of depth d > 0) they join each
     env's queue of commands in flight and the oldest is applied (``actions`` keeps what the agent
     commanded, for the effort and rate terms). ``compliant`` selects the compliant drive train's kernel.
+    An inactive env (``task[i, T_ACTIVE] == 0``) does not move: neither its plant nor its queue.
     Returns the plant kernel's code (0, or 1 + index of an env with a non-finite action; nothing moved).
     """
     code = _queue_commands(queue, inputs, actions, task)
+    if code == 0:
+        code = first_bad_input(inputs)
     if code != 0:
         return code
-    if compliant:
-        code = step_batch_compliant(state, packed, drivetrain, inputs, keys, outputs)
-    else:
-        code = step_batch(state, packed, inputs, keys, outputs)
-    if code != 0:
-        return code
+    _step_plants(state, packed, drivetrain, compliant, inputs, keys, outputs, task, 0, state.shape[0])
     commanded = actions if queue.shape[1] > 0 else inputs
     for i in range(state.shape[0]):
         _finish_row(i, state, packed, outputs, task, refs, obs, info, consts, commanded)
@@ -212,12 +210,7 @@ def env_step_threaded(state, packed, drivetrain, queue, compliant, inputs, actio
     n = state.shape[0]
     for c in prange((n + _CHUNK - 1) // _CHUNK):  # all plants, then all rows (one fused loop measured ~10 % slower)
         lo = c * _CHUNK
-        hi = min(n, lo + _CHUNK)
-        if compliant:
-            step_range_compliant(state, packed, drivetrain, inputs, keys, outputs, lo, hi)
-        else:
-            for i in range(lo, hi):
-                step_one(state[i], packed[i], inputs[i], keys[i], outputs[i])
+        _step_plants(state, packed, drivetrain, compliant, inputs, keys, outputs, task, lo, min(n, lo + _CHUNK))
     commanded = actions if queue.shape[1] > 0 else inputs
     for i in prange(n):
         _finish_row(i, state, packed, outputs, task, refs, obs, info, consts, commanded)
@@ -225,11 +218,36 @@ def env_step_threaded(state, packed, drivetrain, queue, compliant, inputs, actio
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _step_plants(state, packed, drivetrain, compliant, inputs, keys, outputs, task, lo, hi) -> None:
+    # pragma: no cover - compiled
+    """Advance the plants of the active envs among ``lo … hi − 1`` one plant step (inputs already checked).
+
+    The compliant kernel takes each run of consecutive active envs as one range; a plant's numbers depend only
+    on that plant, so skipping the inactive ones changes no bit of the others.
+    """
+    if compliant:
+        start = lo
+        while start < hi:
+            if task[start, T_ACTIVE] == 0.0:
+                start += 1
+                continue
+            stop = start + 1
+            while stop < hi and task[stop, T_ACTIVE] != 0.0:
+                stop += 1
+            step_range_compliant(state, packed, drivetrain, inputs, keys, outputs, start, stop)
+            start = stop
+    else:
+        for i in range(lo, hi):
+            if task[i, T_ACTIVE] != 0.0:
+                step_one(state[i], packed[i], inputs[i], keys[i], outputs[i])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _queue_commands(queue, inputs, actions, task) -> int:  # pragma: no cover - compiled
-    """Zero the commands of inactive envs; with a delay queue, push each action and apply the oldest.
+    """Zero the commands of inactive envs; with a delay queue, push each active env's action and apply the oldest.
 
     With a queue, every action is checked first (1 + index of the first non-finite one is returned and
-    no queue moves); without one the plant kernel checks them.
+    no queue moves); without one the caller checks them. An inactive env's queue does not move.
     """
     n = inputs.shape[0]
     for i in range(n):
@@ -243,6 +261,8 @@ def _queue_commands(queue, inputs, actions, task) -> int:  # pragma: no cover - 
                 if not math.isfinite(inputs[i, j]):
                     return i + 1
         for i in range(n):
+            if task[i, T_ACTIVE] == 0.0:
+                continue
             actions[i, 0], actions[i, 1] = inputs[i, 0], inputs[i, 1]
             inputs[i, 0], inputs[i, 1] = queue[i, 0, 0], queue[i, 0, 1]
             for j in range(depth - 1):
@@ -472,7 +492,7 @@ class TaskBatch:
         ``bias_schedule`` (packed, ``physics.bias_schedule``; dual drive only) makes the bias speed follow
         it from ``bias_rad_s``, its value at t = 0.
 
-        The reference is sampled lazily: the first ``FIRST_CHUNK`` control periods now, more (in
+        The reference is sampled lazily: the first ``FIRST_CHUNK`` plant steps now, more (in
         chunks that double) as the episode reaches them, so an episode that ends early never pays for
         the rest. A chunk holds exactly the values of one ``reference.sample`` of the whole episode.
         """
@@ -614,7 +634,10 @@ class TaskBatch:
         self._countdown = int(left.min())
 
     def step(self, actions: np.ndarray) -> None:
-        """Advance every active env one control period (inactive rows are held at zero command)."""
+        """Advance every active env one plant step: the servo period, or the control period without one.
+
+        Inactive rows do not move (their commands are zeroed and neither plant nor delay queue steps).
+        """
         if self._countdown <= 0:
             self._refill()
         plant = self.plant

@@ -9,12 +9,12 @@ import numpy as np
 from gymnasium import spaces
 
 from ddhls_gym.envs.core import T_REWARD, T_STEP, T_TERMINATED, T_TRUNCATED, check_action
-from ddhls_gym.envs.episode import check_seed, draw_episode, prepare_options
+from ddhls_gym.envs.episode import EpisodeOptions, check_seed, draw_episode, prepare_options
 from ddhls_gym.envs.settings import INFO_LEVELS, RENDER_MODES, EnvSettings
 from ddhls_gym.errors import ResetNeededError
 from ddhls_gym.task.observation import OBS_HIGH, OBS_LOW
 
-__all__ = ["INFO_LEVELS", "DDHLSEnv", "DDHLSEnvV1"]
+__all__ = ["INFO_LEVELS", "DDHLSEnv", "DDHLSEnvV1", "DDHLSEnvV3"]
 
 _ACTION_SHAPE = (2,)
 
@@ -191,6 +191,7 @@ class DDHLSEnv(gym.Env):
         (``ConfigError``) leaves the environment, its generator included, as it was.
         """
         prepared = prepare_options(self.config, options)
+        self._check_options(prepared)
         seed = check_seed(seed)
         saved = self._np_random, self._np_random_seed
         # (a seeded reset replaces the generator and leaves the old one untouched; an unseeded one draws from it)
@@ -212,6 +213,9 @@ class DDHLSEnv(gym.Env):
         self.episode = episode
         self._needs_reset = False
         return self.core.obs[0].copy(), self._info()
+
+    def _check_options(self, prepared: EpisodeOptions) -> None:
+        """Refuse (``ConfigError``) a reset's prepared options before anything changes; a subclass adds its rules."""
 
     def _restore_generator(self, saved: tuple[Any, Any], state: Any) -> None:
         """Put back the generator (and its state) that a refused reset replaced or drew from."""
@@ -262,3 +266,35 @@ class DDHLSEnvV1(DDHLSEnv):
     """
 
     version = 1
+
+
+class DDHLSEnvV3(DDHLSEnv):
+    r"""``ddhls_gym/DDHLS-v3``: ``DDHLS-v2`` on the v3 plant, whose drive runs a servo loop inside the control period.
+
+    ## Description
+    As ``DDHLS-v2`` (``DDHLSEnv``), on the plant ``ddhls_gym/data/plant_v3.toml``: the v2 plant with the drive's
+    operating envelope named (``docs/physics.md`` sections 13 and 14). The drive's servo period is 250 µs
+    (``drive.servo_period_s``), a quarter of the 1 ms control period, with ``integrator.substeps`` physics
+    sub-steps per servo period and one servo period of computation delay; the torque command enters through an
+    analog interface (a converter's resolution and input noise); the current loop's sensors add offset and
+    gain-mismatch ripple (1× and 2× the electrical frequency) and noise; the screw's support bearings take
+    their friction from their preload.
+
+    This environment is the plant at its servo rate: one ``step`` is one servo period (``core.dt`` = 250 µs),
+    and a controller stepping it acts at 4 kHz, as the drive's own loop would (``make_aaca`` and ``make_pid``
+    take the plant's servo period as their sample time). The agent of the residual environment
+    (``DDHLSResidual-v3``) acts at the control period instead, with AACA inside at the servo period.
+
+    ## Action Space, Observation Space, Rewards, Starting State, Episode End, Arguments
+    As ``DDHLS-v2``, per servo period: the reward's rate term compares consecutive servo-period commands, the
+    observation's speed errors are encoder differences over one servo period, the preview looks 1–5 servo
+    periods ahead, and an episode of ``episode_s`` has ``episode_s / 250 µs`` steps. ``plant`` is read onto the
+    v3 plant; ``control_period_s`` sets the agent's period of the residual environment and leaves the plant's
+    servo step as it is. The suites, the default randomisation, the observation layout and the ``info`` keys
+    are v2's.
+
+    ## Version History
+    - v3: the v3 plant and its servo period (above); v2 stays the default of ``evaluate`` and ``compare``.
+    """
+
+    version = 3

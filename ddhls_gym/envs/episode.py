@@ -56,10 +56,10 @@ def check_seed(seed: Any, key: str = "seed") -> int | None:
 
 
 def _check_steps(reference: Reference, dt: float, key: str) -> None:
-    """Refuse an episode of more than :data:`MAX_EPISODE_STEPS` control periods (its page would not fit)."""
+    """Refuse an episode of more than :data:`MAX_EPISODE_STEPS` plant steps (its page would not fit)."""
     steps = reference.duration_s / dt
     if steps > MAX_EPISODE_STEPS + 0.5:
-        raise ConfigError(f"{key}: {reference.duration_s:g} s at the control period {dt:g} s is {steps:.4g} periods; "
+        raise ConfigError(f"{key}: {reference.duration_s:g} s at the plant step {dt:g} s is {steps:.4g} steps; "
                           f"an episode has at most {MAX_EPISODE_STEPS} (an hour at 1 ms: the environment keeps every "
                           "period's reference and error)")
 
@@ -91,7 +91,7 @@ def _check_temperature(value: Any, key: str) -> float | None:
 
 
 #: Environment version -> the plant preset its ``plant`` argument is read onto.
-PLANT_PRESET_OF = {1: "v1", 2: "v2"}
+PLANT_PRESET_OF = {1: "v1", 2: "v2", 3: "v3"}
 
 
 def env_plant(spec: Any, version: int) -> PlantParams:
@@ -159,8 +159,11 @@ class EpisodeConfig:
             period = real_number(control_period_s, "control_period_s", " (s)")
             check_parameter("integrator.control_period_s", period)  # its range, before the sub-steps scale with it
             base = params.integrator
-            sub = max(1, round(base.substeps * period / base.control_period_s))
-            params = params.replace(**{"integrator.control_period_s": period, "integrator.substeps": sub})
+            if params.drive.servo_period_s > 0.0:  # the agent's period alone: the plant keeps its servo step
+                params = params.replace(**{"integrator.control_period_s": period})
+            else:
+                sub = max(1, round(base.substeps * period / base.control_period_s))
+                params = params.replace(**{"integrator.control_period_s": period, "integrator.substeps": sub})
         if spec is not None:
             check_spec_ranges(spec, params)
         config = cls(task=_check_task(task, version),
@@ -169,12 +172,12 @@ class EpisodeConfig:
                      bias_rad_s=None if bias_rad_s is None else float(bias_rad_s), episode_s=float(episode_s),
                      oil_temperature_c=_check_temperature(oil_temperature_c, "oil_temperature_c"), version=version,
                      bias_schedule=bias_schedule)
-        dt = params.integrator.control_period_s
+        dt = params.plant_period_s
         if config.reference is not None:
             _check_steps(config.reference, dt, "reference")
         elif config.task == "random" and episode_s / dt > MAX_EPISODE_STEPS + 0.5:
-            raise ConfigError(f"episode_s = {episode_s!r}: at the control period {dt:g} s that is "
-                              f"{episode_s / dt:.4g} periods; an episode has at most {MAX_EPISODE_STEPS}")
+            raise ConfigError(f"episode_s = {episode_s!r}: at the plant step {dt:g} s that is "
+                              f"{episode_s / dt:.4g} steps; an episode has at most {MAX_EPISODE_STEPS}")
         return config
 
 
@@ -264,7 +267,7 @@ def prepare_options(config: EpisodeConfig, options: Any) -> EpisodeOptions:
         params = params.replace(**{"integrator.control_period_s": integrator.control_period_s,
                                    "integrator.substeps": integrator.substeps})
     if reference is not None and reference is not config.reference:
-        _check_steps(reference, integrator.control_period_s, "reference")
+        _check_steps(reference, params.plant_period_s, "reference")
     if "oil_temperature_c" in options:
         temp = _check_temperature(options["oil_temperature_c"], "oil_temperature_c")
     elif case is not None and case.oil_temperature_c is not None:

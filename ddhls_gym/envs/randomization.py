@@ -6,8 +6,8 @@ A spec maps dotted plant keys (``section.name``) to a draw::
      "disturbances.ambient_temperature_c": {"uniform": [18, 24]},   # absolute U(18, 24)
      "table_force_n": {"uniform": [-20, 20]}}             # constant axial force on the table [N]
 
-``randomize=True`` uses the environment version's default, :data:`DEFAULT_SPEC_V2` on ``DDHLS-v2``
-and :data:`DEFAULT_SPEC` on ``DDHLS-v1``. Keys are drawn in sorted order, so a spec's draws do
+``randomize=True`` uses the environment version's default, :data:`DEFAULT_SPEC_V2` on ``DDHLS-v2`` and
+``DDHLS-v3``, :data:`DEFAULT_SPEC` on ``DDHLS-v1``. Keys are drawn in sorted order, so a spec's draws do
 not depend on how the mapping was written. Coulomb/static pairs that would invert are drawn with one
 shared factor when both keys use the same ``scale`` range (``coupled`` below), keeping Fs ≥ Fc.
 """
@@ -55,7 +55,7 @@ DEFAULT_SPEC_V2: dict[str, dict[str, list[float]]] = {
     "bias_rad_s": {"uniform": [_TWO_PI, 10.0 * _TWO_PI]},
 }
 #: ``randomize=True`` per environment version.
-DEFAULT_SPECS = {1: DEFAULT_SPEC, 2: DEFAULT_SPEC_V2}
+DEFAULT_SPECS = {1: DEFAULT_SPEC, 2: DEFAULT_SPEC_V2, 3: DEFAULT_SPEC_V2}
 #: Spec keys that are not plant parameters: a constant axial force on the table [N] and the bias speed
 #: [rad/s] (used unless the env's ``bias_rad_s`` or the case sets it).
 EXTRA_KEYS = ("table_force_n", "bias_rad_s")

@@ -19,8 +19,8 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, TypeVar
 
-from ddhls_gym.envs.core import RewardWeights, TaskBatch, TaskLimits
-from ddhls_gym.envs.episode import EpisodeConfig, env_plant
+from ddhls_gym.envs.core import RewardWeights, TaskBatch, TaskLimits, episode_steps
+from ddhls_gym.envs.episode import EpisodeConfig, EpisodeOptions, env_plant, prepare_options
 from ddhls_gym.envs.residual.base import (
     DEFAULT_RESIDUAL_RATE_WEIGHT,
     DEFAULT_RESIDUAL_SCALE,
@@ -143,7 +143,7 @@ class EnvSettings:
         kwargs : mapping
             Argument name to value, as given to ``gym.make`` or the environment class.
         version : int
-            The environment's version (its plant preset and suites): 2 (newest) or 1.
+            The environment's version (its plant preset and suites): 1, 2 or 3.
 
         Returns
         -------
@@ -160,6 +160,11 @@ class EnvSettings:
         if unknown:
             raise ConfigError(f"unknown argument(s) {unknown}; the environment takes {names}")
         return cls(**kwargs, version=version)
+
+    @property
+    def servo_steps(self) -> int:
+        """Plant steps per agent step: the plant's servo periods per control period (1 without a servo period)."""
+        return self.episode.plant.servo_steps
 
     def task_batch(self, n: int) -> TaskBatch:
         """A :class:`~ddhls_gym.envs.core.TaskBatch` of ``n`` tasks on the configured plant.
@@ -235,6 +240,38 @@ class ResidualEnvSettings(EnvSettings):
                    "base_warmup_s": check_warmup(self.base_warmup_s, self.episode_s)}
         for name, value in checked.items():
             object.__setattr__(self, name, value)  # frozen: set once, here
+        self.check_agent_steps()
+
+    def check_agent_steps(self, prepared: EpisodeOptions | None = None) -> None:
+        """Refuse an episode that is not a whole number of agent steps (a plant with a servo period).
+
+        One agent step is :attr:`servo_steps` plant steps, and an episode ends at the agent step on which its
+        reference ends; the env's configured episode (``prepared`` None) or a reset's prepared options must
+        therefore last a multiple of ``servo_steps`` plant steps.
+
+        Raises
+        ------
+        ConfigError
+            Naming the argument that sets the episode's length: ``episode_s``, ``task`` or ``reference``.
+        """
+        n = self.servo_steps
+        if n == 1:
+            return
+        if prepared is None:
+            prepared = prepare_options(self.episode, None)
+        plant = self.episode.plant
+        dt = plant.plant_period_s
+        reference = prepared.reference
+        if reference is None:  # the random task: its references last episode_s
+            duration, key = self.episode.episode_s, f"episode_s = {self.episode.episode_s!r}"
+            steps = max(1, round(duration / dt))
+        else:
+            duration, steps = reference.duration_s, episode_steps(reference, dt)
+            key = f"task = {prepared.case.name!r}" if prepared.case is not None else "reference"
+        if steps % n:
+            raise ConfigError(f"{key}: the episode ({duration:g} s) is {steps} servo periods of {dt:g} s, not a whole "
+                              f"number of agent steps of {n} servo periods (control_period_s = "
+                              f"{plant.integrator.control_period_s:g} s)")
 
     def base_controllers(self, n: int, control_period_s: float, plain: bool = False) -> BaseControllers:
         """The base controllers of ``n`` environments (AACA from ``aaca_params``, else the configured plant).
@@ -244,7 +281,8 @@ class ResidualEnvSettings(EnvSettings):
         n : int
             Number of environments.
         control_period_s : float
-            The environments' control period [s].
+            The base controllers' period [s]: the environments' plant step (the servo period, or the control
+            period without one).
         plain : bool
             Only the controllers, for a run of the base alone: no optional observation entries and a torque
             residual (their state does not change the base's commands).

@@ -22,7 +22,7 @@ episode are the same in either mode.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numba
@@ -49,7 +49,7 @@ from ddhls_gym.physics.params import show_value
 from ddhls_gym.task.metrics import METRIC_KEYS
 from ddhls_gym.task.observation import OBS_HIGH, OBS_LOW
 
-__all__ = ["DDHLSVectorEnv", "DDHLSVectorEnvV1", "resolve_autoreset_mode", "resolve_threads"]
+__all__ = ["DDHLSVectorEnv", "DDHLSVectorEnvV1", "DDHLSVectorEnvV3", "resolve_autoreset_mode", "resolve_threads"]
 
 
 def resolve_threads(num_threads: Any) -> int:
@@ -180,6 +180,9 @@ class DDHLSVectorEnv(VectorEnv):
                              noise_key=[e.noise_key for e in episodes],
                              bias_schedule=[e.packed_schedule for e in episodes])
 
+    def _check_options(self, prepared: EpisodeOptions) -> None:
+        """Refuse (``ConfigError``) a reset's prepared options before anything changes; a subclass adds its rules."""
+
     def _seeds(self, seed: Any) -> list[int] | None:
         """The sub-environments' seeds of ``reset(seed=...)``: ``seed + i``, or a sequence of N; ConfigError else."""
         if seed is None:
@@ -233,6 +236,7 @@ class DDHLSVectorEnv(VectorEnv):
         (``ConfigError``) leaves the sub-environments and their generators as they were.
         """
         prepared = prepare_options(self.config, options)
+        self._check_options(prepared)
         self._restart(self._seeds(seed), [prepared] * self.num_envs)
         return self.core.obs.copy(), self._infos()
 
@@ -250,6 +254,8 @@ class DDHLSVectorEnv(VectorEnv):
                               f"{show_value(seeds)} and {show_value(options)}")
         checked = [check_seed(s, f"seeds[{i}]") for i, s in enumerate(seeds)]
         prepared = [prepare_options(self.config, o) for o in options]
+        for p in prepared:
+            self._check_options(p)
         self._restart(checked, prepared)
         return self.core.obs.copy(), self._infos()
 
@@ -287,12 +293,16 @@ class DDHLSVectorEnv(VectorEnv):
         rewards, terminated, truncated, infos, _ = self._step_batch(a)
         return self._finish_step(rewards, terminated, truncated, infos)
 
-    def _step_batch(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any], np.ndarray]:
+    def _step_batch(self, a: np.ndarray, advance: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, Any]] | None
+                    = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any], np.ndarray]:
         """Step the batch on the validated commands ``a`` (N, 2).
 
         Returns rewards, terminated, truncated, infos and the mask of the sub-envs that were reset
         instead of stepped (``NEXT_STEP`` only). The observations are left in ``self.core.obs``; the
         sub-envs whose episode ended are not yet reset (:meth:`_finish_step` does that).
+
+        ``advance(a, resetting)``, if given, steps the plants instead of one ``core.step(a)`` (the residual env's
+        servo steps) and returns the rewards (N,) and the ``info["reward_terms"]`` arrays (or None: the core's).
         """
         core = self.core
         resetting = self._autoreset.copy()
@@ -301,17 +311,23 @@ class DDHLSVectorEnv(VectorEnv):
             core.task[rows, T_ACTIVE] = 0.0
             a = a.copy()
             a[rows] = 0.0  # ignored actions of sub-envs that reset now
-        core.step(a)
+        terms = None
+        if advance is None:
+            core.step(a)
+            rewards = core.task[:, T_REWARD].copy()
+        else:
+            rewards, terms = advance(a, resetting)
         if rows.size:
             self._reset_rows(rows.tolist(), [None] * rows.size)
         task = core.task
         terminated = task[:, T_TERMINATED] != 0.0
         truncated = task[:, T_TRUNCATED] != 0.0
-        rewards = task[:, T_REWARD].copy()
         if rows.size:
             terminated[rows] = truncated[rows] = False
             rewards[rows] = 0.0
         infos = self._infos()
+        if terms is not None and self.info_level == "full":
+            infos["reward_terms"] = terms
         done = terminated | truncated
         if done.any():
             infos["episode_metrics"] = self._episode_metrics(np.flatnonzero(done))
@@ -353,3 +369,9 @@ class DDHLSVectorEnvV1(DDHLSVectorEnv):
     """The batched ``ddhls_gym/DDHLS-v1`` (deprecated; see :class:`~ddhls_gym.envs.ddhls_env.DDHLSEnvV1`)."""
 
     version = 1
+
+
+class DDHLSVectorEnvV3(DDHLSVectorEnv):
+    """The batched ``ddhls_gym/DDHLS-v3`` (:class:`~ddhls_gym.envs.ddhls_env.DDHLSEnvV3`): one servo period a step."""
+
+    version = 3

@@ -161,8 +161,9 @@ def _step_one_compliant(st: np.ndarray, prm: np.ndarray, dtr: np.ndarray, u: np.
     nsub = int(prm[P_NSUB])
     dual = prm[P_DUAL] != 0.0
     t0 = st[S_STEP] * dt
-    cmd_s = _command(u[U_SCREW], prm, P_MOTOR_S)
-    cmd_n = _command(u[U_NUT], prm, P_MOTOR_N) if dual else 0.0
+    cmd_s = _command(u[U_SCREW], prm, P_MOTOR_S, st[S_THETA_N] + st[S_PHI], st[S_OMEGA_N] + st[S_OMEGA_R], key,
+                     st[S_STEP])
+    cmd_n = _command(u[U_NUT], prm, P_MOTOR_N, st[S_THETA_N], st[S_OMEGA_N], key, st[S_STEP]) if dual else 0.0
     f_ext = u[U_FORCE]
     mu_nut, mu_hb, c_nut, c_hb = _film_coefficients(prm, st[S_T_NUT], st[S_T_HB])
     fc_bs, fs_bs, s2_bs = _lugre_factors(prm, P_LUGRE_BS, st[S_T_BS], abs(f_ext))

@@ -4,25 +4,28 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Mapping
+from functools import cache
 from pathlib import Path
 from typing import Any
 
 from ddhls_gym.atomic import write_text
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.params import PlantParams
+from ddhls_gym.physics.preset_table import preset_path
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["dump_plant_params", "load_plant_params", "plant_params_from"]
+__all__ = ["dump_plant_params", "load_plant_params", "plant_params_from", "preset_params"]
 
 
 def load_plant_params(path: str | Path, *, base: PlantParams | None = None) -> PlantParams:
     """Read a plant TOML file: one table per component, SI keys; absent keys keep ``base`` values.
 
-    The file is UTF-8 text; a leading byte-order mark is skipped.
+    The file is UTF-8 text; a leading byte-order mark is skipped. A top-level ``preset = "v3"`` (a name of
+    :data:`~ddhls_gym.physics.presets.PLANT_PRESETS`) reads the file onto that preset instead of ``base``.
 
     Raises
     ------
@@ -51,9 +54,22 @@ def load_plant_params(path: str | Path, *, base: PlantParams | None = None) -> P
     except (ValueError, RecursionError) as exc:  # e.g. an integer of more digits than Python converts
         raise ConfigError(f"{path}: unreadable TOML value: {exc}") from exc
     try:
+        if "preset" in data:  # the file is read onto a named preset instead of ``base``
+            data = dict(data)
+            name = data.pop("preset")
+            if not isinstance(name, str):
+                raise ConfigError(f"preset = {name!r}: must be a preset name (a string)")
+            base = preset_params(name)
         return PlantParams.from_mapping(data, base=base)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from exc
+
+
+@cache
+def preset_params(name: str) -> PlantParams:
+    """The parameters of the named preset (``ddhls_gym.physics.preset_table``; immutable, cached)."""
+    path = preset_path(name)
+    return PlantParams() if path is None else load_plant_params(path)
 
 
 def plant_params_from(spec: PlantParams | Mapping[str, Any] | str | Path | None, *,

@@ -77,13 +77,22 @@ from ddhls_gym.physics.layout import (
     L_SIG1,
     L_SIG2,
     L_T0,
+    M_ANOISE,
+    M_CHANNEL,
+    M_CNOISE,
     M_COG_A,
     M_COG_K,
+    M_CUR,
     M_DEADB,
+    M_GAIN_A,
+    M_GAIN_PH,
     M_INV_DEADB,
     M_INV_TRES,
     M_LAG_E,
     M_LAG_M,
+    M_OFF_A,
+    M_OFF_PH,
+    M_POLES,
     M_RIP,
     M_RIP_K,
     M_TPEAK,
@@ -499,18 +508,35 @@ def _lugre_constants(prm: np.ndarray, off: int) -> tuple[float, float, float, fl
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FM)
-def _command(u: float, prm: np.ndarray, off: int) -> float:  # pragma: no cover - compiled
-    """Torque [N·m] the current loop tracks.
+def _command(u: float, prm: np.ndarray, off: int, theta: float, omega: float, key: np.uint64, step: float
+             ) -> float:  # pragma: no cover - compiled
+    """Torque [N·m] the current loop tracks over this plant step.
 
-    The normalised command saturated to [−1, 1] times the peak torque, then quantised to the drive's torque
-    resolution and passed through its smooth dead zone at zero current (each only when set).
+    The normalised command saturated to [−1, 1] times the peak torque; with an analog interface plus its input
+    noise (saturated again); quantised to the drive's torque resolution and passed through its smooth dead
+    zone at zero current (each only when set). Then the current loop's own errors (docs/physics.md §13): the
+    loop makes the *measured* current follow the command, so the phase-current sensors' offset and gain
+    mismatch appear in the realised torque as ripple at 1× and 2× the electrical angle (taken at the step's
+    mid-point from the motor's angle ``theta`` and speed ``omega``), and the current noise as a torque error
+    drawn each step (counter-based normals of the plant's ``key`` and ``step``, the motor's own channels).
     """
-    c = min(1.0, max(-1.0, u)) * prm[off + M_TPEAK]
+    peak = prm[off + M_TPEAK]
+    c = min(1.0, max(-1.0, u)) * peak
+    current = prm[off + M_CUR] != 0.0
+    if current and prm[off + M_ANOISE] != 0.0:
+        n_in = counter_normal(key, np.uint64(step), np.uint64(prm[off + M_CHANNEL]))
+        c = min(peak, max(-peak, c + prm[off + M_ANOISE] * n_in))
     if prm[off + M_TRES] != 0.0:
         c = prm[off + M_TRES] * math.floor(c * prm[off + M_INV_TRES] + 0.5)
     if prm[off + M_DEADB] != 0.0:
         r = c * prm[off + M_INV_DEADB]
         c = c * (1.0 - _exp_moderate(-r * r)) if r * r < 8.0 else c * (1.0 - math.exp(-r * r))
+    if current:
+        theta_e = prm[off + M_POLES] * (theta + 0.5 * prm[P_DT] * omega)
+        c += c * prm[off + M_GAIN_A] * math.sin(2.0 * theta_e + prm[off + M_GAIN_PH])
+        c += prm[off + M_OFF_A] * math.sin(theta_e + prm[off + M_OFF_PH])
+        if prm[off + M_CNOISE] != 0.0:
+            c += prm[off + M_CNOISE] * counter_normal(key, np.uint64(step), np.uint64(prm[off + M_CHANNEL] + 1.0))
     return c
 
 
@@ -775,8 +801,9 @@ def _step_one(st: np.ndarray, prm: np.ndarray, u: np.ndarray, key: np.uint64, ou
     nsub = int(prm[P_NSUB])
     dual = prm[P_DUAL] != 0.0
     t0 = st[S_STEP] * dt
-    cmd_s = _command(u[U_SCREW], prm, P_MOTOR_S)
-    cmd_n = _command(u[U_NUT], prm, P_MOTOR_N) if dual else 0.0
+    cmd_s = _command(u[U_SCREW], prm, P_MOTOR_S, st[S_THETA_N] + st[S_PHI], st[S_OMEGA_N] + st[S_OMEGA_R], key,
+                     st[S_STEP])
+    cmd_n = _command(u[U_NUT], prm, P_MOTOR_N, st[S_THETA_N], st[S_OMEGA_N], key, st[S_STEP]) if dual else 0.0
     f_ext = u[U_FORCE]
     # temperature- and load-dependent coefficients, held over the control period
     mu_nut, mu_hb, c_nut, c_hb = _film_coefficients(prm, st[S_T_NUT], st[S_T_HB])

@@ -319,15 +319,16 @@ def _lugre_levels(state: np.ndarray, params: np.ndarray, index: Buffer, wb: Buff
 
 
 @njit(cache=True, inline="always", fastmath=_FM_LANES, error_model="numpy")
-def _fill_lane(state: np.ndarray, params: np.ndarray, dtr: np.ndarray, inputs: np.ndarray, i: int, wb: Buffer,
-               xb: Buffer, fb: Buffer, lane: int) -> None:  # pragma: no cover - compiled
+def _fill_lane(state: np.ndarray, params: np.ndarray, dtr: np.ndarray, inputs: np.ndarray, key: np.uint64, i: int,
+               wb: Buffer, xb: Buffer, fb: Buffer, lane: int) -> None:  # pragma: no cover - compiled
     """Copy plant ``i``'s period coefficients and carried state into column ``lane`` of the block buffers."""
     st = state[i]
     prm = params[i]
     u = inputs[i]
     f_ext = u[U_FORCE]
-    wb[W_CMDS * LANES + lane] = _command(u[U_SCREW], prm, P_MOTOR_S)
-    wb[W_CMDN * LANES + lane] = _command(u[U_NUT], prm, P_MOTOR_N)
+    wb[W_CMDS * LANES + lane] = _command(u[U_SCREW], prm, P_MOTOR_S, st[S_THETA_N] + st[S_PHI],
+                                         st[S_OMEGA_N] + st[S_OMEGA_R], key, st[S_STEP])
+    wb[W_CMDN * LANES + lane] = _command(u[U_NUT], prm, P_MOTOR_N, st[S_THETA_N], st[S_OMEGA_N], key, st[S_STEP])
     wb[W_FEXT * LANES + lane] = f_ext
     mu_nut, mu_hb, c_nut, c_hb = _film_coefficients(prm, st[S_T_NUT], st[S_T_HB])
     wb[W_CNUT * LANES + lane] = c_nut
@@ -587,7 +588,7 @@ def run_block(state: np.ndarray, params: np.ndarray, dtr: np.ndarray, inputs: np
     xb = stack_buffer(432)
     fb = stack_buffer(120)
     for ln in range(count):
-        _fill_lane(state, params, dtr, inputs, int(index[ln]), wb, xb, fb, ln)
+        _fill_lane(state, params, dtr, inputs, keys[int(index[ln])], int(index[ln]), wb, xb, fb, ln)
     _lugre_levels(state, params, index, wb, fb, count)
     _substeps(wb, xb, nsub, count)
     redo = 0

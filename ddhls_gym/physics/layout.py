@@ -81,8 +81,11 @@ OUTPUT_NAMES = ("encoder_screw_rad", "encoder_nut_rad", "grating_m", "temp_threa
 (P_LEAD, P_A_NS, P_A_NN, P_A_RS, P_A_RN, P_SINGLE_INV, P_DUAL, P_H, P_NSUB, P_DT, P_MASS) = range(11)
 # motor blocks: offset + M_*
 (M_TPEAK, M_LAG_E, M_LAG_M, M_COG_A, M_COG_K, M_COG_PH, M_RIP, M_TRES, M_INV_TRES, M_DEADB, M_INV_DEADB,
- M_RIP_K, M_RIP_PH) = range(13)
-N_MOTOR = 13
+ M_RIP_K, M_RIP_PH,
+ # the drive's current loop (docs/physics.md §13): on-flag, analog input noise, electrical multiplier (pole
+ # pairs), offset ripple amplitude and phase, gain-mismatch ripple factor and phase, current noise, noise channel
+ M_CUR, M_ANOISE, M_POLES, M_OFF_A, M_OFF_PH, M_GAIN_A, M_GAIN_PH, M_CNOISE, M_CHANNEL) = range(22)
+N_MOTOR = 22
 P_MOTOR_S = 11
 P_MOTOR_N = P_MOTOR_S + N_MOTOR
 # LuGre blocks: offset + L_*
@@ -116,10 +119,14 @@ D_PHI, D_GAM, D_POS_R, D_POS_U, D_K, D_C = 0, 16, 28, 36, 42, 43
 N_DRIVETRAIN = 44
 
 DRIVE_MODES = ("dual", "single")
+#: First noise channel of each motor's drive (screw, nut): the analog input noise on it, the current noise on the
+#: next (the sensors use channels 0–6).
+CURRENT_CHANNELS = (7, 9)
 GRAVITY = 9.80665
 
 
-def _pack_motor(row: np.ndarray, off: int, m: MotorParams, h: float) -> None:
+def _pack_motor(row: np.ndarray, off: int, m: MotorParams, h: float, resolution: float, analog_noise: float,
+                channel: int) -> None:
     tau = m.current_loop_time_constant_s
     e = math.exp(-h / tau)
     row[off + M_TPEAK] = m.peak_torque_n_m
@@ -132,10 +139,21 @@ def _pack_motor(row: np.ndarray, off: int, m: MotorParams, h: float) -> None:
     if m.pole_pairs > 0:  # the ripple at its own (electrical) harmonic
         row[off + M_RIP_K] = float(m.pole_pairs * m.ripple_electrical_harmonic)
         row[off + M_RIP_PH] = m.ripple_phase_rad
-    if m.torque_resolution_n_m > 0.0:
-        row[off + M_TRES], row[off + M_INV_TRES] = m.torque_resolution_n_m, 1.0 / m.torque_resolution_n_m
+    if resolution > 0.0:
+        row[off + M_TRES], row[off + M_INV_TRES] = resolution, 1.0 / resolution
     if m.dead_band_n_m > 0.0:
         row[off + M_DEADB], row[off + M_INV_DEADB] = m.dead_band_n_m, 1.0 / m.dead_band_n_m
+    if analog_noise > 0.0 or m.current_offset_fraction > 0.0 or m.current_gain_mismatch > 0.0 \
+            or m.current_noise_n_m > 0.0:
+        row[off + M_CUR] = 1.0
+        row[off + M_ANOISE] = analog_noise
+        row[off + M_POLES] = float(m.pole_pairs)
+        row[off + M_OFF_A] = m.current_offset_fraction * m.rated_torque_n_m
+        row[off + M_OFF_PH] = m.current_offset_phase_rad
+        row[off + M_GAIN_A] = m.current_gain_mismatch / math.sqrt(3.0)
+        row[off + M_GAIN_PH] = m.current_gain_phase_rad
+        row[off + M_CNOISE] = m.current_noise_n_m
+        row[off + M_CHANNEL] = float(channel)
 
 
 def _pack_lugre(row: np.ndarray, off: int, lg: LuGreParams, dt: float) -> None:
@@ -210,7 +228,7 @@ def pack_params(params: PlantParams, drive_mode: str = "dual") -> np.ndarray:
     mp2 = m * p * p
     mass = np.array([[js + mp2, -mp2], [-mp2, jn + mp2]])
     inv = _inverse_mass(mass, params)
-    dt = params.integrator.control_period_s
+    dt = params.plant_period_s
     nsub = params.integrator.substeps
     h = dt / nsub
     row[P_LEAD] = p
@@ -219,8 +237,10 @@ def pack_params(params: PlantParams, drive_mode: str = "dual") -> np.ndarray:
     row[P_SINGLE_INV] = 1.0 / (js + mp2)
     row[P_DUAL] = 1.0 if drive_mode == "dual" else 0.0
     row[P_H], row[P_NSUB], row[P_DT], row[P_MASS] = h, float(nsub), dt, m
-    _pack_motor(row, P_MOTOR_S, params.screw_motor, h)
-    _pack_motor(row, P_MOTOR_N, params.nut_motor, h)
+    _pack_motor(row, P_MOTOR_S, params.screw_motor, h, params.torque_resolution_n_m("screw_motor"),
+                params.analog_noise_n_m("screw_motor"), CURRENT_CHANNELS[0])
+    _pack_motor(row, P_MOTOR_N, params.nut_motor, h, params.torque_resolution_n_m("nut_motor"),
+                params.analog_noise_n_m("nut_motor"), CURRENT_CHANNELS[1])
     _pack_lugre(row, P_LUGRE_BS, params.screw_bearings, dt)
     _pack_lugre(row, P_LUGRE_G, params.guide, dt)
     _pack_lugre(row, P_LUGRE_BN, params.nut_rolling, dt)
@@ -282,7 +302,7 @@ def pack_drivetrain(params: PlantParams, drive_mode: str = "dual") -> np.ndarray
     row = np.zeros(N_DRIVETRAIN)
     if params.drivetrain.model == "rigid":
         return row
-    h = params.integrator.control_period_s / params.integrator.substeps
+    h = params.plant_period_s / params.integrator.substeps
     mats = discretise(*continuous_system(params, drive_mode), h)
     row[D_PHI:D_PHI + 16] = mats.phi_r.ravel()
     row[D_GAM:D_GAM + 12] = mats.gam_r.ravel()

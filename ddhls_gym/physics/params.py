@@ -33,7 +33,9 @@ from typing import Any, ClassVar
 from ddhls_gym.errors import ConfigError
 
 __all__ = [
+    "TORQUE_INTERFACES",
     "DisturbanceParams",
+    "DriveParams",
     "DrivetrainParams",
     "HydrostaticBearingParams",
     "IntegratorParams",
@@ -447,8 +449,31 @@ class MotorParams(_Section):
     dead_band_n_m: float = _param(0.0, "N·m", "Width d of the current loop's smooth dead zone at zero current: "
                                   "T = T_c (1 − exp(−(T_c/d)²)); 0: none", low=0.0, high=0.1,
                                   provenance="assumed, low confidence (docs/physics.md §8)")
+    current_offset_fraction: float = _param(
+        0.0, "1", "Offset of the phase-current measurement: amplitude of the q-axis current error it leaves, as a "
+        "fraction of rated current (torque ripple at 1× the electrical frequency, this times rated torque); a "
+        "single phase's offset o gives 2o/√3", low=0.0, high=0.05,
+        provenance="src: offset → 1× f_el ripple (Chung and Sul 1998; Song et al. 2025); magnitude assumed "
+        "(docs/physics.md §13)")
+    current_offset_phase_rad: float = _param(0.0, "rad", "Phase of the offset ripple at the electrical angle",
+                                             low=-10.0, high=10.0)
+    current_gain_mismatch: float = _param(
+        0.0, "1", "Gain difference k_a − k_b of the two measured phase currents: torque ripple at 2× the electrical "
+        "frequency of amplitude (k_a − k_b)/√3 times the applied torque", low=0.0, high=0.1,
+        provenance="src: gain mismatch → 2× f_el ripple (Chung and Sul 1998); magnitude assumed "
+        "(docs/physics.md §13)")
+    current_gain_phase_rad: float = _param(0.0, "rad", "Phase of the gain-mismatch ripple at twice the electrical "
+                                           "angle", low=-10.0, high=10.0)
+    current_noise_n_m: float = _param(
+        0.0, "N·m", "Current-loop noise reaching the torque: standard deviation of the torque error, drawn each "
+        "servo period and tracked through the current loop's lag", low=0.0, high=1.0, why=_WHY_NOISE,
+        provenance="derived: current sensing of 13 effective bits over ± peak, averaged over a servo period "
+        "(docs/physics.md §13)")
 
     def _check_consistency(self, prefix: str) -> None:
+        if (self.current_offset_fraction > 0.0 or self.current_gain_mismatch > 0.0) and self.pole_pairs == 0:
+            raise ConfigError(f"{prefix}.current_offset_fraction / current_gain_mismatch: the current-sensor ripple "
+                              f"acts at the electrical angle, which needs {prefix}.pole_pairs > 0")
         if self.rated_torque_n_m > self.peak_torque_n_m:
             raise ConfigError(f"{prefix}.rated_torque_n_m = {self.rated_torque_n_m}: must be <= peak_torque_n_m "
                               f"= {self.peak_torque_n_m}")
@@ -693,6 +718,45 @@ class DisturbanceParams(_Section):
                                         high=_MAX_FORCE, why=_WHY_LOAD)
 
 
+#: Torque command interfaces of the drive (docs/physics.md §13).
+TORQUE_INTERFACES = ("ideal", "per_mille", "analog")
+
+
+@dataclass(frozen=True, kw_only=True)
+class DriveParams(_Section):
+    """The servo drive's command interface and servo period (docs/physics.md, section 13).
+
+    ``torque_interface`` sets the torque command's resolution when a motor's ``torque_resolution_n_m`` is 0:
+    ``ideal`` none; ``per_mille`` the CiA 402 cyclic-synchronous-torque step, rated torque / 1000;
+    ``analog`` a ±10 V input over ± peak torque, ``2 T_peak / 2^analog_bits``, plus input noise of
+    ``analog_effective_bits``. A motor's own nonzero ``torque_resolution_n_m`` overrides the interface's step.
+    """
+
+    SECTION: ClassVar[str] = "drive"
+    torque_interface: str = _param(
+        "ideal", "-", "Torque command interface: 'ideal' (no quantisation), 'per_mille' (fieldbus, CiA 402 target "
+        "torque 0x6071 in 0.1 % of rated torque 0x6076), 'analog' (±10 V input with a converter)",
+        choices=TORQUE_INTERFACES, provenance="src: CiA 402 object dictionary (0x6071, 0x6076); docs/physics.md §13")
+    analog_bits: int = _param(16, "1", "Resolution of the analog input's converter over ± peak torque", low=8,
+                              high=24, provenance="src: Kollmorgen AKD analog command input, 16 bit")
+    analog_effective_bits: float = _param(
+        14.0, "1", "Effective bits of the analog input: input noise σ = 2 T_peak / 2^ENOB / √12, drawn each servo "
+        "period", low=4.0, high=24.0,
+        provenance="src: Kollmorgen AKD, about 14 bit signal-to-noise at 3 kHz (docs/physics.md §13)")
+    servo_period_s: float = _param(
+        0.0, "s", "Servo period: the base controllers' and the drive's command period, at which the plant steps "
+        "inside one control period (0: the control period)", low=0.0, high=0.01,
+        provenance="docs/physics.md §13 (precision stages close position loops at several kHz)")
+
+    def _check_consistency(self, prefix: str) -> None:
+        if self.analog_effective_bits > self.analog_bits:
+            raise ConfigError(f"{prefix}.analog_effective_bits = {self.analog_effective_bits!r}: must be <= "
+                              f"{prefix}.analog_bits = {self.analog_bits} (noise cannot be finer than the converter)")
+        if 0.0 < self.servo_period_s < 1e-5:
+            raise ConfigError(f"{prefix}.servo_period_s = {self.servo_period_s!r}: must be 0 (the control period) "
+                              "or >= 1e-05 s (100 kHz is beyond any servo loop)")
+
+
 @dataclass(frozen=True, kw_only=True)
 class IntegratorParams(_Section):
     """Fixed-step integrator settings."""
@@ -700,11 +764,12 @@ class IntegratorParams(_Section):
     SECTION: ClassVar[str] = "integrator"
     control_period_s: float = _param(1e-3, "s", "Control period (zero-order hold of the torque commands)",
                                      low=1e-5, high=0.01)
-    substeps: int = _param(8, "1", "Physics sub-steps per control period (8: 0.1 nm RMS vs Radau, see docs)",
+    substeps: int = _param(8, "1", "Physics sub-steps per plant step: the servo period, or the control period "
+                           "without one (8 per 1 ms: 0.1 nm RMS vs Radau, see docs)",
                            low=1, high=1000)
     computation_delay_periods: int = _param(
-        0, "1", "Control periods between a measurement and the torque computed from it (0: the command acts in "
-        "the period it was computed for)", low=0, high=10)
+        0, "1", "Plant steps (servo periods, or control periods without one) between a measurement and the "
+        "torque computed from it (0: the command acts in the period it was computed for)", low=0, high=10)
 
 
 _SECTIONS: dict[str, type[_Section]] = {
@@ -723,6 +788,7 @@ _SECTIONS: dict[str, type[_Section]] = {
     "supply": SupplyParams,
     "sensors": SensorParams,
     "disturbances": DisturbanceParams,
+    "drive": DriveParams,
     "integrator": IntegratorParams,
 }
 
@@ -759,6 +825,7 @@ class PlantParams:
     supply: SupplyParams = field(default_factory=SupplyParams)
     sensors: SensorParams = field(default_factory=SensorParams)
     disturbances: DisturbanceParams = field(default_factory=DisturbanceParams)
+    drive: DriveParams = field(default_factory=DriveParams)
     integrator: IntegratorParams = field(default_factory=IntegratorParams)
 
     def __post_init__(self) -> None:
@@ -778,11 +845,22 @@ class PlantParams:
                 raise ConfigError(f"{name}.dwell_static_ratio = {getattr(self, name).dwell_static_ratio}: rising "
                                   "static friction is modelled on the screw bearings, guide and nut rolling support "
                                   "only (must be 1)")
+        self._check_servo_period()
         self._check_thermal_step()
 
+    def _check_servo_period(self) -> None:
+        """The servo period must divide the control period into a whole number of plant steps."""
+        servo, control = self.drive.servo_period_s, self.integrator.control_period_s
+        if servo == 0.0:
+            return
+        ratio = control / servo
+        if servo > control or abs(ratio - round(ratio)) > 1e-9 * ratio:
+            raise ConfigError(f"drive.servo_period_s = {servo!r}: must divide integrator.control_period_s = "
+                              f"{control!r} into a whole number of servo periods (ratio {ratio:.6g})")
+
     def _check_thermal_step(self) -> None:
-        """Demand thermal time constants of at least 100 control periods (explicit thermal step)."""
-        dt = self.integrator.control_period_s
+        """Demand thermal time constants of at least 100 plant steps (explicit thermal step)."""
+        dt = self.plant_period_s
         rho_cp = self.oil.density_kg_m3 * self.oil.specific_heat_j_kg_k
         nodes = {
             "thread_film.heat_capacity_j_k": (self.thread_film.heat_capacity_j_k,
@@ -800,11 +878,11 @@ class PlantParams:
             nodes[f"{comp}.heat_capacity_j_k"] = (lug.heat_capacity_j_k, lug.conductance_w_k)
         if self.supply.chiller and self.supply.chiller_time_constant_s < 100.0 * dt:
             raise ConfigError(f"supply.chiller_time_constant_s = {self.supply.chiller_time_constant_s}: below 100 "
-                              f"control periods ({100 * dt:.3g} s)")
+                              f"plant steps ({100 * dt:.3g} s)")
         for key, (cap, cond) in nodes.items():
             if cap / cond < 100.0 * dt:
-                raise ConfigError(f"{key} = {cap}: thermal time constant {cap / cond:.3g} s is below 100 control "
-                                  f"periods ({100 * dt:.3g} s); the thermal model needs a slower node")
+                raise ConfigError(f"{key} = {cap}: thermal time constant {cap / cond:.3g} s is below 100 plant "
+                                  f"steps ({100 * dt:.3g} s); the thermal model needs a slower node")
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -848,6 +926,37 @@ class PlantParams:
             raise ConfigError(f"unknown key '{dotted}'") from None
 
     # ------------------------------------------------------------------ derived values
+    @cached_property
+    def plant_period_s(self) -> float:
+        """The plant's step [s]: the servo period, or the control period without one."""
+        return self.drive.servo_period_s or self.integrator.control_period_s
+
+    @cached_property
+    def servo_steps(self) -> int:
+        """Servo periods per control period (1 without a servo period)."""
+        return max(1, round(self.integrator.control_period_s / self.plant_period_s))
+
+    def torque_resolution_n_m(self, motor: str) -> float:
+        """The torque command's quantum [N·m] of ``motor`` (``"screw_motor"`` or ``"nut_motor"``).
+
+        The motor's own nonzero ``torque_resolution_n_m``, else the step of ``drive.torque_interface``.
+        """
+        m: MotorParams = getattr(self, motor)
+        if m.torque_resolution_n_m > 0.0:
+            return m.torque_resolution_n_m
+        interface = self.drive.torque_interface
+        if interface == "per_mille":
+            return m.rated_torque_n_m / 1000.0
+        if interface == "analog":
+            return 2.0 * m.peak_torque_n_m / 2.0**self.drive.analog_bits
+        return 0.0
+
+    def analog_noise_n_m(self, motor: str) -> float:
+        """Standard deviation [N·m] of the analog input's noise for ``motor`` (0 unless the interface is analog)."""
+        if self.drive.torque_interface != "analog":
+            return 0.0
+        return 2.0 * getattr(self, motor).peak_torque_n_m / 2.0**self.drive.analog_effective_bits / math.sqrt(12.0)
+
     @cached_property
     def lead_ratio(self) -> float:
         """P = P_h / (2π) [m/rad] (computed once: every reset reads it)."""

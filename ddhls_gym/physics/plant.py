@@ -101,9 +101,10 @@ class Plant:
         for k, prm in enumerate(plist):
             if not isinstance(prm, PlantParams):
                 raise ConfigError(f"params[{k}]: expected PlantParams, got {type(prm).__name__}")
-        dts = {prm.integrator.control_period_s for prm in plist}
+        dts = {prm.plant_period_s for prm in plist}
         if len(dts) != 1:
-            raise ConfigError(f"integrator.control_period_s: all plants of a batch must share it, got {sorted(dts)}")
+            raise ConfigError(f"integrator.control_period_s, drive.servo_period_s: all plants of a batch must share "
+                              f"the plant step, got {sorted(dts)}")
         delays = {prm.integrator.computation_delay_periods for prm in plist}
         if len(delays) != 1:
             raise ConfigError(f"integrator.computation_delay_periods: all plants of a batch must share it, got "
@@ -119,7 +120,8 @@ class Plant:
         self.drivetrain_model: str = models.pop()
         self.compliant = self.drivetrain_model == "compliant"
         self.packed_drivetrain: FloatArray = np.stack([L.pack_drivetrain(prm, drive_mode) for prm in plist])
-        self.dt: float = plist[0].integrator.control_period_s
+        #: the plant's step [s]: the servo period, or the control period without one
+        self.dt: float = plist[0].plant_period_s
         self.state: FloatArray = np.zeros((self.n, L.N_STATE))
         self.inputs: FloatArray = np.zeros((self.n, L.N_INPUT))
         self.outputs: FloatArray = np.zeros((self.n, L.N_OUTPUT))
@@ -266,9 +268,9 @@ class Plant:
         """Raise `ConfigError` unless ``params`` can join the batch (its control period and drive train)."""
         if not isinstance(params, PlantParams):
             raise ConfigError(f"params: expected PlantParams, got {type(params).__name__}")
-        if params.integrator.control_period_s != self.dt:
-            raise ConfigError(f"integrator.control_period_s = {params.integrator.control_period_s}: the batch "
-                              f"runs at {self.dt}")
+        if params.plant_period_s != self.dt:
+            raise ConfigError(f"integrator.control_period_s = {params.integrator.control_period_s}, "
+                              f"drive.servo_period_s = {params.drive.servo_period_s}: the batch steps at {self.dt}")
         if params.drivetrain.model != self.drivetrain_model:
             raise ConfigError(f"drivetrain.model = {params.drivetrain.model!r}: the batch runs the "
                               f"{self.drivetrain_model!r} model")

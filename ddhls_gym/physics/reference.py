@@ -57,15 +57,29 @@ def held_coefficients(prm: np.ndarray, state: np.ndarray, table_force_n: float) 
     return c
 
 
-def realised_torques(prm: np.ndarray, commands: np.ndarray) -> tuple[float, float]:
-    """Torques [N·m] the current loops track for normalised ``commands``: saturation, resolution, dead zone."""
+def realised_torques(prm: np.ndarray, commands: np.ndarray, state: np.ndarray | None = None
+                     ) -> tuple[float, float]:
+    """Torques [N·m] the current loops track for normalised ``commands``.
+
+    Saturation, resolution, dead zone and, given the plant's ``state`` at the start of the step, the
+    current-sensor ripple at the step's mid-point electrical angle (docs/physics.md §13). The drive's
+    noises (analog input, current loop) are not modelled here: comparisons run with them off.
+    """
     out = []
-    for off, u in ((L.P_MOTOR_S, commands[0]), (L.P_MOTOR_N, commands[1])):
+    angles = (0.0, 0.0, 0.0, 0.0) if state is None else (
+        state[L.S_THETA_N] + state[L.S_PHI], state[L.S_OMEGA_N] + state[L.S_OMEGA_R], state[L.S_THETA_N],
+        state[L.S_OMEGA_N])
+    for off, u, theta, omega in ((L.P_MOTOR_S, commands[0], angles[0], angles[1]),
+                                 (L.P_MOTOR_N, commands[1], angles[2], angles[3])):
         c = min(1.0, max(-1.0, float(u))) * prm[off + L.M_TPEAK]
         if prm[off + L.M_TRES] != 0.0:
             c = prm[off + L.M_TRES] * math.floor(c / prm[off + L.M_TRES] + 0.5)
         if prm[off + L.M_DEADB] != 0.0:
             c *= 1.0 - math.exp(-(c / prm[off + L.M_DEADB]) ** 2)
+        if prm[off + L.M_CUR] != 0.0 and state is not None:
+            theta_e = prm[off + L.M_POLES] * (theta + 0.5 * prm[L.P_DT] * omega)
+            c += c * prm[off + L.M_GAIN_A] * math.sin(2.0 * theta_e + prm[off + L.M_GAIN_PH])
+            c += prm[off + L.M_OFF_A] * math.sin(theta_e + prm[off + L.M_OFF_PH])
         out.append(c)
     if prm[L.P_DUAL] == 0.0:
         out[1] = 0.0

@@ -30,6 +30,7 @@ import os
 import platform
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numba
 import numpy as np
@@ -239,6 +240,39 @@ def run_plant_bench(params: PlantParams, quick: bool = False, n: int = 1024) -> 
     return result
 
 
+def _v3_rates(gym: Any, n: int, kwargs: dict, steps: int, vsteps: int, repeats: int, min_s: float, v2_venv: Any,
+              v2_obs: np.ndarray, v2_residual: Any, null: np.ndarray) -> dict[str, float]:
+    """``DDHLS-v3``'s figures timed in alternation with ``DDHLS-v2``'s (or Pendulum-v1's) in the same run.
+
+    A v3 base-env step is one servo period (250 µs), a v2 step one control period (1 ms); a residual env's
+    step is one control period in both. ``*_simulated_s_per_s`` is the plant time simulated per wall second.
+    """
+    from ddhls_gym.physics.presets import plant_preset
+    from ddhls_gym.task.observation import PREVIOUS_ACTION
+
+    v3_id, v3_residual_id = env_ids(3)
+    out: dict[str, float] = {}
+    env = gym.make(v3_id, **kwargs)
+    hold = env.reset(seed=0)[0][PREVIOUS_ACTION].copy()
+    pend = gym.make("Pendulum-v1")
+    _, rate, ratio = _paired_rates(_env_loop(pend, np.zeros(1, np.float32)), _env_loop(env, hold), steps, repeats,
+                                   min_s)
+    out["single_env_v3_steps_per_s"], out["single_env_v3_vs_pendulum"] = rate, ratio
+    venv = gym.make_vec(v3_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    obs, _ = venv.reset(seed=0)
+    v2_rate, rate, ratio = _paired_rates(_vector_loop(v2_venv, v2_obs[:, PREVIOUS_ACTION].copy()),
+                                         _vector_loop(venv, obs[:, PREVIOUS_ACTION].copy()), vsteps, repeats, min_s)
+    out["vector_env_v3_steps_per_s"], out["vector_env_v3_vs_v2"] = rate * n, ratio
+    out["vector_env_v3_simulated_s_per_s"] = rate * n * plant_preset("v3").plant_period_s
+    out["vector_env_v2_simulated_s_per_s"] = v2_rate * n * plant_preset("v2").plant_period_s
+    rvenv = gym.make_vec(v3_residual_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs,
+                         **HARMONIC_KWARGS)
+    _, rate, ratio = _paired_rates(_vector_loop(v2_residual, null), _vector_loop(rvenv, null), max(2, vsteps // 4),
+                                   repeats, min_s)
+    out["residual_vector_env_v3_steps_per_s"], out["residual_vector_env_v3_vs_v2"] = rate * n, ratio
+    return out
+
+
 def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None,
               env_version: int = 2) -> dict[str, float | int | str]:
     """Plant, single-env and vector-env rates, with Pendulum-v1 and CartPole-v1 measured alongside.
@@ -340,6 +374,9 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None,
     result["residual_vector_env_steps_per_s"] = residual_rate * n
     result["residual_vector_vs_vector_env"] = residual_ratio
 
+    if env_version == 2:
+        result.update(_v3_rates(gym, n, kwargs, steps, vsteps, repeats, min_s, pvenv, obs, rvenv, null))
+
     # the vector envs again with each step shared among every numba thread (bit for bit the same numbers)
     result["vector_env_threads"] = numba.config.NUMBA_NUM_THREADS
     tvenv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", num_threads=0, **kwargs)
@@ -358,7 +395,7 @@ def run_bench(quick: bool = False, n: int = 1024, substeps: int | None = None,
     result["cold_start_first_ever_s"] = cold_start(first_ever=True, env_id=env_id)
     result["vector_env_1024_peak_rss_mb"] = _subprocess_float(_MEMORY.format(env_id=env_id))
 
-    dt = params.integrator.control_period_s
+    dt = params.plant_period_s  # one plant step: the servo period, or the control period without one
     result["plant_speedup_over_real_time_batch"] = result["plant_steps_per_s"] * dt
     result["single_env_vs_pendulum"] = result["single_env_steps_per_s"] / result["pendulum_steps_per_s"]
     result["vector_env_vs_cartpole"] = result["vector_env_steps_per_s"] / result["cartpole_vector_steps_per_s"]

@@ -200,7 +200,7 @@ def run_rows_batched(controllers: Sequence[Any], cases: Sequence[str], seed: int
         match_episode(ctrl, inner.episodes[i])
     for ctrl in {id(c): c for c in controllers}.values():
         ctrl.reset(seed)
-    warmup = round(warmup_s / core.dt)
+    warmup = round(warmup_s / (core.dt * getattr(inner, "servo_steps", 1)))  # agent steps (servo loops inside)
     runs: list[CaseRun | None] = [None] * n
     # float64 holds a float32 or float64 command exactly, as the single env gets it; the warm-up steps the residual
     # env's null action (its base alone), as the single env's reset does

@@ -43,14 +43,16 @@ def frozen_thermal(params: PlantParams) -> PlantParams:
 
 
 def continuous_commands(params: PlantParams) -> PlantParams:
-    """Same plant with the drives' torque resolution off.
+    """Same plant with the drives' torque resolution and noises off.
 
     A quantised command is a discontinuous map of the state: a sub-picometre difference between two
     integrations flips a quantum now and then and the trajectories part by nanometres, which says
-    nothing about the integrator. The comparisons therefore run with continuous commands (the dead
-    zone, which is smooth, stays).
+    nothing about the integrator. The comparisons therefore run with continuous commands and without
+    the drive's noises (the dead zone and the current-sensor ripple, both smooth, stay).
     """
-    return params.replace(**{"screw_motor.torque_resolution_n_m": 0.0, "nut_motor.torque_resolution_n_m": 0.0})
+    return params.replace(**{"screw_motor.torque_resolution_n_m": 0.0, "nut_motor.torque_resolution_n_m": 0.0,
+                             "screw_motor.current_noise_n_m": 0.0, "nut_motor.current_noise_n_m": 0.0,
+                             "drive.torque_interface": "ideal"})
 
 
 def controller(state_row: np.ndarray, t: float, feed: float, params: PlantParams) -> np.ndarray:
@@ -109,7 +111,7 @@ def run_pair(params: PlantParams, feed: float, duration: float, rtol: float = 1e
             u_r = queue.pop(0)
         coeffs = with_dwell(prm, held_coefficients(prm, ref_state, 0.0), ref_state)
         sol = solve_ivp(fun, (t, t + dt), y, method="Radau", rtol=rtol, atol=atol,
-                        args=(prm, *extra, realised_torques(prm, u_r), 0.0, coeffs))
+                        args=(prm, *extra, realised_torques(prm, u_r, ref_state), 0.0, coeffs))
         y1 = sol.y[:, -1]
         d_th, d_phi = y1[0] - y[0], y1[1] - y[1]
         d_x = prm[L.P_LEAD] * d_phi - ((y1[2] - y[2]) if compliant else 0.0)

@@ -22,8 +22,8 @@ from typing import Any
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.motors import motor_class_overrides
 
-__all__ = ["MACRO_SPEEDS_RPM", "SUITES", "SUITES_V0", "SUITES_VERSION", "Case", "get_case", "list_cases",
-           "suites_for"]
+__all__ = ["MACRO_SPEEDS_RPM", "SUITES", "SUITES_V0", "SUITES_V3", "SUITES_VERSION", "Case", "get_case",
+           "list_cases", "suites_for"]
 
 #: The newest suite set's version (the suites of ``DDHLS-v2``).
 SUITES_VERSION = "v2"
@@ -169,12 +169,33 @@ _ROBUST_V2 = [
 #: The v2 suites, run by ``DDHLS-v2`` (the newest).
 SUITES: dict[str, list[Case]] = {"low-speed": _LOW_SPEED, "reversal": _REVERSAL, "micro-step": _MICRO_STEP,
                                  "thermal": _THERMAL_V2, "robust": _ROBUST_V2, "macro-speed": _MACRO_SPEED}
-_SETS = {1: SUITES_V0, 2: SUITES}
+
+# ---------------------------------------------------------------------------------------------- v3 suites
+#: The robust plants of the v3 suites: the v2 ones, with the screw-bearing perturbations relative to the v3 plant's
+#: catalogue bearings (0.125 / 0.1875 N·m) and their bristle stiffness following the friction level (the
+#: pre-sliding distance F_s/σ0 of the v3 plant kept).
+_PERTURBED_V3 = {
+    **{tag: plant for tag, plant in _PERTURBED_V2.items() if tag != "bearings_minus20_heavy"},
+    "bearings_minus20_heavy": {"screw_bearings": {"coulomb": 0.1, "static": 0.15, "sigma0": 240.0},
+                               "transmission": {"table_mass_kg": 30.0}},
+    "bearings_plus50_stiff": {"screw_bearings": {"coulomb": 0.1875, "static": 0.28125, "sigma0": 450.0}},
+}
+_ROBUST_V3 = [
+    Case(f"robust/{base.name.split('/')[1]}__{tag}", base.reference, plant=plant,
+         table_force_n=-30.0 if tag == "bearings_minus20_heavy" else 0.0,
+         description=f"{base.description}; plant: {tag}" + ("; -30 N axial load" if tag == "bearings_minus20_heavy"
+                                                              else ""))
+    for base in (_LOW_SPEED[3], _REVERSAL[1], _MICRO_STEP[2])
+    for tag, plant in _PERTURBED_V3.items()
+]
+#: The v3 suites, run by ``DDHLS-v3``: the v2 suites with the robust plants of the v3 plant.
+SUITES_V3: dict[str, list[Case]] = {**SUITES, "robust": _ROBUST_V3}
+_SETS = {1: SUITES_V0, 2: SUITES, 3: SUITES_V3}
 _BY_NAME = {version: {case.name: case for cases in sets.values() for case in cases} for version, sets in _SETS.items()}
 
 
 def suites_for(version: int = 2) -> dict[str, list[Case]]:
-    """The suite set of environment version ``version`` (1: the v0 suites; 2: the v2 suites)."""
+    """The suite set of environment version ``version`` (1: the v0 suites; 2: the v2 suites; 3: the v3 suites)."""
     try:
         return _SETS[version]
     except KeyError:

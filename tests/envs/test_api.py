@@ -9,7 +9,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-import ddhls_gym  # noqa: F401  (registers the IDs)
+import ddhls_gym
 from ddhls_gym.envs import DDHLSEnv
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics import layout as L
@@ -22,6 +22,7 @@ ID = "ddhls_gym/DDHLS-v2"
 def test_gymnasium_and_sb3_checkers_pass_without_warnings(drive_mode):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", message=ddhls_gym.V2_NOTICE, category=DeprecationWarning)
         made = gym.make(ID, drive_mode=drive_mode)
         gym_check_env(made.unwrapped, skip_render_check=True)
         sb3_check_env(made.unwrapped, warn=True)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import ddhls_gym  # noqa: F401
+import ddhls_gym
 from ddhls_gym.envs.core import T_EPISODE, T_STEP
 from ddhls_gym.errors import ConfigError, PlantInputError, ResetNeededError
 from ddhls_gym.studies.evaluate import design_plant, run_case
@@ -33,6 +33,7 @@ def _rollout(env, residual, seed=0):
 def test_checkers_pass():
     with __import__("warnings").catch_warnings():
         __import__("warnings").simplefilter("error")
+        __import__("warnings").filterwarnings("ignore", message=ddhls_gym.V2_NOTICE, category=DeprecationWarning)
         check_env(gym.make(ID).unwrapped, skip_render_check=True)
     from stable_baselines3.common.env_checker import check_env as sb3_check
 

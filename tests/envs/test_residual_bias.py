@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import ddhls_gym  # noqa: F401
+import ddhls_gym
 from ddhls_gym.baselines import aaca_kernel as K
 from ddhls_gym.baselines.bias_rule import BiasRule
 from ddhls_gym.envs.core import T_SCHED
@@ -225,5 +225,6 @@ def test_gymnasium_and_sb3_checkers_pass_with_the_bias_decision():
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", message=ddhls_gym.V2_NOTICE, category=DeprecationWarning)
         check_env(_env(bias_action={}), skip_render_check=True)
         sb3_check_env(_env(bias_action={}), warn=True)

@@ -7,7 +7,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import ddhls_gym  # noqa: F401
+import ddhls_gym
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.presets import plant_preset
 from ddhls_gym.task.suites import get_case, list_cases
@@ -35,6 +35,7 @@ def test_v1_keeps_the_rigid_plant_refuses_v2_mechanisms_and_warns():
         gym.make(V1, plant={"drivetrain": {"model": "compliant"}})
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", message=ddhls_gym.V2_NOTICE, category=DeprecationWarning)
         gym.make(V2)  # the newest version: no warning
 
 

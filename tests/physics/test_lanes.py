@@ -40,12 +40,12 @@ def _scalar_batch(state, packed, drivetrain, inputs, keys, out) -> None:
 
 
 @njit(cache=True)
-def _lane_levels(state, packed, drivetrain, inputs, rows, out) -> None:
+def _lane_levels(state, packed, drivetrain, inputs, keys, rows, out) -> None:
     """The lanes' (Fc, Fs, σ2) of the five LuGre components of the plants ``rows`` (one block)."""
     wb, xb, fb, index = stack_buffer(760), stack_buffer(432), stack_buffer(120), stack_buffer(8)
     for ln in range(rows.size):
         index[ln] = rows[ln]
-        _fill_lane(state, packed, drivetrain, inputs, rows[ln], wb, xb, fb, ln)
+        _fill_lane(state, packed, drivetrain, inputs, keys[rows[ln]], rows[ln], wb, xb, fb, ln)
     _lugre_levels(state, packed, index, wb, fb, rows.size)
     for ln in range(rows.size):
         for c in range(5):
@@ -134,7 +134,7 @@ def test_the_lanes_friction_levels_are_the_kernels_bits_in_and_beyond_the_inline
     plant.state[5, L.S_T_G] -= 9.0 / plant.packed[5, L.P_LUGRE_G + L.L_LAMG]  # λ ΔT = −9: exp(9)
     plant.state[6, L.S_T_MN] += 300.0  # κ ΔT = 3, λ ΔT = 10.8
     lanes, kernel = np.zeros((LANES, 5, 3)), np.zeros((LANES, 5, 3))
-    _lane_levels(plant.state, plant.packed, plant.packed_drivetrain, plant.inputs, np.arange(LANES), lanes)
+    _lane_levels(plant.state, plant.packed, plant.packed_drivetrain, plant.inputs, plant.keys, np.arange(LANES), lanes)
     _kernel_levels(plant.state, plant.packed, plant.inputs, kernel)
     np.testing.assert_array_equal(lanes, kernel)
     assert lanes[5, 1, 2] > 1e3 * lanes[4, 1, 2]  # the beyond-range lanes really left the inline range

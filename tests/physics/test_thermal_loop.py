@@ -101,5 +101,5 @@ def test_bad_thermal_loop_values_name_the_key(key, value, match):
 
 
 def test_a_chiller_faster_than_the_thermal_step_is_refused():
-    with pytest.raises(ConfigError, match=r"supply\.chiller_time_constant_s = 0\.05: below 100 control periods"):
+    with pytest.raises(ConfigError, match=r"supply\.chiller_time_constant_s = 0\.05: below 100 plant steps"):
         PlantParams().replace(**{"supply.chiller": True, "supply.chiller_time_constant_s": 0.05})

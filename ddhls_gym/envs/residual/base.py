@@ -3,8 +3,10 @@
 :class:`BaseControllers` builds each episode's AACA controller through the controller registry
 (:mod:`ddhls_gym.task.controllers`, name ``"aaca"`` with the env's ``aaca_gains``) exactly as
 ``ddhls-gym evaluate --controller aaca`` does (same starting parameters, the episode's bias speed and
-control period), so a zero residual reproduces AACA's evaluation bit for bit. It also validates and
-combines the residual: ``command = clip(base + residual_scale · clip(residual, −1, 1), −1, 1)``.
+the plant's step: the servo period on a plant with one), so a zero residual reproduces AACA's evaluation bit for
+bit. It also validates and combines the residual: ``command = clip(base + residual_scale · clip(residual, −1, 1),
+−1, 1)``. On a plant with a servo period the controllers, the error memory and the harmonic law step at every
+servo step of an agent step (:meth:`BaseControllers.servo_pass`), the residual held from the agent's action.
 """
 
 from __future__ import annotations
@@ -18,7 +20,15 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from ddhls_gym.envs.core import T_EPISODE, T_STEP, check_action
+from ddhls_gym.envs.core import (
+    T_ACTIVE,
+    T_EPISODE,
+    T_REWARD,
+    T_STEP,
+    T_TERMINATED,
+    T_TRUNCATED,
+    check_action,
+)
 from ddhls_gym.envs.residual.harmonic import HARMONIC_KINDS, HarmonicBank, _observe_row, bank_row
 from ddhls_gym.envs.residual.reward import reward_terms_row
 from ddhls_gym.errors import ConfigError, InvalidActionError
@@ -107,17 +117,82 @@ def _batch_commands(actions: np.ndarray, code: int, scale: float, base: np.ndarr
             if not math.isfinite(np.float64(actions[i, j])):
                 return False
     for i in range(n):
-        for j in range(k):
-            u[j] = min(1.0, max(-1.0, np.float64(actions[i, j])))
-        if code == _TORQUE:
-            r[i, 0] = u[0]
-            r[i, 1] = u[1]
-        else:
-            bank_row(code, i, u, speed, orders, loop, gains, beta, active, amplitudes, demodulated, ahead, basis,
-                     turned, r)
-        for m in range(2):
-            command[i, m] = np.float64(base[i, m]) + scale * r[i, m]
+        _command_row(i, actions, code, scale, base, speed, orders, loop, gains, beta, active, amplitudes, demodulated,
+                     ahead, basis, u, turned, r, command)
     return True
+
+
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+def _command_row(i: int, actions: np.ndarray, code: int, scale: float, base: np.ndarray, speed: np.ndarray,
+                 orders: np.ndarray, loop: np.ndarray, gains: np.ndarray, beta: float, active: np.ndarray,
+                 amplitudes: np.ndarray, demodulated: np.ndarray, ahead: np.ndarray, basis: np.ndarray,
+                 u: np.ndarray, turned: np.ndarray, r: np.ndarray,
+                 command: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Env ``i``'s residual torques ``r[i]`` from its (finite) ``actions[i]`` and its command ``base + scale · r``."""
+    for j in range(actions.shape[1]):
+        u[j] = min(1.0, max(-1.0, np.float64(actions[i, j])))
+    if code == _TORQUE:
+        r[i, 0] = u[0]
+        r[i, 1] = u[1]
+    else:
+        bank_row(code, i, u, speed, orders, loop, gains, beta, active, amplitudes, demodulated, ahead, basis,
+                 turned, r)
+    for m in range(2):
+        command[i, m] = np.float64(base[i, m]) + scale * r[i, m]
+
+
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+def _update_memory_row(i: int, o: np.ndarray, memory_alpha: float, memory: np.ndarray) -> None:
+    # pragma: no cover - compiled
+    """Filter env ``i``'s observation ``o`` (float32) into its error memory (:meth:`BaseControllers.update_memory`)."""
+    z, last = np.float64(o[_Z]), memory.shape[1] - 1
+    for j in range(last):
+        memory[i, j] += memory_alpha * (z * np.float64(o[_MEMORY + j]) - memory[i, j])
+    memory[i, last] += memory_alpha * (z * z - memory[i, last])
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _servo_pass(first: bool, last: bool, running: np.ndarray, stopped: np.ndarray, task: np.ndarray,
+                totals: np.ndarray, actions: np.ndarray, scale: float, base: np.ndarray, applied: np.ndarray,
+                obs: np.ndarray, observe_memory: bool, memory_alpha: float, memory: np.ndarray, harmonic: bool,
+                orders: np.ndarray, lead: float, alpha: float, dt: float, angle: np.ndarray, speed: np.ndarray,
+                demodulated: np.ndarray, amplitudes: np.ndarray, ahead: np.ndarray, basis: np.ndarray, code: int,
+                loop: np.ndarray, gains: np.ndarray, beta: float, active: np.ndarray, u: np.ndarray,
+                turned: np.ndarray, r: np.ndarray, command: np.ndarray) -> None:  # pragma: no cover - compiled
+    """After one servo step of an agent step: its rewards, the envs it ended, and the next servo step's commands.
+
+    For each env i still ``running`` (it took this servo step): its reward and four reward terms (``task`` columns
+    ``T_REWARD`` … ``T_R_TERM``) into ``totals[i]`` (set at the ``first`` servo step, added after). An env whose
+    episode ended stops: ``running[i]`` False and, unless this is the ``last`` servo step, ``stopped[i]`` True and
+    its task row inactive, so that the next servo steps leave it where it ended. Unless ``last``, every other
+    running env's error memory and harmonic bank see its new observation (:func:`_batch_advance`'s updates) and
+    its next command follows from the held ``actions`` (finite, already checked) and the base command ``base``
+    of the new observation (:func:`_command_row`; the harmonic law steps at the servo period); ``applied[i]``
+    records that base command.
+    """
+    for i in range(running.shape[0]):
+        if not running[i]:
+            continue
+        for j in range(5):
+            value = task[i, T_REWARD + j]
+            totals[i, j] = value if first else totals[i, j] + value
+        if task[i, T_TERMINATED] != 0.0 or task[i, T_TRUNCATED] != 0.0:
+            running[i] = False
+            if not last:
+                stopped[i] = True
+                task[i, T_ACTIVE] = 0.0
+            continue
+        if last:
+            continue
+        o = obs[i]
+        if observe_memory:
+            _update_memory_row(i, o, memory_alpha, memory)
+        if harmonic:
+            _observe_row(i, o, False, orders, lead, alpha, dt, angle, speed, demodulated, amplitudes, ahead, basis)
+        _command_row(i, actions, code, scale, base, speed, orders, loop, gains, beta, active, amplitudes, demodulated,
+                     ahead, basis, u, turned, r, command)
+        applied[i, 0] = base[i, 0]
+        applied[i, 1] = base[i, 1]
 
 
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")
@@ -158,33 +233,31 @@ def _batch_observation(obs: np.ndarray, base: np.ndarray, previous: np.ndarray, 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _batch_advance(resetting: np.ndarray, terminated: np.ndarray, r: np.ndarray, weight: float, task: np.ndarray,
-                   rewards: np.ndarray, rate: np.ndarray, extra: np.ndarray, obs: np.ndarray, base: np.ndarray,
-                   previous: np.ndarray, observe_bias: bool, bias_speed: np.ndarray, observe_memory: bool,
-                   memory_alpha: float, memory: np.ndarray, harmonic: bool, orders: np.ndarray, lead: float,
-                   alpha: float, dt: float, angle: np.ndarray, speed: np.ndarray, demodulated: np.ndarray,
-                   amplitudes: np.ndarray, ahead: np.ndarray, basis: np.ndarray,
+                   servo_steps: int, rewards: np.ndarray, rate: np.ndarray, extra: np.ndarray, obs: np.ndarray,
+                   base: np.ndarray, previous: np.ndarray, observe_bias: bool, bias_speed: np.ndarray,
+                   observe_memory: bool, memory_alpha: float, memory: np.ndarray, harmonic: bool, orders: np.ndarray,
+                   lead: float, alpha: float, dt: float, angle: np.ndarray, speed: np.ndarray,
+                   demodulated: np.ndarray, amplitudes: np.ndarray, ahead: np.ndarray, basis: np.ndarray,
                    out: np.ndarray) -> None:  # pragma: no cover - compiled
     """After a batch step: the residual reward terms, every stepped env's residual state, and the observations.
 
     For each env i not in ``resetting`` (those were started afresh): ``rate[i]``, ``extra[i]`` of
-    :func:`reward_terms_row` added to ``rewards[i]``, the previous residual set to ``r[i]``, the error memory
-    (``observe_memory``) and the harmonic bank (``harmonic``; else its arrays are empty) updated from ``obs[i]``
-    (float32). The resetting envs get 0 for both terms. Then every env's observation (:func:`_observation_row`,
-    with the base commands ``base`` of the new observations) into ``out``.
+    :func:`reward_terms_row` added to ``rewards[i]`` (the agent steps left: the task rows' plant steps left over
+    ``servo_steps``), the previous residual set to ``r[i]``, the error memory (``observe_memory``) and the
+    harmonic bank (``harmonic``; else its arrays are empty) updated from ``obs[i]`` (float32). The resetting envs
+    get 0 for both terms. Then every env's observation (:func:`_observation_row`, with the base commands ``base``
+    of the new observations) into ``out``.
     """
     for i in range(resetting.shape[0]):
         rate_i = extra_i = 0.0
         if not resetting[i]:
             rate_i, extra_i = reward_terms_row(r[i, 0] - previous[i, 0], r[i, 1] - previous[i, 1], weight,
-                                               terminated[i], task[i, T_EPISODE] - task[i, T_STEP])
+                                               terminated[i], (task[i, T_EPISODE] - task[i, T_STEP]) // servo_steps)
             previous[i, 0] = r[i, 0]
             previous[i, 1] = r[i, 1]
             o = obs[i]
             if observe_memory:
-                z, last = np.float64(o[_Z]), memory.shape[1] - 1
-                for j in range(last):
-                    memory[i, j] += memory_alpha * (z * np.float64(o[_MEMORY + j]) - memory[i, j])
-                memory[i, last] += memory_alpha * (z * z - memory[i, last])
+                _update_memory_row(i, o, memory_alpha, memory)
             if harmonic:
                 _observe_row(i, o, False, orders, lead, alpha, dt, angle, speed, demodulated, amplitudes, ahead,
                              basis)
@@ -479,12 +552,14 @@ class BaseControllers:
         return np.concatenate(parts, axis=1)
 
     # ------------------------------------------------------------------ the batch step (vector env)
-    def batch_commands(self, actions: Any, residual_scale: float) -> tuple[np.ndarray, np.ndarray]:
+    def batch_commands(self, actions: Any, residual_scale: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The residual torques ``r`` (n, 2) of a batch of actions (n, action_size), and the commands (n, 2).
 
         One compiled pass validates and clips the actions, applies the harmonic law (a harmonic
         ``residual_action``) and forms ``base + residual_scale · r``: the numbers of :meth:`residual`, then
         :meth:`residual_torque`, then ``self.base.astype(np.float64) + residual_scale * r``, bit for bit.
+        Also returns the actions as the compiled passes take them (checked, finite; :meth:`servo_pass` holds them
+        through the later servo steps of the agent step).
 
         Raises
         ------
@@ -504,7 +579,21 @@ class BaseControllers:
                                np.empty(shape[1]), r, command):
             raise InvalidActionError(f"residual action: non-finite value {np.asarray(a, dtype=np.float64).tolist()}; "
                                      "nothing was stepped")
-        return r, command
+        return r, command, a
+
+    def step_controllers(self, rows: np.ndarray, observations: np.ndarray) -> None:
+        """The base commands of the envs in ``rows`` (int64 indices) for their new ``observations`` (n, N_OBS).
+
+        One compiled controller step for all of them when the controllers allow it (float32 observations,
+        converted exactly), else each controller's ``act``: the numbers of :meth:`advance`'s controller step.
+        """
+        if rows.size and self._states is not None and (self._shared.all() or self._shared[rows].all()):
+            distinct = self._distinct
+            distinct.update(self._consts, self._shared)
+            _step_rows()(observations, self._states, distinct.table, distinct.rows, rows, self.base)
+        else:
+            for i in rows.tolist():
+                self.base[i] = self.controllers[i].act(observations[i])
 
     def advance_batch(self, resetting: np.ndarray, terminated: np.ndarray, r: np.ndarray, weight: float,
                       task: np.ndarray, rewards: np.ndarray, observations: np.ndarray
@@ -513,27 +602,50 @@ class BaseControllers:
 
         ``observations`` (n, N_OBS) float32 are the plants' new ones, ``task`` the batch's task rows after the
         step. The controllers, previous residuals, error memory and harmonic bank of the envs not in ``resetting``
-        (those were started afresh) see their new observations, with the numbers of :meth:`advance` of each (one
-        compiled controller step for all when the controllers allow it, one compiled pass for the rest). Adds to
-        ``rewards`` (n,) the smoothness term and the termination charge of ``residual_reward_terms`` (0 for the
-        resetting envs) and returns both (n,), then the :meth:`observation` (n, ·) of every env.
+        (those were started afresh) see their new observations, with the numbers of :meth:`advance` of each
+        (:meth:`step_controllers`, then one compiled pass for the rest). Adds to ``rewards`` (n,) the smoothness
+        term and the termination charge of ``residual_reward_terms`` (0 for the resetting envs) and returns both
+        (n,), then the :meth:`observation` (n, ·) of every env.
         """
         n = resetting.shape[0]
-        rows = np.flatnonzero(~resetting) if resetting.any() else np.arange(n)
-        if rows.size and self._states is not None and (self._shared.all() or self._shared[rows].all()):
-            distinct = self._distinct
-            distinct.update(self._consts, self._shared)
-            _step_rows()(observations, self._states, distinct.table, distinct.rows, rows,  # float32 observations,
-                         self.base)  # converted exactly
-        else:
-            for i in rows.tolist():
-                self.base[i] = self.controllers[i].act(observations[i])
+        self.step_controllers(np.flatnonzero(~resetting) if resetting.any() else np.arange(n), observations)
+        return self.finish_batch(resetting, terminated, r, weight, task, rewards, observations)
+
+    def finish_batch(self, resetting: np.ndarray, terminated: np.ndarray, r: np.ndarray, weight: float,
+                     task: np.ndarray, rewards: np.ndarray, observations: np.ndarray, servo_steps: int = 1
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`advance_batch` after the controllers have stepped: reward terms, residual state, observations.
+
+        ``servo_steps``: the plant steps of one agent step (the termination charge counts agent steps).
+        """
+        n = resetting.shape[0]
         rate, extra, out = np.empty(n), np.empty(n), np.empty((n, self._observation_size(observations)), np.float32)
         harmonic = _NO_BANK if self.harmonic is None else (True, *self.harmonic.observe_arrays())
-        _batch_advance(resetting, terminated, r, weight, task, rewards, rate, extra, observations, self.base,
-                       self.previous, self.observe_bias_speed, self.bias_speed, self.observe_error_memory, self._alpha,
-                       self.memory, *harmonic, out)
+        _batch_advance(resetting, terminated, r, weight, task, servo_steps, rewards, rate, extra, observations,
+                       self.base, self.previous, self.observe_bias_speed, self.bias_speed, self.observe_error_memory,
+                       self._alpha, self.memory, *harmonic, out)
         return rate, extra, out
+
+    def servo_pass(self, first: bool, last: bool, running: np.ndarray, stopped: np.ndarray, task: np.ndarray,
+                   totals: np.ndarray, actions: np.ndarray, residual_scale: float, applied: np.ndarray,
+                   observations: np.ndarray, r: np.ndarray, command: np.ndarray) -> None:
+        """After one servo step inside an agent step: rewards so far, ended envs, the next servo step's commands.
+
+        ``running`` (n,) bool: the envs that took this servo step (updated: the ones whose episode ended drop
+        out, and are marked in ``stopped`` unless ``last``); ``totals`` (n, 5): each env's sums of the core's
+        reward and its four terms over the servo steps so far; ``actions``: the agent's held actions as
+        :meth:`batch_commands` returned them; ``applied`` (n, 2) float32: the base command of each env's latest
+        servo step; ``r``, ``command`` (n, 2): the residual torques and commands, rewritten for the next servo
+        step (the harmonic law steps once more at the servo period). The controllers have stepped on the new
+        ``observations`` already (:meth:`step_controllers`). One compiled pass (:func:`_servo_pass`).
+        """
+        bank = self.harmonic
+        observe = _NO_BANK if bank is None else (True, *bank.observe_arrays())
+        law = _NO_LAW if bank is None else (bank.code, *bank.law_arrays())
+        k = actions.shape[1]
+        _servo_pass(first, last, running, stopped, task, totals, actions, residual_scale, self.base, applied,
+                    observations, self.observe_error_memory, self._alpha, self.memory, *observe, law[0], law[3],
+                    law[4], law[5], law[6], np.empty(k), np.empty(k), r, command)
 
     def _observation_size(self, obs: np.ndarray) -> int:
         """The size of an observation of :meth:`observation` on the plants' observations ``obs`` (n, N_OBS)."""

@@ -7,7 +7,8 @@ the drives one period after it is issued: over ``[t_{k+1}, t_{k+2}]`` ω0 ramps 
 
 ``ω_{k+2} = clip(ω_{k+1} + u_b · rate_rad_s2 · dt, min_rad_s, max_rad_s)``
 
-(a bias that starts outside the range is moved towards it at the rate, never stepped). The environment's
+with dt the agent's control period (on a plant with a servo period the ramp spans the servo periods of the next
+agent step; a bias that starts outside the range is moved towards it at the rate, never stepped). The environment's
 observation (the nut's reference angle ``θ0 = ∫ ω0``) and AACA's shaft-speed references follow the same
 ramp: the environment rewrites the packed bias schedule (:func:`ddhls_gym.physics.bias_schedule.ramp_to`)
 of its task and hands it to the controller. ``u_b = 0`` holds ω0; an episode whose bias follows a schedule
@@ -104,18 +105,21 @@ class BiasDecision:
     ----------
     spec : BiasAction
     dt : float
-        The control period [s].
+        The plant step [s]: the servo period, or the control period without one.
+    servo_steps : int
+        Plant steps per agent step: a decision ramps ω0 over one agent step, ``servo_steps × dt``.
     """
 
-    def __init__(self, spec: BiasAction, dt: float) -> None:
+    def __init__(self, spec: BiasAction, dt: float, servo_steps: int = 1) -> None:
         self.spec = spec
         self.dt = float(dt)
-        self._step = spec.rate_rad_s2 * self.dt  # the largest change of ω0 per period [rad/s]
+        self.servo_steps = int(servo_steps)
+        self._step = spec.rate_rad_s2 * self.dt * self.servo_steps  # the largest change of ω0 per agent step [rad/s]
         #: Whether the agent has taken the bias over in this episode (see :meth:`decide`).
         self.active = False
 
     def next_bias(self, u: float, bias_rad_s: float) -> float:
-        """ω0 one period on from ``bias_rad_s`` for a clipped decision ``u``: rate-limited, kept in range.
+        """ω0 one agent step on from ``bias_rad_s`` for a clipped decision ``u``: rate-limited, kept in range.
 
         A bias outside the range is only moved towards it: the bounds widen to include the present value.
         """
@@ -128,12 +132,13 @@ class BiasDecision:
         self.active = False
 
     def decide(self, u: float, schedule: np.ndarray, bias_rad_s: float, k: int) -> bool:
-        """Apply decision ``u`` at step ``k`` (the period that has just begun): ramp ω0 over ``[k dt, (k+1) dt]``.
+        """Apply decision ``u`` at plant step ``k`` (the agent step that has just begun): ramp ω0 over it.
 
-        ``schedule`` is the env's packed bias schedule (a view into its task row), ``bias_rad_s`` ω0 at
-        ``k dt``. The first non-zero ``u`` of an episode takes the bias over from the episode's schedule.
-        Returns whether ``schedule`` was rewritten: not before that, nor while ω0 holds after the last
-        ramp (a held bias needs no new knots, so a zero ``u`` throughout is the base alone, bit for bit).
+        The ramp spans ``[k dt, (k + servo_steps) dt]``. ``schedule`` is the env's packed bias schedule (a view
+        into its task row), ``bias_rad_s`` ω0 at ``k dt``. The first non-zero ``u`` of an episode takes the bias
+        over from the episode's schedule. Returns whether ``schedule`` was rewritten: not before that, nor while
+        ω0 holds after the last ramp (a held bias needs no new knots, so a zero ``u`` throughout is the base
+        alone, bit for bit).
         """
         if not self.active:
             if u == 0.0:
@@ -143,7 +148,7 @@ class BiasDecision:
         n = int(schedule[0])
         if target == bias_rad_s and (n == 0 or k * self.dt >= schedule[n]):
             return False
-        ramp_to(schedule, bias_rad_s, k * self.dt, (k + 1) * self.dt, target)
+        ramp_to(schedule, bias_rad_s, k * self.dt, (k + self.servo_steps) * self.dt, target)
         return True
 
     def heating(self, film_temperatures_c: tuple[float, float]) -> float:
@@ -153,5 +158,5 @@ class BiasDecision:
         return -spec.heating_weight * min(max(0.0, excess), HEATING_CAP_K)
 
     def termination(self, remaining_steps: int) -> float:
-        """The heating term's share of an early end: its worst value for every step left (ending never pays)."""
+        """The heating term's share of an early end: its worst value for every agent step left (ending never pays)."""
         return -self.spec.heating_weight * HEATING_CAP_K * remaining_steps

@@ -7,8 +7,22 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from ddhls_gym.envs.core import I_T_HB, I_T_NUT, T_BIAS, T_EPISODE, T_ESCALE, T_SCHED, T_STEP
+from ddhls_gym.envs.core import (
+    I_T_HB,
+    I_T_NUT,
+    REWARD_TERMS,
+    T_BIAS,
+    T_EPISODE,
+    T_ESCALE,
+    T_R_TERM,
+    T_REWARD,
+    T_SCHED,
+    T_STEP,
+    T_TERMINATED,
+    T_TRUNCATED,
+)
 from ddhls_gym.envs.ddhls_env import DDHLSEnv
+from ddhls_gym.envs.episode import EpisodeOptions
 from ddhls_gym.envs.residual.bias import BiasDecision
 from ddhls_gym.envs.residual.reward import residual_reward_terms
 from ddhls_gym.envs.residual.shadow import BaseShadow
@@ -17,7 +31,7 @@ from ddhls_gym.errors import DDHLSError, ResetNeededError
 from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE
 from ddhls_gym.task.observation import residual_bounds
 
-__all__ = ["DDHLSResidualEnv", "DDHLSResidualEnvV1"]
+__all__ = ["DDHLSResidualEnv", "DDHLSResidualEnvV1", "DDHLSResidualEnvV3"]
 
 
 class DDHLSResidualEnv(DDHLSEnv):
@@ -169,14 +183,21 @@ class DDHLSResidualEnv(DDHLSEnv):
         self.residual_scale = settings.residual_scale
         self.base_warmup_s = settings.base_warmup_s
         self.residual_rate_weight = settings.residual_rate_weight
+        #: Plant steps (servo periods) per agent step; the base controller runs at every one of them.
+        self.servo_steps = settings.servo_steps
         self.base = settings.base_controllers(1, self.core.dt)
         self.shadow = BaseShadow(settings, self.core.dt) if settings.relative_reward else None
         #: The bias-speed decision (``bias_action``), else None.
-        self.bias = None if settings.bias_action is None else BiasDecision(settings.bias_action, self.core.dt)
+        self.bias = None if settings.bias_action is None else BiasDecision(settings.bias_action, self.core.dt,
+                                                                           self.servo_steps)
         low, high = residual_bounds(settings.observe_bias_speed, settings.observe_error_memory,
                                     settings.residual_action != "torque")
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (self.base.action_size,), dtype=np.float32)
+
+    def _check_options(self, prepared: EpisodeOptions) -> None:
+        """A reset's episode must last whole agent steps (``ConfigError`` otherwise, before anything changes)."""
+        self.settings.check_agent_steps(prepared)
 
     def _observation(self, obs: np.ndarray) -> np.ndarray:
         return self.base.observation(obs[None])[0]
@@ -190,8 +211,8 @@ class DDHLSResidualEnv(DDHLSEnv):
         self.base.start(0, self.episode.bias_rad_s, obs, self.episode.bias_schedule)
         if self.bias is not None:
             self.bias.start()
-        for k in range(round(self.base_warmup_s / self.core.dt)):  # the base controller alone
-            _, _, terminated, truncated, _ = self.step(self.base.null_action)
+        for k in range(round(self.base_warmup_s / self.settings.episode.plant.integrator.control_period_s)):
+            _, _, terminated, truncated, _ = self.step(self.base.null_action)  # agent steps of the base alone
             if terminated or truncated:
                 raise DDHLSError(f"base_warmup_s = {self.base_warmup_s}: the episode ended during the warm-up "
                                  f"(step {k + 1}, {'terminated' if terminated else 'truncated'})")
@@ -199,18 +220,16 @@ class DDHLSResidualEnv(DDHLSEnv):
         return self._observation(obs), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Apply AACA's command plus the scaled residual for one control period."""
+        """Apply AACA's command plus the scaled residual for one agent step (``servo_steps`` plant steps)."""
         if self._needs_reset:
             raise ResetNeededError("step() called after the episode ended (or before reset()); call reset()")
         a = self.base.residual(action, (self.base.action_size,))
         if self.bias is not None:  # the last entry is the bias decision, the rest the residual
             u_bias, a = float(a[-1]), a[:self.base.residual_size]
-        r = self.base.residual_torque(a)
-        base = self.base.base[0].copy()
-        obs, reward, terminated, truncated, info = self._advance(base.astype(np.float64) + self.residual_scale * r)
+        obs, reward, terminated, truncated, info, base, r = self._servo_steps(a)
         prev = self.base.previous[0]
         rate, extra = residual_reward_terms(float(r[0] - prev[0]), float(r[1] - prev[1]), self.residual_rate_weight,
-                                            terminated, self.core.task)
+                                            terminated, self.core.task, self.servo_steps)
         prev[:] = r
         heating = 0.0
         if self.bias is not None:  # before the base's next command, which follows the decided bias
@@ -228,6 +247,39 @@ class DDHLSResidualEnv(DDHLSEnv):
                 info["bias_speed_rad_s"] = float(self.core.task[0, T_BIAS])
         return self._observation(obs), reward + rate + heating + extra, terminated, truncated, info
 
+    def _servo_steps(self, a: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any], np.ndarray,
+                                                     np.ndarray]:
+        """The plant steps of one agent step on the validated residual ``a``, held through them.
+
+        Each servo step applies the base controller's command for the newest observation plus the scaled
+        residual torque (a harmonic law evaluated afresh from ``a`` at every servo step), and stops at the one
+        that ends the episode. Returns the five values of the step (the reward and its terms the means of the
+        core's over the ``servo_steps`` servo periods, those not taken adding nothing), then the base command and
+        residual torque of the last servo step taken; the base controller has not yet seen the last observation.
+        """
+        core, steps = self.core, self.servo_steps
+        task = core.task[0]
+        totals = None
+        for s in range(steps):
+            if s > 0:  # the previous servo step's observation: the base's next command, the bank's angles
+                self.base.advance(0, core.obs[0])
+            r = self.base.residual_torque(a)
+            base = self.base.base[0].copy()
+            core.step(base.astype(np.float64) + self.residual_scale * r)  # InvalidActionError before anything moves
+            values = task[T_REWARD:T_R_TERM + 1]
+            totals = values.copy() if totals is None else totals + values
+            if task[T_TERMINATED] != 0.0 or task[T_TRUNCATED] != 0.0:
+                break
+        terminated, truncated = bool(task[T_TERMINATED] != 0.0), bool(task[T_TRUNCATED] != 0.0)
+        means = totals / steps
+        info = self._info()
+        if terminated or truncated:
+            self._needs_reset = True
+            info["episode_metrics"] = core.episode_metrics(0)
+        if steps > 1 and self.info_level == "full":
+            info["reward_terms"] = dict(zip(REWARD_TERMS, means[1:].tolist(), strict=True))
+        return core.obs[0].copy(), float(means[0]), terminated, truncated, info, base, r
+
     def _decide_bias(self, u: float, terminated: bool) -> tuple[float, float]:
         """Apply the bias decision ``u`` from the period that has just begun; the heating term and its end charge."""
         core, decision = self.core, self.bias
@@ -238,7 +290,7 @@ class DDHLSResidualEnv(DDHLSEnv):
         changed = decision.decide(u, schedule, bias_now, k)
         self.base.follow_bias(0, bias_now, schedule if changed else None)
         heating = decision.heating((float(core.info[0, I_T_NUT]), float(core.info[0, I_T_HB])))
-        end = decision.termination(int(task[T_EPISODE] - task[T_STEP])) if terminated else 0.0
+        end = decision.termination(int(task[T_EPISODE] - task[T_STEP]) // self.servo_steps) if terminated else 0.0
         return heating, end
 
 
@@ -246,3 +298,51 @@ class DDHLSResidualEnvV1(DDHLSResidualEnv):
     """``ddhls_gym/DDHLSResidual-v1`` (deprecated): the residual env on ``DDHLS-v1``'s plant, suites and keys."""
 
     version = 1
+
+
+class DDHLSResidualEnvV3(DDHLSResidualEnv):
+    r"""``ddhls_gym/DDHLSResidual-v3``: the residual agent at the control period, AACA inside at the servo period.
+
+    ## Description
+    The plant, tasks and episode end of ``ddhls_gym/DDHLS-v3`` (the v3 plant: a 250 µs servo period inside
+    the 1 ms control period; ``DDHLSEnvV3``). One ``step(action)`` is one control period, the agent's, made of
+    ``servo_steps`` = control period / servo period (4) servo steps. Each servo step runs AACA (built as
+    ``evaluate`` builds it, at the servo period) on the newest observation, adds the scaled residual held from
+    the agent's action, ``a = clip(a_base + residual_scale · r, −1, 1)``, and steps the plant one servo
+    period; the agent's observation is built after the last one. A zero residual is AACA on ``DDHLS-v3``, bit for
+    bit.
+
+    The harmonic residuals (``residual_action="harmonic"``, ``"harmonic_adaptation"``, ``"harmonic_phased"``)
+    evaluate their law at every servo step from the held action, as a servo-rate canceller would: the
+    amplitudes' low-pass, the adaptation and the encoder angle carried forward (to the middle of the servo
+    period in which the torque acts) step at the servo period, so the torque follows the shaft angle within the
+    agent's period instead of holding one value for it. The error memory and the harmonic errors filter
+    every servo sample (their time constants are in seconds, unchanged).
+
+    ## Action Space, Observation Space
+    As ``DDHLSResidual-v2``. Entries 21–22 are the command applied in the last servo step, 23–24 AACA's command
+    for the next servo step, 25–26 the residual torque of the last servo step; the ``DDHLS-v2`` entries are
+    the core's after the last servo step (speed errors over one servo period, preview 1–5 servo periods ahead).
+
+    ## Rewards
+    The mean over the agent step's ``servo_steps`` servo steps of ``DDHLS-v3``'s reward (``info["reward_terms"]``
+    holds the mean of each of its terms), plus the residual-smoothness term ``−w |r − r_prev|²`` once per agent
+    step, on the residual torques of the last servo steps of this and the previous agent step; with one servo
+    step per control period these are ``DDHLSResidual-v2``'s numbers. A servo step that ends the episode ends
+    the agent step there: the servo steps not taken add nothing, and the core's termination charge
+    (its worst step reward for every servo period left, the rest of this agent step included) enters the
+    mean like the other terms; the smoothness term's charge counts the agent steps left.
+
+    ## Starting State, Episode End, Arguments
+    As ``DDHLSResidual-v2``; ``base_warmup_s`` counts agent steps. An episode must last a whole number of agent
+    steps: an ``episode_s``, ``task`` or ``reference`` (also as a reset option) whose servo periods are not a
+    multiple of ``servo_steps`` raises ``ConfigError`` naming it. ``info["base_action"]`` and
+    ``info["residual_action"]`` are AACA's command and the residual torque of the last servo step taken;
+    ``info["episode_metrics"]`` comes from the core, over every servo sample (``steps`` counts servo periods).
+
+    ## Version History
+    - v3: the base env is ``DDHLS-v3`` and the servo loop above; v2 stays the default of ``evaluate`` and
+      ``compare``.
+    """
+
+    version = 3

@@ -25,7 +25,7 @@ ending early never pays."""
 
 
 def residual_reward_terms(delta0: Any, delta1: Any, weight: float, terminated: bool | np.ndarray,
-                          task: np.ndarray) -> tuple[Any, Any]:
+                          task: np.ndarray, servo_steps: int = 1) -> tuple[Any, Any]:
     """The smoothness term ``−w |r − r_prev|²`` and the termination charge, for one env or a batch.
 
     Parameters
@@ -41,20 +41,24 @@ def residual_reward_terms(delta0: Any, delta1: Any, weight: float, terminated: b
         The task rows of the :class:`~ddhls_gym.envs.core.TaskBatch` after the step (they hold the
         steps left in each episode); a single env's batch holds that one env (n = 1). Read only where
         a step terminated.
+    servo_steps : int
+        Plant steps per agent step (the plant's servo periods per control period; 1 without a servo
+        period): the task rows count plant steps, the charge counts the agent steps left.
 
     Returns
     -------
     rate : float or ndarray
         ``−w (delta0² + delta1²)``.
     termination : float or ndarray
-        ``−MAX_RESIDUAL_RATE · w · (steps left)`` where the step terminated, else 0.
+        ``−MAX_RESIDUAL_RATE · w · (agent steps left)`` where the step terminated, else 0.
     """
     rate = -weight * (delta0 * delta0 + delta1 * delta1)
     if isinstance(terminated, np.ndarray):
-        return rate, np.where(terminated, -MAX_RESIDUAL_RATE * weight * (task[:, T_EPISODE] - task[:, T_STEP]), 0.0)
+        left = (task[:, T_EPISODE] - task[:, T_STEP]) // servo_steps
+        return rate, np.where(terminated, -MAX_RESIDUAL_RATE * weight * left, 0.0)
     if not terminated:
         return rate, 0.0
-    return rate, -MAX_RESIDUAL_RATE * weight * float(task[0, T_EPISODE] - task[0, T_STEP])
+    return rate, -MAX_RESIDUAL_RATE * weight * float((task[0, T_EPISODE] - task[0, T_STEP]) // servo_steps)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")
@@ -62,7 +66,8 @@ def reward_terms_row(delta0: float, delta1: float, weight: float, terminated: bo
                      steps_left: float) -> tuple[float, float]:  # pragma: no cover - compiled
     """:func:`residual_reward_terms` of one env, compiled: the smoothness term and the termination charge.
 
-    ``steps_left`` is the episode's ``task[T_EPISODE] − task[T_STEP]`` after the step (read only if ``terminated``).
+    ``steps_left`` is the episode's agent steps left after the step, ``(task[T_EPISODE] − task[T_STEP]) // servo
+    steps`` (read only if ``terminated``).
     """
     rate = -weight * (delta0 * delta0 + delta1 * delta1)
     if not terminated:

@@ -10,10 +10,17 @@ and harmonic bank and assembles the observations. AACA's law and the harmonic ba
 as much as the plant per sub-environment with the null action, and about as much with actions that move every
 harmonic, so this env's env-steps per second stay below ``DDHLS-v2``'s (``ddhls-gym bench`` measures both). It
 reproduces N single ``DDHLSResidual-v2`` envs bit for bit, autoresets included.
+
+On a plant with a servo period (``DDHLSResidual-v3``) an agent step is ``servo_steps`` servo steps: each steps the
+plants, then AACA, then one compiled pass (``BaseControllers.servo_pass``) that adds the servo step's rewards, stops
+the sub-environments whose episode ended and forms the next servo step's commands from the held actions; the last
+servo step ends with the pass above. A Python loop over the servo steps costs about 11 µs per servo step, a few per
+cent of a servo step of 256 sub-environments.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -22,14 +29,14 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from ddhls_gym.envs.core import T_ESCALE
+from ddhls_gym.envs.core import REWARD_TERMS, T_ACTIVE, T_ESCALE
 from ddhls_gym.envs.residual.shadow import BaseShadow
 from ddhls_gym.envs.settings import ResidualEnvSettings
 from ddhls_gym.envs.vector import DDHLSVectorEnv, resolve_autoreset_mode, resolve_threads
 from ddhls_gym.errors import ConfigError, ResetNeededError
 from ddhls_gym.task.observation import residual_bounds
 
-__all__ = ["DDHLSResidualVectorEnv", "DDHLSResidualVectorEnvV1"]
+__all__ = ["DDHLSResidualVectorEnv", "DDHLSResidualVectorEnvV1", "DDHLSResidualVectorEnvV3"]
 
 
 class DDHLSResidualVectorEnv(DDHLSVectorEnv):
@@ -59,6 +66,8 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         super()._configure(num_envs, settings)
         self.residual_scale = settings.residual_scale
         self.residual_rate_weight = settings.residual_rate_weight
+        #: Plant steps (servo periods) per agent step; the base controllers run at every one of them.
+        self.servo_steps = settings.servo_steps
         self.base = settings.base_controllers(num_envs, self.core.dt)
         self.shadow = BaseShadow(settings, self.core.dt) if settings.relative_reward else None
         low, high = residual_bounds(settings.observe_bias_speed, settings.observe_error_memory,
@@ -76,6 +85,10 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
                 self.core.task[i, T_ESCALE] = self.shadow.error_scale(self.episodes[i])
             self.base.start(i, self.episodes[i].bias_rad_s, self.core.obs[i], self.episodes[i].bias_schedule)
 
+    def _check_options(self, prepared: Any) -> None:
+        """A reset's episode must last whole agent steps (``ConfigError`` otherwise, before anything changes)."""
+        self.settings.check_agent_steps(prepared)
+
     def _observation(self, obs: np.ndarray) -> np.ndarray:
         return self.base.batch_observation(obs)
 
@@ -92,17 +105,26 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
         return self._observation(obs), infos
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """AACA's commands plus the scaled residuals for every sub-environment."""
+        """AACA's commands plus the scaled residuals for every sub-environment, for one agent step each."""
         if not self._was_reset:
             raise ResetNeededError("step() called before reset() (or after a refused reset); call reset() first")
         controllers = self.base
         full = self.info_level == "full"
-        base = controllers.base.copy() if full else None  # the commands of this step (the resets rewrite them)
-        r, command = controllers.batch_commands(actions, self.residual_scale)
-        rewards, terminated, truncated, infos, resetting = self._step_batch(command)
-        # the resetting ones got their first command in _reset_rows
-        rate, extra, obs = controllers.advance_batch(resetting, terminated, r, self.residual_rate_weight,
-                                                     self.core.task, rewards, self.core.obs)
+        steps = self.servo_steps
+        # the base commands of this step (the resets rewrite them); with servo steps, of each env's latest one
+        base = controllers.base.copy() if full or steps > 1 else None
+        r, command, held = controllers.batch_commands(actions, self.residual_scale)
+        core = self.core
+        if steps == 1:
+            rewards, terminated, truncated, infos, resetting = self._step_batch(command)
+            # the resetting ones got their first command in _reset_rows
+            rate, extra, obs = controllers.advance_batch(resetting, terminated, r, self.residual_rate_weight,
+                                                         core.task, rewards, core.obs)
+        else:
+            servo = functools.partial(self._servo_steps, r, held, base)
+            rewards, terminated, truncated, infos, resetting = self._step_batch(command, servo)
+            rate, extra, obs = controllers.finish_batch(resetting, terminated, r, self.residual_rate_weight,
+                                                        core.task, rewards, core.obs, steps)
         if full:
             infos["reward_terms"]["residual_rate"] = rate
             infos["reward_terms"]["termination"] = infos["reward_terms"]["termination"] + extra
@@ -110,8 +132,39 @@ class DDHLSResidualVectorEnv(DDHLSVectorEnv):
             infos["residual_action"] = r
         return self._finish_step(rewards, terminated, truncated, infos, obs)  # obs: assembled by the pass above
 
+    def _servo_steps(self, r: np.ndarray, held: np.ndarray, applied: np.ndarray, command: np.ndarray,
+                     resetting: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The ``servo_steps`` plant steps of one agent step: the mean rewards and reward terms of each env.
+
+        Each servo step steps the plants (one core step), then the controllers of the envs that took it on their
+        new observations, then one compiled pass (:meth:`BaseControllers.servo_pass`) that adds the step's rewards
+        and forms the next servo step's commands from the held actions ``held``. An env whose episode ends stops
+        there (its task row is inactive until the agent step is over); ``r`` and ``applied`` end as the residual
+        torques and base commands of each env's last servo step, and the controllers have stepped on each env's
+        last observation (what :meth:`BaseControllers.advance_batch` would do next).
+        """
+        core, controllers, steps = self.core, self.base, self.servo_steps
+        running = ~resetting
+        stopped = np.zeros(self.num_envs, dtype=np.bool_)
+        totals = np.zeros((self.num_envs, 1 + len(REWARD_TERMS)))
+        for s in range(steps):
+            core.step(command)
+            controllers.step_controllers(np.flatnonzero(running), core.obs)
+            controllers.servo_pass(s == 0, s == steps - 1, running, stopped, core.task, totals, held,
+                                   self.residual_scale, applied, core.obs, r, command)
+        if stopped.any():
+            core.task[stopped, T_ACTIVE] = 1.0
+        means = (totals / steps).T.copy()  # one contiguous row per term
+        return means[0], {name: means[1 + j] for j, name in enumerate(REWARD_TERMS)}
+
 
 class DDHLSResidualVectorEnvV1(DDHLSResidualVectorEnv):
     """The batched ``ddhls_gym/DDHLSResidual-v1`` (deprecated)."""
 
     version = 1
+
+
+class DDHLSResidualVectorEnvV3(DDHLSResidualVectorEnv):
+    """The batched ``ddhls_gym/DDHLSResidual-v3`` (see :class:`~ddhls_gym.envs.residual.env.DDHLSResidualEnvV3`)."""
+
+    version = 3
