@@ -6,7 +6,8 @@ that no suite holds. What a loop can take depends on the drive train: the rigid,
 ``DDHLS-v1`` supports 40 Hz, while one period of computation delay on the compliant drive train
 makes that loop unstable (``docs/physics.md``, section 12). So the constants are kept per plant
 generation, and a controller designed for a plant takes those of its generation
-(:func:`plant_generation`): ``"v1"`` for the rigid drive train without delay, ``"v2"`` for every other.
+(:func:`plant_generation`): ``"v1"`` for the rigid drive train without delay, ``"v3"`` for a plant that steps
+faster than 1 kHz (the v3 plant's 4 kHz servo loop), ``"v2"`` for every other.
 Explicit gains always win.
 """
 
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 
 from ddhls_gym.physics.params import PlantParams
 
-__all__ = ["TUNED", "TunedConstants", "plant_generation", "tuned_constants"]
+__all__ = ["TUNED", "V3_PLANT_STEP_S", "TunedConstants", "plant_generation", "tuned_constants"]
 
 
 @dataclass(frozen=True)
@@ -42,13 +43,24 @@ class TunedConstants:
 TUNED: dict[str, TunedConstants] = {
     "v1": TunedConstants(bandwidth_hz=40.0, adaptation_rate=0.1, cogging_rate=3.0),
     "v2": TunedConstants(bandwidth_hz=20.0, adaptation_rate=0.02, cogging_rate=1.0),
+    "v3": TunedConstants(bandwidth_hz=50.0, adaptation_rate=0.05, cogging_rate=3.0),
 }
 
 
+#: A plant stepping faster than this [s] belongs to the ``v3`` generation (its servo loop runs above 1 kHz).
+V3_PLANT_STEP_S = 1e-3
+
+
 def plant_generation(params: PlantParams) -> str:
-    """``"v1"`` for the rigid drive train without computation delay, else ``"v2"``."""
+    """The plant's generation: ``"v1"``, ``"v2"`` or ``"v3"``.
+
+    ``"v1"`` for the rigid drive train without computation delay, ``"v3"`` for a plant stepping faster than
+    1 kHz (the v3 plant's 4 kHz servo loop, or any plant at such a control period), else ``"v2"``.
+    """
     rigid = params.drivetrain.model == "rigid" and params.integrator.computation_delay_periods == 0
-    return "v1" if rigid else "v2"
+    if rigid:
+        return "v1"
+    return "v3" if params.plant_period_s < V3_PLANT_STEP_S else "v2"
 
 
 def tuned_constants(params: PlantParams) -> TunedConstants:

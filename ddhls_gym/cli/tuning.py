@@ -41,12 +41,12 @@ def _cmd_tune_aaca(args: argparse.Namespace) -> int:
 def add_parsers(sub: Any) -> None:
     """Register this group's sub-commands on ``sub`` (the parser's sub-parsers)."""
     tp = sub.add_parser("tune-pid", help="the PID baseline's documented bandwidth-tuning procedure")
-    tp.add_argument("--env-version", type=int, choices=(1, 2), default=2,
-                    help="tune on the plant of DDHLS-v2 (default) or DDHLS-v1")
+    tp.add_argument("--env-version", type=int, choices=(1, 2, 3), default=2,
+                    help="tune on the plant of DDHLS-v2 (default), DDHLS-v3 or DDHLS-v1")
     tp.set_defaults(func=_cmd_tune_pid)
     ta = sub.add_parser("tune-aaca", help="AACA's documented adaptation-rate tuning procedure")
-    ta.add_argument("--env-version", type=int, choices=(1, 2), default=2,
-                    help="tune on the plant of DDHLS-v2 (default) or DDHLS-v1")
+    ta.add_argument("--env-version", type=int, choices=(1, 2, 3), default=2,
+                    help="tune on the plant of DDHLS-v2 (default), DDHLS-v3 or DDHLS-v1")
     ta.add_argument("--cogging", action="store_true",
                     help="tune AACA+CC's cogging-compensation rate instead of the adaptation rate")
     ta.set_defaults(func=_cmd_tune_aaca)

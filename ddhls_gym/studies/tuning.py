@@ -2,8 +2,8 @@
 
 Procedure: sweep the closed-loop bandwidth over ``BANDWIDTHS_HZ``; on each validation reference
 (below; none is a benchmark case) run the PID on the nominal dual-drive plant of the environment
-version being tuned (``DDHLS-v2``'s by default, ``--env-version 1`` for ``DDHLS-v1``'s) with seed 0, on
-v2 also at the bias speeds of ``VALIDATION_BIASES_RAD_S``; a
+version being tuned (``DDHLS-v2``'s by default, ``--env-version 1`` for ``DDHLS-v1``'s, ``3`` for ``DDHLS-v3``'s,
+whose grid goes on to 120 Hz) with seed 0, on v2 and v3 also at the bias speeds of ``VALIDATION_BIASES_RAD_S``; a
 bandwidth is *admissible* when no run terminates and its mean RMS error is below 1 µm (no limit
 cycle); the chosen bandwidth is the admissible one with the lowest mean RMS whose next grid value is
 also admissible (one grid step of margin against model error). ``ddhls-gym tune-pid`` prints the
@@ -19,11 +19,13 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ADAPTATION_RATES", "BANDWIDTHS_HZ", "COGGING_RATES", "VALIDATION_BIASES_RAD_S", "VALIDATION_PLANT",
-           "VALIDATION_REFERENCES",
-           "tune_aaca", "tune_aaca_cogging", "tune_pid"]
+__all__ = ["ADAPTATION_RATES", "BANDWIDTHS_HZ", "BANDWIDTH_GRIDS_HZ", "COGGING_RATES", "VALIDATION_BIASES_RAD_S",
+           "VALIDATION_PLANT", "VALIDATION_REFERENCES", "tune_aaca", "tune_aaca_cogging", "tune_pid"]
 
 BANDWIDTHS_HZ = (10.0, 15.0, 20.0, 25.0, 30.0, 40.0, 50.0, 60.0)
+#: The bandwidth grid per environment version: v3's 4 kHz servo loop leaves room above 60 Hz.
+BANDWIDTH_GRIDS_HZ: dict[int, tuple[float, ...]] = {1: BANDWIDTHS_HZ, 2: BANDWIDTHS_HZ,
+                                                    3: (*BANDWIDTHS_HZ, 80.0, 100.0, 120.0)}
 VALIDATION_REFERENCES: tuple[dict[str, Any], ...] = (
     {"kind": "constant", "velocity_m_s": 300e-9, "duration_s": 3.0, "ramp_s": 0.4},
     {"kind": "sinusoid", "amplitude_m": 2e-6, "frequency_hz": 0.7, "duration_s": 3.0, "ramp_s": 0.4},
@@ -53,7 +55,8 @@ def _plants(plants: tuple[Any, ...], version: int) -> list[Any]:
 #: Bias speeds of the validation runs per environment version [rad/s] (None: the env's rule, 2π rad/s here).
 #: On v2 the bias is a task dimension (the ``macro-speed`` suite), so the procedures also run at 200 and
 #: 480 rpm, speeds no suite uses.
-VALIDATION_BIASES_RAD_S: dict[int, tuple[float | None, ...]] = {1: (None,), 2: (None, 21.0, 50.0)}
+VALIDATION_BIASES_RAD_S: dict[int, tuple[float | None, ...]] = {1: (None,), 2: (None, 21.0, 50.0),
+                                                              3: (None, 21.0, 50.0)}
 
 
 def _row(key: str, value: float, make_controller: Any, plants: list[Any], version: int) -> dict[str, Any]:
@@ -104,10 +107,15 @@ def tune_aaca_cogging(rates: tuple[float, ...] = COGGING_RATES,
     return _choose(rows, "cogging_rate"), rows
 
 
-def tune_pid(bandwidths: tuple[float, ...] = BANDWIDTHS_HZ, version: int = 2) -> tuple[float, list[dict[str, Any]]]:
-    """Run the procedure on environment version ``version``; return the chosen bandwidth [Hz] and one row each."""
+def tune_pid(bandwidths: tuple[float, ...] | None = None, version: int = 2) -> tuple[float, list[dict[str, Any]]]:
+    """Run the procedure on environment version ``version``; return the chosen bandwidth [Hz] and one row each.
+
+    ``bandwidths`` None takes the version's grid (:data:`BANDWIDTH_GRIDS_HZ`).
+    """
     from ddhls_gym.baselines.pid import make_pid
 
+    if bandwidths is None:
+        bandwidths = BANDWIDTH_GRIDS_HZ[version]
     plants = _plants((None,), version)
     rows = [_row("bandwidth_hz", bw, lambda plant, bw=bw: make_pid(plant, bandwidth_hz=bw), plants, version)
             for bw in bandwidths]

@@ -20,7 +20,7 @@ def test_pole_placement_puts_three_poles_at_minus_bandwidth():
     np.testing.assert_allclose(poles, -w, rtol=1e-4)
 
 
-@pytest.mark.parametrize("version", [1, 2])
+@pytest.mark.parametrize("version", [1, 2, pytest.param(3, marks=pytest.mark.slow)])
 def test_tuned_bandwidth_is_what_the_documented_procedure_chooses(version):
     chosen, rows = tune_pid(version=version)
     assert chosen == TUNED[f"v{version}"].bandwidth_hz

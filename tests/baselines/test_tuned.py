@@ -28,6 +28,28 @@ def test_v2_cogging_rate_is_what_the_documented_procedure_chooses():
     assert chosen == TUNED["v2"].cogging_rate
 
 
+@pytest.mark.slow
+def test_v3_rates_are_what_the_documented_procedures_choose():
+    assert tune_aaca(version=3)[0] == TUNED["v3"].adaptation_rate
+    assert tune_aaca_cogging(version=3)[0] == TUNED["v3"].cogging_rate
+
+
+def test_the_v3_plant_is_its_own_generation_and_takes_its_gains():
+    from ddhls_gym.baselines.pid import make_pid
+    from ddhls_gym.baselines.tuned import plant_generation
+    from ddhls_gym.physics.presets import plant_preset
+
+    v3 = plant_preset("v3")
+    assert plant_generation(v3) == "v3"
+    assert plant_generation(v3.replace(**{"drive.servo_period_s": 0.0, "integrator.substeps": 16})) == "v2"
+    flat = v3.replace(**{"drive.servo_period_s": 0.0, "integrator.control_period_s": 250e-6})  # the same 4 kHz loop
+    assert plant_generation(flat) == "v3"
+    aaca = make_aaca(v3)
+    assert (aaca.gains.bandwidth_hz, aaca.gains.adaptation_rate, aaca.gains.cogging_rate) == (
+        TUNED["v3"].bandwidth_hz, TUNED["v3"].adaptation_rate, TUNED["v3"].cogging_rate)
+    assert aaca.dt == make_pid(v3).dt == v3.plant_period_s
+
+
 def test_a_controller_takes_its_plant_generations_gains_and_explicit_ones_win():
     v2 = make_aaca()
     assert (v2.gains.bandwidth_hz, v2.gains.adaptation_rate) == (TUNED["v2"].bandwidth_hz, TUNED["v2"].adaptation_rate)
