@@ -217,6 +217,7 @@ def zoo_run(tmp_path_factory) -> pathlib.Path:
     return folder
 
 
+@pytest.mark.slow  # an rl-zoo3 training run
 def test_zoo_run_exports_and_scores(zoo_run, monkeypatch, capsys):
     import yaml
 
@@ -239,6 +240,7 @@ def test_zoo_run_exports_and_scores(zoo_run, monkeypatch, capsys):
     assert np.allclose(ResidualPolicy.load(zoo_run / "zoo_ppo").act_batch(raw), expected, atol=1e-5)
 
 
+@pytest.mark.slow  # an rl-zoo3 training run
 def test_zoo_enjoy_plays_the_run(zoo_run):
     printed = _bash(_indices(ZOO, "bash")[1], zoo_run)
     assert "Episode Length 1000" in printed, printed

@@ -149,7 +149,7 @@ def test_a_write_killed_midway_leaves_the_previous_file(tmp_path):
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="sends signals")
 @pytest.mark.parametrize(("sig", "moment"), [(signal.SIGKILL, "start"), (signal.SIGKILL, "checkpoints"),
-                                             (signal.SIGTERM, "checkpoints")])
+                                             pytest.param(signal.SIGTERM, "checkpoints", marks=pytest.mark.slow)])
 def test_a_stopped_training_keeps_the_previous_run(tmp_path, sig, moment):
     from ddhls_gym.agents.config import load_config
 

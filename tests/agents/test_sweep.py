@@ -134,6 +134,7 @@ def test_local_sweep_resolves_a_relative_out_against_the_callers_directory(tmp_p
     _check_relative_out_report(tmp_path, report)
 
 
+@pytest.mark.slow  # starts a Ray cluster; the local backend's test is in the default set
 def test_ray_sweep_resolves_a_relative_out_against_the_callers_directory(tmp_path, monkeypatch):
     """Tune runs each trial in a working directory of its own; a relative ``out`` still lands here."""
     pytest.importorskip("ray")
