@@ -104,6 +104,7 @@ def test_a_stopped_compare_leaves_no_worker_and_the_earlier_result(tmp_path, sig
         assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".partial-")] == []
 
 
+@pytest.mark.slow  # kills evaluate at three moments
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="sends signals")
 def test_evaluate_killed_at_any_moment_keeps_a_complete_json(tmp_path):
     csv = tmp_path / "ref.csv"

@@ -157,14 +157,21 @@ _PERTURBED_V2 = {  # strong_cogging is the slotted class now
     # a screw shaft 22 % lighter than AACA's model (v1 finding: the inertia law then takes up cogging)
     "light_screw": {"transmission": {"screw_inertia_kg_m2": 1.35e-3 * 0.78}},
 }
-_ROBUST_V2 = [
-    Case(f"robust/{base.name.split('/')[1]}__{tag}", base.reference, plant=plant,
-         table_force_n=-30.0 if tag == "bearings_minus20_heavy" else 0.0,
-         description=f"{base.description}; plant: {tag}" + ("; -30 N axial load" if tag == "bearings_minus20_heavy"
-                                                              else ""))
-    for base in (_LOW_SPEED[3], _REVERSAL[1], _MICRO_STEP[2])
-    for tag, plant in _PERTURBED_V2.items()
-]
+
+
+def _robust(perturbed: Mapping[str, Mapping[str, Any]]) -> list[Case]:
+    """The robust cases of the v2 and v3 suites: three base cases on each perturbed plant (-30 N on the heavy one)."""
+    return [
+        Case(f"robust/{base.name.split('/')[1]}__{tag}", base.reference, plant=plant,
+             table_force_n=-30.0 if tag == "bearings_minus20_heavy" else 0.0,
+             description=f"{base.description}; plant: {tag}"
+             + ("; -30 N axial load" if tag == "bearings_minus20_heavy" else ""))
+        for base in (_LOW_SPEED[3], _REVERSAL[1], _MICRO_STEP[2])
+        for tag, plant in perturbed.items()
+    ]
+
+
+_ROBUST_V2 = _robust(_PERTURBED_V2)
 
 #: The v2 suites, run by ``DDHLS-v2`` (the newest).
 SUITES: dict[str, list[Case]] = {"low-speed": _LOW_SPEED, "reversal": _REVERSAL, "micro-step": _MICRO_STEP,
@@ -180,14 +187,7 @@ _PERTURBED_V3 = {
                                "transmission": {"table_mass_kg": 30.0}},
     "bearings_plus50_stiff": {"screw_bearings": {"coulomb": 0.1875, "static": 0.28125, "sigma0": 450.0}},
 }
-_ROBUST_V3 = [
-    Case(f"robust/{base.name.split('/')[1]}__{tag}", base.reference, plant=plant,
-         table_force_n=-30.0 if tag == "bearings_minus20_heavy" else 0.0,
-         description=f"{base.description}; plant: {tag}" + ("; -30 N axial load" if tag == "bearings_minus20_heavy"
-                                                              else ""))
-    for base in (_LOW_SPEED[3], _REVERSAL[1], _MICRO_STEP[2])
-    for tag, plant in _PERTURBED_V3.items()
-]
+_ROBUST_V3 = _robust(_PERTURBED_V3)
 #: The v3 suites, run by ``DDHLS-v3``: the v2 suites with the robust plants of the v3 plant.
 SUITES_V3: dict[str, list[Case]] = {**SUITES, "robust": _ROBUST_V3}
 _SETS = {1: SUITES_V0, 2: SUITES, 3: SUITES_V3}

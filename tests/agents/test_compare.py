@@ -120,6 +120,7 @@ def test_shipped_residuals_on_aaca_cc_beat_aaca_cc_on_the_validation_set(seed):
     assert np.mean(ratios) < 0.8 and max(ratios) < 1.5, ratios
 
 
+@pytest.mark.slow  # ten-minute cases
 def test_compare_with_long_cases_batched_across_controllers_gives_the_same_records(zero_models, tmp_path,
                                                                                    monkeypatch):
     import ddhls_gym.agents.compare as compare

@@ -93,6 +93,7 @@ def test_a_failing_trial_is_reported_and_the_others_kept(tmp_path, monkeypatch):
     assert good in report["controllers"] and bad not in report["controllers"]
 
 
+@pytest.mark.slow  # kills and resumes a training sweep
 def test_killed_sweep_resumes_only_the_missing_trials(tmp_path):
     data = {**TINY, "algos": ["ppo"], "seeds": [0, 1], "workers": 1}
     cfg = _write(tmp_path, data)
