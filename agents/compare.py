@@ -5,7 +5,7 @@ environment configuration (``DDHLS-vN`` for the baselines, designed for its plan
 ``DDHLSResidual-vN`` with the model's ``residual_scale`` for residual policies; the residual env's
 AACA is the AACA baseline, so a zero residual scores exactly AACA). The version N is the one the
 models were trained for (all must agree), the newest when there are none. Residual models are
-grouped by algorithm; their training seeds are the runs of :func:`ddhls_gym.agents.stats.aggregate`.
+grouped by algorithm; their training seeds are the runs of :func:`ddhls_gym.studies.statistics.aggregate`.
 Outputs in ``OUT``: ``results.json``, ``results.md``, ``traces.png`` (error of AACA, PID and each
 algorithm's first model on representative cases) and ``learning_curves.png``, built in a directory beside
 ``OUT`` and swapped in whole when complete: an interrupted comparison leaves an earlier one as it was.
@@ -27,10 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from ddhls_gym.agents.stats import aggregate
 from ddhls_gym.atomic import replace_directory, staging_directory, write_json, write_text
 from ddhls_gym.envs.residual.base import null_action
 from ddhls_gym.errors import ConfigError
+from ddhls_gym.studies.statistics import aggregate
 from ddhls_gym.workers import map_in_workers
 
 __all__ = ["HEADLINE_SUITES", "REPORT_FILES", "check_output_directory", "compare_version", "evaluate_batched",

@@ -9,6 +9,7 @@ from typing import Any
 
 from ddhls_gym.atomic import write_json
 from ddhls_gym.cli.arguments import output_file, plant_toml, positive_int, seed
+from ddhls_gym.errors import ConfigError
 from ddhls_gym.task.controllers import controller_names
 
 __all__ = ["add_parsers"]
@@ -54,6 +55,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     reference = None
     cases: list[str] = []
     if args.reference:
+        if args.score:
+            raise ConfigError("--score needs --suite: the bound and the reference run on the suite's cases")
         reference = CsvReference(args.reference)  # validates the file up front
     else:
         cases = [c.name for c in list_cases(args.suite, version)]
@@ -68,6 +71,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
               f"{rec['p95_abs_error_nm']:>10.2f} {'yes' if rec['terminated'] else 'no'}")
     print(f"summary: mean RMS {result['summary']['rms_error_nm']:.2f} nm, "
           f"largest max {result['summary']['max_abs_error_nm']:.2f} nm")
+    if args.score:
+        result["score"] = _score(args, runs, cases, plant, version)
     if args.json:
         write_json(args.json, result)
     if args.plot:
@@ -124,6 +129,30 @@ def _cmd_regime_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def _score(args: argparse.Namespace, runs: Any, cases: list[str], plant: Any, version: int) -> dict[str, Any]:
+    """The normalised score against the reference controller and its bound (``ddhls_gym.studies.score``); printed."""
+    import numpy as np
+
+    from ddhls_gym.studies.score import REFERENCE_CONTROLLER, case_matrix, reference_and_bound
+    from ddhls_gym.studies.statistics import normalized_score
+
+    records = [r.record() for r in runs]
+    own = records if args.controller == REFERENCE_CONTROLLER else None
+    ref = reference_and_bound(cases, args.seeds, drive_mode=args.drive_mode, plant=plant if args.plant else None,
+                              version=version, base_records=own)
+    matrix = np.array([[next(r["rms_error_nm"] for r in records if r["case"] == c and r["seed"] == s)
+                        for c in cases] for s in args.seeds])
+    score = normalized_score(matrix, case_matrix(ref["base"], cases), case_matrix(ref["bound"], cases))
+    score.update({"reference": REFERENCE_CONTROLLER, "bound": f"{REFERENCE_CONTROLLER} with every removable "
+                  "disturbance removed", "bound_overrides": ref["bound_overrides"],
+                  "unscored_cases": [cases[i] for i in score["unscored_cases"]]})
+    print(f"normalised score {score['normalized_score']:.3f} [{score['normalized_score_ci_low']:.3f}, "
+          f"{score['normalized_score_ci_high']:.3f}] (0 = {REFERENCE_CONTROLLER.upper()} at "
+          f"{score['base_rms_nm']:.2f} nm, 1 = its disturbance-free bound at {score['bound_rms_nm']:.2f} nm; "
+          f"{score['n_cases_scored']} of {len(cases)} cases scored), headroom {score['headroom_nm']:.2f} nm")
+    return score
+
+
 def add_parsers(sub: Any) -> None:
     """Register this group's sub-commands on ``sub`` (the parser's sub-parsers)."""
     sts = sub.add_parser("suites", help="list the benchmark suites and their cases")
@@ -135,7 +164,8 @@ def add_parsers(sub: Any) -> None:
     sts.set_defaults(func=_cmd_suites)
     ev = sub.add_parser("evaluate", help="evaluate a controller on a suite or a reference CSV")
     ev.add_argument("--controller", choices=controller_names(), required=True,
-                    help="a baseline (aaca-cc: AACA with adaptive cogging compensation, not in the paper), "
+                    help="a baseline (aaca-cc: AACA with adaptive cogging compensation, not in the paper; "
+                         "aaca-afc, aaca-cc-afc: with adaptive feedforward cancellation of the motor harmonics), "
                          "or a residual policy on top of AACA (with --model)")
     ev.add_argument("--model", help="residual model directory (e.g. agents/pretrained/ppo_seed0)")
     src = ev.add_mutually_exclusive_group(required=True)
@@ -149,6 +179,9 @@ def add_parsers(sub: Any) -> None:
     ev.add_argument("--seeds", nargs="+", type=seed, default=[0], help="seeds, >= 0 (default: 0)")
     ev.add_argument("--json", type=output_file, help="write results as JSON")
     ev.add_argument("--plot", type=output_file, help="write a PNG of reference, position and error per case")
+    ev.add_argument("--score", action="store_true",
+                    help="also run AACA and its disturbance-free bound on the suite and report the normalised score "
+                         "(0 = AACA, 1 = the bound) with its 95 %% CI over seeds and cases, and the headroom in nm")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     ev.set_defaults(func=_cmd_evaluate)
     cmp_ = sub.add_parser("compare", help="AACA, PID and residual models on the suites: JSON, Markdown, plots")

@@ -136,8 +136,9 @@ class DDHLSEnv(gym.Env):
     - ``control_period_s``: the control period (default 1 ms, the plant file's); the physics sub-steps
       scale with it so their length stays 125 µs.
     - ``reset(seed=..., options=...)``: options (a mapping or None) may carry ``reference``, ``plant``,
-      ``task``, ``oil_temperature_c`` for that episode; anything else, or a seed that is not None or a
-      non-negative integer, raises ``ConfigError``. Both are checked before anything changes, so a
+      ``task``, ``oil_temperature_c`` for that episode, and ``plant_overrides`` (dotted plant keys set after
+      the case's plant condition, as the disturbance-free bound of a case needs); anything else, or a seed
+      that is not None or a non-negative integer, raises ``ConfigError``. Both are checked before anything changes, so a
       refused reset leaves the environment (its generator included) as it was.
     - Every argument is checked at construction; an invalid one raises ``ConfigError`` (a
       ``ValueError``) naming it (``limits.travel_m``, ``reward.cap``, ``render_mode``, ...).

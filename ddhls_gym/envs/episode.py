@@ -33,7 +33,7 @@ from ddhls_gym.task.suites import get_case
 __all__ = ["MAX_EPISODE_STEPS", "RESET_OPTIONS", "Episode", "EpisodeConfig", "EpisodeOptions", "check_seed",
            "draw_episode", "prepare_options"]
 
-RESET_OPTIONS = ("reference", "plant", "task", "oil_temperature_c")
+RESET_OPTIONS = ("reference", "plant", "task", "oil_temperature_c", "plant_overrides")
 _NO_OPTIONS: Mapping[str, Any] = {}
 #: Most control periods of an episode: an hour at the default 1 ms period. An environment keeps a page of
 #: 32 bytes per period for the whole episode (115 MB per sub-environment at the limit).
@@ -261,6 +261,12 @@ def prepare_options(config: EpisodeConfig, options: Any) -> EpisodeOptions:
         params = env_plant(options["plant"], config.version)
     if case is not None and case.plant:
         params = PlantParams.from_mapping(case.plant, base=params)  # the case's plant condition
+    if options.get("plant_overrides"):  # dotted keys over the case's condition (a case's disturbance-free bound)
+        overrides = options["plant_overrides"]
+        if not isinstance(overrides, Mapping):
+            raise ConfigError(f"reset options: plant_overrides = {show_value(overrides)}: expected a mapping of "
+                              "dotted plant keys ('screw_motor.cogging_amplitude_n_m') to values")
+        params = params.replace(**dict(overrides))
     integrator = config.plant.integrator
     if params is not config.plant and (params.integrator.control_period_s, params.integrator.substeps) != (
             integrator.control_period_s, integrator.substeps):

@@ -79,11 +79,13 @@ def match_episode(controller: Any, episode: Any) -> None:
 
 def run_case(controller: Any, *, case: str | None = None, reference: Any = None, plant: Any = None,
              drive_mode: str = "dual", seed: int = 0, env_id: str | None = None,
-             env_kwargs: dict[str, Any] | None = None, version: int = NEWEST_VERSION) -> CaseRun:
+             env_kwargs: dict[str, Any] | None = None, version: int = NEWEST_VERSION,
+             plant_overrides: dict[str, Any] | None = None) -> CaseRun:
     """Run ``controller`` on one case (by name) or one reference (CSV path or mapping).
 
     ``env_id``/``env_kwargs`` select the environment; by default the controller's own ``env_id`` and
-    ``env_kwargs`` attributes, else ``DDHLS-v<version>`` (the newest by default).
+    ``env_kwargs`` attributes, else ``DDHLS-v<version>`` (the newest by default). ``plant_overrides``
+    (dotted plant keys) are set after the case's plant condition (the reset option of that name).
     """
     import gymnasium as gym
 
@@ -98,7 +100,7 @@ def run_case(controller: Any, *, case: str | None = None, reference: Any = None,
     else:
         kwargs["task"] = case
     env = gym.make(env_id, **kwargs)
-    obs, info = env.reset(seed=seed)
+    obs, info = env.reset(seed=seed, options={"plant_overrides": plant_overrides} if plant_overrides else None)
     match_episode(controller, env.unwrapped.episode)
     controller.reset(seed)
     while True:
@@ -127,7 +129,7 @@ def case_duration_s(case: str, version: int = NEWEST_VERSION) -> float:
 
 def run_cases_batched(make_controller: Callable[[], Any], cases: Sequence[str], seed: int, *, plant: Any = None,
                       drive_mode: str = "dual", env_id: str | None = None, env_kwargs: dict[str, Any] | None = None,
-                      version: int = NEWEST_VERSION) -> list[CaseRun]:
+                      version: int = NEWEST_VERSION, plant_overrides: dict[str, Any] | None = None) -> list[CaseRun]:
     """Run several cases at once in one batched vector env: case i in sub-env i with a controller of its own.
 
     Sub-env i starts as ``run_case``'s single env does (``reset_each`` with seed ``seed`` and the case)
@@ -137,7 +139,7 @@ def run_cases_batched(make_controller: Callable[[], Any], cases: Sequence[str], 
     as null residuals for its steps (the base alone), which is what the single env's warm-up does.
     """
     return run_rows_batched([make_controller() for _ in cases], cases, seed, plant=plant, drive_mode=drive_mode,
-                            env_id=env_id, env_kwargs=env_kwargs, version=version)
+                            env_id=env_id, env_kwargs=env_kwargs, version=version, plant_overrides=plant_overrides)
 
 
 def _acting_groups(controllers: Sequence[Any]) -> tuple[list[tuple[Any, np.ndarray]], list[int]]:
@@ -160,7 +162,7 @@ def _acting_groups(controllers: Sequence[Any]) -> tuple[list[tuple[Any, np.ndarr
 
 def run_rows_batched(controllers: Sequence[Any], cases: Sequence[str], seed: int, *, plant: Any = None,
                      drive_mode: str = "dual", env_id: str | None = None, env_kwargs: dict[str, Any] | None = None,
-                     version: int = NEWEST_VERSION) -> list[CaseRun]:
+                     version: int = NEWEST_VERSION, plant_overrides: dict[str, Any] | None = None) -> list[CaseRun]:
     """Row i runs ``cases[i]`` with ``controllers[i]``, all rows in one batched vector env.
 
     As :func:`run_cases_batched` (each row gives ``run_case``'s numbers bit for bit), for rows that may
@@ -194,7 +196,8 @@ def run_rows_batched(controllers: Sequence[Any], cases: Sequence[str], seed: int
     n = len(cases)
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     inner = venv.unwrapped
-    obs, _ = inner.reset_each([seed] * n, [{"task": c} for c in cases])
+    extra = {"plant_overrides": plant_overrides} if plant_overrides else {}
+    obs, _ = inner.reset_each([seed] * n, [{"task": c, **extra} for c in cases])
     core = inner.core
     for i, ctrl in enumerate(controllers):
         match_episode(ctrl, inner.episodes[i])
@@ -232,11 +235,12 @@ def evaluate_cases(make_controller: Callable[[], Any], cases: Iterable[str], see
                    plant: Any = None, drive_mode: str = "dual", progress: bool = False,
                    reference: Any = None, env_id: str | None = None,
                    env_kwargs: dict[str, Any] | None = None, desc: str = "evaluate",
-                   version: int = NEWEST_VERSION) -> list[CaseRun]:
+                   version: int = NEWEST_VERSION, plant_overrides: dict[str, Any] | None = None) -> list[CaseRun]:
     """Every (case, seed) pair, a fresh controller each; ``reference`` replaces the cases by one file.
 
     The cases are those of environment version ``version``, which runs them (unless the controller
-    names its own environment, as a residual policy does, or ``env_id`` is given).
+    names its own environment, as a residual policy does, or ``env_id`` is given). ``plant_overrides``
+    (dotted plant keys) are set after each case's plant condition.
     """
     from tqdm import tqdm
 
@@ -247,14 +251,16 @@ def evaluate_cases(make_controller: Callable[[], Any], cases: Iterable[str], see
     with tqdm(total=len(jobs), desc=desc, disable=not progress) as bar:
         for seed in seeds if long else ():  # the long cases of each seed in one batch
             for run in run_cases_batched(make_controller, long, seed, plant=plant, drive_mode=drive_mode,
-                                         env_id=env_id, env_kwargs=env_kwargs, version=version):
+                                         env_id=env_id, env_kwargs=env_kwargs, version=version,
+                                         plant_overrides=plant_overrides):
                 done[(run.case, seed)] = run
             bar.update(len(long))
         for case, seed in jobs:
             if (case, seed) not in done:
                 done[(case, seed)] = run_case(make_controller(), case=case, reference=reference, plant=plant,
                                               drive_mode=drive_mode, seed=seed, env_id=env_id,
-                                              env_kwargs=env_kwargs, version=version)
+                                              env_kwargs=env_kwargs, version=version,
+                                              plant_overrides=plant_overrides)
                 bar.update(1)
     return [done[job] for job in jobs]
 

@@ -9,6 +9,9 @@ cycle); the chosen bandwidth is the admissible one with the lowest mean RMS whos
 also admissible (one grid step of margin against model error). ``ddhls-gym tune-pid`` prints the
 table. AACA's linear part takes the PID's bandwidth; its adaptation rate is chosen by the same rule
 (``ddhls-gym tune-aaca``), and so is AACA+CC's cogging-compensation rate (``ddhls-gym tune-aaca --cogging``).
+The harmonic canceller's gain (``ddhls-gym tune-afc``, ``aaca-afc``) follows the same rule with one more
+condition: on a validation plant with slotless motors and calibrated current sensors (nothing periodic to
+cancel, ``VALIDATION_SLOTLESS``) its mean RMS may exceed AACA's by at most ``DO_NO_HARM`` (5 %).
 The chosen values are kept per plant generation in :mod:`ddhls_gym.baselines.tuned`; each procedure
 runs with the other constants of that generation as they stand there.
 """
@@ -19,8 +22,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ADAPTATION_RATES", "BANDWIDTHS_HZ", "BANDWIDTH_GRIDS_HZ", "COGGING_RATES", "VALIDATION_BIASES_RAD_S",
-           "VALIDATION_PLANT", "VALIDATION_REFERENCES", "tune_aaca", "tune_aaca_cogging", "tune_pid"]
+__all__ = ["ADAPTATION_RATES", "AFC_GAINS", "BANDWIDTHS_HZ", "BANDWIDTH_GRIDS_HZ", "COGGING_RATES", "DO_NO_HARM",
+           "VALIDATION_BIASES_RAD_S", "VALIDATION_PLANT", "VALIDATION_REFERENCES", "VALIDATION_SLOTLESS", "tune_aaca",
+           "tune_aaca_cogging", "tune_afc", "tune_pid"]
 
 BANDWIDTHS_HZ = (10.0, 15.0, 20.0, 25.0, 30.0, 40.0, 50.0, 60.0)
 #: The bandwidth grid per environment version: v3's 4 kHz servo loop leaves room above 60 Hz.
@@ -105,6 +109,53 @@ def tune_aaca_cogging(rates: tuple[float, ...] = COGGING_RATES,
     rows = [_row("cogging_rate", rate, _aaca(plants[0], cogging_compensation=True, cogging_rate=rate), plants,
                  version) for rate in rates]
     return _choose(rows, "cogging_rate"), rows
+
+
+#: The harmonic canceller's gain grid (a fraction of its ``HARMONIC_GAIN_N_M_S``).
+AFC_GAINS = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0)
+#: A validation plant with nothing periodic to cancel: slotless motors, no ripple, calibrated current sensors
+#: (keys the plant does not have are left out), with the validation plant's guide friction.
+VALIDATION_SLOTLESS: dict[str, dict[str, Any]] = {
+    **{motor: {"cogging_amplitude_n_m": 0.0, "ripple_fraction": 0.0, "current_offset_fraction": 0.0,
+               "current_gain_mismatch": 0.0} for motor in ("screw_motor", "nut_motor")},
+    "guide": {"coulomb": 6.4, "static": 8.0}}
+#: The largest ratio of a canceller's mean RMS to AACA's on ``VALIDATION_SLOTLESS`` (do no harm).
+DO_NO_HARM = 1.05
+
+
+def _slotless(version: int) -> Any:
+    """``VALIDATION_SLOTLESS`` on the version's plant (the keys it has)."""
+    from ddhls_gym.envs.episode import env_plant
+
+    base = env_plant(None, version)
+    keep = {section: {k: v for k, v in values.items() if hasattr(getattr(base, section), k)}
+            for section, values in VALIDATION_SLOTLESS.items()}
+    return env_plant(keep, version)
+
+
+def tune_afc(gains: tuple[float, ...] = AFC_GAINS, version: int = 2) -> tuple[float, list[dict[str, Any]]]:
+    """The rule for the harmonic canceller's gain (``aaca-afc``), with the do-no-harm condition (module docstring).
+
+    Every gain runs the validation references on the nominal plant, the validation plant and the slotless
+    plant; AACA runs the slotless plant once for the do-no-harm ratio.
+    """
+    from ddhls_gym.baselines.afc import make_afc
+
+    plants = _plants((None, VALIDATION_PLANT), version)
+    slotless = [_slotless(version)]
+    aaca = _row("gain", 0.0, _aaca(plants[0]), slotless, version)["mean_rms_error_nm"]
+    rows = []
+    for g in gains:
+        def make(plant: Any, g: float = g) -> Any:  # designed on the nominal plant, as AACA
+            return make_afc(plants[0], afc={"gain": g})
+        row = _row("gain", g, make, plants, version)
+        harm = _row("gain", g, make, slotless, version)
+        row["slotless_rms_error_nm"] = harm["mean_rms_error_nm"]
+        row["slotless_ratio_to_aaca"] = harm["mean_rms_error_nm"] / aaca
+        harmless = row["slotless_ratio_to_aaca"] <= DO_NO_HARM
+        row["admissible"] = bool(row["admissible"] and harm["admissible"] and harmless)
+        rows.append(row)
+    return _choose(rows, "gain"), rows
 
 
 def tune_pid(bandwidths: tuple[float, ...] | None = None, version: int = 2) -> tuple[float, list[dict[str, Any]]]:

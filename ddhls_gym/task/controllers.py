@@ -11,7 +11,7 @@ than ``DDHLS-v2`` (a residual policy) says so with the attributes ``env_id`` and
 
 >>> from ddhls_gym.task.controllers import controller_names, make_controller
 >>> controller_names()
-['pid', 'aaca', 'aaca-cc', 'residual']
+['pid', 'aaca', 'aaca-cc', 'aaca-afc', 'aaca-cc-afc', 'residual']
 >>> ctrl = make_controller("aaca-cc")            # AACA with adaptive cogging compensation
 """
 
@@ -149,6 +149,13 @@ register_controller("aaca", "ddhls_gym.baselines.aaca:make_aaca",
 register_controller("aaca-cc", "ddhls_gym.baselines.aaca:make_aaca",
                     "AACA with adaptive cogging compensation (an addition to the paper's design)",
                     kwargs={"gains": {"cogging_compensation": True}})
+register_controller("aaca-afc", "ddhls_gym.baselines.afc:make_afc",
+                    "AACA with adaptive feedforward cancellation of every motor harmonic (cogging, ripple, "
+                    "current-sensor orders)")
+register_controller("aaca-cc-afc", "ddhls_gym.baselines.afc:make_afc",
+                    "AACA+CC with adaptive feedforward cancellation of the motor harmonics besides the cogging",
+                    kwargs={"gains": {"cogging_compensation": True}, "kinds": ("ripple", "current_offset",
+                                                                               "current_gain")})
 register_controller("residual", "ddhls_gym.agents.policy:load_residual_policy",
                     "a trained residual policy on top of its base controller (needs a model directory)",
                     needs_model=True, reusable=True)

@@ -9,9 +9,9 @@ import pytest
 from ddhls_gym.agents.algorithms import build_model
 from ddhls_gym.agents.compare import evaluate_batched, markdown_table, pretrained_models, run_compare
 from ddhls_gym.agents.config import load_config
-from ddhls_gym.agents.stats import aggregate
 from ddhls_gym.agents.train import _metadata, _save, make_training_env
 from ddhls_gym.studies.evaluate import design_plant, evaluate_cases, summarize
+from ddhls_gym.studies.statistics import aggregate
 from ddhls_gym.task.controllers import make_controller
 from ddhls_gym.task.suites import list_cases
 
