@@ -30,17 +30,22 @@ import numpy as np
 from ddhls_gym.atomic import replace_directory, staging_directory, write_json, write_text
 from ddhls_gym.envs.residual.base import null_action
 from ddhls_gym.errors import ConfigError
-from ddhls_gym.studies.statistics import aggregate
+from ddhls_gym.studies.statistics import aggregate, normalized_score
 from ddhls_gym.workers import map_in_workers
 
-__all__ = ["HEADLINE_SUITES", "REPORT_FILES", "check_output_directory", "compare_version", "evaluate_batched",
-           "evaluate_controller", "pretrained_models", "run_compare", "write_report"]
+__all__ = ["HEADLINE_SUITES", "MODEL_BASED", "REPORT_FILES", "check_output_directory", "compare_version",
+           "evaluate_batched", "evaluate_bound", "evaluate_controller", "pretrained_models", "run_compare",
+           "write_report"]
 
 #: The files of a comparison's output directory.
 REPORT_FILES = ("results.json", "results.md", "traces.png", "learning_curves.png")
 #: The suites of the benchmark's headline question (reported together).
 HEADLINE_SUITES = ("low-speed", "reversal", "thermal")
 TRACE_CASES = ("low-speed/100nm_s", "reversal/sine_1um_0p5hz", "micro-step/20nm")
+#: The registered model-based controllers every comparison runs (AACA first: the reference of every score).
+MODEL_BASED = ("aaca", "pid", "aaca-cc", "aaca-afc", "aaca-cc-afc", "aaca-cc-afc-ef")
+#: The controller each registered stack builds on (its do-no-harm reference).
+BUILT_ON = {"aaca-cc": "aaca", "aaca-afc": "aaca", "aaca-cc-afc": "aaca-cc", "aaca-cc-afc-ef": "aaca-cc"}
 
 
 def pretrained_models() -> list[Path]:
@@ -52,7 +57,20 @@ def pretrained_models() -> list[Path]:
 def _evaluate(job: tuple[Any, ...]) -> Any:
     if job[0] == "batch":
         return evaluate_batched(*job[1:])
+    if job[0] == "bound":
+        return evaluate_bound(*job[1:])
     return evaluate_controller(*job)
+
+
+def evaluate_bound(cases: list[str], seeds: list[int], drive_mode: str = "dual", plant: Any = None,
+                   version: int = 2) -> dict[str, Any]:
+    """The reference controller's disturbance-free bound on every (case, seed) (:mod:`ddhls_gym.studies.score`)."""
+    from ddhls_gym.studies.score import REFERENCE_CONTROLLER, reference_and_bound
+
+    ref = reference_and_bound(cases, seeds, drive_mode=drive_mode, plant=plant, version=version, base_records=[])
+    return {"label": "bound", "kind": "bound", "meta": {"controller": REFERENCE_CONTROLLER,
+                                                       "bound_overrides": ref["bound_overrides"]},
+            "records": ref["bound"], "traces": {}}
 
 
 def compare_version(models: Sequence[str | Path], version: int | None = None) -> int:
@@ -237,7 +255,7 @@ def _batch_groups(model_kwargs: dict[str, dict[str, Any]]) -> list[list[tuple[st
         if _has_law(kwargs):
             laws.setdefault(key, m)
     homes = {kind: next((k for k, g in gains.items() if g == gain), None) for kind, gain in _ZERO_RESIDUAL_OF.items()}
-    plain = [(kind, None) for kind in ("aaca", "pid", "aaca-cc") if homes.get(kind) is None]
+    plain = [(kind, None) for kind in MODEL_BASED if homes.get(kind) is None]
     out = []
     for key, members in groups.items():
         chunks = [members[i:i + BATCH_MODELS] for i in range(0, len(members), BATCH_MODELS)]
@@ -306,7 +324,8 @@ def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out:
     batches = [(members, part) for part in (long, short) if part for members in groups]
     jobs: list[tuple[Any, ...]] = [("batch", members, part, list(seeds), drive_mode, plant, version)
                                    for members, part in batches]
-    jobs += [(kind, None, traced, list(seeds), drive_mode, plant, version) for kind in ("aaca", "pid", "aaca-cc")]
+    jobs.append(("bound", cases, list(seeds), drive_mode, plant, version))  # the reference's bound, every case
+    jobs += [(kind, None, traced, list(seeds), drive_mode, plant, version) for kind in MODEL_BASED]
     jobs += [("residual", str(m), traced, list(seeds), drive_mode, plant, version) for m in models]
     jobs += [("law", m, traced, list(seeds), drive_mode, plant, version) for m in _law_models(model_kwargs)]
     workers = workers or min(len(jobs), os.cpu_count() or 1, 2)
@@ -359,8 +378,9 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
     out.mkdir(parents=True, exist_ok=True)
     suite_cases = {s: [c.name for c in list_cases(s, version)] for s in suites}
     cases = [c for s in suites for c in suite_cases[s]]
-    baselines = {r["kind"]: r for r in results if r["kind"] not in ("residual", "law")}
-    aaca, pid, cc = baselines["aaca"], baselines["pid"], baselines.get("aaca-cc")
+    bound = next((r for r in results if r["kind"] == "bound"), None)
+    baselines = {r["kind"]: r for r in results if r["kind"] not in ("residual", "law", "bound")}
+    aaca = baselines["aaca"]
     residuals = [r for r in results if r["kind"] in ("residual", "law")]
     seen: dict[str, int] = {}
     for r in residuals:  # unique labels (two directories may hold models of the same algo and seed)
@@ -374,28 +394,33 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
     headline = [s for s in HEADLINE_SUITES if s in suites]
     if len(headline) > 1:
         groups["+".join(headline)] = [c for s in headline for c in suite_cases[s]]
+    model_based = [k for k in MODEL_BASED if k in baselines]
     table: dict[str, dict[str, Any]] = {}
-    against_cc: dict[str, dict[str, Any]] = {}
+    against: dict[str, dict[str, Any]] = {}
+    strongest: dict[str, str] = {}
     for group, gcases in groups.items():
         a = _score_matrix(aaca["records"], gcases)
-        p = _score_matrix(pid["records"], gcases)
-        row: dict[str, Any] = {"aaca": aggregate(a[None, :], a), "pid": aggregate(p[None, :], a)}
-        if cc is not None:
-            row["aaca-cc"] = aggregate(_score_matrix(cc["records"], gcases)[None, :], a)
-        for algo, members in algos.items():
-            row[algo] = aggregate(np.stack([_score_matrix(m["records"], gcases) for m in members]), a)
+        lower = _score_matrix(bound["records"], gcases) if bound is not None else None
+        members = {k: _score_matrix(baselines[k]["records"], gcases)[None, :] for k in model_based}
+        members.update({algo: np.stack([_score_matrix(m["records"], gcases) for m in ms])
+                        for algo, ms in algos.items()})
+        row: dict[str, Any] = {}
+        for name, scores in members.items():
+            row[name] = aggregate(scores, a)
+            if lower is not None:
+                row[name].update(normalized_score(scores, a, lower))
         table[group] = row
-        if cc is not None:  # the residual policies against the stronger model-based baseline
-            c = _score_matrix(cc["records"], gcases)
-            against_cc.setdefault(group, {})
-            for algo, members in algos.items():
-                against_cc[group][algo] = aggregate(np.stack([_score_matrix(m["records"], gcases)
-                                                              for m in members]), c)
+        # the learned models against the strongest model-based controller of this group (lowest mean RMS)
+        best = min(model_based, key=lambda k: float(members[k].mean()))
+        strongest[group] = best
+        ref = members[best][0]
+        against[group] = {algo: aggregate(members[algo], ref) for algo in algos}
     per_case = {}
-    base_scores = {"aaca": _score_matrix(aaca["records"], cases)}
-    if cc is not None:
-        base_scores["aaca-cc"] = _score_matrix(cc["records"], cases)
-    for r in residuals:  # each model against its own base controller
+    base_scores = {k: _score_matrix(baselines[k]["records"], cases) for k in ("aaca", "aaca-cc") if k in baselines}
+    # each model against its own base controller, and each registered stack against the controller it builds on
+    stacked = [{"label": k, "meta": {"base": b}, "records": baselines[k]["records"]}
+               for k, b in BUILT_ON.items() if k in baselines and b in baselines]
+    for r in stacked + residuals:
         base = r["meta"].get("base", "aaca")
         ratio = _score_matrix(r["records"], cases) / base_scores[base]
         worst = int(np.argmax(ratio))
@@ -416,58 +441,86 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
     result = {"env_version": version, "suites": list(suites), "seeds": list(seeds), "drive_mode": drive_mode,
               "plant": None if plant is None else str(plant),
               "controllers": {r["label"]: {"kind": r["kind"], **r["meta"], "cases": r["records"]} for r in results},
-              "aggregates": table, "against_aaca_cc": against_cc, "do_no_harm": per_case,
+              "reference_controller": "aaca",
+              "bound": None if bound is None else {"controller": bound["meta"]["controller"],
+                                                   "description": "the reference controller with every removable "
+                                                                  "disturbance removed (ddhls-gym budget's bound)",
+                                                   "overrides": bound["meta"]["bound_overrides"],
+                                                   "cases": bound["records"]},
+              "aggregates": table, "strongest_model_based": strongest, "against_strongest": against,
+              "do_no_harm": per_case,
               "cogging_analysis": analysis}
     write_json(out / "results.json", result)
     write_text(out / "results.md", markdown_table(result))
     from ddhls_gym.agents.report_plots import plot_learning_curves, plot_traces
 
-    shown = [aaca, pid] + ([cc] if cc is not None else []) + [m[0] for m in algos.values()]
+    shown = [baselines[k] for k in model_based] + [m[0] for m in algos.values()]
     plot_traces({r["label"]: r["traces"] for r in shown}, out / "traces.png")
     plot_learning_curves(models, out / "learning_curves.png")
     return result
 
 
-_LABELS = {"aaca": "AACA", "aaca-cc": "AACA+CC", "ppo_cc": "PPO on AACA+CC", "law": "untrained law on AACA",
-           "law_cc": "untrained law on AACA+CC"}
+_LABELS = {"aaca": "AACA", "aaca-cc": "AACA+CC", "aaca-afc": "AACA+AFC", "aaca-cc-afc": "AACA+CC+AFC",
+           "aaca-cc-afc-ef": "AACA+CC+AFC, error-feedback rounding",
+           "ppo_cc": "PPO on AACA+CC", "law": "untrained law on AACA", "law_cc": "untrained law on AACA+CC"}
 
 
 def _ci(stat: dict[str, float], key: str, low: str, high: str, fmt: str) -> str:
     return f"{stat[key]:{fmt}} [{stat[low]:{fmt}}, {stat[high]:{fmt}}]"
 
 
+def _score_cell(st: dict[str, Any]) -> str:
+    if st.get("normalized_score") is None:
+        return "—"
+    return _ci(st, "normalized_score", "normalized_score_ci_low", "normalized_score_ci_high", ".3f")
+
+
 def markdown_table(result: dict[str, Any]) -> str:
-    """The report table: per suite and controller, mean, IQM [95 % CI], improvement, P(improvement)."""
+    """The report table: per suite and controller, mean, IQM [95 % CI], improvement, P(improvement), score, headroom."""
+    bound = result.get("bound")
     lines = [f"Seeds {result['seeds']}, drive mode {result['drive_mode']}. RMS tracking error [nm] after the settling "
              "window. IQM and 95 % stratified-bootstrap CIs over training seeds; improvement = 1 − IQM(RMS / AACA's "
-             "RMS); P(impr.) = probability that a run beats AACA on a case.", "",
+             "RMS); P(impr.) = probability that a run beats AACA on a case. Reference controller: AACA (score 0); "
+             "bound: " + ("AACA with every removable disturbance removed (`ddhls-gym budget`'s bound; score 1); "
+                         "normalised score = IQM of (RMS_AACA − RMS) / (RMS_AACA − RMS_bound) per case; headroom = "
+                         "mean RMS − mean bound." if bound else "none."), "",
              "| suite | controller | runs | mean RMS | IQM RMS [95 % CI] | improvement over AACA [95 % CI] "
-             "| P(improvement) [95 % CI] | worst case / AACA |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| P(improvement) [95 % CI] | worst case / AACA | normalised score [95 % CI] | headroom [nm] |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for group, row in result["aggregates"].items():
         for name, st in row.items():
             runs, p2 = f"{st['n_seeds']}×{st['n_cases']}", ".2f"
+            room = f"{st['headroom_nm']:.2f}" if "headroom_nm" in st else "—"
             if name == "aaca":
                 lines.append(f"| {group} | AACA | {runs} | {st['mean_rms_nm']:.2f} | {st['iqm_rms_nm']:.2f} "
-                             "| — | — | — |")
+                             f"| — | — | — | {_score_cell(st)} | {room} |")
                 continue
             lines.append(f"| {group} | {_LABELS.get(name, name.upper())} | {runs} | {st['mean_rms_nm']:.2f} "
                          f"| {_ci(st, 'iqm_rms_nm', 'iqm_ci_low_nm', 'iqm_ci_high_nm', '.2f')} "
                          f"| {_ci(st, 'improvement', 'improvement_ci_low', 'improvement_ci_high', '+.1%')} "
                          f"| {_ci(st, 'probability_of_improvement', 'probability_ci_low', 'probability_ci_high', p2)} "
-                         f"| {st['worst_case_ratio']:.2f} |")
-    if result.get("against_aaca_cc"):
-        lines += ["", "The residual policies against AACA+CC (AACA with adaptive cogging compensation, not the "
-                  "paper's design; improvement = 1 − IQM(RMS / AACA+CC's RMS)):", "",
-                  "| suite | controller | improvement over AACA+CC [95 % CI] | P(beats AACA+CC) [95 % CI] |",
-                  "|---|---|---|---|"]
-        for group, row in result["against_aaca_cc"].items():
+                         f"| {st['worst_case_ratio']:.2f} | {_score_cell(st)} | {room} |")
+    if bound:
+        lines += ["", "The bound per suite (AACA on each case with every removable disturbance removed):", "",
+                  "| suite | AACA mean RMS [nm] | bound mean RMS [nm] | cases scored |", "|---|---|---|---|"]
+        for group, row in result["aggregates"].items():
+            st = row["aaca"]
+            lines.append(f"| {group} | {st['base_rms_nm']:.2f} | {st['bound_rms_nm']:.2f} "
+                         f"| {st['n_cases_scored']} of {st['n_cases']} |")
+    if any(result.get("against_strongest", {}).values()):
+        lines += ["", "The learned models against the strongest model-based controller of each suite (lowest mean "
+                  "RMS among the registered baselines; improvement = 1 − IQM(RMS / its RMS)):", "",
+                  "| suite | strongest model-based | controller | improvement [95 % CI] | P(beats it) [95 % CI] |",
+                  "|---|---|---|---|---|"]
+        for group, row in result["against_strongest"].items():
+            best = _LABELS.get(result["strongest_model_based"][group], result["strongest_model_based"][group])
             for name, st in row.items():
                 p_beat = _ci(st, 'probability_of_improvement', 'probability_ci_low', 'probability_ci_high', '.2f')
-                lines.append(f"| {group} | {_LABELS.get(name, name.upper())} "
+                lines.append(f"| {group} | {best} | {_LABELS.get(name, name.upper())} "
                              f"| {_ci(st, 'improvement', 'improvement_ci_low', 'improvement_ci_high', '+.1%')} "
                              f"| {p_beat} |")
-    lines += ["", "Do no harm (each residual model's worst case relative to its base controller):", "",
+    lines += ["", "Do no harm (each residual model's and each registered stack's worst case relative to the controller "
+              "it builds on):", "",
               "| model | base | worst case | RMS / base's RMS | cases > 1.05 × base |", "|---|---|---|---|---|"]
     for name, d in result["do_no_harm"].items():
         base = _LABELS.get(d.get("base", "aaca"), "AACA")

@@ -72,6 +72,8 @@ class AFCGains:
         The harmonics cancelled (of ``AFC_KINDS``).
     leakage_per_s : float
         σ-modification ρ [1/s]: the amplitudes decay at this rate where the error does not hold them.
+    gate_tau_s : float
+        Time constant [s] of the noise gate's narrow bands (0: no gate, every harmonic adapts at full gain).
     """
 
     gain: float = 0.5
@@ -88,7 +90,12 @@ class AFCGains:
         if not 0.0 < self.authority <= 1.0:
             raise ConfigError(f"afc_gains.authority: expected a fraction of peak torque in (0, 1], "
                               f"got {self.authority}")
-        kinds = tuple(self.kinds) if not isinstance(self.kinds, str) else (self.kinds,)
+        if isinstance(self.kinds, str):
+            kinds: tuple[Any, ...] = (self.kinds,)
+        elif isinstance(self.kinds, (tuple, list)):
+            kinds = tuple(self.kinds)
+        else:
+            raise ConfigError(f"afc_gains.kinds: {self.kinds!r}; expected a non-empty subset of {list(AFC_KINDS)}")
         unknown = [k for k in kinds if k not in AFC_KINDS]
         if unknown or not kinds:
             raise ConfigError(f"afc_gains.kinds: {list(kinds)}; expected a non-empty subset of {list(AFC_KINDS)}")
@@ -125,8 +132,10 @@ def afc_step(o: np.ndarray, base: np.ndarray, const: np.ndarray, gains: np.ndarr
              out: np.ndarray) -> None:  # pragma: no cover - compiled
     """One period of the canceller: observation ``o``, base command ``base`` (2,), total command into ``out``.
 
-    State: ``angle`` (2,) the last encoder angles, ``first`` (1,) 1 before the first call, ``amp`` and ``dem``
-    (2, H, 2) the amplitudes (sin, cos) and demodulated errors (sin, cos) per motor and harmonic.
+    State: ``angle`` (4,) the last encoder angles, then the accumulated ones; ``first`` (2,): 1 before the first
+    call, and the gate's floor ``exp(−t / gate_tau_s)``; ``amp`` (2, H, 2) the amplitudes (sin, cos) and ``dem``
+    (2, H, 8) the demodulated errors (sin, cos), the gate's narrow bands at the harmonic and at order + ½
+    (sin, cos each) and their powers, per motor and harmonic.
     """
     z = o[_Z]
     dt, lead, alpha, leak = const[C_DT], const[C_LEAD], const[C_ALPHA], const[C_LEAK]
@@ -140,6 +149,7 @@ def afc_step(o: np.ndarray, base: np.ndarray, const: np.ndarray, gains: np.ndarr
             step -= 2.0 * math.pi * math.floor((step + math.pi) / (2.0 * math.pi))
             speed = step / dt
         angle[m] = th
+        angle[2 + m] += speed * dt  # the accumulated (unwrapped) angle, for the half orders of the noise bins
         sign = -1.0 if m == 0 else 1.0  # z = x_d − x falls as the screw turns forward and rises with the nut
         g = gains[m]
         total = 0.0
@@ -154,7 +164,7 @@ def afc_step(o: np.ndarray, base: np.ndarray, const: np.ndarray, gains: np.ndarr
             if const[C_GATE] > 0.0:  # the harmonic's power over a noise bin's (order + ½), in narrow bands
                 beta = const[C_GATE]
                 sg, cg = math.sin(phase), math.cos(phase)
-                ref = (k + 0.5) * th
+                ref = (k + 0.5) * angle[2 + m]
                 sr, cr = math.sin(ref), math.cos(ref)
                 dem[m, h, 2] += beta * (z * sg - dem[m, h, 2])
                 dem[m, h, 3] += beta * (z * cg - dem[m, h, 3])
@@ -164,6 +174,9 @@ def afc_step(o: np.ndarray, base: np.ndarray, const: np.ndarray, gains: np.ndarr
                 dem[m, h, 7] += beta * (dem[m, h, 4] ** 2 + dem[m, h, 5] ** 2 - dem[m, h, 7])
                 weight = max(0.0, 1.0 - dem[m, h, 7] / dem[m, h, 6]) if dem[m, h, 6] > 0.0 else 0.0
                 weight = max(weight, first[1])  # until the narrow bands have settled, adapt at full gain
+            if leak > 0.0:  # σ-modification: (1 − ρ dt) A, whether or not the harmonic adapts
+                amp[m, h, 0] *= 1.0 - leak * dt
+                amp[m, h, 1] *= 1.0 - leak * dt
             w = abs(k * speed)
             if w > 0.0 and w <= loop[m, 7] and weight > 0.0:
                 re, im = angle_response(w, loop[m, 0], loop[m, 1], loop[m, 2], loop[m, 3], loop[m, 4], loop[m, 5],
@@ -172,9 +185,8 @@ def afc_step(o: np.ndarray, base: np.ndarray, const: np.ndarray, gains: np.ndarr
                 gk = const[C_GAIN] * weight
                 a, b = gk * math.cos(psi), gk * math.sin(psi)
                 ds, dc = 2.0 * dem[m, h, 0], 2.0 * dem[m, h, 1]
-                keep = 1.0 - leak * (1.0 - weight) * dt
-                amp[m, h, 0] = min(1.0, max(-1.0, keep * amp[m, h, 0] - g * (a * ds - b * dc)))
-                amp[m, h, 1] = min(1.0, max(-1.0, keep * amp[m, h, 1] - g * (b * ds + a * dc)))
+                amp[m, h, 0] = min(1.0, max(-1.0, amp[m, h, 0] - g * (a * ds - b * dc)))
+                amp[m, h, 1] = min(1.0, max(-1.0, amp[m, h, 1] - g * (b * ds + a * dc)))
             carried = phase + k * speed * lead
             total += amp[m, h, 0] * math.sin(carried) + amp[m, h, 1] * math.cos(carried)
         r = min(1.0, max(-1.0, total))
@@ -196,6 +208,8 @@ class AFCController(Controller):
     """
 
     def __init__(self, base: Any, gains: AFCGains | None = None, drive_mode: str = "dual") -> None:
+        if drive_mode not in ("dual", "single"):
+            raise ConfigError(f"drive_mode = {drive_mode!r}: expected 'dual' or 'single'")
         self.base = base
         self.gains = gains = gains or AFCGains()
         params: PlantParams = base.params
@@ -217,7 +231,7 @@ class AFCController(Controller):
             const[C_GATE] = 1.0 - math.exp(-self.dt / gains.gate_tau_s)
             const[C_WARM] = math.exp(-self.dt / gains.gate_tau_s)
         self._const = const
-        self._angle = np.zeros(2)
+        self._angle = np.zeros(4)
         self._first = np.ones(2)
         self.amplitudes = np.zeros((2, MAX_HARMONICS, 2))
         self._dem = np.zeros((2, MAX_HARMONICS, 8))
@@ -235,6 +249,7 @@ class AFCController(Controller):
         """Zero the amplitudes and the error memory; reset the base controller."""
         self.base.reset(seed)
         self._first[:] = 1.0
+        self._angle[:] = 0.0
         self.amplitudes[:] = 0.0
         self._dem[:] = 0.0
 
@@ -280,7 +295,8 @@ def make_afc(params: PlantParams | Any = None, *, drive_mode: str = "dual", gain
     """The registry's factory of ``"aaca-afc"`` and ``"aaca-cc-afc"``: AACA (``gains``) with the canceller.
 
     ``kinds`` preset the cancelled harmonics (``aaca-cc-afc`` leaves the cogging to AACA+CC's own law);
-    ``afc`` is a mapping of :class:`AFCGains` fields over the tuned ones; ``kwargs`` go to ``make_aaca``.
+    ``afc`` is a mapping of :class:`AFCGains` fields over the tuned ones and the preset, or an :class:`AFCGains`
+    used as it is (explicit gains win, the preset's kinds included); ``kwargs`` go to ``make_aaca``.
     """
     from ddhls_gym.baselines.aaca import make_aaca
 

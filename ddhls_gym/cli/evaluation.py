@@ -146,8 +146,10 @@ def _score(args: argparse.Namespace, runs: Any, cases: list[str], plant: Any, ve
     score.update({"reference": REFERENCE_CONTROLLER, "bound": f"{REFERENCE_CONTROLLER} with every removable "
                   "disturbance removed", "bound_overrides": ref["bound_overrides"],
                   "unscored_cases": [cases[i] for i in score["unscored_cases"]]})
-    print(f"normalised score {score['normalized_score']:.3f} [{score['normalized_score_ci_low']:.3f}, "
-          f"{score['normalized_score_ci_high']:.3f}] (0 = {REFERENCE_CONTROLLER.upper()} at "
+    value = "none" if score["normalized_score"] is None else (
+        f"{score['normalized_score']:.3f} [{score['normalized_score_ci_low']:.3f}, "
+        f"{score['normalized_score_ci_high']:.3f}]")
+    print(f"normalised score {value} (0 = {REFERENCE_CONTROLLER.upper()} at "
           f"{score['base_rms_nm']:.2f} nm, 1 = its disturbance-free bound at {score['bound_rms_nm']:.2f} nm; "
           f"{score['n_cases_scored']} of {len(cases)} cases scored), headroom {score['headroom_nm']:.2f} nm")
     return score

@@ -1,4 +1,4 @@
-"""``ddhls-gym tune-pid`` and ``tune-aaca``: the baselines' documented tuning procedures."""
+"""``ddhls-gym tune-pid``, ``tune-aaca`` and ``tune-afc``: the baselines' documented tuning procedures."""
 
 from __future__ import annotations
 
@@ -38,6 +38,16 @@ def _cmd_tune_aaca(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune_afc(args: argparse.Namespace) -> int:
+    from ddhls_gym.studies.tuning import DO_NO_HARM, tune_afc
+
+    chosen, rows = tune_afc(version=args.env_version)
+    _print_tuning(rows, "afc_gain", "gain", chosen, args.env_version)
+    print(f"slotless plant, RMS / AACA's (admissible up to {DO_NO_HARM}): "
+          + ", ".join(f"{r['afc_gain']:g}: {r['slotless_ratio_to_aaca']:.3f}" for r in rows))
+    return 0
+
+
 def add_parsers(sub: Any) -> None:
     """Register this group's sub-commands on ``sub`` (the parser's sub-parsers)."""
     tp = sub.add_parser("tune-pid", help="the PID baseline's documented bandwidth-tuning procedure")
@@ -50,3 +60,7 @@ def add_parsers(sub: Any) -> None:
     ta.add_argument("--cogging", action="store_true",
                     help="tune AACA+CC's cogging-compensation rate instead of the adaptation rate")
     ta.set_defaults(func=_cmd_tune_aaca)
+    tf = sub.add_parser("tune-afc", help="the harmonic canceller's (aaca-afc) documented gain-tuning procedure")
+    tf.add_argument("--env-version", type=int, choices=(1, 2, 3), default=2,
+                    help="tune on the plant of DDHLS-v2 (default), DDHLS-v3 or DDHLS-v1")
+    tf.set_defaults(func=_cmd_tune_afc)

@@ -261,12 +261,16 @@ def prepare_options(config: EpisodeConfig, options: Any) -> EpisodeOptions:
         params = env_plant(options["plant"], config.version)
     if case is not None and case.plant:
         params = PlantParams.from_mapping(case.plant, base=params)  # the case's plant condition
-    if options.get("plant_overrides"):  # dotted keys over the case's condition (a case's disturbance-free bound)
+    if options.get("plant_overrides") is not None:  # dotted keys over the case's condition (a case's bound)
         overrides = options["plant_overrides"]
         if not isinstance(overrides, Mapping):
             raise ConfigError(f"reset options: plant_overrides = {show_value(overrides)}: expected a mapping of "
                               "dotted plant keys ('screw_motor.cogging_amplitude_n_m') to values")
-        params = params.replace(**dict(overrides))
+        if overrides:
+            try:
+                params = params.replace(**dict(overrides))
+            except ConfigError as exc:
+                raise ConfigError(f"reset options: plant_overrides: {exc}") from None
     integrator = config.plant.integrator
     if params is not config.plant and (params.integrator.control_period_s, params.integrator.substeps) != (
             integrator.control_period_s, integrator.substeps):

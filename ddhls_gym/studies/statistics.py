@@ -112,9 +112,10 @@ def normalized_score(scores: np.ndarray, base: np.ndarray, bound: np.ndarray, se
     Returns
     -------
     dict
-        ``normalized_score`` (IQM over scored runs and cases), ``normalized_score_ci_low``/``_high``,
-        ``normalized_score_mean``, ``headroom_nm`` (mean over runs and cases of ``X − L``), ``bound_rms_nm``
-        and ``base_rms_nm`` (means over cases), ``n_cases_scored`` and ``unscored_cases`` (indices).
+        ``normalized_score`` (IQM over scored runs and cases; None without a scored case),
+        ``normalized_score_ci_low``/``_high``, ``normalized_score_mean``, ``headroom_nm`` (mean over runs and
+        cases of ``X − L``), ``bound_rms_nm`` and ``base_rms_nm`` (means over cases), ``n_cases_scored`` and
+        ``unscored_cases`` (indices).
     """
     scores = np.asarray(scores, dtype=np.float64)
     base = np.asarray(base, dtype=np.float64)
@@ -127,10 +128,9 @@ def normalized_score(scores: np.ndarray, base: np.ndarray, bound: np.ndarray, se
                            "bound_rms_nm": float(bound.mean()), "base_rms_nm": float(base.mean()),
                            "n_cases_scored": int(scored.sum()),
                            "unscored_cases": [int(i) for i in np.flatnonzero(~scored)]}
-    if not scored.any():
-        nan = float("nan")
-        return {"normalized_score": nan, "normalized_score_ci_low": nan, "normalized_score_ci_high": nan,
-                "normalized_score_mean": nan, **out}
+    if not scored.any():  # no case to score: None (JSON null)
+        return {"normalized_score": None, "normalized_score_ci_low": None, "normalized_score_ci_high": None,
+                "normalized_score_mean": None, **out}
     norm = (base[None, scored] - scores[:, scored]) / span[None, scored]
     low, high = stratified_bootstrap_ci([norm[:, c] for c in range(norm.shape[1])], iqm, seed)
     return {"normalized_score": float(iqm(norm.ravel())), "normalized_score_ci_low": low,

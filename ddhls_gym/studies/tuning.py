@@ -143,19 +143,19 @@ def tune_afc(gains: tuple[float, ...] = AFC_GAINS, version: int = 2) -> tuple[fl
 
     plants = _plants((None, VALIDATION_PLANT), version)
     slotless = [_slotless(version)]
-    aaca = _row("gain", 0.0, _aaca(plants[0]), slotless, version)["mean_rms_error_nm"]
+    aaca = _row("afc_gain", 0.0, _aaca(plants[0]), slotless, version)["mean_rms_error_nm"]
     rows = []
     for g in gains:
         def make(plant: Any, g: float = g) -> Any:  # designed on the nominal plant, as AACA
             return make_afc(plants[0], afc={"gain": g})
-        row = _row("gain", g, make, plants, version)
-        harm = _row("gain", g, make, slotless, version)
+        row = _row("afc_gain", g, make, plants, version)
+        harm = _row("afc_gain", g, make, slotless, version)
         row["slotless_rms_error_nm"] = harm["mean_rms_error_nm"]
         row["slotless_ratio_to_aaca"] = harm["mean_rms_error_nm"] / aaca
         harmless = row["slotless_ratio_to_aaca"] <= DO_NO_HARM
         row["admissible"] = bool(row["admissible"] and harm["admissible"] and harmless)
         rows.append(row)
-    return _choose(rows, "gain"), rows
+    return _choose(rows, "afc_gain"), rows
 
 
 def tune_pid(bandwidths: tuple[float, ...] | None = None, version: int = 2) -> tuple[float, list[dict[str, Any]]]:

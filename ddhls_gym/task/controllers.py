@@ -11,7 +11,7 @@ than ``DDHLS-v2`` (a residual policy) says so with the attributes ``env_id`` and
 
 >>> from ddhls_gym.task.controllers import controller_names, make_controller
 >>> controller_names()
-['pid', 'aaca', 'aaca-cc', 'aaca-afc', 'aaca-cc-afc', 'residual']
+['pid', 'aaca', 'aaca-cc', 'aaca-afc', 'aaca-cc-afc', 'aaca-cc-afc-ef', 'residual']
 >>> ctrl = make_controller("aaca-cc")            # AACA with adaptive cogging compensation
 """
 
@@ -24,8 +24,8 @@ from typing import Any
 
 from ddhls_gym.errors import ConfigError
 
-__all__ = ["ControllerSpec", "controller_factory", "controller_names", "controller_spec", "load_entry_point",
-           "make_controller", "register_controller"]
+__all__ = ["COMMAND_ROUNDINGS", "ControllerSpec", "controller_factory", "controller_names", "controller_spec",
+           "load_entry_point", "make_controller", "register_controller"]
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,9 @@ class ControllerSpec:
 
 
 _REGISTRY: dict[str, ControllerSpec] = {}
+#: ``command_rounding`` of any baseline: None (the drive rounds the command) or ``"error_feedback"`` (the command
+#: is rounded to the drive's step with its last rounding error fed back: ``ddhls_gym.baselines.rounding``).
+COMMAND_ROUNDINGS = (None, "error_feedback")
 
 
 def register_controller(name: str, entry_point: str, description: str, *, kwargs: Mapping[str, Any] | None = None,
@@ -115,7 +118,8 @@ def controller_factory(name: str, params: Any = None, *, drive_mode: str = "dual
     model : path, optional
         The policy directory, for controllers registered with ``needs_model``.
     **kwargs
-        Further factory arguments (e.g. ``gains`` for AACA, ``bandwidth_hz`` for the PID).
+        Further factory arguments (e.g. ``gains`` for AACA, ``bandwidth_hz`` for the PID), and, for any
+        baseline, ``command_rounding`` (:data:`COMMAND_ROUNDINGS`).
     """
     spec = controller_spec(name)
     if spec.needs_model and model is None:
@@ -124,11 +128,22 @@ def controller_factory(name: str, params: Any = None, *, drive_mode: str = "dual
         raise ConfigError(f"controller {name!r} takes no model (a model is for the residual controller)")
     factory = load_entry_point(spec.entry_point)
     args = _merged_kwargs(spec, kwargs)
+    rounding = args.pop("command_rounding", None)
+    if rounding not in COMMAND_ROUNDINGS:
+        raise ConfigError(f"command_rounding = {rounding!r}: expected one of {list(COMMAND_ROUNDINGS)}")
+    if rounding is not None and spec.needs_model:
+        raise ConfigError(f"command_rounding: controller {name!r} acts in its own environment; only the "
+                          "baselines take it")
     if spec.needs_model:
         args["model"] = model
 
     def build() -> Any:
-        return factory(params, drive_mode=drive_mode, **args)
+        controller = factory(params, drive_mode=drive_mode, **args)
+        if rounding == "error_feedback":
+            from ddhls_gym.baselines.rounding import ErrorFeedbackRounding
+
+            controller = ErrorFeedbackRounding(controller)
+        return controller
 
     if spec.reusable:
         instance = build()
@@ -156,6 +171,11 @@ register_controller("aaca-cc-afc", "ddhls_gym.baselines.afc:make_afc",
                     "AACA+CC with adaptive feedforward cancellation of the motor harmonics besides the cogging",
                     kwargs={"gains": {"cogging_compensation": True}, "kinds": ("ripple", "current_offset",
                                                                                "current_gain")})
+register_controller("aaca-cc-afc-ef", "ddhls_gym.baselines.afc:make_afc",
+                    "AACA+CC+AFC with the torque command rounded to the drive's step by error feedback",
+                    kwargs={"gains": {"cogging_compensation": True}, "kinds": ("ripple", "current_offset",
+                                                                               "current_gain"),
+                            "command_rounding": "error_feedback"})
 register_controller("residual", "ddhls_gym.agents.policy:load_residual_policy",
                     "a trained residual policy on top of its base controller (needs a model directory)",
                     needs_model=True, reusable=True)

@@ -156,6 +156,10 @@ _PERTURBED_V2 = {  # strong_cogging is the slotted class now
     "slotless_motors": _nested(motor_class_overrides("slotless")),
     # a screw shaft 22 % lighter than AACA's model (v1 finding: the inertia law then takes up cogging)
     "light_screw": {"transmission": {"screw_inertia_kg_m2": 1.35e-3 * 0.78}},
+    # nothing periodic to cancel: slotless motors without ripple and with calibrated current sensors
+    "slotless_calibrated": {motor: {"cogging_amplitude_n_m": 0.0, "ripple_fraction": 0.0,
+                                    "current_offset_fraction": 0.0, "current_gain_mismatch": 0.0}
+                            for motor in ("screw_motor", "nut_motor")},
 }
 
 

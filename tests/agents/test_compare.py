@@ -7,10 +7,12 @@ import numpy as np
 import pytest
 
 from ddhls_gym.agents.algorithms import build_model
-from ddhls_gym.agents.compare import evaluate_batched, markdown_table, pretrained_models, run_compare
+from ddhls_gym.agents.compare import MODEL_BASED, evaluate_batched, markdown_table, pretrained_models, run_compare
 from ddhls_gym.agents.config import load_config
 from ddhls_gym.agents.train import _metadata, _save, make_training_env
+from ddhls_gym.errors import ConfigError
 from ddhls_gym.studies.evaluate import design_plant, evaluate_cases, summarize
+from ddhls_gym.studies.results_schema import validate_results
 from ddhls_gym.studies.statistics import aggregate
 from ddhls_gym.task.controllers import make_controller
 from ddhls_gym.task.suites import list_cases
@@ -54,6 +56,24 @@ def test_compare_writes_the_report_and_a_zero_residual_equals_aaca(zero_models, 
     assert row["aaca"]["mean_rms_nm"] == pytest.approx(ref["rms_error_nm"], rel=1e-12)
     assert result["do_no_harm"]["ppo_seed0"]["cases_worse_than_aaca_by_5pct"] == []
     assert "| micro-step | PPO | 2×4 |" in (tmp_path / "results.md").read_text()
+    # a zero residual scores exactly 0; the bound is AACA's with every removable disturbance removed
+    assert row["ppo"]["normalized_score"] == 0.0 and row["aaca"]["normalized_score"] == 0.0
+    bound = result["bound"]
+    assert bound["controller"] == "aaca" and "screw_motor.cogging_amplitude_n_m" in bound["overrides"]
+    assert 0.0 < row["aaca"]["bound_rms_nm"] < 0.05 * row["aaca"]["mean_rms_nm"]
+    assert row["aaca"]["headroom_nm"] == pytest.approx(row["aaca"]["mean_rms_nm"] - row["aaca"]["bound_rms_nm"])
+    # the registered stacks run beside AACA, and the strongest of them is the learned models' paired reference
+    for name in ("aaca-afc", "aaca-cc-afc"):
+        assert 0.5 < row[name]["normalized_score"] < 1.0, name
+    best = result["strongest_model_based"]["micro-step"]
+    assert row[best]["mean_rms_nm"] == min(row[k]["mean_rms_nm"] for k in MODEL_BASED)
+    assert result["against_strongest"]["micro-step"]["ppo"]["improvement"] < 0.0  # a zero residual is AACA
+    # the saved file is what the shipped schema describes, and a broken copy is refused naming the path
+    validate_results(saved)
+    broken = json.loads(json.dumps(saved))
+    broken["aggregates"]["micro-step"]["ppo"]["normalized_score"] = "high"
+    with pytest.raises(ConfigError, match="aggregates/micro-step/ppo"):
+        validate_results(broken)
 
 
 def test_aggregate_statistics_against_hand_computed_values():
