@@ -102,10 +102,17 @@ class AFCGains:
         object.__setattr__(self, "kinds", kinds)
 
 
-def afc_orders(params: PlantParams, kinds: tuple[str, ...] = AFC_KINDS) -> np.ndarray:
+#: The motor key whose non-zero value says the design model has each kind of harmonic.
+_PRESENT_BY = {"cogging": "cogging_amplitude_n_m", "ripple": "ripple_fraction",
+               "current_offset": "current_offset_fraction", "current_gain": "current_gain_mismatch"}
+
+
+def afc_orders(params: PlantParams, kinds: tuple[str, ...] = AFC_KINDS, modelled_only: bool = True) -> np.ndarray:
     """The harmonic orders [1/rev] per motor (2, ``MAX_HARMONICS``): screw row, nut row; 0 where there is none.
 
-    A kind whose order is 0 (no slots, no pole pairs) or repeats an earlier kind's order is left out (0).
+    A kind whose order is 0 (no slots, no pole pairs) or repeats an earlier kind's order is left out (0), and, with
+    ``modelled_only``, a kind the design model says the motor does not have (its amplitude key is 0: a slotless
+    motor's cogging, calibrated current sensors' offset and gain mismatch).
     """
     out = np.zeros((2, MAX_HARMONICS))
     for m, motor in enumerate((params.screw_motor, params.nut_motor)):
@@ -114,7 +121,8 @@ def afc_orders(params: PlantParams, kinds: tuple[str, ...] = AFC_KINDS) -> np.nd
                  "current_offset": pp, "current_gain": 2.0 * pp}
         seen: set[float] = set()
         for h, kind in enumerate(AFC_KINDS):
-            n = order[kind] if kind in kinds else 0.0
+            modelled = not modelled_only or float(getattr(motor, _PRESENT_BY[kind])) != 0.0
+            n = order[kind] if kind in kinds and modelled else 0.0
             if n > 0.0 and n not in seen:
                 out[m, h] = n
                 seen.add(n)

@@ -45,7 +45,7 @@ class TunedConstants:
 #: Plant generation -> its tuned constants (``docs/baselines.md`` has the tuning tables).
 TUNED: dict[str, TunedConstants] = {
     "v1": TunedConstants(bandwidth_hz=40.0, adaptation_rate=0.1, cogging_rate=3.0, afc_gain=2.0),
-    "v2": TunedConstants(bandwidth_hz=20.0, adaptation_rate=0.02, cogging_rate=1.0, afc_gain=0.5),
+    "v2": TunedConstants(bandwidth_hz=20.0, adaptation_rate=0.02, cogging_rate=1.0, afc_gain=1.0),
     "v3": TunedConstants(bandwidth_hz=50.0, adaptation_rate=0.05, cogging_rate=3.0, afc_gain=2.0),
 }
 
