@@ -13,11 +13,12 @@ Explicit gains always win.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from ddhls_gym.physics.params import PlantParams
 
-__all__ = ["TUNED", "V3_PLANT_STEP_S", "TunedConstants", "plant_generation", "tuned_constants"]
+__all__ = ["TUNED", "V3_PLANT_STEP_S", "TunedConstants", "loop_lag_s", "plant_generation", "tuned_constants"]
 
 
 @dataclass(frozen=True)
@@ -34,19 +35,22 @@ class TunedConstants:
         AACA+CC's cogging-compensation rate (``ddhls-gym tune-aaca --cogging``).
     afc_gain : float
         The harmonic canceller's adaptation gain (``ddhls-gym tune-afc``; ``ddhls_gym.baselines.afc``).
+    lag_s : float
+        The loop lag ``(d + 1) T`` of the plant the bandwidth was tuned on [s].
     """
 
     bandwidth_hz: float
     adaptation_rate: float
     cogging_rate: float
     afc_gain: float
+    lag_s: float
 
 
 #: Plant generation -> its tuned constants (``docs/baselines.md`` has the tuning tables).
 TUNED: dict[str, TunedConstants] = {
-    "v1": TunedConstants(bandwidth_hz=40.0, adaptation_rate=0.1, cogging_rate=3.0, afc_gain=2.0),
-    "v2": TunedConstants(bandwidth_hz=20.0, adaptation_rate=0.02, cogging_rate=1.0, afc_gain=1.0),
-    "v3": TunedConstants(bandwidth_hz=50.0, adaptation_rate=0.05, cogging_rate=3.0, afc_gain=2.0),
+    "v1": TunedConstants(bandwidth_hz=40.0, adaptation_rate=0.1, cogging_rate=3.0, afc_gain=2.0, lag_s=1e-3),
+    "v2": TunedConstants(bandwidth_hz=20.0, adaptation_rate=0.02, cogging_rate=1.0, afc_gain=1.0, lag_s=2e-3),
+    "v3": TunedConstants(bandwidth_hz=50.0, adaptation_rate=0.05, cogging_rate=3.0, afc_gain=2.0, lag_s=5e-4),
 }
 
 
@@ -66,6 +70,15 @@ def plant_generation(params: PlantParams) -> str:
     return "v3" if params.plant_period_s < V3_PLANT_STEP_S else "v2"
 
 
+def loop_lag_s(params: PlantParams) -> float:
+    """The loop's lag ``(d + 1) T`` [s]: the computation delay and the hold, in the plant's steps."""
+    return (params.integrator.computation_delay_periods + 1.0) * params.plant_period_s
+
+
 def tuned_constants(params: PlantParams) -> TunedConstants:
-    """The tuned constants of ``params``' plant generation."""
-    return TUNED[plant_generation(params)]
+    """The tuned constants of ``params``' plant generation, the bandwidth scaled down to a longer loop lag."""
+    tuned = TUNED[plant_generation(params)]
+    lag = loop_lag_s(params)
+    if lag > tuned.lag_s * (1.0 + 1e-9):
+        return dataclasses.replace(tuned, bandwidth_hz=tuned.bandwidth_hz * tuned.lag_s / lag)
+    return tuned

@@ -14,7 +14,7 @@ from ddhls_gym.task.controllers import make_controller
 @pytest.fixture(scope="module")
 def quick_map(tmp_path_factory):
     out = tmp_path_factory.mktemp("regime")
-    assert main(["regime-map", "--quick", "--quiet", "--json", str(out / "map.json"),
+    assert main(["regime-map", "--grid", "--quick", "--quiet", "--json", str(out / "map.json"),
                  "--plot", str(out / "map.png")]) == 0
     return json.loads((out / "map.json").read_text()), out
 

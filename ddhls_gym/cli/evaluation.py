@@ -94,7 +94,37 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_regime_axes(args: argparse.Namespace) -> int:
+    from ddhls_gym.studies.regime_axes import VERSION, axis_rows, plot_axes, strongest_controllers, summarize_axes
+
+    strongest = strongest_controllers()
+    print(f"strongest registered controller on the validation references: dual {strongest['dual']}, "
+          f"single {strongest['single']}")
+    rows = axis_rows(strongest, progress=not args.quiet)
+    summary = summarize_axes(rows, strongest)
+    print(f"dual vs single drive on DDHLS-v{VERSION} (seed 0), one axis at a time from the nominal condition: "
+          "RMS error [nm] after the settling window")
+    print(f"{'axis':>24} {'level':>44} {'dual':>8} {'single':>8} {'dual/single':>11} {'wins':>6}")
+    for r in summary:
+        level = f"{r['level']:g}" if isinstance(r["level"], float) else str(r["level"])
+        print(f"{r['axis']:>24} {level:>44} {r['dual_rms_error_nm']:>8.2f} {r['single_rms_error_nm']:>8.2f} "
+              f"{r['dual_over_single']:>11.3f} {r['winner']:>6}")
+    wins = sum(r["winner"] == "dual" for r in summary)
+    print(f"dual drive wins {wins} of {len(summary)} conditions")
+    if args.json:
+        write_json(args.json, {"env_id": f"ddhls_gym/DDHLS-v{VERSION}", "map": "axes", "strongest": strongest,
+                               "rows": rows, "summary": summary})
+    if args.plot:
+        plot_axes(summary, args.plot)
+        print(f"plot written to {args.plot}")
+    return 0
+
+
 def _cmd_regime_map(args: argparse.Namespace) -> int:
+    if not args.grid:
+        if args.quick:
+            raise ConfigError("--quick is an option of --grid (the axes map is already short)")
+        return _cmd_regime_axes(args)
     from ddhls_gym.studies.regime_map import (
         BIAS_SPEEDS_RPM,
         CONTROLLERS,
@@ -198,10 +228,13 @@ def add_parsers(sub: Any) -> None:
                       help="environment version (default: the models'; 2 without models)")
     cmp_.add_argument("--quiet", action="store_true", help="no progress bar")
     cmp_.set_defaults(func=_cmd_compare)
-    rm = sub.add_parser("regime-map", help="single vs dual drive across motor class, feed, bias speed and "
-                        "controller on DDHLS-v2 (JSON and a heat map)")
+    rm = sub.add_parser("regime-map", help="single vs dual drive, each with its strongest controller, on DDHLS-v3 "
+                        "along reference, feed, motor class, screw-support friction, servo rate, torque interface "
+                        "and bias speed (JSON and a plot); --grid: the motor class x feed x bias grid on DDHLS-v2")
     rm.add_argument("--json", type=output_file, help="write the rows and the dual/single summary as JSON")
-    rm.add_argument("--plot", type=output_file, help="write the heat map (PNG)")
-    rm.add_argument("--quick", action="store_true", help="two feeds, two bias speeds, PID and AACA only")
+    rm.add_argument("--plot", type=output_file, help="write the plot (PNG)")
+    rm.add_argument("--grid", action="store_true",
+                    help="the grid of motor class, feed, bias speed and controller (PID, AACA, AACA+CC) on DDHLS-v2")
+    rm.add_argument("--quick", action="store_true", help="with --grid: two feeds, two bias speeds, PID and AACA only")
     rm.add_argument("--quiet", action="store_true", help="no progress bar")
     rm.set_defaults(func=_cmd_regime_map)
