@@ -320,7 +320,7 @@ def test_a_vector_step_before_reset_raises_reset_needed_error(env_id):
                          ids=["single", "residual", "vector", "residual-vector"])
 @pytest.mark.parametrize(("options", "match"), [
     ("str", r"reset options = 'str': expected a mapping \(dict\) with keys from \['reference', 'plant', 'task', "
-            r"'oil_temperature_c'\], or None"),
+            r"'oil_temperature_c', 'plant_overrides'\], or None"),
     ([("task", "random")], r"reset options = \[\('task', 'random'\)\]: expected a mapping"),
     ({"refrence": "x.csv"}, r"unknown key\(s\) \['refrence'\]; allowed: \['reference'"),
     ({1: 2}, r"unknown key\(s\) \[1\]"),

@@ -86,7 +86,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def _cmd_compare(args: argparse.Namespace) -> int:
     from ddhls_gym.agents.compare import pretrained_models, run_compare
 
-    models = args.models if args.models else pretrained_models()
+    if args.baselines_only and args.models:
+        raise ConfigError("--baselines-only runs no model: leave out --models")
+    models = [] if args.baselines_only else args.models if args.models else pretrained_models()
     run_compare(args.suite or None, models, args.out, seeds=args.seeds, drive_mode=args.drive_mode,
                 plant=args.plant, workers=args.workers, progress=not args.quiet, version=args.env_version)
     print((Path(args.out) / "results.md").read_text(encoding="utf-8"))
@@ -224,8 +226,11 @@ def add_parsers(sub: Any) -> None:
     cmp_.add_argument("--drive-mode", choices=["dual", "single"], default="dual")
     cmp_.add_argument("--plant", type=plant_toml, help="plant TOML file")
     cmp_.add_argument("--workers", type=positive_int, help="processes (default: min(2, cores))")
-    cmp_.add_argument("--env-version", type=int, choices=(1, 2),
-                      help="environment version (default: the models'; 2 without models)")
+    cmp_.add_argument("--env-version", type=int, choices=(1, 2, 3),
+                      help="environment version (default: the models'; 2 without models); the shipped models run "
+                           "on v2, so v3 takes --baselines-only or models trained for DDHLSResidual-v3")
+    cmp_.add_argument("--baselines-only", action="store_true",
+                      help="the registered model-based controllers and the bound only, no residual model")
     cmp_.add_argument("--quiet", action="store_true", help="no progress bar")
     cmp_.set_defaults(func=_cmd_compare)
     rm = sub.add_parser("regime-map", help="single vs dual drive, each with its strongest controller, on DDHLS-v3 "

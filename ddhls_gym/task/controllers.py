@@ -61,6 +61,8 @@ _REGISTRY: dict[str, ControllerSpec] = {}
 #: ``command_rounding`` of any baseline: None (the drive rounds the command) or ``"error_feedback"`` (the command
 #: is rounded to the drive's step with its last rounding error fed back: ``ddhls_gym.baselines.rounding``).
 COMMAND_ROUNDINGS = (None, "error_feedback")
+#: The wrapper of ``command_rounding="error_feedback"``.
+ERROR_FEEDBACK_ENTRY_POINT = "ddhls_gym.baselines.rounding:ErrorFeedbackRounding"
 
 
 def register_controller(name: str, entry_point: str, description: str, *, kwargs: Mapping[str, Any] | None = None,
@@ -139,10 +141,8 @@ def controller_factory(name: str, params: Any = None, *, drive_mode: str = "dual
 
     def build() -> Any:
         controller = factory(params, drive_mode=drive_mode, **args)
-        if rounding == "error_feedback":
-            from ddhls_gym.baselines.rounding import ErrorFeedbackRounding
-
-            controller = ErrorFeedbackRounding(controller)
+        if rounding == "error_feedback":  # resolved by name, as the factories are
+            controller = load_entry_point(ERROR_FEEDBACK_ENTRY_POINT)(controller)
         return controller
 
     if spec.reusable:
