@@ -43,7 +43,7 @@ def _cmd_tune_afc(args: argparse.Namespace) -> int:
 
     chosen, rows = tune_afc(version=args.env_version)
     _print_tuning(rows, "afc_gain", "gain", chosen, args.env_version)
-    print(f"slotless plant, RMS / AACA's (admissible up to {DO_NO_HARM}): "
+    print(f"slotless plant, worst reference's RMS / AACA's (admissible up to {DO_NO_HARM}): "
           + ", ".join(f"{r['afc_gain']:g}: {r['slotless_ratio_to_aaca']:.3f}" for r in rows))
     return 0
 

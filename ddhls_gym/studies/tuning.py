@@ -11,7 +11,8 @@ table. AACA's linear part takes the PID's bandwidth; its adaptation rate is chos
 (``ddhls-gym tune-aaca``), and so is AACA+CC's cogging-compensation rate (``ddhls-gym tune-aaca --cogging``).
 The harmonic canceller's gain (``ddhls-gym tune-afc``, ``aaca-afc``) follows the same rule with one more
 condition: on a validation plant with slotless motors and calibrated current sensors (nothing periodic to
-cancel, ``VALIDATION_SLOTLESS``) its mean RMS may exceed AACA's by at most ``DO_NO_HARM`` (5 %).
+cancel, ``VALIDATION_SLOTLESS``) its mean RMS on each validation reference, over the bias speeds and three
+evaluation seeds, may exceed AACA's by at most ``DO_NO_HARM`` (5 %).
 The chosen values are kept per plant generation in :mod:`ddhls_gym.baselines.tuned`; each procedure
 runs with the other constants of that generation as they stand there.
 """
@@ -23,8 +24,8 @@ from typing import Any
 import numpy as np
 
 __all__ = ["ADAPTATION_RATES", "AFC_GAINS", "BANDWIDTHS_HZ", "BANDWIDTH_GRIDS_HZ", "COGGING_RATES", "DO_NO_HARM",
-           "VALIDATION_BIASES_RAD_S", "VALIDATION_PLANT", "VALIDATION_REFERENCES", "VALIDATION_SLOTLESS", "tune_aaca",
-           "tune_aaca_cogging", "tune_afc", "tune_pid"]
+           "HARM_SEEDS", "VALIDATION_BIASES_RAD_S", "VALIDATION_PLANT", "VALIDATION_REFERENCES", "VALIDATION_SLOTLESS",
+           "tune_aaca", "tune_aaca_cogging", "tune_afc", "tune_pid"]
 
 BANDWIDTHS_HZ = (10.0, 15.0, 20.0, 25.0, 30.0, 40.0, 50.0, 60.0)
 #: The bandwidth grid per environment version: v3's 4 kHz servo loop leaves room above 60 Hz.
@@ -133,27 +134,44 @@ def _slotless(version: int) -> Any:
     return env_plant(keep, version)
 
 
+#: Evaluation seeds of the do-no-harm runs (sensor noise): a quantised loop's error on a plant with nothing to
+#: cancel varies by up to 12 % between seeds, more than the 5 % the condition allows.
+HARM_SEEDS = (0, 1, 2)
+
+
+def _per_reference(make: Any, plant: Any, version: int) -> np.ndarray:
+    """Mean RMS [nm] per validation reference over the bias speeds and ``HARM_SEEDS`` on ``plant``."""
+    from ddhls_gym.studies.evaluate import env_id_of, run_case
+
+    out = []
+    for ref in VALIDATION_REFERENCES:
+        runs = [run_case(make(plant), reference=ref, plant=plant, seed=seed, env_id=env_id_of(version),
+                         env_kwargs=None if bias is None else {"bias_rad_s": bias})
+                for bias in VALIDATION_BIASES_RAD_S[version] for seed in HARM_SEEDS]
+        out.append(np.mean([r.metrics["rms_error_nm"] for r in runs]))
+    return np.array(out)
+
+
 def tune_afc(gains: tuple[float, ...] = AFC_GAINS, version: int = 2) -> tuple[float, list[dict[str, Any]]]:
     """The rule for the harmonic canceller's gain (``aaca-afc``), with the do-no-harm condition (module docstring).
 
-    Every gain runs the validation references on the nominal plant, the validation plant and the slotless
-    plant; AACA runs the slotless plant once for the do-no-harm ratio.
+    Every gain runs the validation references on the nominal plant and the validation plant (seed 0), and on
+    the slotless plant with ``HARM_SEEDS``, where its mean RMS on each reference may exceed AACA's by at most
+    ``DO_NO_HARM``.
     """
     from ddhls_gym.baselines.afc import make_afc
 
     plants = _plants((None, VALIDATION_PLANT), version)
-    slotless = [_slotless(version)]
-    aaca = _row("afc_gain", 0.0, _aaca(plants[0]), slotless, version)["mean_rms_error_nm"]
+    slotless = _slotless(version)
+    aaca = _per_reference(_aaca(plants[0]), slotless, version)
     rows = []
     for g in gains:
         def make(plant: Any, g: float = g) -> Any:  # designed on the nominal plant, as AACA
             return make_afc(plants[0], afc={"gain": g})
         row = _row("afc_gain", g, make, plants, version)
-        harm = _row("afc_gain", g, make, slotless, version)
-        row["slotless_rms_error_nm"] = harm["mean_rms_error_nm"]
-        row["slotless_ratio_to_aaca"] = harm["mean_rms_error_nm"] / aaca
-        harmless = row["slotless_ratio_to_aaca"] <= DO_NO_HARM
-        row["admissible"] = bool(row["admissible"] and harm["admissible"] and harmless)
+        ratio = _per_reference(make, slotless, version) / aaca
+        row["slotless_ratio_to_aaca"] = float(ratio.max())
+        row["admissible"] = bool(row["admissible"] and row["slotless_ratio_to_aaca"] <= DO_NO_HARM)
         rows.append(row)
     return _choose(rows, "afc_gain"), rows
 
