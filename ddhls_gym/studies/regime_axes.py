@@ -188,6 +188,8 @@ def summarize_axes(rows: Sequence[dict[str, Any]], strongest: Mapping[str, str])
 
     The single drive's nominal row stands for the bias levels.
     """
+    from ddhls_gym.studies.regime_map import dual_against_single
+
     def find(drive: str, axis: str, level: Any) -> dict[str, Any] | None:
         return next((r for r in rows if r["drive_mode"] == drive and r["controller"] == strongest[drive]
                      and r["axis"] == axis and r["level"] == level), None)
@@ -199,11 +201,8 @@ def summarize_axes(rows: Sequence[dict[str, Any]], strongest: Mapping[str, str])
         s = find("single", r["axis"], r["level"]) if r["axis"] != "bias_rpm" else find("single", "nominal", "nominal")
         if s is None:
             continue
-        ratio = r["rms_error_nm"] / s["rms_error_nm"]
         out.append({"axis": r["axis"], "level": r["level"], "dual_controller": strongest["dual"],
-                    "single_controller": strongest["single"], "dual_rms_error_nm": r["rms_error_nm"],
-                    "single_rms_error_nm": s["rms_error_nm"], "dual_over_single": ratio,
-                    "winner": "dual" if ratio < 1.0 else "single"})
+                    "single_controller": strongest["single"], **dual_against_single(r, s)})
     return out
 
 

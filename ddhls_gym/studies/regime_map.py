@@ -28,8 +28,9 @@ import numpy as np
 
 from ddhls_gym.atomic import save_figure
 
-__all__ = ["BIAS_SPEEDS_RPM", "CONTROLLERS", "FEEDS_M_S", "MOTOR_CLASS_NAMES", "condition_plant", "plot_regime_map",
-           "reference_for", "regime_rows", "run_condition", "summarize_regimes"]
+__all__ = ["BIAS_SPEEDS_RPM", "CONTROLLERS", "FEEDS_M_S", "MOTOR_CLASS_NAMES", "condition_plant",
+           "dual_against_single", "plot_regime_map", "reference_for", "regime_rows", "run_condition",
+           "summarize_regimes"]
 
 #: Constant table feeds [m/s], 100 nm/s to 10 µm/s.
 FEEDS_M_S = (100e-9, 1e-6, 3e-6, 10e-6)
@@ -104,12 +105,16 @@ def summarize_regimes(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         s = single.get((r["controller"], r["motor_class"], r["feed_m_s"]))
         if s is None:
             continue
-        ratio = r["rms_error_nm"] / s["rms_error_nm"]
         out.append({"controller": r["controller"], "motor_class": r["motor_class"], "feed_m_s": r["feed_m_s"],
-                    "bias_rad_s": r["bias_rad_s"], "dual_rms_error_nm": r["rms_error_nm"],
-                    "single_rms_error_nm": s["rms_error_nm"], "dual_over_single": ratio,
-                    "winner": "dual" if ratio < 1.0 else "single"})
+                    "bias_rad_s": r["bias_rad_s"], **dual_against_single(r, s)})
     return out
+
+
+def dual_against_single(dual: dict[str, Any], single: dict[str, Any]) -> dict[str, Any]:
+    """Both RMS errors of a pair of rows, their ratio and the winner (the summaries' common entries)."""
+    ratio = dual["rms_error_nm"] / single["rms_error_nm"]
+    return {"dual_rms_error_nm": dual["rms_error_nm"], "single_rms_error_nm": single["rms_error_nm"],
+            "dual_over_single": ratio, "winner": "dual" if ratio < 1.0 else "single"}
 
 
 def plot_regime_map(rows: Sequence[dict[str, Any]], path: str) -> None:

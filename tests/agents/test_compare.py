@@ -158,9 +158,9 @@ def test_compare_with_long_cases_batched_across_controllers_gives_the_same_recor
     calls = []
     monkeypatch.setattr(compare, "evaluate_batched", lambda *a: calls.append(a[0]) or evaluate_batched(*a))
     batched = run_compare(["reversal"], models, tmp_path / "batched", workers=1, progress=False)
-    # the long and the short cases of each group: the PID; the third configuration with its law; AACA+CC with its
-    # model and their law; the zero models with AACA (each base once)
-    assert sorted(len(members) for members in calls) == [1, 1, 2, 2, 3, 3, 3, 3]
+    # the long and the short cases of each group: the PID and the three stacks; the third configuration with its
+    # law; AACA+CC with its model and their law; the zero models with AACA (each base once)
+    assert sorted(len(members) for members in calls) == [2, 2, 3, 3, 3, 3, 4, 4]
     assert len(batched["controllers"]["aaca"]["cases"]) == len(plain["controllers"]["aaca"]["cases"]) == 5
     assert batched["controllers"] == plain["controllers"]
     assert batched["aggregates"] == plain["aggregates"]

@@ -224,18 +224,24 @@ def test_a_harmonic_holds_at_zero_speed_and_above_the_loop_models_range():
     assert magnitudes(ctrl)[0, H["ripple"]] > 0.05
 
 
+def gate_swings(error):
+    """The late-window amplitude swing with the gate (``gate_tau_s`` 1) and without (0), for a table error."""
+    swing = {}
+    for tau in (1.0, 0.0):
+        ctrl = AFCController(StubBase(), AFCGains(gain=2.0, gate_tau_s=tau))
+        ctrl.reset(0)
+        _, amps = drive(ctrl, error, 5.0, trace=True)
+        swing[tau] = late_swing(amps, ctrl.dt)
+    return swing
+
+
 def test_the_gate_holds_back_noise_at_half_an_order_from_the_harmonic():
     """Error at order 24.5 of the screw angle only (the ripple's noise bin): once the narrow bands have settled,
     the gated ripple amplitude moves far less than the ungated one (measured: 0.28 of it)."""
     def noise(th, t):
         return 2.0 * math.sin(24.5 * th)
 
-    swing = {}
-    for tau in (1.0, 0.0):
-        ctrl = AFCController(StubBase(), AFCGains(gain=2.0, gate_tau_s=tau))
-        ctrl.reset(0)
-        _, amps = drive(ctrl, noise, 5.0, trace=True)
-        swing[tau] = late_swing(amps, ctrl.dt)
+    swing = gate_swings(noise)
     assert swing[0.0] > 0.02  # the ungated law follows the noise (measured 0.049)
     assert swing[1.0] < 0.4 * swing[0.0], swing
 
@@ -243,24 +249,14 @@ def test_the_gate_holds_back_noise_at_half_an_order_from_the_harmonic():
 def test_the_gate_holds_back_broadband_noise():
     rng = np.random.default_rng(0)
     noise = rng.standard_normal(round(5.0 / V3.plant_period_s))
-    swing = {}
-    for tau in (1.0, 0.0):
-        ctrl = AFCController(StubBase(), AFCGains(gain=2.0, gate_tau_s=tau))
-        ctrl.reset(0)
-        _, amps = drive(ctrl, lambda th, t: 5.0 * noise[round(t / V3.plant_period_s)], 5.0, trace=True)
-        swing[tau] = late_swing(amps, ctrl.dt)
+    swing = gate_swings(lambda th, t: 5.0 * noise[round(t / V3.plant_period_s)])
     assert swing[0.0] > 0.005  # measured 0.016
     assert swing[1.0] < 0.35 * swing[0.0], swing  # measured 0.05 of it
 
 
 def test_the_gate_passes_a_clean_harmonic_at_nearly_full_rate_and_stops_the_noise_beside_it():
     def rates(error):
-        swing = {}
-        for tau in (1.0, 0.0):
-            ctrl = AFCController(StubBase(), AFCGains(gain=2.0, gate_tau_s=tau))
-            ctrl.reset(0)
-            _, amps = drive(ctrl, error, 5.0, trace=True)
-            swing[tau] = late_swing(amps, ctrl.dt)
+        swing = gate_swings(error)
         return swing[1.0] / swing[0.0]
 
     assert rates(lambda th, t: 2.0 * math.sin(24.0 * th + 0.4)) > 0.75
