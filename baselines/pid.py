@@ -55,7 +55,7 @@ class PIDController(Controller):
 
     def __init__(self, params: PlantParams | None = None, bandwidth_hz: float | None = None,
                  drive_mode: str = "dual", control_period_s: float = 1e-3) -> None:
-        params = params or PlantParams()
+        self.params = params = params or PlantParams()  # the design plant (as AACA's ``params``)
         if bandwidth_hz is None:
             bandwidth_hz = tuned_constants(params).bandwidth_hz
         tr = params.transmission
