@@ -20,9 +20,15 @@ where ψ comes from the base loop's linear model (:func:`ddhls_gym.task.loop_mod
 controller's ``shaft_loop()``), so the update descends on the error whatever the harmonic's frequency. A
 harmonic above the model's range (near the axial mode) or at zero speed holds its amplitudes. This is the
 residual environment's ``"harmonic_phased"`` law at a zero action (gain 0.5, no phase correction, leakage 0) on
-the cogging and the 6th-harmonic ripple, here a controller of its own, extended to the current-sensor orders and
-with an optional leakage ρ (σ-modification): without a harmonic to cancel its amplitudes stay at the noise's
-small random walk, which the leakage bounds further.
+the cogging and the 6th-harmonic ripple, here a controller of its own, with three additions:
+
+- the current-sensor orders, for the harmonics the design model has (:func:`afc_orders` leaves out a kind
+  whose amplitude key is 0 there: a slotless motor's cogging, calibrated sensors' offset and mismatch);
+- a noise gate (``gate_tau_s``): in narrow bands, the demodulated power ``P_h`` at the harmonic and ``P_n`` at
+  order + ½ of the accumulated angle, where no harmonic lives; the update is weighted by
+  ``max(0, 1 − P_n / P_h)``, floored by ``exp(−t / gate_tau_s)`` until the bands have settled. Without it, on a
+  plant with nothing to cancel the amplitudes follow the demodulated noise and add error (``docs/baselines.md``);
+- an optional leakage ρ (σ-modification).
 """
 
 from __future__ import annotations
@@ -166,12 +172,12 @@ def afc_step(o: np.ndarray, base: np.ndarray, const: np.ndarray, gains: np.ndarr
             if k == 0.0:
                 continue
             phase = k * th
-            dem[m, h, 0] += alpha * (z * math.sin(phase) - dem[m, h, 0])
-            dem[m, h, 1] += alpha * (z * math.cos(phase) - dem[m, h, 1])
+            sg, cg = math.sin(phase), math.cos(phase)
+            dem[m, h, 0] += alpha * (z * sg - dem[m, h, 0])
+            dem[m, h, 1] += alpha * (z * cg - dem[m, h, 1])
             weight = 1.0
             if const[C_GATE] > 0.0:  # the harmonic's power over a noise bin's (order + ½), in narrow bands
                 beta = const[C_GATE]
-                sg, cg = math.sin(phase), math.cos(phase)
                 ref = (k + 0.5) * angle[2 + m]
                 sr, cr = math.sin(ref), math.cos(ref)
                 dem[m, h, 2] += beta * (z * sg - dem[m, h, 2])
