@@ -1,4 +1,4 @@
-"""``ddhls-gym suites``, ``evaluate``, ``compare`` and ``regime-map``: controllers on the benchmark."""
+"""``ddhls-gym suites``, ``evaluate``, ``compare``, ``leaderboard`` and ``regime-map``: controllers on the benchmark."""
 
 from __future__ import annotations
 
@@ -93,6 +93,24 @@ def _cmd_compare(args: argparse.Namespace) -> int:
                 plant=args.plant, workers=args.workers, progress=not args.quiet, version=args.env_version)
     print((Path(args.out) / "results.md").read_text(encoding="utf-8"))
     print(f"results in {args.out}/results.json, results.md, traces.png, learning_curves.png")
+    return 0
+
+
+def _cmd_leaderboard(args: argparse.Namespace) -> int:
+    from ddhls_gym.atomic import write_text
+    from ddhls_gym.studies.leaderboard import build_leaderboard, leaderboard_markdown, load_results, plot_profiles
+
+    board = build_leaderboard(load_results(args.results))
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: a file, not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    table = leaderboard_markdown(board)
+    write_text(out / "leaderboard.md", table)
+    write_json(out / "leaderboard.json", board)
+    plot_profiles(board, out / "profile.png")
+    print(table)
+    print(f"leaderboard in {out}/leaderboard.md, leaderboard.json, profile.png")
     return 0
 
 
@@ -233,6 +251,11 @@ def add_parsers(sub: Any) -> None:
                       help="the registered model-based controllers and the bound only, no residual model")
     cmp_.add_argument("--quiet", action="store_true", help="no progress bar")
     cmp_.set_defaults(func=_cmd_compare)
+    lb = sub.add_parser("leaderboard", help="one table and a performance profile from compare's results.json files "
+                        "(from any machine; validated against the shipped schema)")
+    lb.add_argument("--results", nargs="+", required=True, help="results.json files, or directories holding one")
+    lb.add_argument("--out", required=True, help="output directory: leaderboard.md, leaderboard.json, profile.png")
+    lb.set_defaults(func=_cmd_leaderboard)
     rm = sub.add_parser("regime-map", help="single vs dual drive, each with its strongest controller, on DDHLS-v3 "
                         "along reference, feed, motor class, screw-support friction, servo rate, torque interface "
                         "and bias speed (JSON and a plot); --grid: the motor class x feed x bias grid on DDHLS-v2")

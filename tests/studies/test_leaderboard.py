@@ -1,0 +1,60 @@
+"""leaderboard: rows from any set of results files, ordered by normalised score, with a profile; bad inputs named."""
+
+import json
+import shutil
+
+import pytest
+
+from ddhls_gym.cli import main
+from ddhls_gym.errors import ConfigError
+from ddhls_gym.studies.leaderboard import build_leaderboard, load_results
+
+
+@pytest.fixture(scope="module")
+def two_results(tmp_path_factory):
+    root = tmp_path_factory.mktemp("lb")
+    for name, seed in (("machine_a", "0"), ("machine_b", "1")):
+        assert main(["compare", "--baselines-only", "--suite", "micro-step", "--seeds", seed, "--quiet",
+                     "--out", str(root / name)]) == 0
+    return root
+
+
+def test_the_board_ranks_every_entry_of_every_file_by_its_normalised_score(two_results, tmp_path):
+    out = tmp_path / "board"
+    assert main(["leaderboard", "--results", str(two_results / "machine_a"),
+                 str(two_results / "machine_b" / "results.json"), "--out", str(out)]) == 0
+    board = json.loads((out / "leaderboard.json").read_text())
+    assert board["submissions"] == ["machine_a", "machine_b"]
+    rows = [r for r in board["rows"] if r["suite"] == "micro-step"]
+    assert len(rows) == 2 * 6  # six registered model-based controllers per file
+    scores = [r["normalized_score"] for r in rows]
+    assert scores == sorted(scores, reverse=True)
+    # each row is its file's aggregate, unchanged
+    a = json.loads((two_results / "machine_a" / "results.json").read_text())
+    row = next(r for r in rows if r["submission"] == "machine_a" and r["entry"] == "aaca-cc-afc")
+    assert row["normalized_score"] == a["aggregates"]["micro-step"]["aaca-cc-afc"]["normalized_score"]
+    assert next(r for r in rows if r["entry"] == "aaca")["normalized_score"] == 0.0
+    table = (out / "leaderboard.md").read_text()
+    assert "| micro-step | 1 |" in table and "machine_b" in table
+    assert (out / "profile.png").stat().st_size > 5_000
+    # the profile's per-case scores are (B − X) / (B − L) of the records: the reference's are all 0
+    assert set(board["profiles"]["machine_a: aaca"]) == {0.0}
+    assert min(board["profiles"]["machine_a: aaca-cc-afc-ef"]) > 0.5
+
+
+def test_a_file_that_is_not_a_result_or_of_another_version_is_refused_naming_it(two_results, tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"suites": []}))
+    with pytest.raises(ConfigError, match=r"bad\.json"):
+        load_results([bad])
+    with pytest.raises(ConfigError, match=r"no results\.json"):
+        load_results([tmp_path / "nowhere"])
+    other = tmp_path / "v3"
+    shutil.copytree(two_results / "machine_a", other)
+    data = json.loads((other / "results.json").read_text())
+    data["env_version"] = 3
+    (other / "results.json").write_text(json.dumps(data))
+    with pytest.raises(ConfigError, match="different environment versions"):
+        load_results([two_results / "machine_a", other])
+    assert main(["leaderboard", "--results", str(bad), "--out", str(tmp_path / "x")]) == 2
+    assert build_leaderboard(load_results([other]))["env_version"] == 3
