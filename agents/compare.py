@@ -30,6 +30,7 @@ import numpy as np
 from ddhls_gym.atomic import replace_directory, staging_directory, write_json, write_text
 from ddhls_gym.envs.residual.base import null_action
 from ddhls_gym.errors import ConfigError
+from ddhls_gym.studies.score import case_matrix
 from ddhls_gym.studies.statistics import aggregate, normalized_score
 from ddhls_gym.workers import map_in_workers
 
@@ -281,14 +282,6 @@ def _law_models(model_kwargs: dict[str, dict[str, Any]]) -> list[str]:
     return list(first.values())
 
 
-def _score_matrix(records: list[dict[str, Any]], cases: list[str]) -> np.ndarray:
-    """Per-case RMS averaged over evaluation seeds."""
-    by_case: dict[str, list[float]] = {}
-    for rec in records:
-        by_case.setdefault(rec["case"], []).append(rec["rms_error_nm"])
-    return np.array([np.mean(by_case[c]) for c in cases])
-
-
 def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out: str | Path,
                 seeds: Sequence[int] = (0,), drive_mode: str = "dual", plant: Any = None, workers: int | None = None,
                 progress: bool = True, version: int | None = None) -> dict[str, Any]:
@@ -399,10 +392,10 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
     against: dict[str, dict[str, Any]] = {}
     strongest: dict[str, str] = {}
     for group, gcases in groups.items():
-        a = _score_matrix(aaca["records"], gcases)
-        lower = _score_matrix(bound["records"], gcases) if bound is not None else None
-        members = {k: _score_matrix(baselines[k]["records"], gcases)[None, :] for k in model_based}
-        members.update({algo: np.stack([_score_matrix(m["records"], gcases) for m in ms])
+        a = case_matrix(aaca["records"], gcases)
+        lower = case_matrix(bound["records"], gcases) if bound is not None else None
+        members = {k: case_matrix(baselines[k]["records"], gcases)[None, :] for k in model_based}
+        members.update({algo: np.stack([case_matrix(m["records"], gcases) for m in ms])
                         for algo, ms in algos.items()})
         row: dict[str, Any] = {}
         for name, scores in members.items():
@@ -416,13 +409,13 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
         ref = members[best][0]
         against[group] = {algo: aggregate(members[algo], ref) for algo in algos}
     per_case = {}
-    base_scores = {k: _score_matrix(baselines[k]["records"], cases) for k in ("aaca", "aaca-cc") if k in baselines}
+    base_scores = {k: case_matrix(baselines[k]["records"], cases) for k in ("aaca", "aaca-cc") if k in baselines}
     # each model against its own base controller, and each registered stack against the controller it builds on
     stacked = [{"label": k, "meta": {"base": b}, "records": baselines[k]["records"]}
                for k, b in BUILT_ON.items() if k in baselines and b in baselines]
     for r in stacked + residuals:
         base = r["meta"].get("base", "aaca")
-        ratio = _score_matrix(r["records"], cases) / base_scores[base]
+        ratio = case_matrix(r["records"], cases) / base_scores[base]
         worst = int(np.argmax(ratio))
         worse = [c for c, q in zip(cases, ratio, strict=True) if q > 1.05]
         per_case[r["label"]] = {"base": base, "worst_case": cases[worst], "worst_ratio_to_aaca": float(ratio[worst]),
