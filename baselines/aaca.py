@@ -388,7 +388,7 @@ class AACAController(Controller):
         self.identifier = _Identifier(self, gains)
         self._const = K.pack_constants(self)
         self._state = np.zeros(K.N_STATE)
-        self._obs = np.zeros(N_OBS)
+        self._obs = np.zeros(N_OBS, dtype=np.float32)  # the env's dtype: one compiled step for one env and batches
         self._out = np.zeros(2, dtype=np.float32)
         self.reset()
 
@@ -505,7 +505,7 @@ class AACAController(Controller):
     def act(self, observation: np.ndarray) -> np.ndarray:
         """Normalised torque commands ``[screw, nut]`` (float32) for one observation (compiled law)."""
         obs = self._obs
-        obs[:] = observation[:N_OBS]  # float32 -> float64 is exact
+        obs[:] = observation[:N_OBS]  # read as float32, the observation space's dtype
         K.aaca_step(obs, self._state, self._const, self._out)
         return self._out.copy()
 

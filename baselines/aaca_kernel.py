@@ -86,7 +86,9 @@ def _loop_phase(w, j, c1, ki, c2, wc, tau):  # pragma: no cover - compiled
     return qr / m, qi / m
 
 
-@njit(cache=True, _nrt=False)
+# The helpers below are inlined into the step: called with literal indices, each would otherwise compile once per
+# index.
+@njit(cache=True, _nrt=False, inline="always")
 def _ahead(s, c, phi):  # pragma: no cover - compiled
     if phi == 0.0:
         return s, c
@@ -94,7 +96,7 @@ def _ahead(s, c, phi):  # pragma: no cover - compiled
     return s * cp + c * sp, c * cp - s * sp
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _rate(c, b, v):  # pragma: no cover - compiled
     s, delta = abs(v) / c[b + E_VS], c[b + E_DELTA]
     if delta != 1.0:  # the usual Stribeck exponent 1 skips the call: pow(x, 1) is x, the representable exact value
@@ -103,7 +105,7 @@ def _rate(c, b, v):  # pragma: no cover - compiled
     return c[b + E_S0] * abs(v) / g
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _start(s, c, k, v):  # pragma: no cover - compiled
     a = _rate(c, C_EST + N_EST_CONST * k, v)
     z = v / a if a > 0 else 0.0
@@ -111,13 +113,13 @@ def _start(s, c, k, v):  # pragma: no cover - compiled
     s[S_EST + 5 * k + 4] = z
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _force(s, k, v, a):  # pragma: no cover - compiled
     i = S_EST + 5 * k
     return s[i] * s[i + 3] + s[i + 1] * (v - a * s[i + 4]) + s[i + 2] * v
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _update(s, c, k, v, e2, a):  # pragma: no cover - compiled
     i, b = S_EST + 5 * k, C_EST + N_EST_CONST * k
     dt, leak = c[C_DT], c[C_LEAK]
@@ -133,7 +135,7 @@ def _update(s, c, k, v, e2, a):  # pragma: no cover - compiled
     s[i + 4] = e * z1 + phi * (v + c[b + E_K1] * a * e2)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _lowpass(s, i, u, a, lam, first):  # pragma: no cover - compiled
     """Two first-order stages (pole ``a`` = e^{−λdt}) of signal ``i``: returns (output, its derivative)."""
     j = S_ID_FILT + 2 * i

@@ -46,6 +46,7 @@ from ddhls_gym.baselines.base import Controller
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.params import PlantParams
 from ddhls_gym.task.loop_model import angle_response
+from ddhls_gym.task.noise_gate import GATE_MARGIN, GATE_TAU_S, gate_weight
 from ddhls_gym.task.observation import ERROR_MEMORY_TAU_S, N_OBS, Obs
 
 __all__ = ["AFC_KINDS", "HARMONIC_GAIN_N_M_S", "AFCController", "AFCGains", "afc_orders", "make_afc"]
@@ -80,19 +81,25 @@ class AFCGains:
         σ-modification ρ [1/s]: the amplitudes decay at this rate where the error does not hold them.
     gate_tau_s : float
         Time constant [s] of the noise gate's narrow bands (0: no gate, every harmonic adapts at full gain).
+    gate_margin : float
+        The gate's margin c ≥ 1 (:mod:`ddhls_gym.task.noise_gate`): how far the harmonic's power must stand above
+        the noise band's before it adapts.
     """
 
     gain: float = 0.5
     authority: float = 0.01
     kinds: tuple[str, ...] = AFC_KINDS
     leakage_per_s: float = 0.0
-    gate_tau_s: float = 1.0
+    gate_tau_s: float = GATE_TAU_S
+    gate_margin: float = GATE_MARGIN
 
     def __post_init__(self) -> None:
-        for name in ("gain", "authority", "leakage_per_s", "gate_tau_s"):
+        for name in ("gain", "authority", "leakage_per_s", "gate_tau_s", "gate_margin"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ConfigError(f"afc_gains.{name}: expected a finite number >= 0, got {value!r}")
+        if self.gate_margin < 1.0:
+            raise ConfigError(f"afc_gains.gate_margin: expected a number >= 1, got {self.gate_margin}")
         if not 0.0 < self.authority <= 1.0:
             raise ConfigError(f"afc_gains.authority: expected a fraction of peak torque in (0, 1], "
                               f"got {self.authority}")
@@ -136,8 +143,8 @@ def afc_orders(params: PlantParams, kinds: tuple[str, ...] = AFC_KINDS, modelled
 
 
 #: Indices of the packed constants.
-C_GAIN, C_LEAD, C_ALPHA, C_DT, C_AUTH, C_LEAK, C_DUAL, C_GATE, C_WARM = range(9)
-N_CONST = 9
+C_GAIN, C_LEAD, C_ALPHA, C_DT, C_AUTH, C_LEAK, C_DUAL, C_GATE, C_WARM, C_MARGIN = range(10)
+N_CONST = 10
 
 
 @njit(cache=True, error_model="numpy")
@@ -177,16 +184,8 @@ def afc_step(o: np.ndarray, base: np.ndarray, const: np.ndarray, gains: np.ndarr
             dem[m, h, 1] += alpha * (z * cg - dem[m, h, 1])
             weight = 1.0
             if const[C_GATE] > 0.0:  # the harmonic's power over a noise bin's (order + ½), in narrow bands
-                beta = const[C_GATE]
-                ref = (k + 0.5) * angle[2 + m]
-                sr, cr = math.sin(ref), math.cos(ref)
-                dem[m, h, 2] += beta * (z * sg - dem[m, h, 2])
-                dem[m, h, 3] += beta * (z * cg - dem[m, h, 3])
-                dem[m, h, 4] += beta * (z * sr - dem[m, h, 4])
-                dem[m, h, 5] += beta * (z * cr - dem[m, h, 5])
-                dem[m, h, 6] += beta * (dem[m, h, 2] ** 2 + dem[m, h, 3] ** 2 - dem[m, h, 6])
-                dem[m, h, 7] += beta * (dem[m, h, 4] ** 2 + dem[m, h, 5] ** 2 - dem[m, h, 7])
-                weight = max(0.0, 1.0 - dem[m, h, 7] / dem[m, h, 6]) if dem[m, h, 6] > 0.0 else 0.0
+                weight = gate_weight(z, sg, cg, (k + 0.5) * angle[2 + m], const[C_GATE], const[C_MARGIN], dem[m, h],
+                                     2)
                 weight = max(weight, first[1])  # until the narrow bands have settled, adapt at full gain
             if leak > 0.0:  # σ-modification: (1 − ρ dt) A, whether or not the harmonic adapts
                 amp[m, h, 0] *= 1.0 - leak * dt
@@ -244,6 +243,7 @@ class AFCController(Controller):
         if gains.gate_tau_s > 0.0:
             const[C_GATE] = 1.0 - math.exp(-self.dt / gains.gate_tau_s)
             const[C_WARM] = math.exp(-self.dt / gains.gate_tau_s)
+        const[C_MARGIN] = gains.gate_margin
         self._const = const
         self._angle = np.zeros(4)
         self._first = np.ones(2)

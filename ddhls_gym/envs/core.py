@@ -212,8 +212,8 @@ def env_step_threaded(state, packed, drivetrain, queue, compliant, inputs, actio
         lo = c * _CHUNK
         _step_plants(state, packed, drivetrain, compliant, inputs, keys, outputs, task, lo, min(n, lo + _CHUNK))
     commanded = actions if queue.shape[1] > 0 else inputs
-    for i in prange(n):
-        _finish_row(i, state, packed, outputs, task, refs, obs, info, consts, commanded)
+    for i in prange(n):  # prange counts in uint64: int64, as the serial step, for one compiled row step
+        _finish_row(np.int64(i), state, packed, outputs, task, refs, obs, info, consts, commanded)
     return 0
 
 
@@ -461,8 +461,9 @@ class TaskBatch:
         self.refs = np.zeros((n, 0, 4))
         self.task = np.zeros((n, N_TASK))
         self.obs = np.zeros((n, N_OBS), dtype=np.float32)
-        # column-major: the vector env hands out each info key's column, and a column copy is then one block
-        self.info = np.zeros((n, N_INFO), order="F")
+        # row-major, as every other batch array: one compiled variant of the step for one env and for many
+        # (``info_batch`` copies it column-major to hand out each key's column)
+        self.info = np.zeros((n, N_INFO))
         self._actions = np.zeros((n, 2))  # what the agent commanded, when a computation delay holds it back
         self.references: list[Reference | None] = [None] * n
         # each page's kind code and coefficients for the compiled evaluation (code −1: sampled in Python)
@@ -509,7 +510,7 @@ class TaskBatch:
                         steady=True, noise_key=noise_key, params=params)
         plant.inputs[i, L.U_FORCE] = table_force_n
         schedule = bias_schedule if bias_schedule is not None and self.drive_mode == "dual" else _NO_SCHEDULE
-        start_task(i, steps, w0, w_s, dt, schedule, plant.state, plant.packed, plant.outputs, self.task,
+        start_task(i, float(steps), w0, w_s, dt, schedule, plant.state, plant.packed, plant.outputs, self.task,
                    self.refs, self.obs, self.info)
         left = _ALL_FILLED if filled >= needed else filled - PREVIEW - 1  # ``_steps_left_rows`` at step 0
         if left < self._countdown:

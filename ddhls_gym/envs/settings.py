@@ -209,6 +209,7 @@ class ResidualEnvSettings(EnvSettings):
     relative_reward: bool = False
     residual_action: str = "torque"
     residual_harmonics: tuple[str, ...] | list[str] = HARMONIC_KINDS
+    harmonic_gate: bool = False
     bias_action: Mapping[str, float] | BiasAction | None = None
 
     def __post_init__(self) -> None:
@@ -223,7 +224,7 @@ class ResidualEnvSettings(EnvSettings):
                 raise ConfigError("bias_action: set observe_bias_speed=True as well (the agent must see the bias "
                                   "speed it sets)")
         object.__setattr__(self, "bias_action", bias)
-        for name in ("observe_bias_speed", "observe_error_memory", "relative_reward"):
+        for name in ("observe_bias_speed", "observe_error_memory", "relative_reward", "harmonic_gate"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: must be True or False")
         if not isinstance(self.residual_action, str) or self.residual_action not in RESIDUAL_ACTIONS:
@@ -235,6 +236,9 @@ class ResidualEnvSettings(EnvSettings):
             raise ConfigError(f"residual_harmonics = {kinds!r}: must be a non-empty list of distinct names from "
                               f"{list(HARMONIC_KINDS)}")
         object.__setattr__(self, "residual_harmonics", tuple(kinds))
+        if self.harmonic_gate and self.residual_action != "harmonic_phased":
+            raise ConfigError(f"harmonic_gate = True: the noise gate weights the loop-phased law; set "
+                              f"residual_action='harmonic_phased' (got {self.residual_action!r})")
         checked = {"residual_scale": check_residual_scale(self.residual_scale),
                    "residual_rate_weight": check_weight(self.residual_rate_weight, "residual_rate_weight"),
                    "base_warmup_s": check_warmup(self.base_warmup_s, self.episode_s)}
@@ -305,4 +309,5 @@ class ResidualEnvSettings(EnvSettings):
                                observe_bias_speed=self.observe_bias_speed,
                                observe_error_memory=self.observe_error_memory,
                                residual_action=self.residual_action, residual_scale=self.residual_scale,
-                               residual_harmonics=self.residual_harmonics, bias_action=self.bias_action is not None)
+                               residual_harmonics=self.residual_harmonics, harmonic_gate=self.harmonic_gate,
+                               bias_action=self.bias_action is not None)

@@ -341,7 +341,7 @@ def step_batch_compliant(state: np.ndarray, params: np.ndarray, drivetrain: np.n
     code = first_bad_input(inputs)
     if code != 0:
         return code
-    step_range_compliant(state, params, drivetrain, inputs, keys, out, 0, state.shape[0])
+    step_range_compliant(state, params, drivetrain, inputs, keys, out, np.int64(0), state.shape[0])  # not a literal
     return 0
 
 
@@ -350,7 +350,8 @@ def _lane_block(state: np.ndarray, params: np.ndarray, drivetrain: np.ndarray, i
                 out: np.ndarray, index: Buffer, count: int, nsub: int) -> None:
     # pragma: no cover - compiled
     """One block on the lanes; the plants it hands back (phase advance too large) take the scalar step."""
-    if run_block(state, params, drivetrain, inputs, keys, out, index, count, nsub) > 0:
+    # int64, never a literal: one compiled run_block for every call site
+    if run_block(state, params, drivetrain, inputs, keys, out, index, np.int64(count), np.int64(nsub)) > 0:
         for ln in range(count):
             if index[ln] >= 0.0:
                 j = int(index[ln])

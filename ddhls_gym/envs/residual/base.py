@@ -93,16 +93,17 @@ _Z, _MEMORY = int(Obs.TABLE_ERROR), int(Obs.SIN_SCREW_COGGING)  # z and the four
 _EMPTY_1D, _EMPTY_2D = np.zeros(0), np.zeros((0, 0))  # the arguments of a law that has no harmonic bank
 #: The law arguments of :func:`_batch_commands` and the bank arguments of :func:`_batch_advance` without a bank.
 _NO_LAW = (_TORQUE, _EMPTY_2D, _EMPTY_1D, _EMPTY_2D, _EMPTY_1D, 0.0, _EMPTY_1D, _EMPTY_2D, _EMPTY_2D, _EMPTY_2D,
-           _EMPTY_2D)
-_NO_BANK = (False, _EMPTY_1D, 0.0, 0.0, 0.0, _EMPTY_2D, _EMPTY_2D, _EMPTY_2D, _EMPTY_2D, _EMPTY_2D, _EMPTY_2D)
-_FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))  # actions the compiled pass takes as they are
+           _EMPTY_2D, _EMPTY_2D)
+_NO_BANK = (False, _EMPTY_1D, 0.0, 0.0, 0.0, _EMPTY_2D, _EMPTY_2D, _EMPTY_2D, _EMPTY_2D, _EMPTY_2D, _EMPTY_2D,
+            _EMPTY_1D, _EMPTY_2D)
+_FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))  # actions converted exactly, without a check first
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _batch_commands(actions: np.ndarray, code: int, scale: float, base: np.ndarray, speed: np.ndarray,
                     orders: np.ndarray, loop: np.ndarray, gains: np.ndarray, beta: float, active: np.ndarray,
                     amplitudes: np.ndarray, demodulated: np.ndarray, ahead: np.ndarray, basis: np.ndarray,
-                    u: np.ndarray, turned: np.ndarray, r: np.ndarray,
+                    gate: np.ndarray, u: np.ndarray, turned: np.ndarray, r: np.ndarray,
                     command: np.ndarray) -> bool:  # pragma: no cover - compiled
     """The residual torques ``r`` and the commands ``base + scale · r`` of a batch of ``actions`` (n, k).
 
@@ -118,7 +119,7 @@ def _batch_commands(actions: np.ndarray, code: int, scale: float, base: np.ndarr
                 return False
     for i in range(n):
         _command_row(i, actions, code, scale, base, speed, orders, loop, gains, beta, active, amplitudes, demodulated,
-                     ahead, basis, u, turned, r, command)
+                     ahead, basis, gate, u, turned, r, command)
     return True
 
 
@@ -126,7 +127,7 @@ def _batch_commands(actions: np.ndarray, code: int, scale: float, base: np.ndarr
 def _command_row(i: int, actions: np.ndarray, code: int, scale: float, base: np.ndarray, speed: np.ndarray,
                  orders: np.ndarray, loop: np.ndarray, gains: np.ndarray, beta: float, active: np.ndarray,
                  amplitudes: np.ndarray, demodulated: np.ndarray, ahead: np.ndarray, basis: np.ndarray,
-                 u: np.ndarray, turned: np.ndarray, r: np.ndarray,
+                 gate: np.ndarray, u: np.ndarray, turned: np.ndarray, r: np.ndarray,
                  command: np.ndarray) -> None:  # pragma: no cover - compiled
     """Env ``i``'s residual torques ``r[i]`` from its (finite) ``actions[i]`` and its command ``base + scale · r``."""
     for j in range(actions.shape[1]):
@@ -135,7 +136,7 @@ def _command_row(i: int, actions: np.ndarray, code: int, scale: float, base: np.
         r[i, 0] = u[0]
         r[i, 1] = u[1]
     else:
-        bank_row(code, i, u, speed, orders, loop, gains, beta, active, amplitudes, demodulated, ahead, basis,
+        bank_row(code, i, u, speed, orders, loop, gains, beta, active, amplitudes, demodulated, ahead, basis, gate,
                  turned, r)
     for m in range(2):
         command[i, m] = np.float64(base[i, m]) + scale * r[i, m]
@@ -156,9 +157,10 @@ def _servo_pass(first: bool, last: bool, running: np.ndarray, stopped: np.ndarra
                 totals: np.ndarray, actions: np.ndarray, scale: float, base: np.ndarray, applied: np.ndarray,
                 obs: np.ndarray, observe_memory: bool, memory_alpha: float, memory: np.ndarray, harmonic: bool,
                 orders: np.ndarray, lead: float, alpha: float, dt: float, angle: np.ndarray, speed: np.ndarray,
-                demodulated: np.ndarray, amplitudes: np.ndarray, ahead: np.ndarray, basis: np.ndarray, code: int,
-                loop: np.ndarray, gains: np.ndarray, beta: float, active: np.ndarray, u: np.ndarray,
-                turned: np.ndarray, r: np.ndarray, command: np.ndarray) -> None:  # pragma: no cover - compiled
+                demodulated: np.ndarray, amplitudes: np.ndarray, ahead: np.ndarray, basis: np.ndarray,
+                gate_const: np.ndarray, gate: np.ndarray, code: int, loop: np.ndarray, gains: np.ndarray, beta: float,
+                active: np.ndarray, u: np.ndarray, turned: np.ndarray, r: np.ndarray,
+                command: np.ndarray) -> None:  # pragma: no cover - compiled
     """After one servo step of an agent step: its rewards, the envs it ended, and the next servo step's commands.
 
     For each env i still ``running`` (it took this servo step): its reward and four reward terms (``task`` columns
@@ -188,9 +190,10 @@ def _servo_pass(first: bool, last: bool, running: np.ndarray, stopped: np.ndarra
         if observe_memory:
             _update_memory_row(i, o, memory_alpha, memory)
         if harmonic:
-            _observe_row(i, o, False, orders, lead, alpha, dt, angle, speed, demodulated, amplitudes, ahead, basis)
+            _observe_row(i, o, False, orders, lead, alpha, dt, angle, speed, demodulated, amplitudes, ahead, basis,
+                         gate_const, gate)
         _command_row(i, actions, code, scale, base, speed, orders, loop, gains, beta, active, amplitudes, demodulated,
-                     ahead, basis, u, turned, r, command)
+                     ahead, basis, gate, u, turned, r, command)
         applied[i, 0] = base[i, 0]
         applied[i, 1] = base[i, 1]
 
@@ -238,7 +241,7 @@ def _batch_advance(resetting: np.ndarray, terminated: np.ndarray, r: np.ndarray,
                    observe_memory: bool, memory_alpha: float, memory: np.ndarray, harmonic: bool, orders: np.ndarray,
                    lead: float, alpha: float, dt: float, angle: np.ndarray, speed: np.ndarray,
                    demodulated: np.ndarray, amplitudes: np.ndarray, ahead: np.ndarray, basis: np.ndarray,
-                   out: np.ndarray) -> None:  # pragma: no cover - compiled
+                   gate_const: np.ndarray, gate: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
     """After a batch step: the residual reward terms, every stepped env's residual state, and the observations.
 
     For each env i not in ``resetting`` (those were started afresh): ``rate[i]``, ``extra[i]`` of
@@ -260,7 +263,7 @@ def _batch_advance(resetting: np.ndarray, terminated: np.ndarray, r: np.ndarray,
                 _update_memory_row(i, o, memory_alpha, memory)
             if harmonic:
                 _observe_row(i, o, False, orders, lead, alpha, dt, angle, speed, demodulated, amplitudes, ahead,
-                             basis)
+                             basis, gate_const, gate)
         rate[i] = rate_i
         extra[i] = extra_i
         rewards[i] = rewards[i] + rate_i + extra_i
@@ -390,6 +393,8 @@ class BaseControllers:
         The residual's authority (the harmonic adaptation's gain is physical).
     residual_harmonics : tuple of str
         The harmonics a harmonic residual uses (``HARMONIC_KINDS``).
+    harmonic_gate : bool
+        The loop-phased law's noise gate (``HarmonicBank``'s ``gate``).
     bias_action : bool
         The action ends with the bias-speed decision (``ddhls_gym.envs.residual.bias``): one more entry,
         0 in the null action (hold the bias).
@@ -399,7 +404,8 @@ class BaseControllers:
                  gains: Mapping[str, Any] | None, control_period_s: float, observe_bias_speed: bool = False,
                  observe_error_memory: bool = False, residual_action: str = "torque",
                  residual_scale: float = DEFAULT_RESIDUAL_SCALE,
-                 residual_harmonics: tuple[str, ...] = HARMONIC_KINDS, bias_action: bool = False) -> None:
+                 residual_harmonics: tuple[str, ...] = HARMONIC_KINDS, harmonic_gate: bool = False,
+                 bias_action: bool = False) -> None:
         if gains is not None and not isinstance(gains, Mapping):
             raise ConfigError(f"aaca_gains = {show_value(gains)}: expected a mapping of AACAGains fields or None")
         self.params = plant_params_from(params)
@@ -434,7 +440,8 @@ class BaseControllers:
         if residual_action != "torque":
             loop = design.shaft_loop() if residual_action == "harmonic_phased" else None
             self.harmonic = HarmonicBank(n, self.params, self.dt, adaptation=residual_action == "harmonic_adaptation",
-                                         residual_scale=residual_scale, kinds=tuple(residual_harmonics), loop=loop)
+                                         residual_scale=residual_scale, kinds=tuple(residual_harmonics), loop=loop,
+                                         gate=harmonic_gate)
         # the compiled controllers' states and constants side by side, so that one call steps several
         # (each controller's state is a view of its row; see ``advance_batch``)
         self._states: np.ndarray | None = None
@@ -567,11 +574,10 @@ class BaseControllers:
             Before anything changes.
         """
         shape = (self.base.shape[0], self.action_size)
-        if (type(actions) is np.ndarray and actions.shape == shape and actions.dtype in _FAST_DTYPES
-                and actions.flags.c_contiguous):
-            a = actions  # float32 or float64, converted exactly inside the compiled pass
+        if type(actions) is np.ndarray and actions.shape == shape and actions.dtype in _FAST_DTYPES:
+            a = np.ascontiguousarray(actions, dtype=np.float64)  # exact; one compiled variant of the passes
         else:
-            a = np.ascontiguousarray(check_action(actions, shape, "residual action"))
+            a = np.ascontiguousarray(check_action(actions, shape, "residual action"), dtype=np.float64)
         r, command = np.empty((shape[0], 2)), np.empty((shape[0], 2))
         bank = self.harmonic
         law = _NO_LAW if bank is None else (bank.code, *bank.law_arrays())
@@ -645,7 +651,7 @@ class BaseControllers:
         k = actions.shape[1]
         _servo_pass(first, last, running, stopped, task, totals, actions, residual_scale, self.base, applied,
                     observations, self.observe_error_memory, self._alpha, self.memory, *observe, law[0], law[3],
-                    law[4], law[5], law[6], np.empty(k), np.empty(k), r, command)
+                    law[4], law[5], law[6], np.empty(k), np.empty(k), r, command)  # the law's gate is observe's
 
     def _observation_size(self, obs: np.ndarray) -> int:
         """The size of an observation of :meth:`observation` on the plants' observations ``obs`` (n, N_OBS)."""

@@ -38,8 +38,10 @@ import math
 import numpy as np
 from numba import njit
 
+from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.params import PlantParams
 from ddhls_gym.task.loop_model import angle_response
+from ddhls_gym.task.noise_gate import GATE_BANDS, GATE_MARGIN, GATE_TAU_S, gate_weight
 from ddhls_gym.task.observation import ERROR_MEMORY_TAU_S, HARMONIC_NAMES, Obs
 
 __all__ = ["ADAPTATION", "HARMONIC_GAIN_N_M_S", "HARMONIC_KINDS", "HARMONIC_TAU_S", "PHASED", "PHASE_RANGE_RAD",
@@ -82,14 +84,21 @@ def harmonic_orders(params: PlantParams, kinds: tuple[str, ...] = HARMONIC_KINDS
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def _observe_row(i: int, o: np.ndarray, first: bool, orders: np.ndarray, lead: float, alpha: float, dt: float,
                  angle: np.ndarray, speed_out: np.ndarray, demodulated: np.ndarray, amplitudes: np.ndarray,
-                 ahead: np.ndarray, basis: np.ndarray) -> None:  # pragma: no cover - compiled
+                 ahead: np.ndarray, basis: np.ndarray, gate_const: np.ndarray,
+                 gate: np.ndarray) -> None:  # pragma: no cover - compiled
     """New encoder angles, speeds, demodulated errors and carried-forward bases of env ``i`` (observation ``o``).
 
     ``ahead[i, h]`` is harmonic h's phase ``N_h θ̂⁺`` at the carried-forward angle, and ``basis[i, 2h:2h+2]`` its
     sine and cosine (0 for an order 0). A harmonic whose amplitudes are both zero gets NaN in ``basis[i, 2h]``
-    instead: the torque computes the basis from ``ahead`` if it needs it (:func:`_basis`).
+    instead: the torque computes the basis from ``ahead`` if it needs it (:func:`_basis`). With a noise gate
+    (``gate_const`` = (β, margin, floor decay), else empty) each harmonic's gate weight goes into ``gate[i]``
+    (:data:`GATE_LAYOUT`).
     """
     z = np.float64(o[_Z])
+    gated = gate_const.size > 0
+    g0 = GATE_BANDS * orders.size  # the gate row: bands, accumulated angles (2), floor, weights
+    if gated:
+        gate[i, g0 + 2] = 1.0 if first else gate[i, g0 + 2] * gate_const[2]
     for m in range(2):
         th = math.atan2(np.float64(o[_SIN + 2 * m]), np.float64(o[_COS + 2 * m]))
         speed = 0.0
@@ -99,14 +108,21 @@ def _observe_row(i: int, o: np.ndarray, first: bool, orders: np.ndarray, lead: f
             speed = step / dt
         angle[i, m] = th
         speed_out[i, m] = speed
+        if gated:
+            gate[i, g0 + m] += speed * dt  # the accumulated angle, for the noise band at order + ½
         for h in range(2 * m, 2 * m + 2):
             k = orders[h]
             if k == 0.0:  # no harmonic of this order: it adds nothing
                 ahead[i, h] = basis[i, 2 * h] = basis[i, 2 * h + 1] = 0.0
                 continue
             phase = k * th
-            demodulated[i, 2 * h] += alpha * (z * math.sin(phase) - demodulated[i, 2 * h])
-            demodulated[i, 2 * h + 1] += alpha * (z * math.cos(phase) - demodulated[i, 2 * h + 1])
+            s_h, c_h = math.sin(phase), math.cos(phase)
+            demodulated[i, 2 * h] += alpha * (z * s_h - demodulated[i, 2 * h])
+            demodulated[i, 2 * h + 1] += alpha * (z * c_h - demodulated[i, 2 * h + 1])
+            if gated:  # the weight, floored while the bands settle
+                weight = gate_weight(z, s_h, c_h, (k + 0.5) * gate[i, g0 + m], gate_const[0], gate_const[1],
+                                     gate[i], GATE_BANDS * h)
+                gate[i, g0 + 3 + h] = max(weight, gate[i, g0 + 2])
             carried = phase + k * speed * lead
             ahead[i, h] = carried
             if amplitudes[i, 2 * h] != 0.0 or amplitudes[i, 2 * h + 1] != 0.0:
@@ -119,11 +135,12 @@ def _observe_row(i: int, o: np.ndarray, first: bool, orders: np.ndarray, lead: f
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _observe_rows(rows: np.ndarray, observations: np.ndarray, first: bool, orders: np.ndarray, lead: float,
                   alpha: float, dt: float, angle: np.ndarray, speed_out: np.ndarray, demodulated: np.ndarray,
-                  amplitudes: np.ndarray, ahead: np.ndarray, basis: np.ndarray) -> None:  # pragma: no cover - compiled
+                  amplitudes: np.ndarray, ahead: np.ndarray, basis: np.ndarray, gate_const: np.ndarray,
+                  gate: np.ndarray) -> None:  # pragma: no cover - compiled
     """:func:`_observe_row` of each env ``rows[r]`` with its observation ``observations[r]``."""
     for r in range(rows.size):
         _observe_row(rows[r], observations[r], first, orders, lead, alpha, dt, angle, speed_out, demodulated,
-                     amplitudes, ahead, basis)
+                     amplitudes, ahead, basis, gate_const, gate)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")
@@ -161,16 +178,20 @@ def _adapted_row(i: int, actions: np.ndarray, gains: np.ndarray, orders: np.ndar
 
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def _phased_row(i: int, actions: np.ndarray, speed: np.ndarray, orders: np.ndarray, loop: np.ndarray,
-                out: np.ndarray) -> None:  # pragma: no cover - compiled
+                gate: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
     """The adaptive law's (a, b) of env ``i``'s harmonics into ``out`` (8,) from its ``actions`` and the loop's phase.
 
-    Each harmonic's two actions are its gain and the correction of the loop model's angle.
+    Each harmonic's two actions are its gain and the correction of the loop model's angle; with a noise gate
+    (``gate`` not empty) the gain is weighted by the harmonic's gate weight.
     """
+    g0 = GATE_BANDS * orders.size + 3  # the weights' columns of a gate row
     for m in range(2):
         sign = -1.0 if m == 0 else 1.0  # z = x_d − x falls as the screw turns forward and rises with the nut
         for h in range(2 * m, 2 * m + 2):
             w = abs(orders[h] * speed[i, m])
             gain = 0.5 * (1.0 + min(1.0, max(-1.0, actions[2 * h])))  # -1 holds, 0 the loop model's half gain
+            if gate.shape[1] > 0:
+                gain *= gate[i, g0 + h]
             if w == 0.0 or w > loop[m, 7]:  # no harmonic, or above the rigid model's range: hold
                 gain = 0.0
             if gain == 0.0:  # held: the angle is not needed. 0·(cos ψ, sin ψ) is ±0 for any finite ψ, and
@@ -214,7 +235,7 @@ TARGETS, ADAPTATION, PHASED = 1, 2, 3
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def bank_row(code: int, i: int, actions: np.ndarray, speed: np.ndarray, orders: np.ndarray, loop: np.ndarray,
              gains: np.ndarray, beta: float, active: np.ndarray, amplitudes: np.ndarray, demodulated: np.ndarray,
-             ahead: np.ndarray, basis: np.ndarray, turned: np.ndarray,
+             ahead: np.ndarray, basis: np.ndarray, gate: np.ndarray, turned: np.ndarray,
              out: np.ndarray) -> None:  # pragma: no cover - compiled
     """The law ``code`` on env ``i``'s clipped ``actions`` (8,): its amplitudes updated, its torques into ``out[i]``.
 
@@ -223,7 +244,7 @@ def bank_row(code: int, i: int, actions: np.ndarray, speed: np.ndarray, orders: 
     empty.
     """
     if code == PHASED:
-        _phased_row(i, actions, speed, orders, loop, turned)
+        _phased_row(i, actions, speed, orders, loop, gate, turned)
         _adapted_row(i, turned, gains, orders, amplitudes, demodulated, ahead, basis, out)
     elif code == ADAPTATION:
         _adapted_row(i, actions, gains, orders, amplitudes, demodulated, ahead, basis, out)
@@ -234,12 +255,12 @@ def bank_row(code: int, i: int, actions: np.ndarray, speed: np.ndarray, orders: 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def bank_torques(code: int, actions: np.ndarray, speed: np.ndarray, orders: np.ndarray, loop: np.ndarray,
                  gains: np.ndarray, beta: float, active: np.ndarray, amplitudes: np.ndarray, demodulated: np.ndarray,
-                 ahead: np.ndarray, basis: np.ndarray, turned: np.ndarray,
+                 ahead: np.ndarray, basis: np.ndarray, gate: np.ndarray, turned: np.ndarray,
                  out: np.ndarray) -> None:  # pragma: no cover - compiled
     """:func:`bank_row` of every env, row i of the clipped ``actions`` (n, 8) its actions (``turned`` (8,))."""
     for i in range(actions.shape[0]):
         bank_row(code, i, actions[i], speed, orders, loop, gains, beta, active, amplitudes, demodulated, ahead,
-                 basis, turned, out)
+                 basis, gate, turned, out)
 
 
 class HarmonicBank:
@@ -262,11 +283,15 @@ class HarmonicBank:
         The residual's authority (fraction of peak torque): the adaptation gain is physical.
     kinds : tuple of str
         The harmonics in use (``HARMONIC_KINDS``); the others add nothing and their entries stay zero.
+    gate : bool
+        Weight the loop-phased law's gain by a noise gate (:mod:`ddhls_gym.task.noise_gate`, with
+        ``GATE_TAU_S`` and ``GATE_MARGIN``, floored by ``exp(−t / GATE_TAU_S)`` while its bands settle), as
+        the registered canceller ``aaca-afc`` does; only with ``loop``.
     """
 
     def __init__(self, n: int, params: PlantParams, control_period_s: float, adaptation: bool = False,
                  residual_scale: float = 0.01, kinds: tuple[str, ...] = HARMONIC_KINDS,
-                 loop: np.ndarray | None = None) -> None:
+                 loop: np.ndarray | None = None, gate: bool = False) -> None:
         self.dt = float(control_period_s)
         self.loop = None if loop is None else np.ascontiguousarray(loop, dtype=np.float64)
         self.adaptation = adaptation or self.loop is not None
@@ -286,11 +311,19 @@ class HarmonicBank:
         self._speed = np.zeros((n, 2))  # the encoder speeds of the last step (screw, nut) [rad/s]
         self._ahead = np.zeros((n, k))  # each harmonic's phase at the carried-forward angle
         self._basis = np.zeros((n, 2 * k))  # its sin and cos there (NaN: not computed, see ``_observe_row``)
+        if gate and self.loop is None:
+            raise ConfigError("harmonic_gate: the noise gate weights the loop-phased law (residual_action "
+                              "'harmonic_phased') only")
+        #: The noise gate's constants (β, margin, floor decay) and state (n, 7k + 3): empty without a gate.
+        self._gate_const = (np.array([1.0 - math.exp(-self.dt / GATE_TAU_S), GATE_MARGIN,
+                                      math.exp(-self.dt / GATE_TAU_S)]) if gate else np.zeros(0))
+        self.gate = np.zeros((n, (GATE_BANDS + 1) * k + 3 if gate else 0))
 
     def start(self, rows: np.ndarray, observations: np.ndarray) -> None:
         """New episodes in ``rows``: zero amplitudes and memory, the first angles (speed taken as 0)."""
         self.amplitudes[rows] = 0.0
         self.demodulated[rows] = 0.0
+        self.gate[rows] = 0.0
         self._observe(rows, observations, True)
 
     def update(self, rows: np.ndarray, observations: np.ndarray) -> None:
@@ -303,10 +336,10 @@ class HarmonicBank:
         return PHASED if self.loop is not None else ADAPTATION if self.adaptation else TARGETS
 
     def law_arrays(self) -> tuple:
-        """The arguments of :func:`bank_row` from ``speed`` to ``basis`` (an unused loop is an empty array)."""
+        """The arguments of :func:`bank_row` from ``speed`` to ``gate`` (an unused loop is an empty array)."""
         loop = self.loop if self.loop is not None else _EMPTY_2D
         return (self._speed, self.orders, loop, self._gains, self._beta, self._active, self.amplitudes,
-                self.demodulated, self._ahead, self._basis)
+                self.demodulated, self._ahead, self._basis, self.gate)
 
     def torque(self, actions: np.ndarray) -> np.ndarray:
         """Apply the (clipped) actions (n, 8) to the amplitudes; the residual torques (n, 2), in [-1, 1]."""
@@ -316,9 +349,9 @@ class HarmonicBank:
         return out
 
     def observe_arrays(self) -> tuple:
-        """The arguments of :func:`_observe_row` from ``orders`` to ``basis``: constants, then state."""
+        """The arguments of :func:`_observe_row` from ``orders`` to ``gate``: constants, then state."""
         return (self.orders, self._lead, self._alpha, self.dt, self._angle, self._speed, self.demodulated,
-                self.amplitudes, self._ahead, self._basis)
+                self.amplitudes, self._ahead, self._basis, self._gate_const, self.gate)
 
     def observation(self) -> np.ndarray:
         """The observed amplitudes (n, 8) and twice the demodulated errors (n, 8), float32."""
