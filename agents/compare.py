@@ -49,10 +49,16 @@ MODEL_BASED = ("aaca", "pid", "aaca-cc", "aaca-afc", "aaca-cc-afc", "aaca-cc-afc
 BUILT_ON = {"aaca-cc": "aaca", "aaca-afc": "aaca", "aaca-cc-afc": "aaca-cc", "aaca-cc-afc-ef": "aaca-cc"}
 
 
-def pretrained_models() -> list[Path]:
-    """The model directories shipped in ``agents/pretrained`` (sorted)."""
+def pretrained_models(version: int | None = None) -> list[Path]:
+    """The model directories shipped in ``agents/pretrained`` (sorted).
+
+    With ``version``, those trained for ``DDHLSResidual-v<version>`` only (their metadata's ``env_id``).
+    """
+    from ddhls_gym.agents.policy import model_env_version
+
     root = Path(__file__).resolve().parent / "pretrained"
-    return sorted(p.parent for p in root.glob("*/metadata.json"))
+    models = sorted(p.parent for p in root.glob("*/metadata.json"))
+    return models if version is None else [m for m in models if model_env_version(m) == version]
 
 
 def _evaluate(job: tuple[Any, ...]) -> Any:

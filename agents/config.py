@@ -23,7 +23,7 @@ from typing import Any
 from ddhls_gym.errors import ConfigError
 
 __all__ = ["ALGOS", "CONTRIB_ALGOS", "HYPERPARAMS", "MAX_INT", "OFF_POLICY", "ON_POLICY", "POLICIES", "POLICY_KWARGS",
-           "TRAIN_ALGOS", "TrainConfig", "check_plain_data", "config_file_name", "config_from_mapping",
+           "TRAIN_ALGOS", "TRAIN_ENV_IDS", "TrainConfig", "check_plain_data", "config_file_name", "config_from_mapping",
            "default_config_path", "load_config", "read_yaml", "set_dotted", "show_value"]
 
 #: The stable-baselines3 algorithms: those of ``train``, ``search``, ``sweep`` and the rl-zoo3 files.
@@ -42,6 +42,8 @@ _NAMES = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "tqc": "TQC", "recurrent-ppo
 #: The SAC-like algorithms: a squashed Gaussian actor whose residual initialisation sets the log-std layer.
 _SQUASHED_GAUSSIAN = ("sac", "tqc", "crossq")
 
+#: The environments a configuration may train on: the residual env on the v2 plant and on the v3 plant.
+TRAIN_ENV_IDS = ("ddhls_gym/DDHLSResidual-v2", "ddhls_gym/DDHLSResidual-v3")
 #: Most training environments of a config (they step as one batch; an episode page costs 32 kB per env-second).
 MAX_ENVS = 4096
 #: The largest magnitude of any integer in a configuration file (a signed 64-bit integer).
@@ -577,9 +579,9 @@ def config_from_mapping(data: Any, source: str = "config") -> TrainConfig:
     if algo not in TRAIN_ALGOS:
         raise ConfigError(f"{source}: algo = {show_value(algo)}: must be one of {list(TRAIN_ALGOS)}")
     env_id = data.get("env_id", "ddhls_gym/DDHLSResidual-v2")
-    if env_id != "ddhls_gym/DDHLSResidual-v2":
-        raise ConfigError(f"{source}: env_id = {show_value(env_id)}: residual training runs on "
-                          "ddhls_gym/DDHLSResidual-v2")
+    if env_id not in TRAIN_ENV_IDS:
+        raise ConfigError(f"{source}: env_id = {show_value(env_id)}: residual training runs on one of "
+                          f"{list(TRAIN_ENV_IDS)}")
     n_envs = data.get("n_envs", 1)
     if isinstance(n_envs, bool) or not isinstance(n_envs, int) or not 1 <= n_envs <= MAX_ENVS:
         raise ConfigError(f"{source}: n_envs = {show_value(n_envs)}: must be an integer in [1, {MAX_ENVS}]")

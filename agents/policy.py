@@ -138,7 +138,7 @@ def _check_env_kwargs(kwargs: Any, where: str) -> dict[str, Any]:
     harmonics = kwargs.get("residual_harmonics")
     if harmonics is not None and (not isinstance(harmonics, list) or not all(isinstance(h, str) for h in harmonics)):
         raise ModelMismatchError(f"{where}: env_kwargs.residual_harmonics = {harmonics!r}: must be a list of names")
-    for flag in ("observe_bias_speed", "observe_error_memory"):
+    for flag in ("observe_bias_speed", "observe_error_memory", "harmonic_gate"):
         if flag in kwargs and not isinstance(kwargs[flag], bool):
             raise ModelMismatchError(f"{where}: env_kwargs.{flag} = {kwargs[flag]!r}: must be true or false")
     return kwargs
@@ -205,8 +205,8 @@ class ResidualPolicy:
         """``DDHLSResidual`` kwargs that define the policy's base controller and authority.
 
         ``residual_scale``; ``aaca_gains``, ``base_warmup_s``, ``observe_bias_speed``,
-        ``observe_error_memory``, ``residual_action`` and ``residual_harmonics`` when it was trained with
-        them (e.g. on AACA+CC).
+        ``observe_error_memory``, ``residual_action``, ``residual_harmonics`` and ``harmonic_gate`` when it was
+        trained with them (e.g. on AACA+CC).
         Evaluate it with these, as ``evaluate`` and ``compare`` do.
         """
         kw = self.metadata["env_kwargs"]
@@ -222,6 +222,8 @@ class ResidualPolicy:
             out["residual_action"] = kw["residual_action"]
             if "residual_harmonics" in kw:
                 out["residual_harmonics"] = list(kw["residual_harmonics"])
+            if kw.get("harmonic_gate"):
+                out["harmonic_gate"] = True
         return out
 
     @property

@@ -46,7 +46,7 @@ from ddhls_gym.baselines.base import Controller
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.params import PlantParams
 from ddhls_gym.task.loop_model import angle_response
-from ddhls_gym.task.noise_gate import GATE_MARGIN, GATE_TAU_S, gate_weight
+from ddhls_gym.task.noise_gate import GATE_MARGIN, GATE_OFFSET_ORDERS, GATE_TAU_S, GATE_WARMUP_S, gate_weight
 from ddhls_gym.task.observation import ERROR_MEMORY_TAU_S, N_OBS, Obs
 
 __all__ = ["AFC_KINDS", "HARMONIC_GAIN_N_M_S", "AFCController", "AFCGains", "afc_orders", "make_afc"]
@@ -84,6 +84,9 @@ class AFCGains:
     gate_margin : float
         The gate's margin c ≥ 1 (:mod:`ddhls_gym.task.noise_gate`): how far the harmonic's power must stand above
         the noise band's before it adapts.
+    gate_warmup_s : float
+        Time constant [s] of the floor ``exp(−t / gate_warmup_s)`` under the gate's weight: at the start of an
+        episode, before the bands can tell a harmonic from noise, the harmonics adapt at full gain (0: no floor).
     """
 
     gain: float = 0.5
@@ -92,9 +95,10 @@ class AFCGains:
     leakage_per_s: float = 0.0
     gate_tau_s: float = GATE_TAU_S
     gate_margin: float = GATE_MARGIN
+    gate_warmup_s: float = GATE_WARMUP_S
 
     def __post_init__(self) -> None:
-        for name in ("gain", "authority", "leakage_per_s", "gate_tau_s", "gate_margin"):
+        for name in ("gain", "authority", "leakage_per_s", "gate_tau_s", "gate_margin", "gate_warmup_s"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ConfigError(f"afc_gains.{name}: expected a finite number >= 0, got {value!r}")
@@ -143,8 +147,8 @@ def afc_orders(params: PlantParams, kinds: tuple[str, ...] = AFC_KINDS, modelled
 
 
 #: Indices of the packed constants.
-C_GAIN, C_LEAD, C_ALPHA, C_DT, C_AUTH, C_LEAK, C_DUAL, C_GATE, C_WARM, C_MARGIN = range(10)
-N_CONST = 10
+C_GAIN, C_LEAD, C_ALPHA, C_DT, C_AUTH, C_LEAK, C_DUAL, C_GATE, C_WARM, C_MARGIN, C_OFFSET = range(11)
+N_CONST = 11
 
 
 @njit(cache=True, error_model="numpy")
@@ -184,8 +188,8 @@ def afc_step(o: np.ndarray, base: np.ndarray, const: np.ndarray, gains: np.ndarr
             dem[m, h, 1] += alpha * (z * cg - dem[m, h, 1])
             weight = 1.0
             if const[C_GATE] > 0.0:  # the harmonic's power over a noise bin's (order + ½), in narrow bands
-                weight = gate_weight(z, sg, cg, (k + 0.5) * angle[2 + m], const[C_GATE], const[C_MARGIN], dem[m, h],
-                                     2)
+                weight = gate_weight(z, sg, cg, (k + const[C_OFFSET]) * angle[2 + m], const[C_GATE], const[C_MARGIN],
+                                     dem[m, h], 2)
                 weight = max(weight, first[1])  # until the narrow bands have settled, adapt at full gain
             if leak > 0.0:  # σ-modification: (1 − ρ dt) A, whether or not the harmonic adapts
                 amp[m, h, 0] *= 1.0 - leak * dt
@@ -242,8 +246,9 @@ class AFCController(Controller):
         const[C_DUAL] = 1.0 if drive_mode == "dual" else 0.0
         if gains.gate_tau_s > 0.0:
             const[C_GATE] = 1.0 - math.exp(-self.dt / gains.gate_tau_s)
-            const[C_WARM] = math.exp(-self.dt / gains.gate_tau_s)
+            const[C_WARM] = math.exp(-self.dt / gains.gate_warmup_s) if gains.gate_warmup_s > 0.0 else 0.0
         const[C_MARGIN] = gains.gate_margin
+        const[C_OFFSET] = GATE_OFFSET_ORDERS
         self._const = const
         self._angle = np.zeros(4)
         self._first = np.ones(2)

@@ -22,6 +22,7 @@ env_kwargs:
   observe_bias_speed: true  # entry 27: a correction placed by shaft angle needs the bias speed to be placed in time
   relative_reward: true     # tracking scored against AACA alone on a replay of the episode (the benchmark's ratio)
   residual_action: harmonic_phased
+  harmonic_gate: true       # the canceller's noise gate: no harm where nothing periodic is left
   residual_harmonics: [ripple]
   aaca_gains:
     cogging_compensation: true

@@ -13,6 +13,7 @@ env_kwargs:
   info_level: minimal       # sb3 deep-copies info every step; dynamics, reward and observation do not depend on it
   observe_bias_speed: true  # the loop's phase and the gain it allows depend on the harmonic's frequency
   residual_action: harmonic_phased
+  harmonic_gate: true       # the canceller's noise gate: no harm where nothing periodic is left
 randomize: default        # DDHLS-v2 DEFAULT_SPEC_V2: friction, mass, inertia, motor class, phases, ambient, load, bias
 n_envs: 4                 # 4 transitions per gradient step, as sac.yaml
 normalize:

@@ -85,10 +85,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from ddhls_gym.agents.compare import pretrained_models, run_compare
+    from ddhls_gym.studies.evaluate import NEWEST_VERSION
 
     if args.baselines_only and args.models:
         raise ConfigError("--baselines-only runs no model: leave out --models")
-    models = [] if args.baselines_only else args.models if args.models else pretrained_models()
+    shipped_version = NEWEST_VERSION if args.env_version is None else args.env_version
+    models = [] if args.baselines_only else args.models if args.models else pretrained_models(shipped_version)
     run_compare(args.suite or None, models, args.out, seeds=args.seeds, drive_mode=args.drive_mode,
                 plant=args.plant, workers=args.workers, progress=not args.quiet, version=args.env_version)
     print((Path(args.out) / "results.md").read_text(encoding="utf-8"))
@@ -238,7 +240,8 @@ def add_parsers(sub: Any) -> None:
     ev.set_defaults(func=_cmd_evaluate)
     cmp_ = sub.add_parser("compare", help="AACA, PID and residual models on the suites: JSON, Markdown, plots")
     cmp_.add_argument("--suite", nargs="+", help="suites (default: every suite of the environment version)")
-    cmp_.add_argument("--models", nargs="+", help="model directories (default: the shipped agents/pretrained/*)")
+    cmp_.add_argument("--models", nargs="+",
+                      help="model directories (default: the shipped agents/pretrained/* of the environment version)")
     cmp_.add_argument("--out", default="compare-results", help="output directory")
     cmp_.add_argument("--seeds", nargs="+", type=seed, default=[0], help="evaluation seeds, >= 0 (default: 0)")
     cmp_.add_argument("--drive-mode", choices=["dual", "single"], default="dual")

@@ -39,8 +39,21 @@ def _cmd_tune_aaca(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune_afc(args: argparse.Namespace) -> int:
-    from ddhls_gym.studies.tuning import DO_NO_HARM, tune_afc
+    from ddhls_gym.studies.tuning import DO_NO_HARM, tune_afc, tune_afc_gate
 
+    if args.gate:
+        chosen_gate, rows = tune_afc_gate(version=args.env_version)
+        print(f"DDHLS-v{args.env_version}: the noise gate, margin c and warm-up [s]")
+        print("  margin  warm-up [s]  mean RMS [nm]  slotless ratio  admissible")
+        for r in rows:
+            print(f"  {r['gate_margin']:6g}  {r['gate_warmup_s']:11g}  {r['mean_rms_error_nm']:13.3f}  "
+                  f"{r['slotless_ratio_to_aaca']:14.3f}  {r['admissible']}")
+        if chosen_gate is None:
+            print(f"no pair is admissible (up to {DO_NO_HARM} on the slotless plant)")
+            return 1
+        print(f"chosen: margin {chosen_gate[0]:g}, warm-up {chosen_gate[1]:g} s (admissible up to {DO_NO_HARM} on the "
+              "slotless plant)")
+        return 0
     chosen, rows = tune_afc(version=args.env_version)
     _print_tuning(rows, "afc_gain", "gain", chosen, args.env_version)
     print(f"slotless plant, worst reference's RMS / AACA's (admissible up to {DO_NO_HARM}): "
@@ -63,4 +76,6 @@ def add_parsers(sub: Any) -> None:
     tf = sub.add_parser("tune-afc", help="the harmonic canceller's (aaca-afc) documented gain-tuning procedure")
     tf.add_argument("--env-version", type=int, choices=(1, 2, 3), default=2,
                     help="tune on the plant of DDHLS-v2 (default), DDHLS-v3 or DDHLS-v1")
+    tf.add_argument("--gate", action="store_true",
+                    help="choose the noise gate's margin and warm-up at the tuned gain instead of the gain")
     tf.set_defaults(func=_cmd_tune_afc)

@@ -186,7 +186,7 @@ def env_step(state, packed, drivetrain, queue, compliant, inputs, actions, keys,
         code = first_bad_input(inputs)
     if code != 0:
         return code
-    _step_plants(state, packed, drivetrain, compliant, inputs, keys, outputs, task, 0, state.shape[0])
+    _step_plants(state, packed, drivetrain, compliant, inputs, keys, outputs, task, np.int64(0), state.shape[0])
     commanded = actions if queue.shape[1] > 0 else inputs
     for i in range(state.shape[0]):
         _finish_row(i, state, packed, outputs, task, refs, obs, info, consts, commanded)

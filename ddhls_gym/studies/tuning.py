@@ -11,8 +11,9 @@ table. AACA's linear part takes the PID's bandwidth; its adaptation rate is chos
 (``ddhls-gym tune-aaca``), and so is AACA+CC's cogging-compensation rate (``ddhls-gym tune-aaca --cogging``).
 The harmonic canceller's gain (``ddhls-gym tune-afc``, ``aaca-afc``) follows the same rule with one more
 condition: on a validation plant with slotless motors and calibrated current sensors (nothing periodic to
-cancel, ``VALIDATION_SLOTLESS``) its mean RMS on each validation reference, over the bias speeds and three
-evaluation seeds, may exceed AACA's by at most ``DO_NO_HARM`` (5 %).
+cancel, ``VALIDATION_SLOTLESS``) its mean RMS on each validation reference at each bias speed, over three
+evaluation seeds, may exceed AACA's by at most ``DO_NO_HARM`` (5 %). The canceller's noise gate (its margin and
+warm-up, ``ddhls-gym tune-afc --gate``) is chosen by the same rule at the tuned gain, before the gain.
 The chosen values are kept per plant generation in :mod:`ddhls_gym.baselines.tuned`; each procedure
 runs with the other constants of that generation as they stand there.
 """
@@ -24,8 +25,9 @@ from typing import Any
 import numpy as np
 
 __all__ = ["ADAPTATION_RATES", "AFC_GAINS", "BANDWIDTHS_HZ", "BANDWIDTH_GRIDS_HZ", "COGGING_RATES", "DO_NO_HARM",
-           "HARM_SEEDS", "VALIDATION_BIASES_RAD_S", "VALIDATION_PLANT", "VALIDATION_REFERENCES", "VALIDATION_SLOTLESS",
-           "tune_aaca", "tune_aaca_cogging", "tune_afc", "tune_pid"]
+           "GATE_MARGINS", "GATE_WARMUPS_S", "HARM_SEEDS", "VALIDATION_BIASES_RAD_S", "VALIDATION_PLANT",
+           "VALIDATION_REFERENCES", "VALIDATION_SLOTLESS", "tune_aaca", "tune_aaca_cogging", "tune_afc",
+           "tune_afc_gate", "tune_pid"]
 
 BANDWIDTHS_HZ = (10.0, 15.0, 20.0, 25.0, 30.0, 40.0, 50.0, 60.0)
 #: The bandwidth grid per environment version: v3's 4 kHz servo loop leaves room above 60 Hz.
@@ -140,40 +142,74 @@ HARM_SEEDS = (0, 1, 2)
 
 
 def _per_reference(make: Any, plant: Any, version: int) -> np.ndarray:
-    """Mean RMS [nm] per validation reference over the bias speeds and ``HARM_SEEDS`` on ``plant``."""
+    """Mean RMS [nm] over ``HARM_SEEDS`` on ``plant`` per validation reference and bias speed.
+
+    One entry per (reference, bias speed), as a suite's case is one reference at one bias speed.
+    """
     from ddhls_gym.studies.evaluate import env_id_of, run_case
 
     out = []
     for ref in VALIDATION_REFERENCES:
-        runs = [run_case(make(plant), reference=ref, plant=plant, seed=seed, env_id=env_id_of(version),
-                         env_kwargs=None if bias is None else {"bias_rad_s": bias})
-                for bias in VALIDATION_BIASES_RAD_S[version] for seed in HARM_SEEDS]
-        out.append(np.mean([r.metrics["rms_error_nm"] for r in runs]))
+        for bias in VALIDATION_BIASES_RAD_S[version]:
+            runs = [run_case(make(plant), reference=ref, plant=plant, seed=seed, env_id=env_id_of(version),
+                             env_kwargs=None if bias is None else {"bias_rad_s": bias}) for seed in HARM_SEEDS]
+            out.append(np.mean([r.metrics["rms_error_nm"] for r in runs]))
     return np.array(out)
+
+
+def _afc_row(key: str, value: Any, afc: dict[str, Any], plants: list[Any], slotless: Any, aaca: np.ndarray,
+             version: int) -> dict[str, Any]:
+    """One canceller setting ``afc`` (AFCGains fields): the validation row and the slotless plant's worst ratio."""
+    from ddhls_gym.baselines.afc import make_afc
+
+    def make(plant: Any) -> Any:  # designed on the nominal plant, as AACA
+        return make_afc(plants[0], afc=afc)
+    row = _row(key, value, make, plants, version)
+    row["slotless_ratio_to_aaca"] = float((_per_reference(make, slotless, version) / aaca).max())
+    row["admissible"] = bool(row["admissible"] and row["slotless_ratio_to_aaca"] <= DO_NO_HARM)
+    return row
 
 
 def tune_afc(gains: tuple[float, ...] = AFC_GAINS, version: int = 2) -> tuple[float, list[dict[str, Any]]]:
     """The rule for the harmonic canceller's gain (``aaca-afc``), with the do-no-harm condition (module docstring).
 
     Every gain runs the validation references on the nominal plant and the validation plant (seed 0), and on
-    the slotless plant with ``HARM_SEEDS``, where its mean RMS on each reference may exceed AACA's by at most
-    ``DO_NO_HARM``.
+    the slotless plant with ``HARM_SEEDS``, where its mean RMS on each reference at each bias speed may exceed
+    AACA's by at most ``DO_NO_HARM``. The noise gate is the canceller's default (:func:`tune_afc_gate`).
     """
-    from ddhls_gym.baselines.afc import make_afc
+    plants = _plants((None, VALIDATION_PLANT), version)
+    slotless = _slotless(version)
+    aaca = _per_reference(_aaca(plants[0]), slotless, version)
+    rows = [_afc_row("afc_gain", g, {"gain": g}, plants, slotless, aaca, version) for g in gains]
+    return _choose(rows, "afc_gain"), rows
 
+
+#: The noise gate's grid: margins c and warm-up time constants [s] (``ddhls_gym.task.noise_gate``).
+GATE_MARGINS = (1.0, 2.0, 4.0, 8.0)
+GATE_WARMUPS_S = (0.0, 0.3, 1.0)
+
+
+def tune_afc_gate(margins: tuple[float, ...] = GATE_MARGINS, warmups_s: tuple[float, ...] = GATE_WARMUPS_S,
+                  version: int = 2) -> tuple[tuple[float, float] | None, list[dict[str, Any]]]:
+    """The rule for the canceller's noise gate: its margin and warm-up at the generation's tuned gain.
+
+    Every (margin, warm-up) pair runs as :func:`tune_afc`'s gains do; the chosen pair is the admissible one (no
+    termination, no limit cycle, at most ``DO_NO_HARM`` on the slotless plant) with the lowest mean RMS on the
+    validation plants; None if no pair is admissible.
+    """
     plants = _plants((None, VALIDATION_PLANT), version)
     slotless = _slotless(version)
     aaca = _per_reference(_aaca(plants[0]), slotless, version)
     rows = []
-    for g in gains:
-        def make(plant: Any, g: float = g) -> Any:  # designed on the nominal plant, as AACA
-            return make_afc(plants[0], afc={"gain": g})
-        row = _row("afc_gain", g, make, plants, version)
-        ratio = _per_reference(make, slotless, version) / aaca
-        row["slotless_ratio_to_aaca"] = float(ratio.max())
-        row["admissible"] = bool(row["admissible"] and row["slotless_ratio_to_aaca"] <= DO_NO_HARM)
-        rows.append(row)
-    return _choose(rows, "afc_gain"), rows
+    for c in margins:
+        for w in warmups_s:
+            row = _afc_row("gate_margin", c, {"gate_margin": c, "gate_warmup_s": w}, plants, slotless, aaca, version)
+            rows.append({**row, "gate_warmup_s": w})
+    admissible = [r for r in rows if r["admissible"]]
+    if not admissible:
+        return None, rows
+    best = min(admissible, key=lambda r: r["mean_rms_error_nm"])
+    return (float(best["gate_margin"]), float(best["gate_warmup_s"])), rows
 
 
 def tune_pid(bandwidths: tuple[float, ...] | None = None, version: int = 2) -> tuple[float, list[dict[str, Any]]]:

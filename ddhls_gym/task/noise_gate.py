@@ -29,14 +29,20 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["GATE_BANDS", "GATE_MARGIN", "GATE_TAU_S", "gate_weight"]
+__all__ = ["GATE_BANDS", "GATE_MARGIN", "GATE_OFFSET_ORDERS", "GATE_TAU_S", "GATE_WARMUP_S", "gate_weight"]
 
 #: Numbers of gate state per harmonic: two bands (sin, cos each) and their two powers.
 GATE_BANDS = 6
 #: Time constant τ of the bands and powers [s]: a band 0.16 Hz wide around the harmonic.
-GATE_TAU_S = 1.0
-#: The margin c.
-GATE_MARGIN = 1.0
+GATE_TAU_S = 0.25
+#: The margin c, chosen by ``ddhls-gym tune-afc --gate`` (``ddhls_gym.studies.tuning.tune_afc_gate``).
+GATE_MARGIN = 4.0
+#: Time constant [s] of a floor ``exp(−t / GATE_WARMUP_S)`` under the weight at the start of an episode (the
+#: canceller's ``gate_warmup_s``); 0: none, chosen by the same procedure (a floor lets the harmonics adapt before
+#: the bands can tell them from noise, which on a plant with nothing to cancel leaves noise in the amplitudes).
+GATE_WARMUP_S = 0.0
+#: The noise band's order above the harmonic's: N + this, a half order, where no harmonic of the shaft angle lives.
+GATE_OFFSET_ORDERS = 2.5
 
 
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")

@@ -19,7 +19,8 @@ from ddhls_gym.agents.config import load_config
 from ddhls_gym.agents.validation import VALIDATION_CASES
 from ddhls_gym.envs.residual.base import null_action
 
-KEYS = ("residual_action", "residual_harmonics", "residual_scale", "aaca_gains", "base_warmup_s", "observe_bias_speed")
+KEYS = ("residual_action", "residual_harmonics", "harmonic_gate", "residual_scale", "aaca_gains", "base_warmup_s",
+        "observe_bias_speed")
 
 
 def rms(kwargs: dict, reference: dict, plant: dict | None, bias: float | None, action: np.ndarray) -> float:

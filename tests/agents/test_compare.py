@@ -25,6 +25,7 @@ def _torque_config(algo):
     data = load_config(algo=algo).to_mapping()
     set_dotted(data, "env_kwargs.residual_action", "torque")
     set_dotted(data, "env_kwargs.observe_bias_speed", False)
+    data["env_kwargs"].pop("harmonic_gate", None)  # the gate is the phased law's
     return config_from_mapping(data)
 
 
@@ -110,10 +111,15 @@ def test_markdown_table_renders_every_controller():
 def test_shipped_models_load_with_their_metadata():
     from ddhls_gym.agents.policy import ResidualPolicy
 
-    for d in pretrained_models():
-        policy = ResidualPolicy.load(d)  # for the newest environment: the shipped models are DDHLSResidual-v2's
-        assert policy.metadata["command"].startswith("ddhls-gym train")
-        assert policy.metadata["env_id"] == "ddhls_gym/DDHLSResidual-v2"
+    assert pretrained_models(2) and pretrained_models(3)
+    assert sorted(pretrained_models(2) + pretrained_models(3)) == pretrained_models()
+    for version in (2, 3):
+        for d in pretrained_models(version):
+            policy = ResidualPolicy.load(d, env_id=f"ddhls_gym/DDHLSResidual-v{version}")
+            assert policy.metadata["command"].startswith("ddhls-gym train")
+            assert policy.metadata["env_id"] == f"ddhls_gym/DDHLSResidual-v{version}"
+            assert policy.metadata["env_kwargs"]["harmonic_gate"] is True
+            assert policy.env_kwargs["harmonic_gate"] is True  # evaluate and compare run it with its gate
 
 
 @pytest.mark.parametrize("seed", [0, 3])

@@ -370,7 +370,9 @@ def test_training_writes_a_model_that_loads_acts_as_sb3_and_evaluates(trained, a
 def recurrent_model(tmp_path_factory):
     """A RecurrentPPO model directory whose LSTM visibly shapes the actions (a non-zero actor)."""
     path = tmp_path_factory.mktemp("rppo") / "recurrent-ppo_seed0"
-    _model_directory(path, "recurrent-ppo", measured=True)
+    # without the noise gate the harmonic amplitudes move in the 600 measured steps, so that every normalised
+    # observation is of unit scale (a gated law's amplitudes would stay 0 there, and saturate the LSTM later)
+    _model_directory(path, "recurrent-ppo", measured=True, **{"env_kwargs.harmonic_gate": False})
     return path
 
 

@@ -23,6 +23,7 @@ def _tiny(algo, phased=False, **extra):
     if not phased:
         data["env_kwargs"]["residual_action"] = "torque"
         data["env_kwargs"].pop("observe_bias_speed", None)
+        data["env_kwargs"].pop("harmonic_gate", None)  # the gate is the phased law's
     data["env_kwargs"]["episode_s"] = 0.2
     data["n_envs"] = 2
     data["eval"] = {"freq": 400, "checkpoint_freq": 400}

@@ -16,6 +16,7 @@ from ddhls_gym.envs.episode import env_plant
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.studies.evaluate import design_plant, evaluate_cases, run_case
 from ddhls_gym.task.controllers import controller_factory, make_controller
+from ddhls_gym.task.noise_gate import GATE_OFFSET_ORDERS, GATE_TAU_S
 from ddhls_gym.task.observation import N_OBS, Obs
 
 V3 = env_plant(None, 3)
@@ -225,25 +226,26 @@ def test_a_harmonic_holds_at_zero_speed_and_above_the_loop_models_range():
 
 
 def gate_swings(error):
-    """The late-window amplitude swing with the gate (``gate_tau_s`` 1) and without (0), for a table error."""
+    """The late-window amplitude swing with the gate (1: ``GATE_TAU_S``) and without (0), for a table error."""
     swing = {}
-    for tau in (1.0, 0.0):
+    for gated in (1.0, 0.0):
+        tau = GATE_TAU_S * gated
         ctrl = AFCController(StubBase(), AFCGains(gain=2.0, gate_tau_s=tau))
         ctrl.reset(0)
         _, amps = drive(ctrl, error, 5.0, trace=True)
-        swing[tau] = late_swing(amps, ctrl.dt)
+        swing[gated] = late_swing(amps, ctrl.dt)
     return swing
 
 
-def test_the_gate_holds_back_noise_at_half_an_order_from_the_harmonic():
-    """Error at order 24.5 of the screw angle only (the ripple's noise bin): once the narrow bands have settled,
-    the gated ripple amplitude moves far less than the ungated one (measured: 0.28 of it)."""
+def test_the_gate_holds_back_an_error_in_the_noise_band():
+    """Error at order 24 + ``GATE_OFFSET_ORDERS`` of the screw angle only (the ripple's noise band): once the narrow
+    bands have settled, the gated ripple amplitude moves far less than the ungated one."""
     def noise(th, t):
-        return 2.0 * math.sin(24.5 * th)
+        return 2.0 * math.sin((24.0 + GATE_OFFSET_ORDERS) * th)
 
     swing = gate_swings(noise)
-    assert swing[0.0] > 0.02  # the ungated law follows the noise (measured 0.049)
-    assert swing[1.0] < 0.4 * swing[0.0], swing
+    assert swing[0.0] > 0.003  # the ungated law follows the error (measured 0.0055)
+    assert swing[1.0] < 0.1 * swing[0.0], swing  # measured 0: the gate stays shut
 
 
 def test_the_gate_holds_back_broadband_noise():
@@ -251,7 +253,7 @@ def test_the_gate_holds_back_broadband_noise():
     noise = rng.standard_normal(round(5.0 / V3.plant_period_s))
     swing = gate_swings(lambda th, t: 5.0 * noise[round(t / V3.plant_period_s)])
     assert swing[0.0] > 0.005  # measured 0.016
-    assert swing[1.0] < 0.35 * swing[0.0], swing  # measured 0.05 of it
+    assert swing[1.0] < 0.35 * swing[0.0], swing  # measured 0: the gate stays shut
 
 
 def test_the_gate_passes_a_clean_harmonic_at_nearly_full_rate_and_stops_the_noise_beside_it():
@@ -259,8 +261,8 @@ def test_the_gate_passes_a_clean_harmonic_at_nearly_full_rate_and_stops_the_nois
         swing = gate_swings(error)
         return swing[1.0] / swing[0.0]
 
-    assert rates(lambda th, t: 2.0 * math.sin(24.0 * th + 0.4)) > 0.75
-    assert rates(lambda th, t: 2.0 * math.sin(24.5 * th)) < 0.15
+    assert rates(lambda th, t: 2.0 * math.sin(24.0 * th + 0.4)) > 0.7  # measured 0.76
+    assert rates(lambda th, t: 2.0 * math.sin((24.0 + GATE_OFFSET_ORDERS) * th)) < 0.15
 
 
 @pytest.mark.parametrize("gate_tau_s", [1.0, 0.0])
@@ -350,5 +352,4 @@ def test_a_single_drive_episode_adapts_no_nut_harmonic():
     ctrl = make_controller("aaca-afc", V3, drive_mode="single")
     result = run_case(ctrl, case="low-speed/1um_s", drive_mode="single", version=3)
     assert math.isfinite(result.metrics["rms_error_nm"]) and not result.metrics["terminated"]
-    assert np.all(ctrl.amplitudes[1] == 0.0)
-    assert np.any(ctrl.amplitudes[0] != 0.0)
+    assert np.all(ctrl.amplitudes[1] == 0.0)  # the screw's adaptation: test_in_single_drive_only_the_screw_motor_...

@@ -108,3 +108,21 @@ def test_the_cogging_law_holds_still_near_the_axial_mode():
         estimates[rpm] = ctrl.adapted_parameters()["cogging"]
     assert np.any(estimates[300] != 0.0)
     assert np.all(estimates[600] == 0.0)
+
+
+@pytest.mark.slow  # about 6 min: twelve gate settings on the validation and slotless plants
+def test_the_noise_gate_is_what_its_documented_procedure_chooses():
+    from ddhls_gym.studies.tuning import tune_afc_gate
+    from ddhls_gym.task.noise_gate import GATE_MARGIN, GATE_WARMUP_S
+
+    chosen, rows = tune_afc_gate(version=2)
+    assert chosen == (GATE_MARGIN, GATE_WARMUP_S)
+    assert any(not r["admissible"] for r in rows)
+
+
+@pytest.mark.slow  # a few minutes per generation
+@pytest.mark.parametrize("version", [1, 2, 3])
+def test_the_canceller_gain_is_what_its_documented_procedure_chooses(version):
+    from ddhls_gym.studies.tuning import tune_afc
+
+    assert tune_afc(version=version)[0] == TUNED[f"v{version}"].afc_gain

@@ -290,3 +290,61 @@ def test_the_null_gain_and_high_harmonics_do_not_adapt():
     amplitudes = obs[N_RESIDUAL_OBS:N_RESIDUAL_OBS + 8]
     # 600 rpm: the cogging's 360 Hz lies above 0.7 of the axial mode, where the rigid model's phase is not used
     assert np.all(amplitudes == 0.0)
+
+
+# --- the loop-phased law's noise gate (``harmonic_gate``) ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["torque", "harmonic", "harmonic_adaptation"])
+def test_the_gate_is_for_the_phased_law_only(kind):
+    with pytest.raises(ConfigError, match="harmonic_gate"):
+        gym.make(ID, residual_action=kind, harmonic_gate=True)
+
+
+@pytest.mark.parametrize("bad", [1, "yes", None])
+def test_a_non_boolean_gate_is_a_config_error(bad):
+    with pytest.raises(ConfigError, match="harmonic_gate"):
+        gym.make(ID, residual_action="harmonic_phased", harmonic_gate=bad)
+
+
+def _law_rms(task, seed, gate):
+    """RMS [nm] of the untrained phased law (zero action) with or without the gate, and of the base alone."""
+    env = gym.make(ID, task=task, residual_action="harmonic_phased", harmonic_gate=gate)
+    out = []
+    for action in (np.zeros(8, dtype=np.float32), null_action("harmonic_phased")):
+        env.reset(seed=seed)
+        while True:
+            *_, term, trunc, info = env.step(action)
+            if term or trunc:
+                out.append(info["episode_metrics"]["rms_error_nm"])
+                break
+    return out
+
+
+def test_the_gated_law_does_no_harm_where_there_is_nothing_to_cancel():
+    """Slotless motors, no ripple, calibrated current sensors: the ungated law follows the demodulated noise
+    (measured up to 1.14x the base), the gated one stays within 5 % of the base on every seed."""
+    task = "robust/1um_s__slotless_calibrated"
+    for seed in (0, 1, 2):
+        gated, alone = _law_rms(task, seed, True)
+        assert gated <= 1.05 * alone, (seed, gated, alone)
+
+
+def test_the_gated_law_still_cancels_the_cogging():
+    gated, alone = _law_rms(CASE, 0, True)
+    ungated, _ = _law_rms(CASE, 0, False)
+    assert gated < 0.3 * alone, (gated, alone)
+    assert gated < 2.5 * ungated, (gated, ungated)
+
+
+def test_the_gated_vector_env_matches_single_envs():
+    n = 3
+    kwargs = {"randomize": True, "episode_s": 0.12, "residual_action": "harmonic_phased", "observe_bias_speed": True,
+              "harmonic_gate": True}
+
+    def check(i, info_v, info, ended):
+        np.testing.assert_array_equal(info_v["residual_action"][i], info["residual_action"])
+
+    ends = assert_vector_matches_singles(ID, n, 2, kwargs, 280, lambda rng, obs_s: rng.uniform(-1.2, 1.2, (n, 8)),
+                                         check)
+    assert ends >= n

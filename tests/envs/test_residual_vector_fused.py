@@ -167,9 +167,9 @@ def test_same_step_autoreset_equals_single_envs_bit_for_bit():
     assert ends >= 2 * n
 
 
-def test_compiled_controllers_step_float32_observations_and_shared_constants_bit_for_bit():
-    """AACA's batch step on the float32 observations and the distinct rows of constants equals the step on the
-    float64 observations and each controller's own constants, bit for bit."""
+def test_compiled_controllers_step_shared_constants_bit_for_bit():
+    """AACA's batch step on the distinct rows of constants equals the step on each controller's own constants, bit
+    for bit (both on the env's float32 observations, as every AACA step is)."""
     n = 8
     venv = gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point", task="random", randomize=True,
                         episode_s=0.05, aaca_gains={"cogging_compensation": True})
@@ -184,7 +184,7 @@ def test_compiled_controllers_step_float32_observations_and_shared_constants_bit
         s32, s64 = base._states.copy(), base._states.copy()
         out32, out64 = np.empty((n, 2), np.float32), np.empty((n, 2), np.float32)
         aaca_step_rows_shared(obs, s32, base._distinct.table, base._distinct.rows, rows, out32)
-        aaca_step_rows(obs.astype(np.float64), s64, base._consts, rows, out64)
+        aaca_step_rows(obs, s64, base._consts, rows, out64)
         assert same_bits(s32, s64) and same_bits(out32, out64)
         venv.step(rng.uniform(-1, 1, (n, 2)))
 

@@ -58,3 +58,45 @@ def test_a_file_that_is_not_a_result_or_of_another_version_is_refused_naming_it(
         load_results([two_results / "machine_a", other])
     assert main(["leaderboard", "--results", str(bad), "--out", str(tmp_path / "x")]) == 2
     assert build_leaderboard(load_results([other]))["env_version"] == 3
+
+
+@pytest.fixture(scope="module")
+def outside_model(tmp_path_factory):
+    """A residual trained with stable-baselines3 directly (not ``ddhls-gym train``), one PPO update, exported in the
+    safe model format (``docs/ecosystem.md``, "stable-baselines3 directly")."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from ddhls_gym.agents.model_files import export_sb3_model
+    from ddhls_gym.agents.policy import observation_names_of
+    from ddhls_gym.agents.vec_env import make_batched_vec_env
+
+    env_id, kwargs = "ddhls_gym/DDHLSResidual-v2", {"task": "random", "episode_s": 0.5, "info_level": "minimal"}
+    torch.set_num_threads(1)
+    venv = VecNormalize(make_batched_vec_env(env_id, 8, seed=0, env_kwargs=kwargs), gamma=0.99)
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=256, n_epochs=1, seed=0, device="cpu",
+                policy_kwargs={"net_arch": [16, 16]})
+    model.learn(total_timesteps=512)
+    directory = tmp_path_factory.mktemp("outside") / "my_ppo"
+    export_sb3_model(model, directory, {"env_id": env_id, "observation_names": observation_names_of(kwargs),
+                                        "action_dim": 2, "algo": "ppo", "seed": 0, "env_kwargs": kwargs,
+                                        "config": {"name": "my_ppo"}}, venv)
+    return directory
+
+
+def test_a_model_trained_outside_the_project_enters_the_board_beside_another_machines_baselines(
+        two_results, outside_model, tmp_path):
+    submitted = tmp_path / "submitted"
+    assert main(["compare", "--models", str(outside_model), "--suite", "micro-step", "--seeds", "0", "--quiet",
+                 "--out", str(submitted)]) == 0
+    out = tmp_path / "board"
+    assert main(["leaderboard", "--results", str(submitted), str(two_results / "machine_b"), "--out", str(out)]) == 0
+    board = json.loads((out / "leaderboard.json").read_text())
+    assert board["submissions"] == ["submitted", "machine_b"]
+    (row,) = [r for r in board["rows"] if r["entry"] == "my_ppo"]
+    result = json.loads((submitted / "results.json").read_text())
+    assert row["submission"] == "submitted" and row["suite"] == "micro-step"
+    assert row["normalized_score"] == result["aggregates"]["micro-step"]["my_ppo"]["normalized_score"]
+    assert "my_ppo" in (out / "leaderboard.md").read_text()
+    assert "submitted: my_ppo" in board["profiles"]

@@ -5,7 +5,7 @@
 #
 #   python -m rl_zoo3.train --algo ppo --env ddhls_gym/DDHLSResidual-v2 --gym-packages ddhls_gym \
 #     --conf-file agents/configs/zoo/ppo.yml --eval-env-kwargs residual_scale:0.01 'info_level:"minimal"' observe_bias_speed:True \
-#     'residual_action:"harmonic_phased"' --eval-freq 20000 --save-freq 50000 --num-threads 1 --device cpu --seed 0
+#     'residual_action:"harmonic_phased"' harmonic_gate:True --eval-freq 20000 --save-freq 50000 --num-threads 1 --device cpu --seed 0
 #
 # What differs from `ddhls-gym train`:
 # - Model selection: ddhls-gym train evaluates on the six validation cases of
@@ -39,6 +39,7 @@ ddhls_gym/DDHLSResidual-v2:
     info_level: minimal
     observe_bias_speed: true
     residual_action: harmonic_phased
+    harmonic_gate: true
     randomize: true
   n_steps: 32
   batch_size: 4096

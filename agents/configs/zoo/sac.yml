@@ -5,7 +5,7 @@
 #
 #   python -m rl_zoo3.train --algo sac --env ddhls_gym/DDHLSResidual-v2 --gym-packages ddhls_gym \
 #     --conf-file agents/configs/zoo/sac.yml --eval-env-kwargs residual_scale:0.01 'info_level:"minimal"' observe_bias_speed:True \
-#     'residual_action:"harmonic_phased"' --eval-freq 10000 --save-freq 25000 --num-threads 1 --device cpu --seed 0
+#     'residual_action:"harmonic_phased"' harmonic_gate:True --eval-freq 10000 --save-freq 25000 --num-threads 1 --device cpu --seed 0
 #
 # What differs from `ddhls-gym train`:
 # - Model selection: ddhls-gym train evaluates on the six validation cases of
@@ -41,6 +41,7 @@ ddhls_gym/DDHLSResidual-v2:
     info_level: minimal
     observe_bias_speed: true
     residual_action: harmonic_phased
+    harmonic_gate: true
     randomize: true
   learning_rate: 0.0003
   buffer_size: 200000

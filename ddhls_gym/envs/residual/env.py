@@ -145,6 +145,12 @@ class DDHLSResidualEnv(DDHLSEnv):
     - ``residual_harmonics`` (``["cogging", "ripple"]``): the harmonics a harmonic residual uses; the
       others add no torque and their observation entries stay 0 (e.g. ``["ripple"]`` on AACA+CC, whose
       own law adapts the cogging);
+    - ``harmonic_gate`` (False): weight ``"harmonic_phased"``'s adaptation by a noise gate, as the registered
+      ``aaca-afc`` does (``ddhls_gym.task.noise_gate``): a harmonic adapts only where the table error has more
+      power at its order than at 2½ orders above it, where no harmonic of the shaft angle lives; at the start of
+      an episode a floor ``exp(−t / GATE_WARMUP_S)`` lets every harmonic adapt while the gate's bands settle. On
+      a plant with nothing periodic to cancel the untrained law then does no harm (without the gate it follows
+      the demodulated noise). Only with ``residual_action="harmonic_phased"``;
     - ``relative_reward`` (False): score tracking against the base controller's own error on the same
       episode: at every reset AACA runs alone (a zero residual) through a copy of the episode (same
       draws, noise and start), and the tracking term becomes ``−min((e / RMS_base)², 100)`` with that
@@ -168,7 +174,8 @@ class DDHLSResidualEnv(DDHLSEnv):
     - v2: the plant, suites and randomisation of ``DDHLS-v2``; AACA with the v2 plant's tuned constants and
       the phase-compensated cogging law; v0/v1 models do not load (``ModelMismatchError``). Added later,
       off by default so that every v2 number holds: ``observe_bias_speed``, ``relative_reward``,
-      ``observe_error_memory``, ``residual_action``, ``residual_harmonics`` and ``bias_action``.
+      ``observe_error_memory``, ``residual_action``, ``residual_harmonics``, ``bias_action`` and
+      ``harmonic_gate``.
     - v1 (deprecated): the plant of ``DDHLS-v1``; models trained on v0 load on v1 (same observation and action).
     - v0: initial version (``base_warmup_s`` added later, default 0: dynamics unchanged).
     """

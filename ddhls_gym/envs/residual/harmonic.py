@@ -41,7 +41,14 @@ from numba import njit
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.physics.params import PlantParams
 from ddhls_gym.task.loop_model import angle_response
-from ddhls_gym.task.noise_gate import GATE_BANDS, GATE_MARGIN, GATE_TAU_S, gate_weight
+from ddhls_gym.task.noise_gate import (
+    GATE_BANDS,
+    GATE_MARGIN,
+    GATE_OFFSET_ORDERS,
+    GATE_TAU_S,
+    GATE_WARMUP_S,
+    gate_weight,
+)
 from ddhls_gym.task.observation import ERROR_MEMORY_TAU_S, HARMONIC_NAMES, Obs
 
 __all__ = ["ADAPTATION", "HARMONIC_GAIN_N_M_S", "HARMONIC_KINDS", "HARMONIC_TAU_S", "PHASED", "PHASE_RANGE_RAD",
@@ -91,8 +98,8 @@ def _observe_row(i: int, o: np.ndarray, first: bool, orders: np.ndarray, lead: f
     ``ahead[i, h]`` is harmonic h's phase ``N_h θ̂⁺`` at the carried-forward angle, and ``basis[i, 2h:2h+2]`` its
     sine and cosine (0 for an order 0). A harmonic whose amplitudes are both zero gets NaN in ``basis[i, 2h]``
     instead: the torque computes the basis from ``ahead`` if it needs it (:func:`_basis`). With a noise gate
-    (``gate_const`` = (β, margin, floor decay), else empty) each harmonic's gate weight goes into ``gate[i]``
-    (:data:`GATE_LAYOUT`).
+    (``gate_const`` = (β, margin, floor decay, noise order offset), else empty), ``gate[i]`` holds each harmonic's
+    ``GATE_BANDS`` numbers, then the accumulated screw and nut angles, the floor, and each harmonic's weight.
     """
     z = np.float64(o[_Z])
     gated = gate_const.size > 0
@@ -120,8 +127,8 @@ def _observe_row(i: int, o: np.ndarray, first: bool, orders: np.ndarray, lead: f
             demodulated[i, 2 * h] += alpha * (z * s_h - demodulated[i, 2 * h])
             demodulated[i, 2 * h + 1] += alpha * (z * c_h - demodulated[i, 2 * h + 1])
             if gated:  # the weight, floored while the bands settle
-                weight = gate_weight(z, s_h, c_h, (k + 0.5) * gate[i, g0 + m], gate_const[0], gate_const[1],
-                                     gate[i], GATE_BANDS * h)
+                weight = gate_weight(z, s_h, c_h, (k + gate_const[3]) * gate[i, g0 + m], gate_const[0],
+                                     gate_const[1], gate[i], GATE_BANDS * h)
                 gate[i, g0 + 3 + h] = max(weight, gate[i, g0 + 2])
             carried = phase + k * speed * lead
             ahead[i, h] = carried
@@ -285,8 +292,8 @@ class HarmonicBank:
         The harmonics in use (``HARMONIC_KINDS``); the others add nothing and their entries stay zero.
     gate : bool
         Weight the loop-phased law's gain by a noise gate (:mod:`ddhls_gym.task.noise_gate`, with
-        ``GATE_TAU_S`` and ``GATE_MARGIN``, floored by ``exp(−t / GATE_TAU_S)`` while its bands settle), as
-        the registered canceller ``aaca-afc`` does; only with ``loop``.
+        ``GATE_TAU_S`` and ``GATE_MARGIN``, floored by ``exp(−t / GATE_WARMUP_S)`` while its bands settle), as
+        the registered canceller ``aaca-afc`` does (``GATE_WARMUP_S`` for the floor); only with ``loop``.
     """
 
     def __init__(self, n: int, params: PlantParams, control_period_s: float, adaptation: bool = False,
@@ -314,9 +321,11 @@ class HarmonicBank:
         if gate and self.loop is None:
             raise ConfigError("harmonic_gate: the noise gate weights the loop-phased law (residual_action "
                               "'harmonic_phased') only")
-        #: The noise gate's constants (β, margin, floor decay) and state (n, 7k + 3): empty without a gate.
+        #: The noise gate's constants (β, margin, floor decay, noise band's order offset) and state (n, 7k + 3),
+        #: both empty without a gate.
         self._gate_const = (np.array([1.0 - math.exp(-self.dt / GATE_TAU_S), GATE_MARGIN,
-                                      math.exp(-self.dt / GATE_TAU_S)]) if gate else np.zeros(0))
+                                      math.exp(-self.dt / GATE_WARMUP_S) if GATE_WARMUP_S > 0.0 else 0.0,
+                                      GATE_OFFSET_ORDERS]) if gate else np.zeros(0))
         self.gate = np.zeros((n, (GATE_BANDS + 1) * k + 3 if gate else 0))
 
     def start(self, rows: np.ndarray, observations: np.ndarray) -> None:
