@@ -25,8 +25,9 @@ the cogging and the 6th-harmonic ripple, here a controller of its own, with thre
 - the current-sensor orders, for the harmonics the design model has (:func:`afc_orders` leaves out a kind
   whose amplitude key is 0 there: a slotless motor's cogging, calibrated sensors' offset and mismatch);
 - a noise gate (``gate_tau_s``): in narrow bands, the demodulated power ``P_h`` at the harmonic and ``P_n`` at
-  order + ½ of the accumulated angle, where no harmonic lives; the update is weighted by
-  ``max(0, 1 − P_n / P_h)``, floored by ``exp(−t / gate_tau_s)`` until the bands have settled. Without it, on a
+  order + 2½ of the accumulated angle, where no harmonic lives (:mod:`ddhls_gym.task.noise_gate`); the update
+  is weighted by ``max(0, 1 − c P_n / P_h)`` with the margin c (``gate_margin``), optionally floored by
+  ``exp(−t / gate_warmup_s)`` at the start of an episode. Without it, on a
   plant with nothing to cancel the amplitudes follow the demodulated noise and add error (``docs/baselines.md``);
 - an optional leakage ρ (σ-modification).
 """
@@ -158,8 +159,8 @@ def afc_step(o: np.ndarray, base: np.ndarray, const: np.ndarray, gains: np.ndarr
     """One period of the canceller: observation ``o``, base command ``base`` (2,), total command into ``out``.
 
     State: ``angle`` (4,) the last encoder angles, then the accumulated ones; ``first`` (2,): 1 before the first
-    call, and the gate's floor ``exp(−t / gate_tau_s)``; ``amp`` (2, H, 2) the amplitudes (sin, cos) and ``dem``
-    (2, H, 8) the demodulated errors (sin, cos), the gate's narrow bands at the harmonic and at order + ½
+    call, and the gate's floor ``exp(−t / gate_warmup_s)``; ``amp`` (2, H, 2) the amplitudes (sin, cos) and ``dem``
+    (2, H, 8) the demodulated errors (sin, cos), the gate's narrow bands at the harmonic and at its noise order
     (sin, cos each) and their powers, per motor and harmonic.
     """
     z = o[_Z]
@@ -187,7 +188,7 @@ def afc_step(o: np.ndarray, base: np.ndarray, const: np.ndarray, gains: np.ndarr
             dem[m, h, 0] += alpha * (z * sg - dem[m, h, 0])
             dem[m, h, 1] += alpha * (z * cg - dem[m, h, 1])
             weight = 1.0
-            if const[C_GATE] > 0.0:  # the harmonic's power over a noise bin's (order + ½), in narrow bands
+            if const[C_GATE] > 0.0:  # the harmonic's power over its noise band's, in narrow bands
                 weight = gate_weight(z, sg, cg, (k + const[C_OFFSET]) * angle[2 + m], const[C_GATE], const[C_MARGIN],
                                      dem[m, h], 2)
                 weight = max(weight, first[1])  # until the narrow bands have settled, adapt at full gain

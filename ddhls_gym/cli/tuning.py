@@ -63,19 +63,17 @@ def _cmd_tune_afc(args: argparse.Namespace) -> int:
 
 def add_parsers(sub: Any) -> None:
     """Register this group's sub-commands on ``sub`` (the parser's sub-parsers)."""
-    tp = sub.add_parser("tune-pid", help="the PID baseline's documented bandwidth-tuning procedure")
-    tp.add_argument("--env-version", type=int, choices=(1, 2, 3), default=2,
-                    help="tune on the plant of DDHLS-v2 (default), DDHLS-v3 or DDHLS-v1")
-    tp.set_defaults(func=_cmd_tune_pid)
-    ta = sub.add_parser("tune-aaca", help="AACA's documented adaptation-rate tuning procedure")
-    ta.add_argument("--env-version", type=int, choices=(1, 2, 3), default=2,
-                    help="tune on the plant of DDHLS-v2 (default), DDHLS-v3 or DDHLS-v1")
-    ta.add_argument("--cogging", action="store_true",
-                    help="tune AACA+CC's cogging-compensation rate instead of the adaptation rate")
-    ta.set_defaults(func=_cmd_tune_aaca)
-    tf = sub.add_parser("tune-afc", help="the harmonic canceller's (aaca-afc) documented gain-tuning procedure")
-    tf.add_argument("--env-version", type=int, choices=(1, 2, 3), default=2,
-                    help="tune on the plant of DDHLS-v2 (default), DDHLS-v3 or DDHLS-v1")
-    tf.add_argument("--gate", action="store_true",
-                    help="choose the noise gate's margin and warm-up at the tuned gain instead of the gain")
-    tf.set_defaults(func=_cmd_tune_afc)
+    commands = {
+        "tune-pid": ("the PID baseline's documented bandwidth-tuning procedure", _cmd_tune_pid, None),
+        "tune-aaca": ("AACA's documented adaptation-rate tuning procedure", _cmd_tune_aaca,
+                      ("--cogging", "tune AACA+CC's cogging-compensation rate instead of the adaptation rate")),
+        "tune-afc": ("the harmonic canceller's (aaca-afc) documented gain-tuning procedure", _cmd_tune_afc,
+                     ("--gate", "choose the noise gate's margin and warm-up at the tuned gain instead of the gain")),
+    }
+    for name, (text, func, flag) in commands.items():
+        p = sub.add_parser(name, help=text)
+        p.add_argument("--env-version", type=int, choices=(1, 2, 3), default=2,
+                       help="tune on the plant of DDHLS-v2 (default), DDHLS-v3 or DDHLS-v1")
+        if flag is not None:
+            p.add_argument(flag[0], action="store_true", help=flag[1])
+        p.set_defaults(func=func)

@@ -7,8 +7,8 @@ time constant τ, the demodulated power at the harmonic's order N,
 
 ``P_h ≈ ⟨(z sin Nθ)⟩² + ⟨(z cos Nθ)⟩²``,
 
-with that at order N + ½ of the accumulated (unwrapped) shaft angle, where no harmonic of the shaft angle
-lives (``P_n``), and weights the adaptation by
+with that at order N + 2½ (``GATE_OFFSET_ORDERS``) of the accumulated (unwrapped) shaft angle, where no
+harmonic of the shaft angle lives (``P_n``), and weights the adaptation by
 
 ``w = max(0, 1 − c · P_n / P_h)``,
 
@@ -18,8 +18,8 @@ harmonic ``P_n / P_h`` scatters around 1 and the weight is mostly 0; a real harm
 bands are first-order low-passes (``β = 1 − exp(−dt/τ)``) of the demodulated products, and the powers are
 low-passes of the bands' squared magnitudes.
 
-``bands`` holds six numbers per harmonic, from ``offset``: the band at the harmonic (sin, cos), the band at
-N + ½ (sin, cos), ``P_h`` and ``P_n``. :func:`gate_weight` updates them and returns the weight.
+``bands`` holds six numbers per harmonic, from ``offset``: the band at the harmonic (sin, cos), the noise band
+(sin, cos), ``P_h`` and ``P_n``. :func:`gate_weight` updates them and returns the weight.
 """
 
 from __future__ import annotations
@@ -41,7 +41,8 @@ GATE_MARGIN = 4.0
 #: canceller's ``gate_warmup_s``); 0: none, chosen by the same procedure (a floor lets the harmonics adapt before
 #: the bands can tell them from noise, which on a plant with nothing to cancel leaves noise in the amplitudes).
 GATE_WARMUP_S = 0.0
-#: The noise band's order above the harmonic's: N + this, a half order, where no harmonic of the shaft angle lives.
+#: The noise band's order above the harmonic's: N + this, a half order where no harmonic of the shaft angle lives,
+#: far enough for the two bands to separate within a few tenths of a second at 60 rpm (2.5 Hz apart).
 GATE_OFFSET_ORDERS = 2.5
 
 
