@@ -461,7 +461,8 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
 
 _LABELS = {"aaca": "AACA", "aaca-cc": "AACA+CC", "aaca-afc": "AACA+AFC", "aaca-cc-afc": "AACA+CC+AFC",
            "aaca-cc-afc-ef": "AACA+CC+AFC, error-feedback rounding",
-           "ppo_cc": "PPO on AACA+CC", "law": "untrained law on AACA", "law_cc": "untrained law on AACA+CC"}
+           "ppo_cc": "PPO on AACA+CC", "ppo_v3": "PPO on AACA (v3 models)", "law": "untrained law on AACA",
+           "law_cc": "untrained law on AACA+CC"}
 
 
 def _ci(stat: dict[str, float], key: str, low: str, high: str, fmt: str) -> str:
