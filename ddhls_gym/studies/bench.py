@@ -15,8 +15,9 @@ with each step shared among ``vector_env_threads`` numba threads (``num_threads=
 fresh process importing, making, resetting and stepping once with numba's cache warm;
 ``cold_start_first_ever_s`` the same with an empty cache (every kernel compiled). The residual env runs
 AACA with a zero torque residual in the single-env figure and, batched, with the shipped harmonic action
-(``residual_action="harmonic_phased"``, its null action: every harmonic's gain held at zero), whose
-rate over the plain vector env's, the two timed in alternation, is ``residual_vector_vs_vector_env``.
+(``residual_action="harmonic_phased"`` with its noise gate, its null action: every harmonic's gain held at
+zero), whose rate over the plain vector env's, the two timed in alternation, is
+``residual_vector_vs_vector_env``.
 Training figures (PPO on the residual env beside PPO on Pendulum-v1, through the single-env and the
 batched path, and SAC) live in
 ``ddhls_gym.agents.bench_training``, because only ``agents`` may use torch and sb3; the ``bench``
@@ -47,7 +48,7 @@ def env_ids(env_version: int = 2) -> tuple[str, str]:
 
 BENCH_KWARGS = {"task": "low-speed/1um_s", "limits": {"max_error_m": 1.0}}
 #: The residual action of the shipped residual configurations (``agents/configs/ppo.yaml``).
-HARMONIC_KWARGS = {"residual_action": "harmonic_phased", "observe_bias_speed": True}
+HARMONIC_KWARGS = {"residual_action": "harmonic_phased", "harmonic_gate": True, "observe_bias_speed": True}
 
 
 def cpu_model() -> str:
