@@ -29,6 +29,10 @@ actions ``(a, b)``,
 
 so ``(a, b) = gain · (cos ψ, sin ψ)`` sets how fast the harmonic adapts and at which angle ψ (the closed loop's
 phase at that harmonic). Without an error at a harmonic its amplitudes do not move, whatever the actions.
+
+With ``harmonic_gate`` the loop-phased law's gain is weighted by the registered canceller's noise gate
+(:mod:`ddhls_gym.task.noise_gate`, its state in :attr:`HarmonicBank.gate`): a harmonic adapts only where the
+table error has more power at its order than in a band beside it, where no harmonic of the shaft angle lives.
 """
 
 from __future__ import annotations
@@ -116,7 +120,7 @@ def _observe_row(i: int, o: np.ndarray, first: bool, orders: np.ndarray, lead: f
         angle[i, m] = th
         speed_out[i, m] = speed
         if gated:
-            gate[i, g0 + m] += speed * dt  # the accumulated angle, for the noise band at order + ½
+            gate[i, g0 + m] += speed * dt  # the accumulated angle, for the noise band (a half order)
         for h in range(2 * m, 2 * m + 2):
             k = orders[h]
             if k == 0.0:  # no harmonic of this order: it adds nothing
@@ -293,7 +297,7 @@ class HarmonicBank:
     gate : bool
         Weight the loop-phased law's gain by a noise gate (:mod:`ddhls_gym.task.noise_gate`, with
         ``GATE_TAU_S`` and ``GATE_MARGIN``, floored by ``exp(−t / GATE_WARMUP_S)`` while its bands settle), as
-        the registered canceller ``aaca-afc`` does (``GATE_WARMUP_S`` for the floor); only with ``loop``.
+        the registered canceller ``aaca-afc`` does; only with ``loop``.
     """
 
     def __init__(self, n: int, params: PlantParams, control_period_s: float, adaptation: bool = False,
