@@ -52,6 +52,7 @@ __all__ = [
     "load_residual_policy",
     "lstm_forward",
     "mlp_forward",
+    "model_env_kwargs",
     "model_env_version",
     "observation_names",
     "observation_names_of",
@@ -158,6 +159,31 @@ def save_normalization(vecnormalize: Any, path: Path) -> None:
 LSTMLayer = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
+def model_env_kwargs(env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The kwargs of a training configuration's or model's ``env_kwargs`` that define the residual it acts through.
+
+    ``residual_scale``; ``aaca_gains``, ``base_warmup_s``, ``observe_bias_speed``, ``observe_error_memory``,
+    ``residual_action``, ``residual_harmonics`` and ``harmonic_gate`` when they are set (e.g. on AACA+CC). The
+    training-only ones (the task, the episode, the reward's weights) are left out.
+    """
+    kw = env_kwargs
+    out: dict[str, Any] = {"residual_scale": float(kw.get("residual_scale", 0.01))}
+    if kw.get("aaca_gains"):
+        out["aaca_gains"] = dict(kw["aaca_gains"])
+    if kw.get("base_warmup_s"):
+        out["base_warmup_s"] = float(kw["base_warmup_s"])
+    for flag in ("observe_bias_speed", "observe_error_memory"):
+        if kw.get(flag):
+            out[flag] = True
+    if kw.get("residual_action", "torque") != "torque":
+        out["residual_action"] = kw["residual_action"]
+        if "residual_harmonics" in kw:
+            out["residual_harmonics"] = list(kw["residual_harmonics"])
+        if kw.get("harmonic_gate"):
+            out["harmonic_gate"] = True
+    return out
+
+
 class ResidualPolicy:
     """A loaded residual policy: ``act(obs)`` returns the deterministic residual for one observation.
 
@@ -204,27 +230,10 @@ class ResidualPolicy:
     def env_kwargs(self) -> dict[str, Any]:
         """``DDHLSResidual`` kwargs that define the policy's base controller and authority.
 
-        ``residual_scale``; ``aaca_gains``, ``base_warmup_s``, ``observe_bias_speed``,
-        ``observe_error_memory``, ``residual_action``, ``residual_harmonics`` and ``harmonic_gate`` when it was
-        trained with them (e.g. on AACA+CC).
-        Evaluate it with these, as ``evaluate`` and ``compare`` do.
+        :func:`model_env_kwargs` of its recorded ``env_kwargs``; evaluate it with these, as ``evaluate`` and
+        ``compare`` do.
         """
-        kw = self.metadata["env_kwargs"]
-        out: dict[str, Any] = {"residual_scale": self.residual_scale}
-        if kw.get("aaca_gains"):
-            out["aaca_gains"] = dict(kw["aaca_gains"])
-        if kw.get("base_warmup_s"):
-            out["base_warmup_s"] = float(kw["base_warmup_s"])
-        for flag in ("observe_bias_speed", "observe_error_memory"):
-            if kw.get(flag):
-                out[flag] = True
-        if kw.get("residual_action", "torque") != "torque":
-            out["residual_action"] = kw["residual_action"]
-            if "residual_harmonics" in kw:
-                out["residual_harmonics"] = list(kw["residual_harmonics"])
-            if kw.get("harmonic_gate"):
-                out["harmonic_gate"] = True
-        return out
+        return model_env_kwargs(self.metadata["env_kwargs"])
 
     @property
     def group(self) -> str:

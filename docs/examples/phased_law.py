@@ -16,11 +16,9 @@ from scipy import stats
 
 import ddhls_gym  # noqa: F401
 from ddhls_gym.agents.config import load_config
+from ddhls_gym.agents.policy import model_env_kwargs
 from ddhls_gym.agents.validation import VALIDATION_CASES
 from ddhls_gym.envs.residual.base import null_action
-
-KEYS = ("residual_action", "residual_harmonics", "harmonic_gate", "residual_scale", "aaca_gains", "base_warmup_s",
-        "observe_bias_speed")
 
 
 def rms(kwargs: dict, reference: dict, plant: dict | None, bias: float | None, action: np.ndarray) -> float:
@@ -38,7 +36,7 @@ def main() -> None:
     """Print the law's validation ratios per shipped configuration."""
     for name in ("ppo", "ppo_cc"):
         config = load_config(f"agents/configs/{name}.yaml")
-        kwargs = {k: v for k, v in config.env_kwargs.items() if k in KEYS}
+        kwargs = model_env_kwargs(config.env_kwargs)  # what a model of the configuration is evaluated with
         null = null_action(kwargs["residual_action"])
         ratios = [rms(kwargs, ref, plant, bias, np.zeros_like(null)) / rms(kwargs, ref, plant, bias, null)
                   for _, ref, plant, bias in VALIDATION_CASES]
