@@ -139,13 +139,20 @@ def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: li
 
 
 def _base_of(env_kwargs: dict[str, Any]) -> str:
-    """The base controller of a residual environment configuration."""
-    return "aaca-cc" if env_kwargs.get("aaca_gains", {}).get("cogging_compensation") else "aaca"
+    """The registered base controller of a residual environment configuration (AACA with cogging law: AACA+CC)."""
+    base = env_kwargs.get("base_controller", "aaca")
+    if base == "aaca" and (env_kwargs.get("aaca_gains") or {}).get("cogging_compensation"):
+        return "aaca-cc"
+    return base
 
 
 def _law_group(env_kwargs: dict[str, Any]) -> str:
-    """The report's name of a configuration's untrained law: ``law`` on AACA, ``law_cc`` on AACA+CC."""
-    return "law_cc" if _base_of(env_kwargs) == "aaca-cc" else "law"
+    """The report's name of a configuration's untrained law: ``law``, ``law_cc`` or ``law_<base>``.
+
+    ``law`` on AACA, ``law_cc`` on AACA+CC, ``law_<base>`` on another registered base.
+    """
+    base = _base_of(env_kwargs)
+    return {"aaca": "law", "aaca-cc": "law_cc"}.get(base, f"law_{base}")
 
 
 def _has_law(env_kwargs: dict[str, Any]) -> bool:
@@ -340,7 +347,7 @@ def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out:
         r["records"].sort(key=lambda rec: order[(rec["case"], rec["seed"])])
     with staging_directory(out) as stage:
         report = write_report(results, list(suites), stage, list(seeds), drive_mode, plant,
-                              [str(m) for m in models], version=version)
+                              [str(m) for m in models], version=version, submission=out.resolve().name)
         replace_directory(stage, out)
     return report
 
@@ -365,11 +372,12 @@ def check_output_directory(out: Path) -> None:
 
 
 def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, seeds: list[int], drive_mode: str,
-                 plant: Any, models: list[str], version: int = 2) -> dict[str, Any]:
-    """Statistics, ``results.json``, ``results.md`` and plots from evaluated controllers.
+                 plant: Any, models: list[str], version: int = 2, submission: str | None = None) -> dict[str, Any]:
+    """Statistics, ``results.json``, ``results.md``, ``leaderboard.md`` and plots from evaluated controllers.
 
     ``results`` hold AACA's and PID's (:func:`evaluate_controller`), optionally AACA+CC's, and residual
-    models; ``models`` are their directories (for learning curves and the cogging analysis).
+    models; ``models`` are their directories (for learning curves and the cogging analysis). ``submission``: the
+    submission's name on the leaderboard (the final output directory's; default ``out``'s).
     """
     from ddhls_gym.task.suites import list_cases
 
@@ -415,7 +423,7 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
         ref = members[best][0]
         against[group] = {algo: aggregate(members[algo], ref) for algo in algos}
     per_case = {}
-    base_scores = {k: case_matrix(baselines[k]["records"], cases) for k in ("aaca", "aaca-cc") if k in baselines}
+    base_scores = {k: case_matrix(baselines[k]["records"], cases) for k in baselines}
     # each model against its own base controller, and each registered stack against the controller it builds on
     stacked = [{"label": k, "meta": {"base": b}, "records": baselines[k]["records"]}
                for k, b in BUILT_ON.items() if k in baselines and b in baselines]
@@ -451,6 +459,11 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
               "cogging_analysis": analysis}
     write_json(out / "results.json", result)
     write_text(out / "results.md", markdown_table(result))
+    from ddhls_gym.studies.leaderboard import HEADLINE, build_leaderboard, leaderboard_markdown
+
+    # the leaderboard's headline table of this one submission (named by the output directory), as README shows it
+    board = build_leaderboard([(submission or out.name, result)])
+    write_text(out / "leaderboard.md", leaderboard_markdown(board, suites=[HEADLINE] if HEADLINE in table else None))
     from ddhls_gym.agents.report_plots import plot_learning_curves, plot_traces
 
     shown = [baselines[k] for k in model_based] + [m[0] for m in algos.values()]

@@ -130,6 +130,9 @@ def _check_env_kwargs(kwargs: Any, where: str) -> dict[str, Any]:
             not _finite_number(kwargs["base_warmup_s"]) or kwargs["base_warmup_s"] < 0):
         raise ModelMismatchError(f"{where}: env_kwargs.base_warmup_s = {kwargs['base_warmup_s']!r}: "
                                  "must be a non-negative number")
+    if "base_controller" in kwargs and not isinstance(kwargs["base_controller"], str):
+        raise ModelMismatchError(f"{where}: env_kwargs.base_controller = {kwargs['base_controller']!r}: must be a "
+                                 "registered controller's name")
     if kwargs.get("aaca_gains") is not None and not isinstance(kwargs["aaca_gains"], dict):
         raise ModelMismatchError(f"{where}: env_kwargs.aaca_gains = {kwargs['aaca_gains']!r}: must be a mapping")
     action = kwargs.get("residual_action", "torque")
@@ -162,12 +165,14 @@ LSTMLayer = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 def model_env_kwargs(env_kwargs: dict[str, Any]) -> dict[str, Any]:
     """The kwargs of a training configuration's or model's ``env_kwargs`` that define the residual it acts through.
 
-    ``residual_scale``; ``aaca_gains``, ``base_warmup_s``, ``observe_bias_speed``, ``observe_error_memory``,
-    ``residual_action``, ``residual_harmonics`` and ``harmonic_gate`` when they are set (e.g. on AACA+CC). The
-    training-only ones (the task, the episode, the reward's weights) are left out.
+    ``residual_scale``; ``base_controller``, ``aaca_gains``, ``base_warmup_s``, ``observe_bias_speed``,
+    ``observe_error_memory``, ``residual_action``, ``residual_harmonics`` and ``harmonic_gate`` when they are set
+    (e.g. on AACA+CC). The training-only ones (the task, the episode, the reward's weights) are left out.
     """
     kw = env_kwargs
     out: dict[str, Any] = {"residual_scale": float(kw.get("residual_scale", 0.01))}
+    if kw.get("base_controller", "aaca") != "aaca":
+        out["base_controller"] = kw["base_controller"]
     if kw.get("aaca_gains"):
         out["aaca_gains"] = dict(kw["aaca_gains"])
     if kw.get("base_warmup_s"):

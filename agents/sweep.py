@@ -67,6 +67,7 @@ from ddhls_gym.agents.config import (
     show_value,
 )
 from ddhls_gym.atomic import write_json, write_text
+from ddhls_gym.envs.residual.base import base_controller_names
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.workers import map_in_workers
 
@@ -444,9 +445,9 @@ class TrialEvaluation:
         if not isinstance(label, str) or kind != "residual":
             raise ConfigError(f"{source}: label and kind must be a string and 'residual'")
         if not (isinstance(meta, Mapping) and isinstance(meta.get("path"), str) and isinstance(meta.get("algo"), str)
-                and isinstance(meta.get("group", ""), str) and meta.get("base", "aaca") in ("aaca", "aaca-cc")):
-            raise ConfigError(f"{source}: meta: needs path and algo (strings), group a string, base 'aaca' or "
-                              "'aaca-cc'")
+                and isinstance(meta.get("group", ""), str) and meta.get("base", "aaca") in base_controller_names()):
+            raise ConfigError(f"{source}: meta: needs path and algo (strings), group a string, base a registered "
+                              f"controller {base_controller_names()}")
         meta = dict(meta)
         if directory is not None:
             base = Path(directory).resolve()

@@ -39,6 +39,7 @@ from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.drivetrain import axial_mode
 from ddhls_gym.physics.params import LuGreParams, PlantParams, real_number, show_value
 from ddhls_gym.physics.presets import plant_preset
+from ddhls_gym.task.noise_gate import GATE_BANDS, GATE_TAU_S
 from ddhls_gym.task.observation import (
     ACCEL_SCALE_M_S2,
     ERROR_SCALE_M,
@@ -54,6 +55,28 @@ __all__ = ["AACAController", "AACAGains", "make_aaca", "tuned_gains"]
 
 #: AACA+CC (phase-compensated) adapts its cogging estimate only below this fraction of the axial mode.
 COGGING_MODE_FRACTION = 0.7
+#: The order of the cogging law's noise band above the cogging's (``AACAGains.cogging_gate_offset_orders``).
+#: The law adapts from the first period, while the cogging is still whole, so the gate must tell a harmonic from
+#: noise within a fraction of a second: the bands' first-order low-pass (τ = ``GATE_TAU_S``) passes
+#: ``1 / (1 + (Δω τ)²)`` of the harmonic's power at Δω = offset × ω_shaft, which at 60 rpm is 6 % for the harmonic
+#: cancellers' 2½ orders (the gate's weight cannot then pass 1 − 0.06 c) and 0.4 % for 10½ orders; a half order,
+#: where no harmonic of the shaft angle lives.
+COGGING_GATE_OFFSET_ORDERS = 10.5
+
+
+def _gate_weight(z: float, s: float, c: float, reference_angle: float, beta: float, margin: float,
+                 bands: list[float], j: int) -> float:
+    """``ddhls_gym.task.noise_gate.gate_weight`` in plain Python (``act_reference``'s copy, the same arithmetic)."""
+    sr, cr = math.sin(reference_angle), math.cos(reference_angle)
+    bands[j] += beta * (z * s - bands[j])
+    bands[j + 1] += beta * (z * c - bands[j + 1])
+    bands[j + 2] += beta * (z * sr - bands[j + 2])
+    bands[j + 3] += beta * (z * cr - bands[j + 3])
+    bands[j + 4] += beta * (bands[j] * bands[j] + bands[j + 1] * bands[j + 1] - bands[j + 4])
+    bands[j + 5] += beta * (bands[j + 2] * bands[j + 2] + bands[j + 3] * bands[j + 3] - bands[j + 5])
+    if bands[j + 4] <= 0.0:
+        return 0.0
+    return max(0.0, 1.0 - margin * bands[j + 5] / bands[j + 4])
 
 
 def _loop_phase(w: float, j: float, c1: float, ki: float, c2: float, wc: float, tau: float) -> tuple[float, float]:
@@ -97,6 +120,7 @@ _GAIN_RANGES = {
     "reference_error_rad_s": (0.0, True, MAX_GAIN),
     "identifier_forgetting_s": (0.0, True, MAX_GAIN),
     "identifier_noise_n_m": (0.0, True, MAX_GAIN),
+    "cogging_gate_offset_orders": (0.0, True, MAX_GAIN),
 }
 
 
@@ -125,6 +149,12 @@ class AACAGains:
     # rotated by the closed loop's phase at the cogging frequency (docs/aaca.md, "Cogging compensation");
     # None: on, except on the v1 plant (its published design)
     cogging_phase_compensation: bool | None = None
+    # AACA+CC's noise gate (``ddhls_gym.task.noise_gate``, the harmonic cancellers' gate): a shaft's cogging law
+    # adapts only where its e2 holds the cogging order above the noise next to it. The margin c (0: no gate, the
+    # v1 plant's design) is chosen by `tune-aaca --cogging-gate`; the noise band lies this many orders above the
+    # cogging's (``COGGING_GATE_OFFSET_ORDERS``)
+    cogging_gate_margin: float = 0.0
+    cogging_gate_offset_orders: float = COGGING_GATE_OFFSET_ORDERS
 
     def __post_init__(self) -> None:
         """Check every field (`ConfigError` naming ``aaca_gains.<field>``); the bound pairs become tuples."""
@@ -152,6 +182,9 @@ class AACAGains:
                     op = ">" if open_low else ">="
                     raise ConfigError(f"{key} = {show_value(value)}: must be {op} {low:g} and <= {high:g} "
                                       "(beyond any useful gain; the compiled law's arithmetic stays finite)")
+        if 0.0 < self.cogging_gate_margin < 1.0:
+            raise ConfigError(f"aaca_gains.cogging_gate_margin = {show_value(self.cogging_gate_margin)}: must be 0 "
+                              "(no gate) or >= 1")
 
 
 class _Identifier:
@@ -331,7 +364,7 @@ class AACAController(Controller):
                  bias_rad_s: float = 2 * math.pi, control_period_s: float = 1e-3,
                  bias_schedule: Any = None) -> None:
         self.params = params = params or PlantParams()
-        self.gains = gains = gains or tuned_gains(params)
+        self.gains = gains = gains or tuned_gains(params, drive_mode=drive_mode)
         self.dual = drive_mode == "dual"
         self.bias = bias_rad_s if self.dual else 0.0
         self.bias_schedule = None if bias_schedule is None or not self.dual else check_schedule(bias_schedule)
@@ -372,6 +405,11 @@ class AACAController(Controller):
         self._cog_tau = (delay + 1.0) * self.dt if phased else -1.0  # < 0: no phase in the update
         # the phase is the rigid model's: near the drive train's axial mode it is wrong by up to 180°, so the
         # cogging law adapts only below COGGING_MODE_FRACTION of that mode (above it the loop filters the cogging)
+        self._cog_gate_beta = 1.0 - math.exp(-self.dt / GATE_TAU_S) if gains.cogging_gate_margin > 0.0 else 0.0
+        # the bands separate when the noise band lies a band's width away: offset × |ω| × τ ≥ 1; below that speed
+        # (the single drive's screw at its feed) the gate cannot tell a harmonic from noise and the law adapts
+        # ungated, the cogging then a slow function of position
+        self._cog_gate_wsep = 1.0 / (gains.cogging_gate_offset_orders * GATE_TAU_S)
         self._cog_wmax = math.inf
         if phased and params.drivetrain.model == "compliant":
             mode_hz, _ = axial_mode(params, drive_mode)
@@ -465,6 +503,7 @@ class AACAController(Controller):
         st[K.S_ID_THETA:K.S_ID_THETA + K.N_ID] = self._id["theta"]
         st[K.S_ID_P:K.S_ID_P + K.N_ID * K.N_ID] = self._id["p"]
         self._cog = [0.0, 0.0, 0.0, 0.0]
+        self._cog_gate = [0.0] * (2 + 2 * GATE_BANDS)  # act_reference's copy of the gate (the kernel's S_CCG)
         self._k = 0  # periods since reset (act_reference's clock of the bias schedule)
         self._schedule[:] = self._schedule0  # the episode's own bias again (``follow_bias`` may have changed it)
         if self.dual:
@@ -592,6 +631,20 @@ class AACAController(Controller):
             if abs(w_cog[1]) > self._cog_wmax:
                 g1 = 0.0
             us, uc = o[Obs.SIN_SCREW_COGGING], o[Obs.COS_SCREW_COGGING]
+            beta = self._cog_gate_beta
+            if beta > 0.0:  # the noise gate: each shaft's law adapts only where its e2 holds the cogging order
+                gate, margin = self._cog_gate, self.gains.cogging_gate_margin
+                gate[0] += w_s * dt
+                offset = self.gains.cogging_gate_offset_orders
+                weight = _gate_weight(e2[0], us, uc, (self._cog_n[0] + offset) * gate[0], beta, margin, gate, 2)
+                if abs(bias + v_d / p) >= self._cog_gate_wsep:
+                    g0 *= weight
+                if dual:
+                    gate[1] += w_n * dt
+                    weight = _gate_weight(e2[1], o[Obs.SIN_NUT_COGGING], o[Obs.COS_NUT_COGGING],
+                                          (self._cog_n[1] + offset) * gate[1], beta, margin, gate, 2 + GATE_BANDS)
+                    if abs(bias) >= self._cog_gate_wsep:
+                        g1 *= weight
             if self._cog_tau >= 0.0:  # the regressor advanced by the loop's phase at the cogging frequency
                 cp, sp = _loop_phase(w_cog[0], self._j_nom[0], c1, ki, self._c2[0], self._wc[0], self._cog_tau)
                 us, uc = us * cp + uc * sp, uc * cp - us * sp
@@ -615,14 +668,16 @@ class AACAController(Controller):
                         dtype=np.float32)
 
 
-def tuned_gains(params: PlantParams, **overrides: Any) -> AACAGains:
+def tuned_gains(params: PlantParams, drive_mode: str = "dual", **overrides: Any) -> AACAGains:
     """AACA's gains for a controller designed on ``params``: its plant generation's tuned bandwidth and rates.
 
-    ``overrides`` are :class:`AACAGains` fields (an unknown one or a bad value raises ``ConfigError`` naming it).
+    ``drive_mode`` picks the cogging rate tuned on that drive; ``overrides`` are :class:`AACAGains` fields (an
+    unknown one or a bad value raises ``ConfigError`` naming it).
     """
     tuned = tuned_constants(params)
+    rate = tuned.cogging_rate_single if drive_mode == "single" else tuned.cogging_rate
     base = {"bandwidth_hz": tuned.bandwidth_hz, "adaptation_rate": tuned.adaptation_rate,
-            "cogging_rate": tuned.cogging_rate}
+            "cogging_rate": rate, "cogging_gate_margin": tuned.cogging_gate_margin}
     names = [f.name for f in dataclasses.fields(AACAGains)]
     unknown = [k for k in overrides if k not in names]
     if unknown:
@@ -646,6 +701,6 @@ def make_aaca(params: PlantParams | Any = None, *, drive_mode: str = "dual",
     if not isinstance(gains, AACAGains):
         if gains is not None and not isinstance(gains, Mapping):
             raise ConfigError(f"aaca_gains: expected a mapping of AACAGains fields, got {type(gains).__name__}")
-        gains = tuned_gains(params, **dict(gains or {}))
+        gains = tuned_gains(params, drive_mode=drive_mode, **dict(gains or {}))
     return AACAController(params, gains, drive_mode=drive_mode, bias_rad_s=bias_rad_s,
                           control_period_s=control_period_s, bias_schedule=bias_schedule)

@@ -12,7 +12,8 @@ State ``s`` (float64): ``S_CHI`` (2), ``S_C`` (2), ``S_J`` (2), ``S_D`` (2), ``S
 rolling component (bearings, guide, nut rolling) ``σ̂0, σ̂1, σ̂2, ẑ0, ẑ1`` from ``S_EST + 5k``, then
 the screw-shaft identifier (:func:`identify`) from ``S_ID``: its steps, informative samples,
 filter states (``N_ID_SIG`` signals × 2 stages), estimates (``N_ID``) and covariance (``N_ID²``);
-then the optional cogging compensation's four coefficients from ``S_CC``, then scratch space.
+then the optional cogging compensation's four coefficients from ``S_CC`` and its noise gate from ``S_CCG`` (the
+shafts' accumulated angles, then ``GATE_BANDS`` numbers per shaft), then scratch space.
 Constants ``c``: see :func:`pack_constants`.
 """
 
@@ -24,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from ddhls_gym.physics.bias_schedule import SCHEDULE_SIZE, bias_at, bias_rate_at, pack_schedule
+from ddhls_gym.task.noise_gate import GATE_BANDS, gate_weight
 from ddhls_gym.task.observation import (
     ACCEL_SCALE_M_S2,
     ERROR_SCALE_M,
@@ -46,7 +48,10 @@ S_ID_THETA = S_ID_FILT + 2 * N_ID_SIG
 S_ID_P = S_ID_THETA + N_ID
 # cogging compensation (optional): (sin, cos) coefficients of the screw's and the nut's cogging estimate
 S_CC = S_ID_P + N_ID * N_ID
-S_SCRATCH = S_CC + 4  # the identifier's regressor and P·φ (work space, no allocation per step)
+# its noise gate (``ddhls_gym.task.noise_gate``): the accumulated screw and nut angles, then each shaft's bands
+S_CCG = S_CC + 4
+S_CCG_BANDS = S_CCG + 2
+S_SCRATCH = S_CCG_BANDS + 2 * GATE_BANDS  # the identifier's regressor and P·φ (work space, no allocation per step)
 S_K = S_SCRATCH + 2 * N_ID  # control periods since reset (the time of a bias schedule)
 N_STATE = S_K + 1
 # constants
@@ -68,7 +73,11 @@ C_CC_LEAD = C_CC_GAIN + 2  # rotation of the feedforward's regressor per rad/s o
 C_CC_N = C_CC_LEAD + 2  # cogging periods per revolution, per shaft
 C_CC_TAU = C_CC_N + 2  # the loop's lag [s] in the update's phase (< 0: no phase)
 C_CC_WMAX = C_CC_TAU + 1  # the cogging law adapts only below this cogging frequency [rad/s]
-C_SCHED = C_CC_WMAX + 1  # the packed bias schedule (``ddhls_gym.physics.bias_schedule``; 0 knots: constant bias)
+C_CC_GATE = C_CC_WMAX + 1  # the noise gate's low-pass coefficient 1 − e^{−dt/τ} (0: no gate), then its margin
+C_CC_MARGIN = C_CC_GATE + 1
+C_CC_OFFSET = C_CC_MARGIN + 1  # the noise band's order above the cogging's
+C_CC_WSEP = C_CC_OFFSET + 1  # the slowest shaft speed [rad/s] at which the gate's two bands separate
+C_SCHED = C_CC_WSEP + 1  # the packed bias schedule (``ddhls_gym.physics.bias_schedule``; 0 knots: constant bias)
 N_CONST = C_SCHED + SCHEDULE_SIZE
 
 
@@ -285,6 +294,19 @@ def aaca_step(o, s, c, out):  # pragma: no cover - compiled
         if abs(wc1) > c[C_CC_WMAX]:
             g1 = 0.0
         us, uc = o[Obs.SIN_SCREW_COGGING], o[Obs.COS_SCREW_COGGING]
+        if c[C_CC_GATE] > 0.0:  # the noise gate: each shaft's law adapts only where its e2 holds the cogging order
+            s[S_CCG] += w_s * dt  # (on a shaft too slow for the bands to separate the law adapts ungated)
+            weight = gate_weight(e2_0, us, uc, (c[C_CC_N] + c[C_CC_OFFSET]) * s[S_CCG], c[C_CC_GATE],
+                                 c[C_CC_MARGIN], s, S_CCG_BANDS)
+            if abs(w0 + v_d / p) >= c[C_CC_WSEP]:
+                g0 *= weight
+            if c[C_DUAL] != 0.0:
+                s[S_CCG + 1] += w_n * dt
+                weight = gate_weight(e2_1, o[Obs.SIN_NUT_COGGING], o[Obs.COS_NUT_COGGING],
+                                     (c[C_CC_N + 1] + c[C_CC_OFFSET]) * s[S_CCG + 1], c[C_CC_GATE], c[C_CC_MARGIN],
+                                     s, S_CCG_BANDS + GATE_BANDS)
+                if abs(w0) >= c[C_CC_WSEP]:
+                    g1 *= weight
         if tau >= 0.0:  # the regressor advanced by the loop's phase at the cogging frequency
             cp, sp = _loop_phase(wc0, c[C_JNOM], c1, ki, c[C_C2], c[C_WC], tau)
             us, uc = us * cp + uc * sp, uc * cp - us * sp
@@ -342,6 +364,10 @@ def pack_constants(ctrl) -> np.ndarray:
     c[C_CC_N:C_CC_N + 2] = ctrl._cog_n
     c[C_CC_TAU] = ctrl._cog_tau
     c[C_CC_WMAX] = ctrl._cog_wmax
+    c[C_CC_GATE] = ctrl._cog_gate_beta
+    c[C_CC_MARGIN] = ctrl.gains.cogging_gate_margin
+    c[C_CC_OFFSET] = ctrl.gains.cogging_gate_offset_orders
+    c[C_CC_WSEP] = ctrl._cog_gate_wsep
     if ctrl.dual and ctrl.bias_schedule is not None:
         c[C_SCHED:C_SCHED + SCHEDULE_SIZE] = pack_schedule(ctrl.bias_schedule)
     return c

@@ -265,6 +265,14 @@ class AFCController(Controller):
         if match is not None:
             match(bias_rad_s, bias_schedule)
 
+    def follow_bias(self, schedule: np.ndarray) -> None:
+        """The base controller follows a bias speed decided during the run (the canceller reads the encoders)."""
+        self.base.follow_bias(schedule)
+
+    def shaft_loop(self) -> np.ndarray:
+        """The base controller's loop model (``AACAController.shaft_loop``), which the canceller's phase uses."""
+        return self.base.shaft_loop()
+
     def reset(self, seed: int | None = None) -> None:
         """Zero the amplitudes and the error memory; reset the base controller."""
         self.base.reset(seed)

@@ -1,8 +1,9 @@
 """The baselines' tuned constants, per plant generation, as the documented procedures chose them.
 
 The tuning procedures (:mod:`ddhls_gym.studies.tuning`; ``ddhls-gym tune-pid``, ``tune-aaca``,
-``tune-aaca --cogging``) choose the loop bandwidth and the adaptation rates on validation references
-that no suite holds. What a loop can take depends on the drive train: the rigid, undelayed plant of
+``tune-aaca --cogging``, ``tune-aaca --cogging-gate``) choose the loop bandwidth, the adaptation rates and
+AACA+CC's noise gate on validation references that no suite holds.
+What a loop can take depends on the drive train: the rigid, undelayed plant of
 ``DDHLS-v1`` supports 40 Hz, while one period of computation delay on the compliant drive train
 makes that loop unstable (``docs/physics.md``, section 12). So the constants are kept per plant
 generation, and a controller designed for a plant takes those of its generation
@@ -33,6 +34,10 @@ class TunedConstants:
         AACA's adaptation rate (``ddhls-gym tune-aaca``).
     cogging_rate : float
         AACA+CC's cogging-compensation rate (``ddhls-gym tune-aaca --cogging``).
+    cogging_rate_single : float
+        The same rate on the single drive (``ddhls-gym tune-aaca --cogging --drive-mode single``).
+    cogging_gate_margin : float
+        The margin of AACA+CC's noise gate (``ddhls-gym tune-aaca --cogging-gate``; 0: no gate).
     afc_gain : float
         The harmonic canceller's adaptation gain (``ddhls-gym tune-afc``; ``ddhls_gym.baselines.afc``).
     lag_s : float
@@ -42,15 +47,20 @@ class TunedConstants:
     bandwidth_hz: float
     adaptation_rate: float
     cogging_rate: float
+    cogging_rate_single: float
+    cogging_gate_margin: float
     afc_gain: float
     lag_s: float
 
 
 #: Plant generation -> its tuned constants (``docs/baselines.md`` has the tuning tables).
 TUNED: dict[str, TunedConstants] = {
-    "v1": TunedConstants(bandwidth_hz=40.0, adaptation_rate=0.1, cogging_rate=3.0, afc_gain=2.0, lag_s=1e-3),
-    "v2": TunedConstants(bandwidth_hz=20.0, adaptation_rate=0.02, cogging_rate=1.0, afc_gain=1.0, lag_s=2e-3),
-    "v3": TunedConstants(bandwidth_hz=50.0, adaptation_rate=0.05, cogging_rate=3.0, afc_gain=2.0, lag_s=5e-4),
+    "v1": TunedConstants(bandwidth_hz=40.0, adaptation_rate=0.1, cogging_rate=3.0, cogging_rate_single=10.0,
+                         cogging_gate_margin=0.0, afc_gain=2.0, lag_s=1e-3),
+    "v2": TunedConstants(bandwidth_hz=20.0, adaptation_rate=0.02, cogging_rate=3.0, cogging_rate_single=10.0,
+                         cogging_gate_margin=4.0, afc_gain=1.0, lag_s=2e-3),
+    "v3": TunedConstants(bandwidth_hz=50.0, adaptation_rate=0.05, cogging_rate=10.0, cogging_rate_single=30.0,
+                         cogging_gate_margin=8.0, afc_gain=2.0, lag_s=5e-4),
 }
 
 

@@ -5,13 +5,16 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from ddhls_gym.errors import ConfigError
+
 __all__ = ["add_parsers"]
 
 
-def _print_tuning(rows: list[dict], key: str, label: str, chosen: float, version: int) -> None:
+def _print_tuning(rows: list[dict], key: str, label: str, chosen: float, version: int,
+                  tuned_key: str | None = None) -> None:
     from ddhls_gym.baselines.tuned import TUNED
 
-    default = getattr(TUNED[f"v{version}"], key)
+    default = getattr(TUNED[f"v{version}"], tuned_key or key)
     print(f"{label:>14} {'mean RMS [nm]':>14} {'terminated':>10} {'admissible':>10}")
     for r in rows:
         print(f"{r[key]:>14g} {r['mean_rms_error_nm']:>14.2f} {r['terminated']!s:>10} {r['admissible']!s:>10}")
@@ -27,11 +30,33 @@ def _cmd_tune_pid(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune_aaca(args: argparse.Namespace) -> int:
-    from ddhls_gym.studies.tuning import tune_aaca, tune_aaca_cogging
+    from ddhls_gym.studies.tuning import DO_NO_HARM, tune_aaca, tune_aaca_cogging, tune_aaca_cogging_gate
 
+    if args.cogging and args.cogging_gate:
+        raise ConfigError("tune-aaca: --cogging and --cogging-gate are separate procedures; give one")
+    if args.cogging_gate:
+        margin, rows = tune_aaca_cogging_gate(version=args.env_version)
+        print(f"DDHLS-v{args.env_version}: AACA+CC's noise gate, margin c")
+        print("  margin  mean RMS [nm]  slotless ratio  admissible")
+        for r in rows:
+            print(f"  {r['cogging_gate_margin']:6g}  {r['mean_rms_error_nm']:13.3f}  "
+                  f"{r['slotless_ratio_to_aaca']:14.3f}  {r['admissible']}")
+        half = 1.0 + (DO_NO_HARM - 1.0) / 2.0
+        if margin is None:
+            print(f"no margin is admissible within {half:g} on the slotless plant")
+            return 1
+        from ddhls_gym.baselines.tuned import TUNED
+
+        tuned = TUNED[f"v{args.env_version}"].cogging_gate_margin
+        print(f"chosen: {margin:g} (lowest mean RMS within {half:g} on the slotless plant; the v{args.env_version} "
+              f"plant's tuned value in ddhls_gym.baselines.tuned: {tuned:g})")
+        return 0
+    if args.drive_mode == "single" and not args.cogging:
+        raise ConfigError("tune-aaca: --drive-mode single tunes the cogging rate; add --cogging")
     if args.cogging:
-        chosen, rows = tune_aaca_cogging(version=args.env_version)
-        _print_tuning(rows, "cogging_rate", "cogging rate [1/s]", chosen, args.env_version)
+        chosen, rows = tune_aaca_cogging(version=args.env_version, drive_mode=args.drive_mode)
+        key = "cogging_rate_single" if args.drive_mode == "single" else "cogging_rate"
+        _print_tuning(rows, "cogging_rate", "cogging rate [1/s]", chosen, args.env_version, key)
         return 0
     chosen, rows = tune_aaca(version=args.env_version)
     _print_tuning(rows, "adaptation_rate", "rate [1/s]", chosen, args.env_version)
@@ -66,14 +91,19 @@ def add_parsers(sub: Any) -> None:
     commands = {
         "tune-pid": ("the PID baseline's documented bandwidth-tuning procedure", _cmd_tune_pid, None),
         "tune-aaca": ("AACA's documented adaptation-rate tuning procedure", _cmd_tune_aaca,
-                      ("--cogging", "tune AACA+CC's cogging-compensation rate instead of the adaptation rate")),
+                      ("--cogging", "tune AACA+CC's cogging-compensation rate instead of the adaptation rate"),
+                      ("--cogging-gate", "choose AACA+CC's noise-gate margin instead of the adaptation rate")),
         "tune-afc": ("the harmonic canceller's (aaca-afc) documented gain-tuning procedure", _cmd_tune_afc,
                      ("--gate", "choose the noise gate's margin and warm-up at the tuned gain instead of the gain")),
     }
-    for name, (text, func, flag) in commands.items():
+    for name, (text, func, *flags) in commands.items():
         p = sub.add_parser(name, help=text)
         p.add_argument("--env-version", type=int, choices=(1, 2, 3), default=2,
                        help="tune on the plant of DDHLS-v2 (default), DDHLS-v3 or DDHLS-v1")
-        if flag is not None:
-            p.add_argument(flag[0], action="store_true", help=flag[1])
+        for flag in flags:
+            if flag is not None:
+                p.add_argument(flag[0], action="store_true", help=flag[1])
+        if name == "tune-aaca":
+            p.add_argument("--drive-mode", choices=("dual", "single"), default="dual",
+                           help="with --cogging: tune the cogging rate on this drive (default dual)")
         p.set_defaults(func=func)

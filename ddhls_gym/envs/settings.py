@@ -22,10 +22,12 @@ from typing import Any, TypeVar
 from ddhls_gym.envs.core import RewardWeights, TaskBatch, TaskLimits, episode_steps
 from ddhls_gym.envs.episode import EpisodeConfig, EpisodeOptions, env_plant, prepare_options
 from ddhls_gym.envs.residual.base import (
+    BASE_CONTROLLER,
     DEFAULT_RESIDUAL_RATE_WEIGHT,
     DEFAULT_RESIDUAL_SCALE,
     RESIDUAL_ACTIONS,
     BaseControllers,
+    check_base_controller,
     check_residual_scale,
     check_warmup,
     check_weight,
@@ -211,6 +213,7 @@ class ResidualEnvSettings(EnvSettings):
     residual_harmonics: tuple[str, ...] | list[str] = HARMONIC_KINDS
     harmonic_gate: bool = False
     bias_action: Mapping[str, float] | BiasAction | None = None
+    base_controller: str = BASE_CONTROLLER
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -224,6 +227,7 @@ class ResidualEnvSettings(EnvSettings):
                 raise ConfigError("bias_action: set observe_bias_speed=True as well (the agent must see the bias "
                                   "speed it sets)")
         object.__setattr__(self, "bias_action", bias)
+        check_base_controller(self.base_controller)
         for name in ("observe_bias_speed", "observe_error_memory", "relative_reward", "harmonic_gate"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: must be True or False")
@@ -278,7 +282,7 @@ class ResidualEnvSettings(EnvSettings):
                               f"{plant.integrator.control_period_s:g} s)")
 
     def base_controllers(self, n: int, control_period_s: float, plain: bool = False) -> BaseControllers:
-        """The base controllers of ``n`` environments (AACA from ``aaca_params``, else the configured plant).
+        """The base controllers of ``n`` environments: ``base_controller`` on ``aaca_params`` or the plant.
 
         Parameters
         ----------
@@ -304,8 +308,10 @@ class ResidualEnvSettings(EnvSettings):
         if self.aaca_params is not None and self.version != 1:  # a file or mapping is read onto the env's preset
             params = env_plant(self.aaca_params, self.version)
         if plain:
-            return BaseControllers(n, self.episode.drive_mode, params, self.aaca_gains, control_period_s)
+            return BaseControllers(n, self.episode.drive_mode, params, self.aaca_gains, control_period_s,
+                                   base_controller=self.base_controller)
         return BaseControllers(n, self.episode.drive_mode, params, self.aaca_gains, control_period_s,
+                               base_controller=self.base_controller,
                                observe_bias_speed=self.observe_bias_speed,
                                observe_error_memory=self.observe_error_memory,
                                residual_action=self.residual_action, residual_scale=self.residual_scale,

@@ -102,8 +102,8 @@ def build_leaderboard(results: Sequence[tuple[str, dict[str, Any]]]) -> dict[str
             "submissions": [n for n, _ in results], "rows": rows, "profiles": profiles}
 
 
-def leaderboard_markdown(board: dict[str, Any]) -> str:
-    """The table: per suite (the headline group first), entries by normalised score."""
+def leaderboard_markdown(board: dict[str, Any], suites: Sequence[str] | None = None) -> str:
+    """The table: per suite (the headline group first), entries by normalised score; ``suites``: only those."""
     def fmt(x: Any, spec: str) -> str:
         return "—" if x is None else f"{x:{spec}}"
 
@@ -114,6 +114,8 @@ def leaderboard_markdown(board: dict[str, Any]) -> str:
              "| headroom [nm] | bound [nm] |", "|---|---|---|---|---|---|---|---|---|"]
     rank: dict[str, int] = {}
     for r in board["rows"]:
+        if suites is not None and r["suite"] not in suites:
+            continue
         rank[r["suite"]] = rank.get(r["suite"], 0) + 1
         ci = (f"{fmt(r['normalized_score'], '.3f')} [{fmt(r['normalized_score_ci_low'], '.3f')}, "
               f"{fmt(r['normalized_score_ci_high'], '.3f')}]")

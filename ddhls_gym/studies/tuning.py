@@ -13,7 +13,8 @@ The harmonic canceller's gain (``ddhls-gym tune-afc``, ``aaca-afc``) follows the
 condition: on a validation plant with slotless motors and calibrated current sensors (nothing periodic to
 cancel, ``VALIDATION_SLOTLESS``) its mean RMS on each validation reference at each bias speed, over three
 evaluation seeds, may exceed AACA's by at most ``DO_NO_HARM`` (5 %). The canceller's noise gate (its margin and
-warm-up, ``ddhls-gym tune-afc --gate``) is chosen by the same rule at the tuned gain, before the gain.
+warm-up, ``ddhls-gym tune-afc --gate``) is chosen by the same rule at the tuned gain, before the gain; AACA+CC's
+noise gate (its margin, ``ddhls-gym tune-aaca --cogging-gate``) by that rule with half the allowance.
 The chosen values are kept per plant generation in :mod:`ddhls_gym.baselines.tuned`; each procedure
 runs with the other constants of that generation as they stand there.
 """
@@ -24,9 +25,11 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ADAPTATION_RATES", "AFC_GAINS", "BANDWIDTHS_HZ", "BANDWIDTH_GRIDS_HZ", "COGGING_RATES", "DO_NO_HARM",
+__all__ = ["ADAPTATION_RATES", "AFC_GAINS", "BANDWIDTHS_HZ", "BANDWIDTH_GRIDS_HZ", "COGGING_GATE_MARGINS",
+           "COGGING_RATES", "DO_NO_HARM",
            "GATE_MARGINS", "GATE_WARMUPS_S", "HARM_SEEDS", "VALIDATION_BIASES_RAD_S", "VALIDATION_PLANT",
-           "VALIDATION_REFERENCES", "VALIDATION_SLOTLESS", "tune_aaca", "tune_aaca_cogging", "tune_afc",
+           "VALIDATION_REFERENCES", "VALIDATION_SLOTLESS", "tune_aaca", "tune_aaca_cogging",
+           "tune_aaca_cogging_gate", "tune_afc",
            "tune_afc_gate", "tune_pid"]
 
 BANDWIDTHS_HZ = (10.0, 15.0, 20.0, 25.0, 30.0, 40.0, 50.0, 60.0)
@@ -66,13 +69,18 @@ VALIDATION_BIASES_RAD_S: dict[int, tuple[float | None, ...]] = {1: (None,), 2: (
                                                               3: (None, 21.0, 50.0)}
 
 
-def _row(key: str, value: float, make_controller: Any, plants: list[Any], version: int) -> dict[str, Any]:
-    """One grid value: ``make_controller(plant)`` on every validation reference, plant and bias speed."""
+def _row(key: str, value: float, make_controller: Any, plants: list[Any], version: int,
+         drive_mode: str = "dual") -> dict[str, Any]:
+    """One grid value: ``make_controller(plant)`` on every validation reference, plant and bias speed.
+
+    The single drive has no bias speed: it runs each reference and plant once.
+    """
     from ddhls_gym.studies.evaluate import env_id_of, run_case
 
+    biases = VALIDATION_BIASES_RAD_S[version] if drive_mode == "dual" else (None,)
     runs = [run_case(make_controller(plant), reference=ref, plant=plant, seed=0, env_id=env_id_of(version),
-                     env_kwargs=None if bias is None else {"bias_rad_s": bias})
-            for plant in plants for ref in VALIDATION_REFERENCES for bias in VALIDATION_BIASES_RAD_S[version]]
+                     env_kwargs=None if bias is None else {"bias_rad_s": bias}, drive_mode=drive_mode)
+            for plant in plants for ref in VALIDATION_REFERENCES for bias in biases]
     rms = float(np.mean([r.metrics["rms_error_nm"] for r in runs]))
     terminated = any(r.metrics["terminated"] for r in runs)
     return {key: value, "mean_rms_error_nm": rms, "terminated": terminated,
@@ -83,11 +91,11 @@ def _row(key: str, value: float, make_controller: Any, plants: list[Any], versio
 ADAPTATION_RATES = (0.0, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
 
 
-def _aaca(model: Any, **gains: Any) -> Any:
+def _aaca(model: Any, drive_mode: str = "dual", **gains: Any) -> Any:
     """AACA designed on the nominal plant ``model`` (the first of the tuning plants), ``gains`` over its tuned ones."""
     from ddhls_gym.baselines.aaca import make_aaca
 
-    return lambda plant: make_aaca(model, gains=gains)
+    return lambda plant: make_aaca(model, drive_mode=drive_mode, gains=gains)
 
 
 def tune_aaca(rates: tuple[float, ...] = ADAPTATION_RATES, version: int = 2) -> tuple[float, list[dict[str, Any]]]:
@@ -105,13 +113,50 @@ def tune_aaca(rates: tuple[float, ...] = ADAPTATION_RATES, version: int = 2) -> 
 COGGING_RATES = (0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
 
 
-def tune_aaca_cogging(rates: tuple[float, ...] = COGGING_RATES,
-                      version: int = 2) -> tuple[float, list[dict[str, Any]]]:
-    """The same rule for AACA+CC's cogging-compensation rate (AACA's other gains as chosen)."""
+def tune_aaca_cogging(rates: tuple[float, ...] = COGGING_RATES, version: int = 2,
+                      drive_mode: str = "dual") -> tuple[float, list[dict[str, Any]]]:
+    """The same rule for AACA+CC's cogging-compensation rate (AACA's other gains as chosen).
+
+    Per drive: the single drive's screw turns at the feed, so its cogging is a slow function of position, not the
+    bias speed's periodic disturbance, and its rate is chosen on the single drive (``TunedConstants``'s
+    ``cogging_rate_single``).
+    """
     plants = _plants((None, VALIDATION_PLANT), version)
-    rows = [_row("cogging_rate", rate, _aaca(plants[0], cogging_compensation=True, cogging_rate=rate), plants,
-                 version) for rate in rates]
+    rows = [_row("cogging_rate", rate, _aaca(plants[0], drive_mode, cogging_compensation=True, cogging_rate=rate),
+                 plants, version, drive_mode) for rate in rates]
     return _choose(rows, "cogging_rate"), rows
+
+
+#: AACA+CC's noise-gate margins (``AACAGains.cogging_gate_margin``; ``tune-aaca --cogging-gate``).
+COGGING_GATE_MARGINS = (1.0, 1.5, 2.0, 3.0, 4.0, 8.0)
+
+
+def tune_aaca_cogging_gate(margins: tuple[float, ...] = COGGING_GATE_MARGINS,
+                           version: int = 2) -> tuple[float | None, list[dict[str, Any]]]:
+    """The rule for AACA+CC's noise-gate margin at the generation's tuned cogging rate.
+
+    Every margin runs the validation references as :func:`tune_aaca_cogging`'s rates do, and the slotless
+    plant with ``HARM_SEEDS`` as :func:`tune_afc`'s gains do. A margin is admissible as a canceller's gain is
+    (no termination, no limit cycle, at most ``DO_NO_HARM`` on the slotless plant); the chosen margin is the
+    admissible one with the lowest mean RMS on the validation plants among those within half that allowance on
+    the slotless plant (``1 + (DO_NO_HARM − 1) / 2``: one validation plant stands for every plant without
+    cogging, and the ratio scatters by a few per cent between seeds). None if no margin qualifies.
+    """
+    plants = _plants((None, VALIDATION_PLANT), version)
+    slotless = _slotless(version)
+    aaca = _per_reference(_aaca(plants[0]), slotless, version)
+    rows = []
+    for c in margins:
+        make = _aaca(plants[0], cogging_compensation=True, cogging_gate_margin=c)
+        row = _row("cogging_gate_margin", c, make, plants, version)
+        row["slotless_ratio_to_aaca"] = float((_per_reference(make, slotless, version) / aaca).max())
+        row["admissible"] = bool(row["admissible"] and row["slotless_ratio_to_aaca"] <= DO_NO_HARM)
+        rows.append(row)
+    half = 1.0 + (DO_NO_HARM - 1.0) / 2.0
+    qualified = [r for r in rows if r["admissible"] and r["slotless_ratio_to_aaca"] <= half]
+    if not qualified:
+        return None, rows
+    return float(min(qualified, key=lambda r: r["mean_rms_error_nm"])["cogging_gate_margin"]), rows
 
 
 #: The harmonic canceller's gain grid (a fraction of its ``HARMONIC_GAIN_N_M_S``).

@@ -45,9 +45,14 @@ def zero_models(tmp_path_factory):
 
 def test_compare_writes_the_report_and_a_zero_residual_equals_aaca(zero_models, tmp_path):
     result = run_compare(["micro-step"], zero_models, tmp_path, seeds=[0], workers=2, progress=False)
-    for name in ("results.json", "results.md", "traces.png", "learning_curves.png"):
+    for name in ("results.json", "results.md", "leaderboard.md", "traces.png", "learning_curves.png"):
         assert (tmp_path / name).exists(), name
     saved = json.loads((tmp_path / "results.json").read_text())
+    # the leaderboard's table of this one submission, as `ddhls-gym leaderboard --results` builds it from the file
+    from ddhls_gym.studies.leaderboard import build_leaderboard, leaderboard_markdown, load_results
+
+    board = build_leaderboard(load_results([tmp_path]))
+    assert (tmp_path / "leaderboard.md").read_text() == leaderboard_markdown(board)
     assert saved["aggregates"].keys() == result["aggregates"].keys()
     row = result["aggregates"]["micro-step"]
     assert row["ppo"]["n_seeds"] == 2 and row["ppo"]["n_cases"] == 4

@@ -12,7 +12,7 @@ from ddhls_gym.baselines.tuned import TUNED
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.studies.evaluate import design_plant, run_case
 from ddhls_gym.studies.regime_map import condition_plant, reference_for
-from ddhls_gym.studies.tuning import tune_aaca, tune_aaca_cogging
+from ddhls_gym.studies.tuning import tune_aaca, tune_aaca_cogging, tune_aaca_cogging_gate
 
 from .lockstep import step_in_lockstep
 
@@ -29,9 +29,26 @@ def test_v2_cogging_rate_is_what_the_documented_procedure_chooses():
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("version", [1, 2, 3])
+def test_the_single_drive_cogging_rate_is_what_the_procedure_chooses_on_the_single_drive(version):
+    assert tune_aaca_cogging(version=version, drive_mode="single")[0] == TUNED[f"v{version}"].cogging_rate_single
+    assert make_aaca(design_plant(None, version), drive_mode="single").gains.cogging_rate == (
+        TUNED[f"v{version}"].cogging_rate_single)
+
+
+@pytest.mark.slow
 def test_v3_rates_are_what_the_documented_procedures_choose():
     assert tune_aaca(version=3)[0] == TUNED["v3"].adaptation_rate
     assert tune_aaca_cogging(version=3)[0] == TUNED["v3"].cogging_rate
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_cogging_gate_margin_is_what_its_documented_procedure_chooses(version):
+    """At the tuned cogging rate; and the rate, chosen with the gate, is its own procedure's (a fixed point)."""
+    chosen, rows = tune_aaca_cogging_gate(version=version)
+    assert chosen == TUNED[f"v{version}"].cogging_gate_margin
+    assert all(r["slotless_ratio_to_aaca"] <= 1.05 for r in rows if r["cogging_gate_margin"] == chosen)
 
 
 def test_the_v3_plant_is_its_own_generation_and_takes_its_gains():

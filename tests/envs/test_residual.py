@@ -52,6 +52,34 @@ def test_zero_residual_reproduces_aaca_evaluation_bit_for_bit(case, drive_mode):
         assert metrics[key] == ref.metrics[key], key
 
 
+@pytest.mark.parametrize(("base", "case"), [("aaca-cc-afc", "low-speed/100nm_s"), ("pid", "reversal/sine_1um_0p5hz"),
+                                          ("aaca-cc-afc-ef", "micro-step/20nm"), ("aaca-cc", "low-speed/1um_s")])
+def test_a_zero_residual_on_any_registered_base_reproduces_its_evaluation_bit_for_bit(base, case):
+    env = gym.make(ID, task=case, base_controller=base)
+    _, _, metrics = _rollout(env, lambda o: np.zeros(2, np.float32), seed=3)
+    ref = run_case(make_controller(base, design_plant(None)), case=case, seed=3)
+    for key in ("rms_error_nm", "max_abs_error_nm", "p95_abs_error_nm", "steps"):
+        assert metrics[key] == ref.metrics[key], key
+
+
+def test_a_registered_base_runs_in_the_vector_env_as_in_single_envs():
+    kwargs = {"task": "random", "episode_s": 0.3, "base_controller": "aaca-cc-afc"}
+    ends = assert_vector_matches_singles(ID, 3, 2, kwargs, 400, lambda rng, obs_s: rng.uniform(-1, 1, (3, 2)))
+    assert ends >= 3
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"base_controller": "residual"}, "base_controller = 'residual'"),
+    ({"base_controller": 3}, "base_controller = 3"),
+    ({"base_controller": "pid", "aaca_gains": {"cogging_compensation": True}}, "not built on AACA"),
+    ({"base_controller": "pid", "residual_action": "harmonic_phased"}, "no loop model"),
+    ({"base_controller": "pid", "bias_action": {}, "observe_bias_speed": True}, "cannot follow a bias speed"),
+])
+def test_a_base_that_cannot_take_the_residual_is_refused_by_name(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        gym.make(ID, **kwargs).reset(seed=0)
+
+
 def test_observation_carries_the_base_action_and_residual_moves_the_command():
     env = gym.make(ID, task="low-speed/1um_s", residual_scale=0.05)
     obs, _ = env.reset(seed=0)

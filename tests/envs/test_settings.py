@@ -38,6 +38,7 @@ def test_residual_arguments_extend_the_plain_ones():
     assert residual[:len(plain)] == plain
     assert residual[len(plain):] == ["residual_scale", "aaca_params", "aaca_gains", "residual_rate_weight",
                                      "base_warmup_s", "observe_bias_speed", "observe_error_memory", "relative_reward",
-                                     "residual_action", "residual_harmonics", "harmonic_gate", "bias_action"]
+                                     "residual_action", "residual_harmonics", "harmonic_gate", "bias_action",
+                                     "base_controller"]
     with pytest.raises(ConfigError, match="residual_scale"):
         gym.make("ddhls_gym/DDHLS-v2", residual_scale=0.1)  # not an argument of the plain env

@@ -34,7 +34,7 @@ from ddhls_gym.envs.residual.reward import reward_terms_row
 from ddhls_gym.errors import ConfigError, InvalidActionError
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.params import PlantParams, show_value
-from ddhls_gym.task.controllers import controller_spec, load_entry_point
+from ddhls_gym.task.controllers import controller_factory, controller_names, controller_spec, load_entry_point
 from ddhls_gym.task.observation import (
     BIAS_SPEED_SCALE_RAD_S,
     ERROR_MEMORY_NAMES,
@@ -43,10 +43,11 @@ from ddhls_gym.task.observation import (
     Obs,
 )
 
-__all__ = ["DEFAULT_RESIDUAL_RATE_WEIGHT", "DEFAULT_RESIDUAL_SCALE", "RESIDUAL_ACTIONS", "RESIDUAL_OBS_NAMES",
-           "BaseControllers", "check_residual_scale", "check_weight", "null_action"]
+__all__ = ["BASE_CONTROLLER", "DEFAULT_RESIDUAL_RATE_WEIGHT", "DEFAULT_RESIDUAL_SCALE", "RESIDUAL_ACTIONS",
+           "RESIDUAL_OBS_NAMES", "BaseControllers", "base_controller_names", "check_base_controller",
+           "check_residual_scale", "check_weight", "null_action"]
 
-#: The registered controller the residual is added to.
+#: The registered controller the residual is added to by default (``base_controller``).
 BASE_CONTROLLER = "aaca"
 #: Its compiled law over several controllers at once, their constants shared where equal (resolved when used, as
 #: the registry resolves factories).
@@ -368,8 +369,26 @@ class _DistinctRows:
             self.rows[i] = j
 
 
+def base_controller_names() -> list[str]:
+    """The registered controllers a residual can be added to: every one that needs no model."""
+    return [name for name in controller_names() if not controller_spec(name).needs_model]
+
+
+def check_base_controller(value: Any) -> str:
+    """``base_controller``: a registered controller that needs no model (``ConfigError`` naming the others)."""
+    if not isinstance(value, str) or value not in base_controller_names():
+        raise ConfigError(f"base_controller = {show_value(value)}: must be one of {base_controller_names()}")
+    return value
+
+
+def _compiled_aaca(name: str) -> bool:
+    """Whether ``name`` is built by AACA's own factory (its controllers step in one compiled batch call)."""
+    spec = controller_spec(name)
+    return spec.entry_point == controller_spec(BASE_CONTROLLER).entry_point and "command_rounding" not in spec.kwargs
+
+
 class BaseControllers:
-    """One AACA controller per environment, rebuilt when an episode's bias speed changes.
+    """One base controller per environment (AACA by default), rebuilt when an episode's bias speed changes.
 
     Parameters
     ----------
@@ -398,6 +417,11 @@ class BaseControllers:
     bias_action : bool
         The action ends with the bias-speed decision (``ddhls_gym.envs.residual.bias``): one more entry,
         0 in the null action (hold the bias).
+    base_controller : str
+        The registered controller the residual is added to (:func:`base_controller_names`), with its registered
+        arguments; ``gains`` go over its AACA gains (a base without AACA takes none). AACA and AACA+CC step in
+        one compiled call for all environments; the others step one by one through their ``act``, started as
+        ``evaluate`` starts them (the episode's bias speed and schedule, then ``reset``).
     """
 
     def __init__(self, n: int, drive_mode: str, params: PlantParams | Mapping[str, Any] | str | Path | None,
@@ -405,17 +429,36 @@ class BaseControllers:
                  observe_error_memory: bool = False, residual_action: str = "torque",
                  residual_scale: float = DEFAULT_RESIDUAL_SCALE,
                  residual_harmonics: tuple[str, ...] = HARMONIC_KINDS, harmonic_gate: bool = False,
-                 bias_action: bool = False) -> None:
+                 bias_action: bool = False, base_controller: str = BASE_CONTROLLER) -> None:
         if gains is not None and not isinstance(gains, Mapping):
             raise ConfigError(f"aaca_gains = {show_value(gains)}: expected a mapping of AACAGains fields or None")
         self.params = plant_params_from(params)
         self.drive_mode = drive_mode
         self.dt = float(control_period_s)
-        factory = load_entry_point(controller_spec(BASE_CONTROLLER).entry_point)
-        # the gains are validated once, here: the factory raises ConfigError for an unknown field
-        design = factory(self.params, drive_mode=drive_mode, gains=dict(gains or {}), control_period_s=self.dt)
-        self.gains = design.gains
-        self._factory = factory
+        #: The registered controller under the residual.
+        self.base_controller = check_base_controller(base_controller)
+        spec = controller_spec(base_controller)
+        self._compiled = _compiled_aaca(base_controller)
+        if self._compiled:
+            factory = load_entry_point(spec.entry_point)
+            preset = dict(spec.kwargs.get("gains") or {})
+            # the gains are validated once, here: the factory raises ConfigError for an unknown field
+            design = factory(self.params, drive_mode=drive_mode, gains={**preset, **dict(gains or {})},
+                             control_period_s=self.dt)
+            self._factory = factory
+        else:
+            takes_gains = "gains" in spec.kwargs or spec.entry_point.endswith(":make_afc")
+            if gains and not takes_gains:
+                raise ConfigError(f"aaca_gains: base_controller = {base_controller!r} is not built on AACA; it takes "
+                                  "no AACA gains")
+            extra = {"gains": dict(gains)} if gains else {}
+            self._make = controller_factory(base_controller, self.params, drive_mode=drive_mode,
+                                            control_period_s=self.dt, **extra)
+            design = self._make()
+            if bias_action and not hasattr(design, "follow_bias"):
+                raise ConfigError(f"bias_action: base_controller = {base_controller!r} cannot follow a bias speed "
+                                  "decided during the run")
+        self.gains = getattr(design, "gains", None)
         self.controllers: list[Any] = [None] * n
         self.base = np.zeros((n, 2), dtype=np.float32)
         self.previous = np.zeros((n, 2))  # the previous residual of each env (clipped, float64)
@@ -438,6 +481,9 @@ class BaseControllers:
         #: The harmonic residual's state (a harmonic ``residual_action``), else None.
         self.harmonic = None
         if residual_action != "torque":
+            if residual_action == "harmonic_phased" and not hasattr(design, "shaft_loop"):
+                raise ConfigError(f"residual_action = 'harmonic_phased': base_controller = {base_controller!r} has "
+                                  "no loop model (shaft_loop) to phase the law by")
             loop = design.shaft_loop() if residual_action == "harmonic_phased" else None
             self.harmonic = HarmonicBank(n, self.params, self.dt, adaptation=residual_action == "harmonic_adaptation",
                                          residual_scale=residual_scale, kinds=tuple(residual_harmonics), loop=loop,
@@ -462,6 +508,15 @@ class BaseControllers:
         ctrl = self.controllers[i]
         dual = self.drive_mode == "dual"
         schedule = bias_schedule if dual else None
+        if not self._compiled:  # a registered stack, started as ``evaluate`` starts it
+            if ctrl is None:
+                ctrl = self.controllers[i] = self._make()
+            match = getattr(ctrl, "match_bias", None)
+            if match is not None:
+                match(bias_rad_s, bias_schedule)
+            ctrl.reset()
+            self._started(i, bias_rad_s if dual else 0.0, ctrl.act(observation), observation)
+            return
         if ctrl is None or ctrl.bias != (bias_rad_s if dual else 0.0) or ctrl.bias_schedule != schedule:
             ctrl = self._factory(self.params, drive_mode=self.drive_mode, gains=self.gains, bias_rad_s=bias_rad_s,
                                  control_period_s=self.dt, bias_schedule=schedule)
@@ -471,9 +526,13 @@ class BaseControllers:
             ctrl.reset()  # (rewrites the bias schedule in its constants)
             if self._distinct is not None:
                 self._distinct.mark(i)
-        self.base[i] = ctrl.act(observation)
+        self._started(i, ctrl.bias, ctrl.act(observation), observation)
+
+    def _started(self, i: int, bias_rad_s: float, command: np.ndarray, observation: np.ndarray) -> None:
+        """Env ``i``'s first base command and the residual state of a new episode (bias speed 0 single-drive)."""
+        self.base[i] = command
         self.previous[i] = 0.0
-        self.bias_speed[i] = ctrl.bias / BIAS_SPEED_SCALE_RAD_S  # 0 in single-drive mode
+        self.bias_speed[i] = bias_rad_s / BIAS_SPEED_SCALE_RAD_S
         if self.observe_error_memory:
             self.memory[i] = 0.0
             self.update_memory(np.array([i]), observation[None])

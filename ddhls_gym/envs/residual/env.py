@@ -127,7 +127,10 @@ class DDHLSResidualEnv(DDHLSEnv):
     - ``residual_scale`` (0.01): the residual's authority as a fraction of peak torque, in (0, 1];
     - ``aaca_params`` (None): the parameters AACA starts from: a plant TOML path (e.g. ACRFIM's
       ``identify --params-out`` file) or mapping; ``None`` uses the env's ``plant`` as ``evaluate`` does;
-    - ``aaca_gains`` (None): a mapping of ``baselines.AACAGains`` fields;
+    - ``aaca_gains`` (None): a mapping of ``baselines.AACAGains`` fields (over the base's own, if it presets any);
+    - ``base_controller`` (``"aaca"``): the registered controller the residual is added to, any that needs no
+      model (``base.base_controller_names()``), e.g. ``"aaca-cc-afc-ef"``, the strongest model-based stack; a zero
+      residual reproduces its evaluation bit for bit. Not the PID with ``"harmonic_phased"`` or ``bias_action``;
     - ``residual_rate_weight`` (0.01): w of the residual-smoothness reward term, ≥ 0;
     - ``info_level`` (``"full"``): as ``DDHLS-v2``; ``"minimal"`` drops ``base_action`` and the
       reward terms too;
@@ -147,8 +150,8 @@ class DDHLSResidualEnv(DDHLSEnv):
       own law adapts the cogging);
     - ``harmonic_gate`` (False): weight ``"harmonic_phased"``'s adaptation by a noise gate, as the registered
       ``aaca-afc`` does (``ddhls_gym.task.noise_gate``): a harmonic adapts only where the table error has more
-      power at its order than at 2½ orders above it, where no harmonic of the shaft angle lives; at the start of
-      an episode a floor ``exp(−t / GATE_WARMUP_S)`` lets every harmonic adapt while the gate's bands settle. On
+      power at its order than at 2½ orders above it, where no harmonic of the shaft angle lives, from the first
+      period (``GATE_WARMUP_S`` = 0: no floor under the weight while the bands settle). On
       a plant with nothing periodic to cancel the untrained law then does no harm (without the gate it follows
       the demodulated noise). Only with ``residual_action="harmonic_phased"``;
     - ``relative_reward`` (False): score tracking against the base controller's own error on the same
@@ -174,8 +177,8 @@ class DDHLSResidualEnv(DDHLSEnv):
     - v2: the plant, suites and randomisation of ``DDHLS-v2``; AACA with the v2 plant's tuned constants and
       the phase-compensated cogging law; v0/v1 models do not load (``ModelMismatchError``). Added later,
       off by default so that every v2 number holds: ``observe_bias_speed``, ``relative_reward``,
-      ``observe_error_memory``, ``residual_action``, ``residual_harmonics``, ``bias_action`` and
-      ``harmonic_gate``.
+      ``observe_error_memory``, ``residual_action``, ``residual_harmonics``, ``bias_action``,
+      ``harmonic_gate`` and ``base_controller``.
     - v1 (deprecated): the plant of ``DDHLS-v1``; models trained on v0 load on v1 (same observation and action).
     - v0: initial version (``base_warmup_s`` added later, default 0: dynamics unchanged).
     """

@@ -296,7 +296,8 @@ class HarmonicBank:
         The harmonics in use (``HARMONIC_KINDS``); the others add nothing and their entries stay zero.
     gate : bool
         Weight the loop-phased law's gain by a noise gate (:mod:`ddhls_gym.task.noise_gate`, with
-        ``GATE_TAU_S`` and ``GATE_MARGIN``, floored by ``exp(−t / GATE_WARMUP_S)`` while its bands settle), as
+        ``GATE_TAU_S`` and ``GATE_MARGIN``; floored by ``exp(−t / GATE_WARMUP_S)`` while its bands settle if that
+        constant is above 0, which it is not), as
         the registered canceller ``aaca-afc`` does; only with ``loop``.
     """
 
