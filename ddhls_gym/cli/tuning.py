@@ -21,6 +21,15 @@ def _print_tuning(rows: list[dict], key: str, label: str, chosen: float, version
     print(f"chosen: {chosen:g} (the v{version} plant's tuned value in ddhls_gym.baselines.tuned: {default:g})")
 
 
+def _print_gate_rows(title: str, rows: list[dict], grid: dict[str, str]) -> None:
+    """A noise-gate procedure's table: its grid columns (key: header), then mean RMS, slotless ratio, admissible."""
+    print(title)
+    print("  " + "  ".join(f"{h:>6}" for h in grid.values()) + "  mean RMS [nm]  slotless ratio  admissible")
+    for r in rows:
+        cells = "  ".join(f"{r[k]:>{max(6, len(h))}g}" for k, h in grid.items())
+        print(f"  {cells}  {r['mean_rms_error_nm']:13.3f}  {r['slotless_ratio_to_aaca']:14.3f}  {r['admissible']}")
+
+
 def _cmd_tune_pid(args: argparse.Namespace) -> int:
     from ddhls_gym.studies.tuning import tune_pid
 
@@ -36,11 +45,8 @@ def _cmd_tune_aaca(args: argparse.Namespace) -> int:
         raise ConfigError("tune-aaca: --cogging and --cogging-gate are separate procedures; give one")
     if args.cogging_gate:
         margin, rows = tune_aaca_cogging_gate(version=args.env_version)
-        print(f"DDHLS-v{args.env_version}: AACA+CC's noise gate, margin c")
-        print("  margin  mean RMS [nm]  slotless ratio  admissible")
-        for r in rows:
-            print(f"  {r['cogging_gate_margin']:6g}  {r['mean_rms_error_nm']:13.3f}  "
-                  f"{r['slotless_ratio_to_aaca']:14.3f}  {r['admissible']}")
+        _print_gate_rows(f"DDHLS-v{args.env_version}: AACA+CC's noise gate, margin c", rows,
+                         {"cogging_gate_margin": "margin"})
         half = 1.0 + (DO_NO_HARM - 1.0) / 2.0
         if margin is None:
             print(f"no margin is admissible within {half:g} on the slotless plant")
@@ -68,11 +74,8 @@ def _cmd_tune_afc(args: argparse.Namespace) -> int:
 
     if args.gate:
         chosen_gate, rows = tune_afc_gate(version=args.env_version)
-        print(f"DDHLS-v{args.env_version}: the noise gate, margin c and warm-up [s]")
-        print("  margin  warm-up [s]  mean RMS [nm]  slotless ratio  admissible")
-        for r in rows:
-            print(f"  {r['gate_margin']:6g}  {r['gate_warmup_s']:11g}  {r['mean_rms_error_nm']:13.3f}  "
-                  f"{r['slotless_ratio_to_aaca']:14.3f}  {r['admissible']}")
+        _print_gate_rows(f"DDHLS-v{args.env_version}: the noise gate, margin c and warm-up [s]", rows,
+                         {"gate_margin": "margin", "gate_warmup_s": "warm-up [s]"})
         if chosen_gate is None:
             print(f"no pair is admissible (up to {DO_NO_HARM} on the slotless plant)")
             return 1

@@ -52,12 +52,15 @@ def test_zero_residual_reproduces_aaca_evaluation_bit_for_bit(case, drive_mode):
         assert metrics[key] == ref.metrics[key], key
 
 
-@pytest.mark.parametrize(("base", "case"), [("aaca-cc-afc", "low-speed/100nm_s"), ("pid", "reversal/sine_1um_0p5hz"),
-                                          ("aaca-cc-afc-ef", "micro-step/20nm"), ("aaca-cc", "low-speed/1um_s")])
-def test_a_zero_residual_on_any_registered_base_reproduces_its_evaluation_bit_for_bit(base, case):
-    env = gym.make(ID, task=case, base_controller=base)
+@pytest.mark.parametrize(("base", "case", "drive_mode"), [
+    ("aaca-cc-afc", "low-speed/100nm_s", "dual"), ("pid", "reversal/sine_1um_0p5hz", "dual"),
+    ("aaca-cc-afc-ef", "micro-step/20nm", "dual"), ("aaca-cc", "low-speed/1um_s", "dual"),
+    ("aaca-cc-afc-ef", "reversal/sine_1um_0p5hz", "single"), ("aaca-cc", "reversal/sine_1um_0p5hz", "single")])
+def test_a_zero_residual_on_any_registered_base_reproduces_its_evaluation_bit_for_bit(base, case, drive_mode):
+    env = gym.make(ID, task=case, base_controller=base, drive_mode=drive_mode)
     _, _, metrics = _rollout(env, lambda o: np.zeros(2, np.float32), seed=3)
-    ref = run_case(make_controller(base, design_plant(None)), case=case, seed=3)
+    ref = run_case(make_controller(base, design_plant(None), drive_mode=drive_mode), case=case, seed=3,
+                   drive_mode=drive_mode)
     for key in ("rms_error_nm", "max_abs_error_nm", "p95_abs_error_nm", "steps"):
         assert metrics[key] == ref.metrics[key], key
 

@@ -12,6 +12,7 @@ servo step of an agent step (:meth:`BaseControllers.servo_pass`), the residual h
 from __future__ import annotations
 
 import functools
+import inspect
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -447,7 +448,7 @@ class BaseControllers:
                              control_period_s=self.dt)
             self._factory = factory
         else:
-            takes_gains = "gains" in spec.kwargs or spec.entry_point.endswith(":make_afc")
+            takes_gains = "gains" in inspect.signature(load_entry_point(spec.entry_point)).parameters
             if gains and not takes_gains:
                 raise ConfigError(f"aaca_gains: base_controller = {base_controller!r} is not built on AACA; it takes "
                                   "no AACA gains")
