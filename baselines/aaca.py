@@ -631,20 +631,17 @@ class AACAController(Controller):
             if abs(w_cog[1]) > self._cog_wmax:
                 g1 = 0.0
             us, uc = o[Obs.SIN_SCREW_COGGING], o[Obs.COS_SCREW_COGGING]
-            beta = self._cog_gate_beta
-            if beta > 0.0:  # the noise gate: each shaft's law adapts only where its e2 holds the cogging order
-                gate, margin = self._cog_gate, self.gains.cogging_gate_margin
+            # the noise gate: each shaft's law adapts only where its e2 holds the cogging order (a shaft too slow
+            # for the bands to separate adapts ungated)
+            beta, gate, margin = self._cog_gate_beta, self._cog_gate, self.gains.cogging_gate_margin
+            offset, wsep = self.gains.cogging_gate_offset_orders, self._cog_gate_wsep
+            if beta > 0.0 and abs(bias + v_d / p) >= wsep:
                 gate[0] += w_s * dt
-                offset = self.gains.cogging_gate_offset_orders
-                weight = _gate_weight(e2[0], us, uc, (self._cog_n[0] + offset) * gate[0], beta, margin, gate, 2)
-                if abs(bias + v_d / p) >= self._cog_gate_wsep:
-                    g0 *= weight
-                if dual:
-                    gate[1] += w_n * dt
-                    weight = _gate_weight(e2[1], o[Obs.SIN_NUT_COGGING], o[Obs.COS_NUT_COGGING],
-                                          (self._cog_n[1] + offset) * gate[1], beta, margin, gate, 2 + GATE_BANDS)
-                    if abs(bias) >= self._cog_gate_wsep:
-                        g1 *= weight
+                g0 *= _gate_weight(e2[0], us, uc, (self._cog_n[0] + offset) * gate[0], beta, margin, gate, 2)
+            if beta > 0.0 and dual and abs(bias) >= wsep:
+                gate[1] += w_n * dt
+                g1 *= _gate_weight(e2[1], o[Obs.SIN_NUT_COGGING], o[Obs.COS_NUT_COGGING],
+                                   (self._cog_n[1] + offset) * gate[1], beta, margin, gate, 2 + GATE_BANDS)
             if self._cog_tau >= 0.0:  # the regressor advanced by the loop's phase at the cogging frequency
                 cp, sp = _loop_phase(w_cog[0], self._j_nom[0], c1, ki, self._c2[0], self._wc[0], self._cog_tau)
                 us, uc = us * cp + uc * sp, uc * cp - us * sp

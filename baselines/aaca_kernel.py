@@ -294,19 +294,17 @@ def aaca_step(o, s, c, out):  # pragma: no cover - compiled
         if abs(wc1) > c[C_CC_WMAX]:
             g1 = 0.0
         us, uc = o[Obs.SIN_SCREW_COGGING], o[Obs.COS_SCREW_COGGING]
-        if c[C_CC_GATE] > 0.0:  # the noise gate: each shaft's law adapts only where its e2 holds the cogging order
-            s[S_CCG] += w_s * dt  # (on a shaft too slow for the bands to separate the law adapts ungated)
-            weight = gate_weight(e2_0, us, uc, (c[C_CC_N] + c[C_CC_OFFSET]) * s[S_CCG], c[C_CC_GATE],
-                                 c[C_CC_MARGIN], s, S_CCG_BANDS)
-            if abs(w0 + v_d / p) >= c[C_CC_WSEP]:
-                g0 *= weight
-            if c[C_DUAL] != 0.0:
-                s[S_CCG + 1] += w_n * dt
-                weight = gate_weight(e2_1, o[Obs.SIN_NUT_COGGING], o[Obs.COS_NUT_COGGING],
-                                     (c[C_CC_N + 1] + c[C_CC_OFFSET]) * s[S_CCG + 1], c[C_CC_GATE], c[C_CC_MARGIN],
-                                     s, S_CCG_BANDS + GATE_BANDS)
-                if abs(w0) >= c[C_CC_WSEP]:
-                    g1 *= weight
+        # the noise gate: each shaft's law adapts only where its e2 holds the cogging order; on a shaft too slow for
+        # the bands to separate (the single drive's screw) the gate stands aside and the law adapts ungated
+        if c[C_CC_GATE] > 0.0 and abs(w0 + v_d / p) >= c[C_CC_WSEP]:
+            s[S_CCG] += w_s * dt
+            g0 *= gate_weight(e2_0, us, uc, (c[C_CC_N] + c[C_CC_OFFSET]) * s[S_CCG], c[C_CC_GATE], c[C_CC_MARGIN],
+                              s, S_CCG_BANDS)
+        if c[C_CC_GATE] > 0.0 and c[C_DUAL] != 0.0 and abs(w0) >= c[C_CC_WSEP]:
+            s[S_CCG + 1] += w_n * dt
+            g1 *= gate_weight(e2_1, o[Obs.SIN_NUT_COGGING], o[Obs.COS_NUT_COGGING],
+                              (c[C_CC_N + 1] + c[C_CC_OFFSET]) * s[S_CCG + 1], c[C_CC_GATE], c[C_CC_MARGIN], s,
+                              S_CCG_BANDS + GATE_BANDS)
         if tau >= 0.0:  # the regressor advanced by the loop's phase at the cogging frequency
             cp, sp = _loop_phase(wc0, c[C_JNOM], c1, ki, c[C_C2], c[C_WC], tau)
             us, uc = us * cp + uc * sp, uc * cp - us * sp
