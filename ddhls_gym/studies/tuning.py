@@ -145,13 +145,8 @@ def tune_aaca_cogging_gate(margins: tuple[float, ...] = COGGING_GATE_MARGINS,
     plants = _plants((None, VALIDATION_PLANT), version)
     slotless = _slotless(version)
     aaca = _per_reference(_aaca(plants[0]), slotless, version)
-    rows = []
-    for c in margins:
-        make = _aaca(plants[0], cogging_compensation=True, cogging_gate_margin=c)
-        row = _row("cogging_gate_margin", c, make, plants, version)
-        row["slotless_ratio_to_aaca"] = float((_per_reference(make, slotless, version) / aaca).max())
-        row["admissible"] = bool(row["admissible"] and row["slotless_ratio_to_aaca"] <= DO_NO_HARM)
-        rows.append(row)
+    rows = [_harm_row("cogging_gate_margin", c, _aaca(plants[0], cogging_compensation=True, cogging_gate_margin=c),
+                      plants, slotless, aaca, version) for c in margins]
     half = 1.0 + (DO_NO_HARM - 1.0) / 2.0
     qualified = [r for r in rows if r["admissible"] and r["slotless_ratio_to_aaca"] <= half]
     if not qualified:
@@ -202,17 +197,23 @@ def _per_reference(make: Any, plant: Any, version: int) -> np.ndarray:
     return np.array(out)
 
 
-def _afc_row(key: str, value: Any, afc: dict[str, Any], plants: list[Any], slotless: Any, aaca: np.ndarray,
-             version: int) -> dict[str, Any]:
-    """One canceller setting ``afc`` (AFCGains fields): the validation row and the slotless plant's worst ratio."""
-    from ddhls_gym.baselines.afc import make_afc
-
-    def make(plant: Any) -> Any:  # designed on the nominal plant, as AACA
-        return make_afc(plants[0], afc=afc)
+def _harm_row(key: str, value: Any, make: Any, plants: list[Any], slotless: Any, aaca: np.ndarray,
+              version: int) -> dict[str, Any]:
+    """One setting's validation row (``make(plant)``) with the slotless plant's worst ratio to AACA (do no harm)."""
     row = _row(key, value, make, plants, version)
     row["slotless_ratio_to_aaca"] = float((_per_reference(make, slotless, version) / aaca).max())
     row["admissible"] = bool(row["admissible"] and row["slotless_ratio_to_aaca"] <= DO_NO_HARM)
     return row
+
+
+def _afc_row(key: str, value: Any, afc: dict[str, Any], plants: list[Any], slotless: Any, aaca: np.ndarray,
+             version: int) -> dict[str, Any]:
+    """One canceller setting ``afc`` (AFCGains fields): :func:`_harm_row` of the canceller."""
+    from ddhls_gym.baselines.afc import make_afc
+
+    def make(plant: Any) -> Any:  # designed on the nominal plant, as AACA
+        return make_afc(plants[0], afc=afc)
+    return _harm_row(key, value, make, plants, slotless, aaca, version)
 
 
 def tune_afc(gains: tuple[float, ...] = AFC_GAINS, version: int = 2) -> tuple[float, list[dict[str, Any]]]:
