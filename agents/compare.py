@@ -61,6 +61,52 @@ def pretrained_models(version: int | None = None) -> list[Path]:
     return models if version is None else [m for m in models if model_env_version(m) == version]
 
 
+def model_track(path: str | Path) -> str | None:
+    """The track (:mod:`ddhls_gym.task.tracks`) of the model in ``path``, by its metadata; None for none."""
+    from ddhls_gym.agents.model_files import read_metadata
+    from ddhls_gym.agents.policy import model_env_kwargs
+    from ddhls_gym.task.tracks import track_of
+
+    meta = read_metadata(Path(path))
+    return track_of(str(meta.get("env_id")), model_env_kwargs(dict(meta.get("env_kwargs") or {})))
+
+
+def track_comparison(track: str, level: str | None = None, suites: Sequence[str] | None = None, plant: Any = None,
+                     version: int | None = None, models: Sequence[str | Path] | None = None
+                     ) -> tuple[list[str], str | None, int, list[Path]]:
+    """The suites, plant, environment version and models of a comparison on ``track`` at ``level``.
+
+    The level (``nominal`` by default) sets the suites and the plant; the models are the shipped ones of the
+    track unless ``models`` are given, which must all belong to it.
+
+    Raises
+    ------
+    ConfigError
+        An unknown track or level, ``suites`` or ``plant`` given besides the level, another ``version``, or a
+        model of another track (named).
+    """
+    from ddhls_gym.task.tracks import get_level, get_track
+
+    spec, lv = get_track(track), get_level("nominal" if level is None else level)
+    if suites:
+        raise ConfigError(f"--track {track}: the level sets the suites ({list(lv.suites)} at {lv.name}); give "
+                          "--level, not --suite")
+    if plant is not None:
+        raise ConfigError(f"--track {track}: the level sets the plant; give --level, not --plant")
+    if version is not None and version != spec.env_version:
+        raise ConfigError(f"--track {track} runs on {spec.env_id}, not environment version {version}")
+    if models is None:
+        chosen = [m for m in pretrained_models(spec.env_version) if model_track(m) == track]
+    else:
+        chosen = [Path(m) for m in models]
+        for m in chosen:
+            found = model_track(m)
+            if found != track:
+                raise ConfigError(f"--models {m}: a model of {'no track' if found is None else 'track ' + found}, "
+                                  f"not of track {track}")
+    return list(lv.suites), lv.plant_path(), spec.env_version, chosen
+
+
 def _evaluate(job: tuple[Any, ...]) -> Any:
     if job[0] == "batch":
         return evaluate_batched(*job[1:])
@@ -112,6 +158,7 @@ def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: li
     """
     from ddhls_gym.studies.evaluate import design_plant, env_id_of, evaluate_cases
     from ddhls_gym.task.controllers import controller_factory
+    from ddhls_gym.task.tracks import track_of
 
     env_id = env_id_of(version, residual=True)
     if kind == "law":
@@ -127,11 +174,12 @@ def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: li
         policy = make()
         label, meta = policy.name, {"algo": policy.metadata["algo"], "group": policy.group,
                                     "base": _base_of(policy.env_kwargs), "seed": policy.metadata.get("seed"),
-                                    "path": str(path), "command": policy.metadata.get("command")}
+                                    "path": str(path), "command": policy.metadata.get("command"),
+                                    "track": track_of(env_id, policy.env_kwargs)}
     elif kind == "law":
         label = _law_group(kwargs)
         meta = {"algo": "law", "group": label, "base": _base_of(kwargs), "seed": 0, "path": str(path),
-                "command": None}
+                "command": None, "track": track_of(env_id, kwargs)}
     runs = evaluate_cases(make, cases, seeds, plant=plant, drive_mode=drive_mode, version=version)
     traces = {r.case: (r.time_s, r.reference_m, r.error_m) for r in runs
               if r.case in TRACE_CASES and r.seed == seeds[0]}
@@ -297,10 +345,13 @@ def _law_models(model_kwargs: dict[str, dict[str, Any]]) -> list[str]:
 
 def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out: str | Path,
                 seeds: Sequence[int] = (0,), drive_mode: str = "dual", plant: Any = None, workers: int | None = None,
-                progress: bool = True, version: int | None = None) -> dict[str, Any]:
+                progress: bool = True, version: int | None = None, track: str | None = None,
+                level: str | None = None) -> dict[str, Any]:
     """Evaluate and write the report; return the ``results.json`` content.
 
-    ``version``: the environment version (:func:`compare_version`: by default the models').
+    ``version``: the environment version (:func:`compare_version`: by default the models'). ``track`` and
+    ``level``: the track and level the comparison is of (recorded in ``results.json``; :func:`track_comparison`
+    gives its suites, plant, version and models).
     """
     from tqdm import tqdm
 
@@ -347,7 +398,8 @@ def run_compare(suites: Sequence[str] | None, models: Sequence[str | Path], out:
         r["records"].sort(key=lambda rec: order[(rec["case"], rec["seed"])])
     with staging_directory(out) as stage:
         report = write_report(results, list(suites), stage, list(seeds), drive_mode, plant,
-                              [str(m) for m in models], version=version, submission=out.resolve().name)
+                              [str(m) for m in models], version=version, submission=out.resolve().name,
+                              track=track, level=level)
         replace_directory(stage, out)
     return report
 
@@ -372,12 +424,14 @@ def check_output_directory(out: Path) -> None:
 
 
 def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, seeds: list[int], drive_mode: str,
-                 plant: Any, models: list[str], version: int = 2, submission: str | None = None) -> dict[str, Any]:
+                 plant: Any, models: list[str], version: int = 2, submission: str | None = None,
+                 track: str | None = None, level: str | None = None) -> dict[str, Any]:
     """Statistics, ``results.json``, ``results.md``, ``leaderboard.md`` and plots from evaluated controllers.
 
     ``results`` hold AACA's and PID's (:func:`evaluate_controller`), optionally AACA+CC's, and residual
     models; ``models`` are their directories (for learning curves and the cogging analysis). ``submission``: the
-    submission's name on the leaderboard (the final output directory's; default ``out``'s).
+    submission's name on the leaderboard (the final output directory's; default ``out``'s). ``track``, ``level``:
+    the track and level of the comparison, if it is of one (recorded in ``results.json``).
     """
     from ddhls_gym.task.suites import list_cases
 
@@ -457,12 +511,14 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
               "aggregates": table, "strongest_model_based": strongest, "against_strongest": against,
               "do_no_harm": per_case,
               "cogging_analysis": analysis}
+    if track is not None:
+        result["track"], result["level"] = track, level or "nominal"
     write_json(out / "results.json", result)
     write_text(out / "results.md", markdown_table(result))
     from ddhls_gym.studies.leaderboard import HEADLINE, build_leaderboard, leaderboard_markdown
 
     # the leaderboard's headline table of this one submission (named by the output directory), as README shows it
-    board = build_leaderboard([(submission or out.name, result)])
+    board = build_leaderboard([(submission or out.name, result)], track=track)
     write_text(out / "leaderboard.md", leaderboard_markdown(board, suites=[HEADLINE] if HEADLINE in table else None))
     from ddhls_gym.agents.report_plots import plot_learning_curves, plot_traces
 

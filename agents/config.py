@@ -23,8 +23,9 @@ from typing import Any
 from ddhls_gym.errors import ConfigError
 
 __all__ = ["ALGOS", "CONTRIB_ALGOS", "HYPERPARAMS", "MAX_INT", "OFF_POLICY", "ON_POLICY", "POLICIES", "POLICY_KWARGS",
-           "TRAIN_ALGOS", "TRAIN_ENV_IDS", "TrainConfig", "check_plain_data", "config_file_name", "config_from_mapping",
-           "default_config_path", "load_config", "read_yaml", "set_dotted", "show_value"]
+           "TRAIN_ALGOS", "TRAIN_ENV_IDS", "TrainConfig", "check_plain_data", "check_track", "config_file_name",
+           "config_from_mapping", "default_config_path", "load_config", "read_yaml", "set_dotted", "show_value",
+           "track_config_path"]
 
 #: The stable-baselines3 algorithms: those of ``train``, ``search``, ``sweep`` and the rl-zoo3 files.
 ALGOS = ("ppo", "sac", "td3")
@@ -533,6 +534,41 @@ def default_config_path(algo: str) -> Path:
     if algo not in TRAIN_ALGOS:
         raise ConfigError(f"algo = {show_value(algo)}: must be one of {list(TRAIN_ALGOS)}")
     return Path(str(resources.files("ddhls_gym.agents") / "configs" / config_file_name(algo)))
+
+
+def track_config_path(track: str, algo: str) -> Path:
+    """The shipped configuration of ``algo`` on ``track``: ``agents/configs/tracks/<track>/<file>``.
+
+    Raises
+    ------
+    ConfigError
+        An unknown track or algorithm, or no shipped configuration of that algorithm on the track (its known
+        ones named).
+    """
+    from ddhls_gym.task.tracks import get_track
+
+    get_track(track)
+    if algo not in TRAIN_ALGOS:
+        raise ConfigError(f"algo = {show_value(algo)}: must be one of {list(TRAIN_ALGOS)}")
+    folder = Path(str(resources.files("ddhls_gym.agents") / "configs" / "tracks" / track))
+    path = folder / config_file_name(algo)
+    if not path.is_file():
+        shipped = sorted(p.stem.replace("_", "-") for p in folder.glob("*.yaml"))
+        raise ConfigError(f"--track {track}: no shipped config of {algo} (shipped: {shipped}); give --config")
+    return path
+
+
+def check_track(config: TrainConfig, track: str, where: str) -> None:
+    """``ConfigError`` unless ``config``'s environment is one of ``track``'s (:mod:`ddhls_gym.task.tracks`)."""
+    from ddhls_gym.task.tracks import get_track
+
+    spec = get_track(track)
+    if not spec.matches(config.env_id, config.env_kwargs):
+        raise ConfigError(f"{where}: its environment ({config.env_id}, base_controller "
+                          f"{config.env_kwargs.get('base_controller', 'aaca')!r}, residual_action "
+                          f"{config.env_kwargs.get('residual_action', 'torque')!r}) is not of track {track} "
+                          f"({spec.env_id}, base {spec.base_controller!r}, residual actions "
+                          f"{list(spec.residual_actions)})")
 
 
 def _check_keys(where: str, data: Mapping[str, Any], allowed: set[str]) -> None:

@@ -43,7 +43,15 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ddhls_gym.agents.config import CONTRIB_ALGOS, TrainConfig, config_from_mapping, load_config, show_value
+from ddhls_gym.agents.config import (
+    CONTRIB_ALGOS,
+    TrainConfig,
+    check_track,
+    config_from_mapping,
+    load_config,
+    show_value,
+    track_config_path,
+)
 from ddhls_gym.agents.model_files import METADATA_FORMAT
 from ddhls_gym.agents.policy import observation_names_of, save_normalization
 from ddhls_gym.agents.resume import RESUME_DIR, load_state, resume_identity, save_state, saved_timesteps
@@ -163,7 +171,7 @@ def _check_arguments(timesteps: Any, seed: Any) -> None:
 
 def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: str | Path | None = None,
           progress: bool = True, command: str | None = None, resume: bool = False,
-          n_envs: int | None = None) -> Path:
+          n_envs: int | None = None, track: str | None = None) -> Path:
     """Train one residual policy; return the directory of the best (validation) model.
 
     Parameters
@@ -183,6 +191,9 @@ def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: st
         ``recurrent_ppo.yaml``).
     n_envs : int, optional
         Training environments, replacing the config's ``n_envs`` (the whole config is validated again with it).
+    track : str, optional
+        A track (:mod:`ddhls_gym.task.tracks`): the default config is the track's shipped one
+        (:func:`~ddhls_gym.agents.config.track_config_path`), and the config's environment must be the track's.
     resume : bool
         Continue the interrupted run of the same algorithm, budget, seed and config in ``out`` from its
         last resumable state (:mod:`ddhls_gym.agents.resume`): the result equals an uninterrupted run's,
@@ -200,7 +211,12 @@ def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: st
     from ddhls_gym.agents.algorithms import build_model
 
     _check_arguments(timesteps, seed)
+    given = config_path  # the command records the config the user gave
+    if track is not None and config_path is None:
+        config_path = track_config_path(track, algo)
     config = load_config(config_path, algo)
+    if track is not None:
+        check_track(config, track, str(config_path))
     if n_envs is not None:
         mapping = config.to_mapping()
         mapping["n_envs"] = n_envs
@@ -210,7 +226,8 @@ def train(algo: str, timesteps: int, seed: int, out: str | Path, config_path: st
     out.mkdir(parents=True, exist_ok=True)
     command = command or shlex.join(["ddhls-gym", "train", "--algo", algo, "--timesteps", str(timesteps),
                                      "--seed", str(seed), "--out", str(out)]
-                                    + (["--config", str(config_path)] if config_path else [])
+                                    + (["--track", track] if track is not None else [])
+                                    + (["--config", str(given)] if given else [])
                                     + (["--n-envs", str(n_envs)] if n_envs is not None else []))
     identity = resume_identity(algo, timesteps, seed, config.to_mapping())
     stage = _resumable_run(out, identity) if resume else Path(tempfile.mkdtemp(prefix=".partial-run.", dir=out))

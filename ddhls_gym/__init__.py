@@ -14,7 +14,7 @@ stable-baselines3) and ``cli``. Module paths of earlier releases (``ddhls_gym.ev
 ``ddhls_gym.references``, ``ddhls_gym.envs.residual_env``, …) still import (:mod:`ddhls_gym._moved`).
 """
 
-__version__ = "0.18.0"
+__version__ = "0.19.0"
 
 import warnings
 

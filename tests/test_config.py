@@ -132,7 +132,8 @@ def test_a_plant_file_naming_a_preset_is_read_onto_that_preset(tmp_path):
 def test_every_example_plant_file_loads():
     from pathlib import Path
 
-    files = sorted((Path(__file__).resolve().parents[1] / "docs" / "examples").glob("*.toml"))
-    assert len(files) >= 7
+    root = Path(__file__).resolve().parents[1]
+    files = [*sorted((root / "docs" / "examples").glob("*.toml")), root / "ddhls_gym" / "data" / "unseen_plant.toml"]
+    assert len(files) >= 8
     for path in files:
         load_plant_params(path)

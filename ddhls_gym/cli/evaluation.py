@@ -11,6 +11,7 @@ from ddhls_gym.atomic import write_json
 from ddhls_gym.cli.arguments import output_file, plant_toml, positive_int, seed
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.task.controllers import controller_names
+from ddhls_gym.task.tracks import level_names, track_names
 
 __all__ = ["add_parsers"]
 
@@ -84,15 +85,36 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from ddhls_gym.agents.compare import pretrained_models, run_compare
+    from ddhls_gym.agents.compare import pretrained_models, run_compare, track_comparison
     from ddhls_gym.studies.evaluate import NEWEST_VERSION
 
     if args.baselines_only and args.models:
         raise ConfigError("--baselines-only runs no model: leave out --models")
-    shipped_version = NEWEST_VERSION if args.env_version is None else args.env_version
-    models = [] if args.baselines_only else args.models if args.models else pretrained_models(shipped_version)
-    run_compare(args.suite or None, models, args.out, seeds=args.seeds, drive_mode=args.drive_mode,
-                plant=args.plant, workers=args.workers, progress=not args.quiet, version=args.env_version)
+    if args.level is not None and args.track is None:
+        raise ConfigError("--level is a level of a track: give --track too")
+    if args.full:
+        from ddhls_gym.agents.full_comparison import full_comparison
+
+        given = [flag for flag, value in (("--suite", args.suite), ("--models", args.models), ("--plant", args.plant),
+                                          ("--env-version", args.env_version), ("--track", args.track),
+                                          ("--baselines-only", args.baselines_only)) if value]
+        if given:
+            raise ConfigError(f"--full runs every track at every level: leave out {', '.join(given)}")
+        boards = full_comparison(args.out, seeds=args.seeds, drive_mode=args.drive_mode, workers=args.workers,
+                                 progress=not args.quiet)
+        for level, path in boards.items():
+            print(f"## {level}\n\n{path.read_text(encoding='utf-8')}")
+        print(f"results in {args.out}/<track>/<level>/, leaderboards in {args.out}/leaderboard-<level>.md")
+        return 0
+    suites, plant, version = args.suite or None, args.plant, args.env_version
+    if args.track is not None:
+        suites, plant, version, models = track_comparison(args.track, args.level, suites, plant, version,
+                                                          [] if args.baselines_only else args.models)
+    else:
+        shipped_version = NEWEST_VERSION if args.env_version is None else args.env_version
+        models = [] if args.baselines_only else args.models if args.models else pretrained_models(shipped_version)
+    run_compare(suites, models, args.out, seeds=args.seeds, drive_mode=args.drive_mode, plant=plant,
+                workers=args.workers, progress=not args.quiet, version=version, track=args.track, level=args.level)
     print((Path(args.out) / "results.md").read_text(encoding="utf-8"))
     print(f"results in {args.out}/results.json, results.md, traces.png, learning_curves.png")
     return 0
@@ -102,7 +124,7 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
     from ddhls_gym.atomic import write_text
     from ddhls_gym.studies.leaderboard import build_leaderboard, leaderboard_markdown, load_results, plot_profiles
 
-    board = build_leaderboard(load_results(args.results))
+    board = build_leaderboard(load_results(args.results), track=args.track)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: a file, not a directory")
@@ -252,12 +274,22 @@ def add_parsers(sub: Any) -> None:
                            "on v2, so v3 takes --baselines-only or models trained for DDHLSResidual-v3")
     cmp_.add_argument("--baselines-only", action="store_true",
                       help="the registered model-based controllers and the bound only, no residual model")
+    cmp_.add_argument("--track", choices=track_names(),
+                      help="compare the models of one track (docs/benchmark.md, Tracks) at one of its levels: the "
+                           "level sets the suites and the plant, the track the environment version and, without "
+                           "--models, the shipped models of the track")
+    cmp_.add_argument("--level", choices=level_names(), help="the track's level (default: nominal)")
+    cmp_.add_argument("--full", action="store_true",
+                      help="the whole leaderboard: every track at every level into --out/<track>/<level>/, and "
+                           "one leaderboard per level (--out/leaderboard-<level>.md); finished parts are kept")
     cmp_.add_argument("--quiet", action="store_true", help="no progress bar")
     cmp_.set_defaults(func=_cmd_compare)
     lb = sub.add_parser("leaderboard", help="one table and a performance profile from compare's results.json files "
                         "(from any machine; validated against the shipped schema)")
     lb.add_argument("--results", nargs="+", required=True, help="results.json files, or directories holding one")
     lb.add_argument("--out", required=True, help="output directory: leaderboard.md, leaderboard.json, profile.png")
+    lb.add_argument("--track", choices=track_names(),
+                    help="only the entries of this track and the registered (model-based) controllers")
     lb.set_defaults(func=_cmd_leaderboard)
     rm = sub.add_parser("regime-map", help="single vs dual drive, each with its strongest controller, on DDHLS-v3 "
                         "along reference, feed, motor class, screw-support friction, servo rate, torque interface "

@@ -15,7 +15,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from ddhls_gym.agents.train import train
 
     train(args.algo, args.timesteps, args.seed, args.out, args.config, progress=not args.quiet, resume=args.resume,
-          n_envs=args.n_envs)
+          n_envs=args.n_envs, track=args.track)
     return 0
 
 
@@ -43,6 +43,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def add_parsers(sub: Any) -> None:
     """Register this group's sub-commands on ``sub`` (the parser's sub-parsers)."""
     from ddhls_gym.agents.config import ALGOS, TRAIN_ALGOS  # plain data: no training library is imported
+    from ddhls_gym.task.tracks import track_names
 
     tr = sub.add_parser("train", help="train a residual policy on DDHLSResidual-v2 (stable-baselines3, sb3-contrib)")
     tr.add_argument("--algo", choices=list(TRAIN_ALGOS), required=True,
@@ -51,7 +52,10 @@ def add_parsers(sub: Any) -> None:
     tr.add_argument("--timesteps", type=positive_int, required=True, help="environment steps, > 0")
     tr.add_argument("--seed", type=seed, default=0, help="training seed, >= 0 (default: 0)")
     tr.add_argument("--out", required=True, help="output directory (best/, final/, checkpoints/, tb/)")
-    tr.add_argument("--config", help="YAML config (default: the algorithm's shipped config)")
+    tr.add_argument("--config", help="YAML config (default: the algorithm's shipped config, or the track's)")
+    tr.add_argument("--track", choices=track_names(),
+                    help="train for a track (docs/benchmark.md, Tracks): its shipped config of the algorithm, "
+                         "agents/configs/tracks/<track>/<algo>.yaml, unless --config gives one of the track's")
     tr.add_argument("--n-envs", type=positive_int,
                     help="training environments, replacing the config's n_envs (they step as one batch)")
     tr.add_argument("--resume", action="store_true",

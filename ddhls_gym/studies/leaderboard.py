@@ -24,7 +24,7 @@ import numpy as np
 
 from ddhls_gym.errors import ConfigError
 
-__all__ = ["HEADLINE", "build_leaderboard", "leaderboard_markdown", "load_results", "plot_profiles"]
+__all__ = ["HEADLINE", "build_leaderboard", "entry_track", "leaderboard_markdown", "load_results", "plot_profiles"]
 
 #: The group the rows are ordered by, where a file has it.
 HEADLINE = "low-speed+reversal+thermal"
@@ -71,25 +71,53 @@ def _entry_scores(data: dict[str, Any], entry: str, cases: list[str]) -> np.ndar
     return (base[None, :] - runs) / (base - bound)[None, :]
 
 
-def build_leaderboard(results: Sequence[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
-    """The rows (every entry of every file, per suite) and each entry's headline scores for the profile."""
+def entry_track(data: dict[str, Any], entry: str) -> str | None:
+    """The track of an entry of a ``results.json``: its models' (``controllers[*].track``), else None.
+
+    A registered (model-based) controller belongs to no track: it is the reference every track is read against.
+    """
+    tracks = {c.get("track") for label, c in data["controllers"].items()
+              if c["kind"] in ("residual", "law") and (label == entry or c.get("group", c.get("algo")) == entry)}
+    return next(iter(tracks)) if len(tracks) == 1 else None
+
+
+def _is_model_based(data: dict[str, Any], entry: str) -> bool:
+    c = data["controllers"].get(entry)
+    return c is not None and c["kind"] not in ("residual", "law")
+
+
+def build_leaderboard(results: Sequence[tuple[str, dict[str, Any]]], track: str | None = None) -> dict[str, Any]:
+    """The rows (every entry of every file, per suite) and each entry's headline scores for the profile.
+
+    ``track``: only the entries of that track (:func:`entry_track`) and the registered controllers.
+    """
+    if track is not None:
+        from ddhls_gym.task.tracks import get_track
+
+        get_track(track)
     rows, profiles = [], {}
     for name, data in results:
+        keep = {entry for entries in data["aggregates"].values() for entry in entries
+                if track is None or _is_model_based(data, entry) or entry_track(data, entry) == track}
         for group, entries in data["aggregates"].items():
             for entry, st in entries.items():
+                if entry not in keep:
+                    continue
                 rows.append({"submission": name, "entry": entry, "suite": group, "runs": st["n_seeds"],
                              "cases": st["n_cases"], "iqm_rms_nm": st["iqm_rms_nm"],
                              "normalized_score": st.get("normalized_score"),
                              "normalized_score_ci_low": st.get("normalized_score_ci_low"),
                              "normalized_score_ci_high": st.get("normalized_score_ci_high"),
-                             "headroom_nm": st.get("headroom_nm"), "bound_rms_nm": st.get("bound_rms_nm")})
+                             "headroom_nm": st.get("headroom_nm"), "bound_rms_nm": st.get("bound_rms_nm"),
+                             "track": entry_track(data, entry)})
         if data["bound"] is None:  # no bound, no per-case score
             continue
         headline = HEADLINE if HEADLINE in data["aggregates"] else next(iter(data["aggregates"]))
         suites = set(headline.split("+"))
         cases = list(dict.fromkeys(r["case"] for r in data["bound"]["cases"] if r["case"].split("/")[0] in suites))
         for entry in data["aggregates"][headline]:
-            profiles[f"{name}: {entry}"] = _entry_scores(data, entry, cases).ravel().tolist()
+            if entry in keep:
+                profiles[f"{name}: {entry}"] = _entry_scores(data, entry, cases).ravel().tolist()
 
     order = {g: i for i, g in enumerate(dict.fromkeys([HEADLINE, *(r["suite"] for r in rows)]))}
 
@@ -98,7 +126,7 @@ def build_leaderboard(results: Sequence[tuple[str, dict[str, Any]]]) -> dict[str
         return (order[r["suite"]], -(score if score is not None else -np.inf))
 
     rows.sort(key=key)
-    return {"env_version": results[0][1]["env_version"], "drive_mode": results[0][1]["drive_mode"],
+    return {"env_version": results[0][1]["env_version"], "drive_mode": results[0][1]["drive_mode"], "track": track,
             "submissions": [n for n, _ in results], "rows": rows, "profiles": profiles}
 
 
@@ -107,9 +135,10 @@ def leaderboard_markdown(board: dict[str, Any], suites: Sequence[str] | None = N
     def fmt(x: Any, spec: str) -> str:
         return "—" if x is None else f"{x:{spec}}"
 
-    lines = [f"DDHLS-v{board['env_version']}, drive mode {board['drive_mode']}; normalised score 0 = the reference "
-             "controller, 1 = its disturbance-free bound (IQM over runs and cases, 95 % stratified-bootstrap CI, as "
-             "each submission's `compare` computed it).", "",
+    track = f"track {board['track']} (its models and the registered controllers); " if board.get("track") else ""
+    lines = [f"DDHLS-v{board['env_version']}, drive mode {board['drive_mode']}; {track}normalised score 0 = the "
+             "reference controller, 1 = its disturbance-free bound (IQM over runs and cases, 95 % stratified-bootstrap "
+             "CI, as each submission's `compare` computed it).", "",
              "| suite | rank | submission | entry | runs×cases | IQM RMS [nm] | normalised score [95 % CI] "
              "| headroom [nm] | bound [nm] |", "|---|---|---|---|---|---|---|---|---|"]
     rank: dict[str, int] = {}

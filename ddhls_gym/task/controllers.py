@@ -138,17 +138,40 @@ def controller_factory(name: str, params: Any = None, *, drive_mode: str = "dual
                           "baselines take it")
     if spec.needs_model:
         args["model"] = model
+    build = _Build(factory, params, drive_mode, args, rounding)
+    if spec.reusable:
+        return _Instance(build())
+    return build
 
-    def build() -> Any:
-        controller = factory(params, drive_mode=drive_mode, **args)
-        if rounding == "error_feedback":  # resolved by name, as the factories are
+
+@dataclass(frozen=True)
+class _Build:
+    """A fresh controller per call: ``factory(params, drive_mode=..., **args)``, wrapped by its command rounding.
+
+    A plain object (not a closure), so that what holds it (a residual env's base controllers) can be pickled.
+    """
+
+    factory: Callable[..., Any]
+    params: Any
+    drive_mode: str
+    args: Mapping[str, Any]
+    rounding: str | None
+
+    def __call__(self) -> Any:
+        controller = self.factory(self.params, drive_mode=self.drive_mode, **self.args)
+        if self.rounding == "error_feedback":  # resolved by name, as the factories are
             controller = load_entry_point(ERROR_FEEDBACK_ENTRY_POINT)(controller)
         return controller
 
-    if spec.reusable:
-        instance = build()
-        return lambda: instance
-    return build
+
+@dataclass(frozen=True)
+class _Instance:
+    """The one instance of a reusable controller, for every call."""
+
+    instance: Any
+
+    def __call__(self) -> Any:
+        return self.instance
 
 
 def make_controller(name: str, params: Any = None, *, drive_mode: str = "dual", model: Any = None,

@@ -238,3 +238,31 @@ def test_an_untrained_law_is_reported_beside_its_models(tmp_path):
     assert law["cases"][0]["rms_error_nm"] < 0.5 * aaca  # the law cancels the 60 rpm cogging and ripple
     assert "law" in result["do_no_harm"] and "| micro-step | untrained law on AACA | 1×4 |" in (
         tmp_path / "out" / "results.md").read_text()
+
+
+def test_a_track_sets_the_suites_plant_version_and_its_shipped_models():
+    from ddhls_gym.agents.compare import model_track, track_comparison
+    from ddhls_gym.task.tracks import get_level
+
+    suites, plant, version, models = track_comparison("on-aaca")
+    assert suites == ["low-speed", "reversal", "thermal"] and plant is None and version == 3
+    assert models and all(model_track(m) == "on-aaca" for m in models)
+    assert sorted(models) == sorted(m for m in pretrained_models(3) if model_track(m) == "on-aaca")
+    suites, plant, _, _ = track_comparison("on-aaca", "unseen", models=[])
+    assert suites == ["low-speed", "reversal"] and plant == get_level("unseen").plant_path()
+    assert track_comparison("on-aaca", "robust", models=[])[0] == ["robust"]
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"suites": ["micro-step"]}, "the level sets the suites"),
+    ({"plant": "x.toml"}, "the level sets the plant"),
+    ({"version": 2}, "not environment version 2"),
+    ({"models": ["agents/pretrained/ppo_seed0"]}, r"ppo_seed0: a model of no track, not of track on-aaca"),
+])
+def test_a_track_comparison_refuses_what_contradicts_the_track(kwargs, match):
+    from ddhls_gym.agents.compare import track_comparison
+
+    if "models" in kwargs:
+        kwargs = {"models": [str(Path(__file__).resolve().parents[2] / kwargs["models"][0])]}
+    with pytest.raises(ConfigError, match=match):
+        track_comparison("on-aaca", **kwargs)

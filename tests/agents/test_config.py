@@ -385,3 +385,34 @@ def test_any_yaml_text_of_any_key_loads_or_is_a_ddhls_error(yaml_dir, data):
     path = yaml_dir / "c.yaml"
     path.write_text(text + "\n" + snippet, encoding="utf-8")  # a repeated key: YAML keeps the last one
     _outcome(lambda: load_config(path))
+
+
+def test_every_track_config_is_of_its_track_and_builds_its_env():
+    import gymnasium as gym
+
+    import ddhls_gym  # noqa: F401
+    from ddhls_gym.agents.config import check_track, track_config_path
+    from ddhls_gym.task.tracks import TRACKS
+
+    root = pathlib.Path(__file__).resolve().parents[2] / "agents" / "configs" / "tracks"
+    files = sorted(root.glob("*/*.yaml"))
+    assert files
+    for path in files:
+        track, config = path.parent.name, load_config(path)
+        assert track in TRACKS
+        assert track_config_path(track, config.algo) == path.resolve()
+        check_track(config, track, str(path))
+        env = gym.make(config.env_id, **config.env_kwargs_resolved())
+        obs, _ = env.reset(seed=0)
+        assert env.observation_space.contains(obs)
+
+
+def test_a_config_of_another_track_or_no_shipped_config_is_refused_naming_them():
+    from ddhls_gym.agents.config import check_track, track_config_path
+
+    with pytest.raises(ConfigError, match=r"not of track on-strongest.*'aaca-cc-afc-ef'"):
+        check_track(load_config(algo="ppo"), "on-strongest", "ppo.yaml")  # a v2 residual on AACA
+    with pytest.raises(ConfigError, match=r"--track on-strongest: no shipped config of trpo .*give --config"):
+        track_config_path("on-strongest", "trpo")
+    with pytest.raises(ConfigError, match=r"track = 'elsewhere'"):
+        track_config_path("elsewhere", "ppo")

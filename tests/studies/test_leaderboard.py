@@ -100,3 +100,49 @@ def test_a_model_trained_outside_the_project_enters_the_board_beside_another_mac
     assert row["normalized_score"] == result["aggregates"]["micro-step"]["my_ppo"]["normalized_score"]
     assert "my_ppo" in (out / "leaderboard.md").read_text()
     assert "submitted: my_ppo" in board["profiles"]
+
+
+def test_a_track_keeps_its_models_and_the_registered_controllers(outside_model, tmp_path):
+    submitted = tmp_path / "submitted"
+    assert main(["compare", "--models", str(outside_model), "--suite", "micro-step", "--seeds", "0", "--quiet",
+                 "--out", str(submitted)]) == 0
+    result = json.loads((submitted / "results.json").read_text())
+    (label,) = [k for k, c in result["controllers"].items() if c["kind"] == "residual"]
+    assert result["controllers"][label]["track"] is None  # a v2 model: no track
+    result["controllers"][label]["track"] = "on-aaca"  # as a v3 model of the track records it
+    (submitted / "results.json").write_text(json.dumps(result))
+    (data,) = load_results([submitted])
+    on = build_leaderboard([data], track="on-aaca")
+    assert {r["entry"] for r in on["rows"]} == set(result["aggregates"]["micro-step"])
+    assert next(r for r in on["rows"] if r["entry"] == "my_ppo")["track"] == "on-aaca"
+    off = build_leaderboard([data], track="on-strongest")
+    assert "my_ppo" not in {r["entry"] for r in off["rows"]} and "submitted: my_ppo" not in off["profiles"]
+    assert {r["entry"] for r in off["rows"]} == set(result["aggregates"]["micro-step"]) - {"my_ppo"}
+    out = tmp_path / "board"
+    assert main(["leaderboard", "--results", str(submitted), "--track", "on-strongest", "--out", str(out)]) == 0
+    assert "track on-strongest" in (out / "leaderboard.md").read_text()
+    with pytest.raises(ConfigError, match="track = 'nope'"):
+        build_leaderboard([data], track="nope")
+
+
+def test_compare_full_runs_every_track_at_every_level_and_keeps_what_is_finished(tmp_path, monkeypatch):
+    import ddhls_gym.agents.compare as compare
+    from ddhls_gym.task import tracks
+
+    monkeypatch.setattr(tracks, "LEVELS", (tracks.Level("quick", ("micro-step",), None, "four short cases"),))
+    monkeypatch.setattr(compare, "pretrained_models", lambda version=None: [])  # the registered controllers only
+    out = tmp_path / "full"
+    assert main(["compare", "--full", "--quiet", "--out", str(out)]) == 0
+    for track in tracks.TRACKS:
+        result = json.loads((out / track / "quick" / "results.json").read_text())
+        assert result["track"] == track and result["level"] == "quick" and result["env_version"] == 3
+    board = json.loads((out / "leaderboard-quick.json").read_text())
+    assert board["submissions"] == list(tracks.TRACKS)
+    assert "| micro-step | 1 |" in (out / "leaderboard-quick.md").read_text()
+    calls = []
+    monkeypatch.setattr(compare, "run_compare", lambda *a, **k: calls.append(a))
+    assert main(["compare", "--full", "--quiet", "--out", str(out)]) == 0
+    assert calls == []  # every part was finished: kept
+    (out / "stray.txt").write_text("x")
+    assert main(["compare", "--full", "--out", str(out)]) == 2  # a directory holding other files: refused
+    assert main(["compare", "--full", "--suite", "micro-step", "--out", str(tmp_path / "y")]) == 2

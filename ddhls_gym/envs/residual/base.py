@@ -35,6 +35,7 @@ from ddhls_gym.envs.residual.reward import reward_terms_row
 from ddhls_gym.errors import ConfigError, InvalidActionError
 from ddhls_gym.physics.config import plant_params_from
 from ddhls_gym.physics.params import PlantParams, show_value
+from ddhls_gym.task.command_rounding import CommandRounding
 from ddhls_gym.task.controllers import controller_factory, controller_names, controller_spec, load_entry_point
 from ddhls_gym.task.observation import (
     BIAS_SPEED_SCALE_RAD_S,
@@ -453,6 +454,8 @@ class BaseControllers:
                 raise ConfigError(f"aaca_gains: base_controller = {base_controller!r} is not built on AACA; it takes "
                                   "no AACA gains")
             extra = {"gains": dict(gains)} if gains else {}
+            if spec.kwargs.get("command_rounding") is not None:  # the output stage, applied to the total command
+                extra["command_rounding"] = None
             self._make = controller_factory(base_controller, self.params, drive_mode=drive_mode,
                                             control_period_s=self.dt, **extra)
             design = self._make()
@@ -460,6 +463,10 @@ class BaseControllers:
                 raise ConfigError(f"bias_action: base_controller = {base_controller!r} cannot follow a bias speed "
                                   "decided during the run")
         self.gains = getattr(design, "gains", None)
+        #: The base's output stage, rounding each env's total command (base plus residual) to the drive's torque
+        #: step by error feedback: a base registered with ``command_rounding="error_feedback"``; else None.
+        self.rounding = (CommandRounding(self.params, n)
+                         if spec.kwargs.get("command_rounding") == "error_feedback" else None)
         self.controllers: list[Any] = [None] * n
         self.base = np.zeros((n, 2), dtype=np.float32)
         self.previous = np.zeros((n, 2))  # the previous residual of each env (clipped, float64)
@@ -532,6 +539,8 @@ class BaseControllers:
     def _started(self, i: int, bias_rad_s: float, command: np.ndarray, observation: np.ndarray) -> None:
         """Env ``i``'s first base command and the residual state of a new episode (bias speed 0 single-drive)."""
         self.base[i] = command
+        if self.rounding is not None:
+            self.rounding.reset(i)
         self.previous[i] = 0.0
         self.bias_speed[i] = bias_rad_s / BIAS_SPEED_SCALE_RAD_S
         if self.observe_error_memory:
@@ -645,6 +654,8 @@ class BaseControllers:
                                np.empty(shape[1]), r, command):
             raise InvalidActionError(f"residual action: non-finite value {np.asarray(a, dtype=np.float64).tolist()}; "
                                      "nothing was stepped")
+        if self.rounding is not None:
+            self.rounding.apply(command)
         return r, command, a
 
     def step_controllers(self, rows: np.ndarray, observations: np.ndarray) -> None:
@@ -712,6 +723,8 @@ class BaseControllers:
         _servo_pass(first, last, running, stopped, task, totals, actions, residual_scale, self.base, applied,
                     observations, self.observe_error_memory, self._alpha, self.memory, *observe, law[0], law[3],
                     law[4], law[5], law[6], np.empty(k), np.empty(k), r, command)  # the law's gate is observe's
+        if self.rounding is not None and not last:  # the next servo step's commands of the envs still running
+            self.rounding.apply(command, np.flatnonzero(running))
 
     def _observation_size(self, obs: np.ndarray) -> int:
         """The size of an observation of :meth:`observation` on the plants' observations ``obs`` (n, N_OBS)."""
@@ -726,6 +739,14 @@ class BaseControllers:
         _batch_observation(obs, self.base, self.previous, self.observe_bias_speed, self.bias_speed,
                            self.observe_error_memory, self.memory, amplitudes, demodulated, out)
         return out
+
+    def output(self, i: int, command: np.ndarray) -> np.ndarray:
+        """Env ``i``'s total command (2,) float64 as the drive gets it: through :attr:`rounding`, if any."""
+        if self.rounding is None:
+            return command
+        rows = command[None]
+        self.rounding.apply(rows, np.array([i], dtype=np.int64))
+        return rows[0]
 
     def residual_torque(self, residual: np.ndarray) -> np.ndarray:
         """The residual torques, (2,) or (n, 2), of validated actions, (action_size,) or (n, action_size).

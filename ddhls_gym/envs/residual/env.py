@@ -275,7 +275,8 @@ class DDHLSResidualEnv(DDHLSEnv):
                 self.base.advance(0, core.obs[0])
             r = self.base.residual_torque(a)
             base = self.base.base[0].copy()
-            core.step(base.astype(np.float64) + self.residual_scale * r)  # InvalidActionError before anything moves
+            # InvalidActionError before anything moves (the command is finite: the residual was checked)
+            core.step(self.base.output(0, base.astype(np.float64) + self.residual_scale * r))
             values = task[T_REWARD:T_R_TERM + 1]
             totals = values.copy() if totals is None else totals + values
             if task[T_TERMINATED] != 0.0 or task[T_TRUNCATED] != 0.0:

@@ -48,7 +48,7 @@ class BaseShadow:
         command = np.zeros(2)
         while True:
             command[:] = base.base[0]  # the residual env's command with a zero residual
-            core.step(command)
+            core.step(base.output(0, command))
             if task[T_TERMINATED] != 0.0 or task[T_TRUNCATED] != 0.0:
                 break
             base.advance(0, core.obs[0])

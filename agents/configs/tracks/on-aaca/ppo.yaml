@@ -1,5 +1,6 @@
-# PPO residual on DDHLSResidual-v3 (the v3 plant: a 4 kHz servo loop under the 1 kHz agent, the drive's torque
-# interface and current-sensor errors): the settings of ppo.yaml on the v3 environment, unchanged.
+# PPO, track on-aaca: a residual on AACA on DDHLSResidual-v3 (the v3 plant: a 4 kHz servo loop under the 1 kHz
+# agent, the drive's torque interface and current-sensor errors): the settings of ../../ppo.yaml (the loop-phased
+# harmonic law with its noise gate) on the v3 environment, unchanged.
 algo: ppo
 name: ppo_v3                # models are named ppo_v3_seed<k>; compare groups them apart from ppo
 env_id: ddhls_gym/DDHLSResidual-v3
