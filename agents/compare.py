@@ -247,8 +247,14 @@ class _ZeroResidual:
         return np.tile(self._null, (len(observations), 1))
 
 
-#: The residual env's ``aaca_gains`` whose zero residual is each baseline.
+#: The residual env's ``aaca_gains`` whose zero residual on AACA (``base_controller="aaca"``) is each baseline.
 _ZERO_RESIDUAL_OF = {"aaca": {}, "aaca-cc": {"cogging_compensation": True}}
+
+
+def _zero_residual_is(kind: str, env_kwargs: dict[str, Any]) -> bool:
+    """Whether a zero residual in the residual env of ``env_kwargs`` is the baseline ``kind`` (AACA or AACA+CC)."""
+    return (kind in _ZERO_RESIDUAL_OF and env_kwargs.get("base_controller", "aaca") == "aaca"
+            and env_kwargs.get("aaca_gains", {}) == _ZERO_RESIDUAL_OF[kind])
 
 
 def evaluate_batched(members: list[tuple[str, str | None]], cases: list[str], seeds: list[int],
@@ -285,7 +291,7 @@ def evaluate_batched(members: list[tuple[str, str | None]], cases: list[str], se
         elif kind == "law" and policies:  # the configuration's untrained law: a zero output in the same env
             controllers += [_ZeroOutput(env_id, env_kwargs)] * len(cases)
         elif policies:  # the group's base controller: a zero residual in the same env
-            if env_kwargs is None or _ZERO_RESIDUAL_OF.get(kind) != env_kwargs.get("aaca_gains", {}):
+            if env_kwargs is None or not _zero_residual_is(kind, env_kwargs):
                 raise ValueError(f"{kind} is not the base controller of residuals with {env_kwargs}")
             controllers += [_ZeroResidual(env_id, env_kwargs)] * len(cases)
         else:  # a baseline in DDHLS-vN: a controller with state per row
@@ -308,15 +314,16 @@ def _batch_groups(model_kwargs: dict[str, dict[str, Any]]) -> list[list[tuple[st
     untrained law (:func:`_has_law`) runs it as one more member; the other baselines run together in ``DDHLS-vN``.
     """
     groups: dict[str, list[tuple[str, str | None]]] = {}
-    gains: dict[str, Any] = {}
+    configs: dict[str, dict[str, Any]] = {}
     laws: dict[str, str] = {}
     for m, kwargs in model_kwargs.items():
         key = json.dumps(kwargs, sort_keys=True)
         groups.setdefault(key, []).append(("residual", m))
-        gains[key] = kwargs.get("aaca_gains", {})
+        configs[key] = kwargs
         if _has_law(kwargs):
             laws.setdefault(key, m)
-    homes = {kind: next((k for k, g in gains.items() if g == gain), None) for kind, gain in _ZERO_RESIDUAL_OF.items()}
+    homes = {kind: next((k for k, kw in configs.items() if _zero_residual_is(kind, kw)), None)
+             for kind in _ZERO_RESIDUAL_OF}
     plain = [(kind, None) for kind in MODEL_BASED if homes.get(kind) is None]
     out = []
     for key, members in groups.items():

@@ -144,7 +144,7 @@ def controller_factory(name: str, params: Any = None, *, drive_mode: str = "dual
     return build
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # compared and hashed by identity, as a function is
 class _Build:
     """A fresh controller per call: ``factory(params, drive_mode=..., **args)``, wrapped by its command rounding.
 
@@ -164,7 +164,7 @@ class _Build:
         return controller
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _Instance:
     """The one instance of a reusable controller, for every call."""
 

@@ -123,8 +123,13 @@ def test_shipped_models_load_with_their_metadata():
             policy = ResidualPolicy.load(d, env_id=f"ddhls_gym/DDHLSResidual-v{version}")
             assert policy.metadata["command"].startswith("ddhls-gym train")
             assert policy.metadata["env_id"] == f"ddhls_gym/DDHLSResidual-v{version}"
-            assert policy.metadata["env_kwargs"]["harmonic_gate"] is True
-            assert policy.env_kwargs["harmonic_gate"] is True  # evaluate and compare run it with its gate
+            if policy.metadata["env_kwargs"].get("residual_action", "torque") != "torque":
+                assert policy.metadata["env_kwargs"]["harmonic_gate"] is True
+                assert policy.env_kwargs["harmonic_gate"] is True  # evaluate and compare run it with its gate
+            if version == 3:  # every v3 model is shipped for a track
+                from ddhls_gym.agents.compare import model_track
+
+                assert model_track(d) is not None, d.name
 
 
 @pytest.mark.parametrize("seed", [0, 3])
@@ -266,3 +271,20 @@ def test_a_track_comparison_refuses_what_contradicts_the_track(kwargs, match):
         kwargs = {"models": [str(Path(__file__).resolve().parents[2] / kwargs["models"][0])]}
     with pytest.raises(ConfigError, match=match):
         track_comparison("on-aaca", **kwargs)
+
+
+def test_a_baseline_joins_a_batch_of_residual_models_only_as_their_own_base():
+    """AACA (or AACA+CC) runs as a zero residual among the models it is the base of, and nowhere else: a zero
+    residual on another registered stack is that stack, not AACA."""
+    from ddhls_gym.agents.compare import _batch_groups
+
+    kwargs = {"on_stack": {"residual_scale": 0.002, "base_controller": "aaca-cc-afc-ef"},
+              "on_aaca": {"residual_scale": 0.01},
+              "on_cc": {"residual_scale": 0.002, "aaca_gains": {"cogging_compensation": True}}}
+    groups = _batch_groups(kwargs)
+    home = {kind: [g for g in groups if (kind, None) in g] for kind in MODEL_BASED}
+    assert all(len(found) == 1 for found in home.values())  # each baseline runs once
+    assert ("residual", "on_aaca") in home["aaca"][0] and ("residual", "on_cc") in home["aaca-cc"][0]
+    assert not any(m[0] == "residual" for m in home["aaca-cc-afc-ef"][0])  # in DDHLS-v3, with the other stacks
+    only_stack = _batch_groups({"on_stack": kwargs["on_stack"]})
+    assert [("residual", "on_stack")] in only_stack and ("aaca", None) in only_stack[-1]
