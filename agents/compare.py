@@ -32,6 +32,7 @@ from ddhls_gym.envs.residual.base import null_action
 from ddhls_gym.errors import ConfigError
 from ddhls_gym.studies.score import case_matrix
 from ddhls_gym.studies.statistics import aggregate, normalized_score
+from ddhls_gym.task.tracks import base_of
 from ddhls_gym.workers import map_in_workers
 
 __all__ = ["HEADLINE_SUITES", "MODEL_BASED", "REPORT_FILES", "check_output_directory", "compare_version",
@@ -173,12 +174,12 @@ def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: li
     if kind == "residual":
         policy = make()
         label, meta = policy.name, {"algo": policy.metadata["algo"], "group": policy.group,
-                                    "base": _base_of(policy.env_kwargs), "seed": policy.metadata.get("seed"),
+                                    "base": base_of(policy.env_kwargs), "seed": policy.metadata.get("seed"),
                                     "path": str(path), "command": policy.metadata.get("command"),
                                     "track": track_of(env_id, policy.env_kwargs)}
     elif kind == "law":
         label = _law_group(kwargs)
-        meta = {"algo": "law", "group": label, "base": _base_of(kwargs), "seed": 0, "path": str(path),
+        meta = {"algo": "law", "group": label, "base": base_of(kwargs), "seed": 0, "path": str(path),
                 "command": None, "track": track_of(env_id, kwargs)}
     runs = evaluate_cases(make, cases, seeds, plant=plant, drive_mode=drive_mode, version=version)
     traces = {r.case: (r.time_s, r.reference_m, r.error_m) for r in runs
@@ -186,20 +187,12 @@ def evaluate_controller(kind: str, path: str | None, cases: list[str], seeds: li
     return {"label": label, "kind": kind, "meta": meta, "records": [r.record() for r in runs], "traces": traces}
 
 
-def _base_of(env_kwargs: dict[str, Any]) -> str:
-    """The registered base controller of a residual environment configuration (AACA with cogging law: AACA+CC)."""
-    base = env_kwargs.get("base_controller", "aaca")
-    if base == "aaca" and (env_kwargs.get("aaca_gains") or {}).get("cogging_compensation"):
-        return "aaca-cc"
-    return base
-
-
 def _law_group(env_kwargs: dict[str, Any]) -> str:
     """The report's name of a configuration's untrained law: ``law``, ``law_cc`` or ``law_<base>``.
 
     ``law`` on AACA, ``law_cc`` on AACA+CC, ``law_<base>`` on another registered base.
     """
-    base = _base_of(env_kwargs)
+    base = base_of(env_kwargs)
     return {"aaca": "law", "aaca-cc": "law_cc"}.get(base, f"law_{base}")
 
 
@@ -519,7 +512,9 @@ def write_report(results: list[dict[str, Any]], suites: list[str], out: Path, se
               "do_no_harm": per_case,
               "cogging_analysis": analysis}
     if track is not None:
-        result["track"], result["level"] = track, level or "nominal"
+        result["track"] = track
+    if track is not None or level is not None:
+        result["level"] = level or "nominal"
     write_json(out / "results.json", result)
     write_text(out / "results.md", markdown_table(result))
     from ddhls_gym.studies.leaderboard import HEADLINE, build_leaderboard, leaderboard_markdown

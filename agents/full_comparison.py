@@ -1,10 +1,12 @@
-"""``ddhls-gym compare --full``: every track at every level, and one leaderboard per level.
+"""``ddhls-gym compare --full``: every track's shipped models at every level, and one leaderboard per level.
 
-Each (track, level) is one :func:`~ddhls_gym.agents.compare.run_compare` of the track's shipped models at that
-level (:func:`~ddhls_gym.agents.compare.track_comparison`), written to ``OUT/<track>/<level>/``; then each level's
-results of every track are one leaderboard, ``OUT/leaderboard-<level>.md`` (and ``.json``, and the performance
-profile ``profile-<level>.png``). A (track, level) already finished in ``OUT`` (its ``results.json`` valid) is
-kept, so an interrupted run goes on where it stopped.
+The tracks share their environment version, so each level is one
+:func:`~ddhls_gym.agents.compare.run_compare` of every track's shipped models together
+(:func:`~ddhls_gym.agents.compare.track_comparison` gives the level's suites and plant), written to
+``OUT/<level>/``: the registered controllers and the bound run once per level, and each model records its track.
+Each level's result is then its leaderboard, ``OUT/leaderboard-<level>.md`` (and ``.json``, and the performance
+profile ``profile-<level>.png``); ``leaderboard --track`` takes one track out of it. A level already finished in
+``OUT`` (its ``results.json`` valid) is kept, so an interrupted run goes on where it stopped.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ def _finished(directory: Path) -> bool:
 
 def full_comparison(out: str | Path, seeds: Sequence[int] = (0,), drive_mode: str = "dual",
                     workers: int | None = None, progress: bool = True) -> dict[str, Path]:
-    """Run every track at every level into ``out``; return each level's leaderboard file.
+    """Run every track's models at every level into ``out``; return each level's leaderboard file.
 
     Raises
     ------
@@ -44,7 +46,7 @@ def full_comparison(out: str | Path, seeds: Sequence[int] = (0,), drive_mode: st
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: a file, not a directory")
-    known = set(track_names()) | {f"{stem}-{lv}{ext}" for lv in level_names()
+    known = set(level_names()) | {f"{stem}-{lv}{ext}" for lv in level_names()
                                   for stem, ext in (("leaderboard", ".md"), ("leaderboard", ".json"),
                                                     ("profile", ".png"))}
     foreign = sorted(p.name for p in out.iterdir() if p.name not in known) if out.is_dir() else []
@@ -53,17 +55,16 @@ def full_comparison(out: str | Path, seeds: Sequence[int] = (0,), drive_mode: st
                           "a new, empty or earlier full comparison's directory")
     boards: dict[str, Path] = {}
     for level in level_names():
-        done, names = [], []
-        for track in track_names():
-            suites, plant, version, models = track_comparison(track, level)
-            target = out / track / level
-            if not _finished(target):
-                run_compare(suites, models, target, seeds=seeds, drive_mode=drive_mode, plant=plant,
-                            workers=workers, progress=progress, version=version, track=track, level=level)
-            done.append(target)
-            names.append(track)
-        # each submission named by its track (the directories are all named by the level)
-        board = build_leaderboard([(name, data) for name, (_, data) in zip(names, load_results(done), strict=True)])
+        target = out / level
+        if not _finished(target):
+            parts = [track_comparison(track, level) for track in track_names()]
+            if len({part[2] for part in parts}) > 1:
+                raise ConfigError("compare --full: the tracks run on different environment versions")
+            suites, plant, version, _ = parts[0]  # the level's, on the tracks' one environment version
+            models = [m for part in parts for m in part[3]]
+            run_compare(suites, models, target, seeds=seeds, drive_mode=drive_mode, plant=plant, workers=workers,
+                        progress=progress, version=version, level=level)
+        board = build_leaderboard(load_results([target]))
         boards[level] = out / f"leaderboard-{level}.md"
         write_text(boards[level], leaderboard_markdown(board))
         write_json(out / f"leaderboard-{level}.json", board)

@@ -104,7 +104,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
                                  progress=not args.quiet)
         for level, path in boards.items():
             print(f"## {level}\n\n{path.read_text(encoding='utf-8')}")
-        print(f"results in {args.out}/<track>/<level>/, leaderboards in {args.out}/leaderboard-<level>.md")
+        print(f"results in {args.out}/<level>/, leaderboards in {args.out}/leaderboard-<level>.md")
         return 0
     suites, plant, version = args.suite or None, args.plant, args.env_version
     if args.track is not None:
@@ -280,8 +280,9 @@ def add_parsers(sub: Any) -> None:
                            "--models, the shipped models of the track")
     cmp_.add_argument("--level", choices=level_names(), help="the track's level (default: nominal)")
     cmp_.add_argument("--full", action="store_true",
-                      help="the whole leaderboard: every track at every level into --out/<track>/<level>/, and "
-                           "one leaderboard per level (--out/leaderboard-<level>.md); finished parts are kept")
+                      help="the whole leaderboard: every track's shipped models at every level, one comparison "
+                           "per level into --out/<level>/ and its leaderboard --out/leaderboard-<level>.md; "
+                           "finished levels are kept")
     cmp_.add_argument("--quiet", action="store_true", help="no progress bar")
     cmp_.set_defaults(func=_cmd_compare)
     lb = sub.add_parser("leaderboard", help="one table and a performance profile from compare's results.json files "

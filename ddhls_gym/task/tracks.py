@@ -27,7 +27,8 @@ from typing import Any
 
 from ddhls_gym.errors import ConfigError
 
-__all__ = ["LEVELS", "TRACKS", "Level", "Track", "get_level", "get_track", "level_names", "track_names", "track_of"]
+__all__ = ["LEVELS", "TRACKS", "Level", "Track", "base_of", "get_level", "get_track", "level_names", "track_names",
+           "track_of"]
 
 
 @dataclass(frozen=True)
@@ -103,13 +104,21 @@ class Track:
 
     def matches(self, env_id: str, env_kwargs: Mapping[str, Any]) -> bool:
         """Whether a model of environment ``env_id`` with residual-env arguments ``env_kwargs`` belongs here."""
-        gains = env_kwargs.get("aaca_gains") or {}
-        base = env_kwargs.get("base_controller", "aaca")
-        if base == "aaca" and gains.get("cogging_compensation"):
-            base = "aaca-cc"  # AACA with its cogging law is the registered AACA+CC
-        return (env_id == self.env_id and base == self.base_controller
+        return (env_id == self.env_id and base_of(env_kwargs) == self.base_controller
                 and env_kwargs.get("residual_action", "torque") in self.residual_actions
                 and (env_kwargs.get("bias_action") is not None) == self.bias_action)
+
+
+def base_of(env_kwargs: Mapping[str, Any]) -> str:
+    """The registered controller a residual env's arguments put under the residual.
+
+    ``base_controller`` (AACA by default); AACA with its cogging law (``aaca_gains.cogging_compensation``) is the
+    registered AACA+CC.
+    """
+    base = str(env_kwargs.get("base_controller", "aaca"))
+    if base == "aaca" and (env_kwargs.get("aaca_gains") or {}).get("cogging_compensation"):
+        return "aaca-cc"
+    return base
 
 
 #: The tracks, by name.

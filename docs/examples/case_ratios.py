@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import argparse
 
-from ddhls_gym.agents.compare import _base_of
 from ddhls_gym.agents.policy import ResidualPolicy, model_env_version
 from ddhls_gym.studies.evaluate import design_plant, env_id_of, evaluate_cases
 from ddhls_gym.task.controllers import controller_factory
+from ddhls_gym.task.tracks import base_of
 
 CASES = ["low-speed/1um_s", "reversal/sine_1um_0p5hz", "micro-step/20nm"]
 
@@ -33,7 +33,7 @@ def main() -> None:
         version = model_env_version(path)
         env_id = env_id_of(version, residual=True)
         policy = ResidualPolicy.load(path, env_id=env_id)
-        key = (_base_of(policy.env_kwargs), version)
+        key = (base_of(policy.env_kwargs), version)
         if key not in bases:
             runs = evaluate_cases(controller_factory(key[0], design_plant(None, version)), args.cases, [0],
                                   version=version)

@@ -130,19 +130,24 @@ def test_compare_full_runs_every_track_at_every_level_and_keeps_what_is_finished
     from ddhls_gym.task import tracks
 
     monkeypatch.setattr(tracks, "LEVELS", (tracks.Level("quick", ("micro-step",), None, "four short cases"),))
-    monkeypatch.setattr(compare, "pretrained_models", lambda version=None: [])  # the registered controllers only
+    asked = []
+
+    def shipped(version=None):  # the registered controllers only
+        asked.append(version)
+        return []
+    monkeypatch.setattr(compare, "pretrained_models", shipped)
     out = tmp_path / "full"
     assert main(["compare", "--full", "--quiet", "--out", str(out)]) == 0
-    for track in tracks.TRACKS:
-        result = json.loads((out / track / "quick" / "results.json").read_text())
-        assert result["track"] == track and result["level"] == "quick" and result["env_version"] == 3
+    assert asked == [3] * len(tracks.TRACKS)  # every track's shipped models, in one comparison per level
+    result = json.loads((out / "quick" / "results.json").read_text())
+    assert result["level"] == "quick" and "track" not in result and result["env_version"] == 3
     board = json.loads((out / "leaderboard-quick.json").read_text())
-    assert board["submissions"] == list(tracks.TRACKS)
+    assert board["submissions"] == ["quick"]
     assert "| micro-step | 1 |" in (out / "leaderboard-quick.md").read_text()
     calls = []
     monkeypatch.setattr(compare, "run_compare", lambda *a, **k: calls.append(a))
     assert main(["compare", "--full", "--quiet", "--out", str(out)]) == 0
-    assert calls == []  # every part was finished: kept
+    assert calls == []  # the level was finished: kept
     (out / "stray.txt").write_text("x")
     assert main(["compare", "--full", "--out", str(out)]) == 2  # a directory holding other files: refused
     assert main(["compare", "--full", "--suite", "micro-step", "--out", str(tmp_path / "y")]) == 2
