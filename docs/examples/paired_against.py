@@ -16,6 +16,7 @@ import argparse
 
 import numpy as np
 
+from ddhls_gym.agents.compare import _law_group
 from ddhls_gym.studies.leaderboard import load_results
 from ddhls_gym.studies.score import case_matrix
 from ddhls_gym.studies.statistics import aggregate
@@ -26,7 +27,7 @@ def _reference_of(data: dict, group: str, against: str) -> str:
     base = members[0]["base"]
     if against != "law":
         return against
-    law = {"aaca": "law", "aaca-cc": "law_cc"}.get(base, f"law_{base}")
+    law = _law_group({"base_controller": base})  # compare's name of the law on that base
     return law if law in data["controllers"] else base
 
 

@@ -467,6 +467,7 @@ class BaseControllers:
         #: step by error feedback: a base registered with ``command_rounding="error_feedback"``; else None.
         self.rounding = (CommandRounding(self.params, n)
                          if spec.kwargs.get("command_rounding") == "error_feedback" else None)
+        self._rows = np.arange(n, dtype=np.int64)  # row i's index as the rounding takes it: self._rows[i:i + 1]
         self.controllers: list[Any] = [None] * n
         self.base = np.zeros((n, 2), dtype=np.float32)
         self.previous = np.zeros((n, 2))  # the previous residual of each env (clipped, float64)
@@ -745,7 +746,7 @@ class BaseControllers:
         if self.rounding is None:
             return command
         rows = command[None]
-        self.rounding.apply(rows, np.array([i], dtype=np.int64))
+        self.rounding.apply(rows, self._rows[i:i + 1])
         return rows[0]
 
     def residual_torque(self, residual: np.ndarray) -> np.ndarray:
